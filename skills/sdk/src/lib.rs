@@ -1,0 +1,128 @@
+//! # mission-sdk: write skills for the mission runtime
+//!
+//! A plugin is a `cdylib` crate that depends on this crate, implements
+//! [`Skill`] once per skill and calls [`export_plugin!`] once:
+//!
+//! ```toml
+//! [lib]
+//! crate-type = ["cdylib", "rlib"]
+//!
+//! [dependencies]
+//! mission-sdk = "0.1"
+//! serde = { version = "1", features = ["derive"] }
+//! schemars = "1"
+//! ```
+//!
+//! ```
+//! use mission_sdk::{Context, NoResults, Outcome, Skill, SkillError, export_plugin};
+//! use schemars::JsonSchema;
+//! use serde::Deserialize;
+//!
+//! pub struct Hello;
+//!
+//! #[derive(Deserialize, JsonSchema)]
+//! #[serde(deny_unknown_fields)]
+//! pub struct HelloParams {
+//!     /// Who to greet.
+//!     pub name: String,
+//! }
+//!
+//! impl Skill for Hello {
+//!     const NAME: &'static str = "Hello";
+//!     const OUTCOMES: &'static [&'static str] = &["done"];
+//!     type Params = HelloParams;
+//!     type Results = NoResults;
+//!     fn run(p: HelloParams, ctx: &mut Context) -> Result<Outcome<NoResults>, SkillError> {
+//!         ctx.feedback(&format!("hello, {}", p.name));
+//!         Ok(Outcome::new("done"))
+//!     }
+//! }
+//!
+//! export_plugin!(Hello);
+//! ```
+//!
+//! Build it with `cargo build`, then point the runtime at the library
+//! (`mission --plugins target/debug run mission.yaml`, or
+//! `MISSION_PLUGIN_PATH`).
+//!
+//! ## What the runtime guarantees a skill
+//!
+//! - Parameters arrive already validated against the schema derived from
+//!   [`Skill::Params`] and with blackboard references resolved.
+//! - A panic inside [`Skill::run`] is caught inside the plugin (by the code
+//!   [`export_plugin!`] generates) and ends the state with the `error`
+//!   outcome and the panic message; the runtime and other skills go on.
+//! - [`Context::rng`] is seeded from the mission's `--seed`, the state path
+//!   and the attempt number, so runs are reproducible.
+//! - Halting is cooperative: [`Context::sleep`] and [`Context::check`]
+//!   return [`SkillError::Halted`] when the state is being exited.
+//!
+//! ## Layout
+//!
+//! - [`abi`]: the `#[repr(C)]` boundary (handshake header, tables, buffers).
+//! - [`manifest`]: the JSON documents that cross it.
+//! - `skill`: the [`Skill`] trait, [`Outcome`], [`SkillError`], [`Context`].
+//! - [`testing`]: run a skill in-process in unit tests, without the runtime.
+
+pub mod abi;
+#[doc(hidden)]
+pub mod export;
+pub mod manifest;
+mod skill;
+pub mod testing;
+
+pub use manifest::ERROR_OUTCOME;
+pub use rand_chacha::ChaCha8Rng;
+pub use skill::{Context, Level, NoResults, Outcome, Skill, SkillError};
+
+/// Re-exported so plugins can use the same random traits as [`ChaCha8Rng`].
+pub use rand;
+
+/// Exports the listed skill types from this plugin.
+///
+/// Generates the one `extern "C"` entry symbol ([`abi::ENTRY_SYMBOL`]) with
+/// the version handshake, the manifest function, and a `run` function that
+/// catches every panic inside the plugin. Call it once per plugin crate.
+#[macro_export]
+macro_rules! export_plugin {
+    ($($skill:ty),+ $(,)?) => {
+        const _: () = {
+            unsafe extern "C" fn __mission_manifest() -> $crate::abi::RBytes {
+                $crate::export::manifest(
+                    env!("CARGO_PKG_NAME"),
+                    env!("CARGO_PKG_VERSION"),
+                    &[$($crate::export::manifest_for::<$skill>),+],
+                )
+            }
+
+            unsafe extern "C" fn __mission_run(
+                skill: u32,
+                args: *const $crate::abi::RunArgs,
+                host: *const $crate::abi::HostApi,
+            ) -> $crate::abi::RBytes {
+                const RUNNERS: &[$crate::export::Runner] = &[$($crate::export::run_skill::<$skill>),+];
+                // SAFETY: pointers come from the host, which guarantees them.
+                unsafe { $crate::export::dispatch(RUNNERS, skill, args, host) }
+            }
+
+            static __MISSION_VTABLE: $crate::abi::PluginVTable = $crate::abi::PluginVTable {
+                size: ::std::mem::size_of::<$crate::abi::PluginVTable>(),
+                manifest: __mission_manifest,
+                run: __mission_run,
+            };
+
+            static __MISSION_HEADER: $crate::abi::PluginHeader = $crate::abi::PluginHeader {
+                abi_version: $crate::abi::ABI_VERSION,
+                sdk_version: $crate::abi::RStr::from_static($crate::abi::SDK_VERSION),
+                rustc_version: $crate::abi::RStr::from_static($crate::abi::RUSTC_VERSION),
+                vtable: &__MISSION_VTABLE,
+            };
+
+            /// The plugin's entry: returns the handshake header.
+            #[unsafe(no_mangle)]
+            pub extern "C" fn mission_plugin_entry() -> *const $crate::abi::PluginHeader {
+                &__MISSION_HEADER
+            }
+        };
+    };
+}

@@ -1,0 +1,181 @@
+//! Run a skill in-process, without the runtime, for a plugin's unit tests.
+//!
+//! ```
+//! use mission_sdk::testing::TestHost;
+//! # use mission_sdk::{Context, NoResults, Outcome, Skill, SkillError};
+//! # pub struct Nop;
+//! # impl Skill for Nop {
+//! #     const NAME: &'static str = "Nop";
+//! #     const OUTCOMES: &'static [&'static str] = &["done"];
+//! #     type Params = serde_json::Value;
+//! #     type Results = NoResults;
+//! #     fn run(_: serde_json::Value, _: &mut Context) -> Result<Outcome<NoResults>, SkillError> {
+//! #         Ok(Outcome::new("done"))
+//! #     }
+//! # }
+//! let host = TestHost::new();
+//! let result = host.run::<Nop>(serde_json::json!({}), 7);
+//! assert_eq!(result.outcome, "done");
+//! ```
+
+use std::ffi::c_void;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+use crate::abi::{HostApi, RBytes, RStr, RunArgs};
+use crate::export::{Runner, dispatch, run_skill};
+use crate::manifest::RunResult;
+use crate::skill::Skill;
+
+/// A minimal in-process host: records feedback and logs, and can be
+/// cancelled from another thread.
+#[derive(Debug, Default)]
+pub struct TestHost {
+    cancel: Arc<(Mutex<bool>, Condvar)>,
+    paused: AtomicBool,
+    deadline: Mutex<Option<Instant>>,
+    feedback: Mutex<Vec<serde_json::Value>>,
+    logs: Mutex<Vec<(u32, String)>>,
+}
+
+impl TestHost {
+    /// A host that never cancels.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// A handle that asks the running skill to halt when called.
+    pub fn canceller(&self) -> impl Fn() + Send + Sync + 'static {
+        let c = Arc::clone(&self.cancel);
+        move || {
+            *c.0.lock().unwrap_or_else(|e| e.into_inner()) = true;
+            c.1.notify_all();
+        }
+    }
+
+    /// Gives the next runs a deadline `after` from now.
+    pub fn set_deadline(&self, after: Duration) {
+        *self.deadline.lock().unwrap_or_else(|e| e.into_inner()) = Some(Instant::now() + after);
+    }
+
+    /// Sets whether the mission appears paused.
+    pub fn set_paused(&self, paused: bool) {
+        self.paused.store(paused, Ordering::SeqCst);
+    }
+
+    /// Feedback values reported so far.
+    pub fn feedback(&self) -> Vec<serde_json::Value> {
+        self.feedback.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// Log lines reported so far, with their level.
+    pub fn logs(&self) -> Vec<(u32, String)> {
+        self.logs.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    fn is_cancelled(&self) -> bool {
+        let expired = self
+            .deadline
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .is_some_and(|d| Instant::now() >= d);
+        expired || *self.cancel.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Runs `S` with `params` (a JSON object) through the same guarded
+    /// path a plugin uses, panics included.
+    pub fn run<S: Skill>(&self, params: serde_json::Value, seed: u64) -> RunResult {
+        let params = serde_json::to_vec(&params).unwrap_or_default();
+        let state = b"test";
+        let args = RunArgs {
+            size: std::mem::size_of::<RunArgs>(),
+            seed,
+            attempt: 0,
+            state: RStr::new(state),
+            params: RStr::new(&params),
+        };
+        let api = HostApi {
+            size: std::mem::size_of::<HostApi>(),
+            ctx: self as *const Self as *mut c_void,
+            cancelled: t_cancelled,
+            wait: t_wait,
+            time_left: t_time_left,
+            paused: t_paused,
+            feedback: t_feedback,
+            log: t_log,
+            call: t_call,
+        };
+        let runners: [Runner; 1] = [run_skill::<S>];
+        // SAFETY: args and api live until dispatch returns.
+        let bytes = unsafe { dispatch(&runners, 0, &args, &api) };
+        // SAFETY: built by RBytes::from_vec in dispatch.
+        let bytes = unsafe { bytes.into_vec() };
+        serde_json::from_slice(&bytes).unwrap_or_else(|e| RunResult::error(e.to_string()))
+    }
+}
+
+fn host<'a>(ctx: *mut c_void) -> &'a TestHost {
+    // SAFETY: ctx is the &TestHost passed in run(), alive during the run.
+    unsafe { &*(ctx as *const TestHost) }
+}
+
+unsafe extern "C" fn t_cancelled(ctx: *mut c_void) -> bool {
+    host(ctx).is_cancelled()
+}
+
+unsafe extern "C" fn t_wait(ctx: *mut c_void, seconds: f64) -> bool {
+    let h = host(ctx);
+    let end = Instant::now() + Duration::from_secs_f64(seconds.clamp(0.0, 1e9));
+    let mut g = h.cancel.0.lock().unwrap_or_else(|e| e.into_inner());
+    loop {
+        if *g || h.is_cancelled_unlocked() {
+            return true;
+        }
+        let now = Instant::now();
+        if now >= end {
+            return false;
+        }
+        let step = (end - now).min(Duration::from_millis(10));
+        g = h.cancel.1.wait_timeout(g, step).unwrap_or_else(|e| e.into_inner()).0;
+    }
+}
+
+impl TestHost {
+    fn is_cancelled_unlocked(&self) -> bool {
+        self.deadline
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .is_some_and(|d| Instant::now() >= d)
+    }
+}
+
+unsafe extern "C" fn t_time_left(ctx: *mut c_void) -> f64 {
+    match *host(ctx).deadline.lock().unwrap_or_else(|e| e.into_inner()) {
+        Some(d) => d.saturating_duration_since(Instant::now()).as_secs_f64(),
+        None => f64::INFINITY,
+    }
+}
+
+unsafe extern "C" fn t_paused(ctx: *mut c_void) -> bool {
+    host(ctx).paused.load(Ordering::SeqCst)
+}
+
+unsafe extern "C" fn t_feedback(ctx: *mut c_void, json: RStr) {
+    // SAFETY: the plugin keeps json alive during the call.
+    let v = serde_json::from_slice(unsafe { json.as_bytes() }).unwrap_or(serde_json::Value::Null);
+    host(ctx).feedback.lock().unwrap_or_else(|e| e.into_inner()).push(v);
+}
+
+unsafe extern "C" fn t_log(ctx: *mut c_void, level: u32, message: RStr) {
+    // SAFETY: the plugin keeps message alive during the call.
+    let m = unsafe { message.to_string_lossy() };
+    host(ctx).logs.lock().unwrap_or_else(|e| e.into_inner()).push((level, m));
+}
+
+unsafe extern "C" fn t_call(_ctx: *mut c_void, service: RStr, _request: RStr) -> RBytes {
+    // SAFETY: the plugin keeps service alive during the call.
+    let s = unsafe { service.to_string_lossy() };
+    let reply = serde_json::json!({"error": format!("the test host offers no service `{s}`")});
+    RBytes::from_vec(serde_json::to_vec(&reply).unwrap_or_default())
+}
