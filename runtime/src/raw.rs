@@ -1,0 +1,346 @@
+//! The mission file as written: serde types read by serde-saphyr, with the
+//! source location of every node a diagnostic may point at.
+
+use std::fmt;
+use std::marker::PhantomData;
+
+use serde::Deserialize;
+use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
+use serde_saphyr::Spanned;
+
+use crate::diag::Pos;
+
+/// Location of a spanned node.
+pub fn pos<T>(s: &Spanned<T>) -> Pos {
+    Pos::from_location(&s.referenced)
+}
+
+/// A mapping that keeps its keys' locations and its order.
+#[derive(Debug, Clone)]
+pub struct SpannedMap<V>(pub Vec<(Spanned<String>, V)>);
+
+impl<V> Default for SpannedMap<V> {
+    fn default() -> Self {
+        Self(Vec::new())
+    }
+}
+
+impl<V> SpannedMap<V> {
+    /// Looks a key up.
+    pub fn get(&self, key: &str) -> Option<&V> {
+        self.0.iter().find(|(k, _)| k.value == key).map(|(_, v)| v)
+    }
+
+    /// The keys in file order.
+    pub fn keys(&self) -> impl Iterator<Item = &str> {
+        self.0.iter().map(|(k, _)| k.value.as_str())
+    }
+}
+
+impl<'de, V: Deserialize<'de>> Deserialize<'de> for SpannedMap<V> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V2<V>(PhantomData<V>);
+        impl<'de, V: Deserialize<'de>> Visitor<'de> for V2<V> {
+            type Value = SpannedMap<V>;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a mapping")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+                let mut out = Vec::new();
+                while let Some(k) = map.next_key::<Spanned<String>>()? {
+                    let v = map.next_value::<V>()?;
+                    out.push((k, v));
+                }
+                Ok(SpannedMap(out))
+            }
+            fn visit_unit<E: de::Error>(self) -> Result<Self::Value, E> {
+                Ok(SpannedMap(Vec::new()))
+            }
+        }
+        d.deserialize_map(V2(PhantomData))
+    }
+}
+
+/// A YAML value that keeps the location of every node, so a mistyped
+/// parameter deep inside a structure is reported where it is.
+#[derive(Debug, Clone)]
+pub enum SValue {
+    /// `null`, `~` or nothing.
+    Null,
+    /// `true` / `false`.
+    Bool(bool),
+    /// An integer that fits i64 (or u64 above i64::MAX, kept as f64-safe i128).
+    Int(i128),
+    /// A floating-point number.
+    Float(f64),
+    /// A string.
+    Str(String),
+    /// A sequence.
+    Seq(Vec<Spanned<SValue>>),
+    /// A mapping with string keys.
+    Map(SpannedMap<Spanned<SValue>>),
+}
+
+impl SValue {
+    /// The JSON value of this node.
+    pub fn to_json(&self) -> serde_json::Value {
+        use serde_json::Value;
+        match self {
+            SValue::Null => Value::Null,
+            SValue::Bool(b) => Value::Bool(*b),
+            SValue::Int(i) => i64::try_from(*i)
+                .map(Value::from)
+                .or_else(|_| u64::try_from(*i).map(Value::from))
+                .unwrap_or(Value::Null),
+            SValue::Float(f) => serde_json::Number::from_f64(*f).map_or(Value::Null, Value::Number),
+            SValue::Str(s) => Value::String(s.clone()),
+            SValue::Seq(v) => Value::Array(v.iter().map(|x| x.value.to_json()).collect()),
+            SValue::Map(m) => Value::Object(m.0.iter().map(|(k, v)| (k.value.clone(), v.value.to_json())).collect()),
+        }
+    }
+
+    /// A short name of the node's kind, for messages.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            SValue::Null => "null",
+            SValue::Bool(_) => "a boolean",
+            SValue::Int(_) => "an integer",
+            SValue::Float(_) => "a number",
+            SValue::Str(_) => "a string",
+            SValue::Seq(_) => "a list",
+            SValue::Map(_) => "a mapping",
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for SValue {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Vis;
+        impl<'de> Visitor<'de> for Vis {
+            type Value = SValue;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a YAML value")
+            }
+            fn visit_unit<E: de::Error>(self) -> Result<SValue, E> {
+                Ok(SValue::Null)
+            }
+            fn visit_none<E: de::Error>(self) -> Result<SValue, E> {
+                Ok(SValue::Null)
+            }
+            fn visit_some<D: Deserializer<'de>>(self, d: D) -> Result<SValue, D::Error> {
+                SValue::deserialize(d)
+            }
+            fn visit_bool<E: de::Error>(self, v: bool) -> Result<SValue, E> {
+                Ok(SValue::Bool(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<SValue, E> {
+                Ok(SValue::Int(v.into()))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<SValue, E> {
+                Ok(SValue::Int(v.into()))
+            }
+            fn visit_i128<E: de::Error>(self, v: i128) -> Result<SValue, E> {
+                Ok(SValue::Int(v))
+            }
+            fn visit_u128<E: de::Error>(self, v: u128) -> Result<SValue, E> {
+                i128::try_from(v).map(SValue::Int).map_err(|_| E::custom("integer too large"))
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<SValue, E> {
+                Ok(SValue::Float(v))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<SValue, E> {
+                Ok(SValue::Str(v.to_owned()))
+            }
+            fn visit_string<E: de::Error>(self, v: String) -> Result<SValue, E> {
+                Ok(SValue::Str(v))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<SValue, A::Error> {
+                let mut out = Vec::new();
+                while let Some(x) = seq.next_element::<Spanned<SValue>>()? {
+                    out.push(x);
+                }
+                Ok(SValue::Seq(out))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<SValue, A::Error> {
+                let mut out = Vec::new();
+                while let Some(k) = map.next_key::<Spanned<String>>()? {
+                    out.push((k, map.next_value::<Spanned<SValue>>()?));
+                }
+                Ok(SValue::Map(SpannedMap(out)))
+            }
+        }
+        d.deserialize_any(Vis)
+    }
+}
+
+/// The whole file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMission {
+    /// Format version; this runtime reads 1.
+    pub version: Spanned<i64>,
+    /// Mission name (used in run ids and paths).
+    pub name: Spanned<String>,
+    /// Free text.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Free-form; a place to put YAML anchors for reuse. Never read.
+    #[serde(default)]
+    pub templates: Option<IgnoredAny>,
+    /// Initial blackboard values.
+    #[serde(default)]
+    pub blackboard: SpannedMap<Spanned<SValue>>,
+    /// Which of the mission's outcomes count as success (exit 0).
+    pub success: Spanned<Vec<Spanned<String>>>,
+    /// Outcomes of the mission.
+    pub outcomes: Spanned<Vec<Spanned<String>>>,
+    /// First state.
+    pub initial: Spanned<String>,
+    /// The states.
+    pub states: Spanned<SpannedMap<Spanned<RawState>>>,
+}
+
+/// A nested machine: its own initial state, states and outcomes.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMachine {
+    /// Outcomes of this machine (targets its states' transitions may name).
+    pub outcomes: Spanned<Vec<Spanned<String>>>,
+    /// First state.
+    pub initial: Spanned<String>,
+    /// The states.
+    pub states: Spanned<SpannedMap<Spanned<RawState>>>,
+}
+
+/// A concurrent state: branches run together.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawConcurrent {
+    /// `first` (the first branch to end decides, the others are halted) or
+    /// `all` (wait for every branch, then `outcome_map` decides).
+    pub mode: Spanned<String>,
+    /// The branches, each a skill or a machine (no transitions).
+    pub branches: Spanned<SpannedMap<Spanned<RawState>>>,
+    /// `all` mode: outcome -> the branch outcomes that produce it; the first
+    /// entry whose every condition holds wins.
+    #[serde(default)]
+    pub outcome_map: Option<Spanned<SpannedMap<Spanned<SpannedMap<Spanned<String>>>>>>,
+    /// `all` mode: the outcome when no `outcome_map` entry holds.
+    #[serde(default)]
+    pub otherwise: Option<Spanned<String>>,
+}
+
+/// `retry: 3` or `retry: {attempts: 3, on: [error, timeout]}`.
+#[derive(Debug)]
+pub struct RawRetry {
+    /// Extra attempts after the first.
+    pub attempts: Spanned<i64>,
+    /// Outcomes that trigger a retry (default: `error`, `timeout`).
+    pub on: Option<Spanned<Vec<Spanned<String>>>>,
+}
+
+impl<'de> Deserialize<'de> for RawRetry {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v: Spanned<SValue> = Spanned::deserialize(d)?;
+        match &v.value {
+            SValue::Int(n) => Ok(RawRetry {
+                attempts: Spanned {
+                    value: i64::try_from(*n).unwrap_or(i64::MAX),
+                    referenced: v.referenced,
+                    defined: v.defined,
+                },
+                on: None,
+            }),
+            SValue::Map(m) => {
+                let mut attempts = None;
+                let mut on = None;
+                for (k, val) in &m.0 {
+                    match k.value.as_str() {
+                        "attempts" => match val.value {
+                            SValue::Int(n) => {
+                                attempts = Some(Spanned {
+                                    value: i64::try_from(n).unwrap_or(i64::MAX),
+                                    referenced: val.referenced,
+                                    defined: val.defined,
+                                })
+                            }
+                            _ => return Err(de::Error::custom(at(val, "`attempts` must be a whole number"))),
+                        },
+                        "on" => match &val.value {
+                            SValue::Seq(items) => {
+                                let mut names = Vec::new();
+                                for it in items {
+                                    match &it.value {
+                                        SValue::Str(s) => names.push(Spanned {
+                                            value: s.clone(),
+                                            referenced: it.referenced,
+                                            defined: it.defined,
+                                        }),
+                                        _ => return Err(de::Error::custom(at(it, "retry `on` lists outcome names"))),
+                                    }
+                                }
+                                on = Some(Spanned {
+                                    value: names,
+                                    referenced: val.referenced,
+                                    defined: val.defined,
+                                });
+                            }
+                            _ => return Err(de::Error::custom(at(val, "retry `on` must be a list of outcomes"))),
+                        },
+                        other => {
+                            return Err(de::Error::custom(at(
+                                k,
+                                &format!("unknown field `{other}` in retry, expected `attempts` or `on`"),
+                            )));
+                        }
+                    }
+                }
+                let attempts = attempts.ok_or_else(|| de::Error::custom(at(&v, "retry needs `attempts`")))?;
+                Ok(RawRetry { attempts, on })
+            }
+            _ => Err(de::Error::custom(at(
+                &v,
+                "retry must be a number of attempts or {attempts: N, on: [outcomes]}",
+            ))),
+        }
+    }
+}
+
+/// A message for a custom serde error; serde-saphyr attaches the location
+/// of the node being read.
+fn at<T>(_node: &Spanned<T>, msg: &str) -> String {
+    msg.to_owned()
+}
+
+/// One state (or one branch of a concurrent state).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawState {
+    /// Free text shown in graphs and `mission skills`.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// The skill this state runs.
+    #[serde(default)]
+    pub skill: Option<Spanned<String>>,
+    /// The skill's parameters; `$name` reads blackboard entry `name`.
+    #[serde(default)]
+    pub params: Option<Spanned<SpannedMap<Spanned<SValue>>>>,
+    /// Skill result -> blackboard entry to write it to.
+    #[serde(default)]
+    pub results: Option<Spanned<SpannedMap<Spanned<String>>>>,
+    /// A nested machine this state runs.
+    #[serde(default)]
+    pub machine: Option<Spanned<RawMachine>>,
+    /// Branches this state runs together.
+    #[serde(default)]
+    pub concurrent: Option<Spanned<RawConcurrent>>,
+    /// Outcome -> next state (or an outcome of the enclosing machine).
+    #[serde(default)]
+    pub transitions: Option<Spanned<SpannedMap<Spanned<String>>>>,
+    /// Seconds before the state is halted and ends with `timeout`.
+    #[serde(default)]
+    pub timeout: Option<Spanned<f64>>,
+    /// How often to try again.
+    #[serde(default)]
+    pub retry: Option<Spanned<RawRetry>>,
+}
