@@ -1,5 +1,27 @@
-//! The mission runtime.
+//! # mission-runtime
+//!
+//! Runs missions written as YAML hierarchical state machines whose leaf
+//! states run skills from plugins loaded at run time.
+//!
+//! ## Layout
+//!
+//! - [`raw`]: the mission file as written (serde types with locations).
+//! - [`mission`]: loading and checking a file into a [`mission::Mission`].
+//! - [`schema`]: checking parameter values against skill schemas.
+//! - [`diag`]: diagnostics rendered as `FILE:LINE:COL: error: ...`.
+//! - [`plugin`]: finding, handshaking and calling plugins.
+//! - [`executor`]: the hierarchical executor and its control handle.
+//! - [`events`]: events, the numbering bus, journal and trace sinks.
+//! - [`graph`]: Graphviz output; [`format_schema`]: JSON Schema output.
+//! - [`cli`]: the `mission` command.
+
+pub mod cli;
 pub mod diag;
+pub mod events;
+pub mod executor;
+pub mod format_schema;
+pub mod graph;
 pub mod mission;
+pub mod plugin;
 pub mod raw;
 pub mod schema;

@@ -1,1 +1,4 @@
-fn main() {}
+//! `mission`: see `mission --help`.
+fn main() -> std::process::ExitCode {
+    mission_runtime::cli::main()
+}

@@ -1,0 +1,401 @@
+//! The `mission` command line.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use serde_json::Value;
+
+use crate::events::{Bus, Journal, Sink, Trace, format_event, read_journal};
+use crate::executor::{Executor, RunOptions};
+use crate::mission::{Body, Machine, load_file};
+use crate::plugin::{Registry, Search};
+
+/// Exit status: the mission ended in a success outcome / the files are valid.
+pub const EXIT_OK: u8 = 0;
+/// Exit status: the mission ended in a failure outcome.
+pub const EXIT_FAILURE: u8 = 1;
+/// Exit status: invalid input (mission file, journal, arguments).
+pub const EXIT_INVALID: u8 = 2;
+/// Exit status: interrupted by Ctrl-C.
+pub const EXIT_INTERRUPTED: u8 = 130;
+
+/// Runs missions written as YAML hierarchical state machines, with skills
+/// loaded from plugins at run time.
+#[derive(Debug, Parser)]
+#[command(name = "mission", version, about, long_about = None)]
+pub struct Cli {
+    /// Extra plugin directory or file (repeatable). Also read:
+    /// MISSION_PLUGIN_PATH, and this workspace's build output.
+    #[arg(long = "plugins", value_name = "PATH", global = true)]
+    pub plugins: Vec<PathBuf>,
+    /// Do not look for plugins in the runtime's own build directory.
+    #[arg(long, global = true)]
+    pub no_workspace_plugins: bool,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Check mission files against the loaded skills; exit 2 if any is invalid.
+    Validate {
+        /// Mission files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// Run a mission, printing a live trace and writing a journal.
+    Run {
+        /// Mission file.
+        file: PathBuf,
+        /// Journal path (default: runs/RUN-ID.jsonl).
+        #[arg(long, value_name = "PATH")]
+        journal: Option<PathBuf>,
+        /// Seed for every skill's random generator.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Override an initial blackboard value (value is YAML), repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Also print skill log lines and blackboard writes.
+        #[arg(short, long)]
+        verbose: bool,
+        /// Print only the final line.
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// Print the machine as Graphviz DOT (pipe into `dot -Tsvg`).
+    Graph {
+        /// Mission file.
+        file: PathBuf,
+    },
+    /// List the loaded skills: parameters, outcomes, results, file.
+    Skills {
+        /// Print the manifests as JSON instead.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print a JSON Schema of the mission format with the loaded skills
+    /// (for yaml-language-server).
+    Schema,
+    /// Print the timeline of a run from its journal.
+    Replay {
+        /// Journal file (JSON Lines).
+        journal: PathBuf,
+        /// Also print skill log lines and blackboard writes.
+        #[arg(short, long)]
+        verbose: bool,
+    },
+}
+
+/// Entry point of the binary.
+pub fn main() -> ExitCode {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { EXIT_INVALID } else { EXIT_OK });
+        }
+    };
+    ExitCode::from(run_cli(cli))
+}
+
+fn load_registry(cli: &Cli) -> Registry {
+    if !cli.no_workspace_plugins {
+        build_workspace_plugins();
+    }
+    let mut search = Search::standard(&cli.plugins);
+    search.workspace = !cli.no_workspace_plugins;
+    let reg = Registry::load(&search);
+    for p in &reg.problems {
+        eprintln!("mission: warning: {p}");
+    }
+    reg
+}
+
+/// Runs a parsed command line; returns the exit status.
+pub fn run_cli(cli: Cli) -> u8 {
+    match &cli.command {
+        Command::Validate { files } => {
+            let reg = load_registry(&cli);
+            let mut status = EXIT_OK;
+            for f in files {
+                match load_file(f, Some(&reg)) {
+                    Ok(l) => {
+                        eprint!("{}", l.warnings);
+                        println!("{}: ok ({} states)", f.display(), count_states(&l.mission.root));
+                    }
+                    Err(report) => {
+                        eprint!("{report}");
+                        eprintln!("{}: {} error(s)", f.display(), report.error_count());
+                        status = EXIT_INVALID;
+                    }
+                }
+            }
+            status
+        }
+        Command::Run {
+            file,
+            journal,
+            seed,
+            set,
+            verbose,
+            quiet,
+        } => {
+            let reg = load_registry(&cli);
+            run_mission(&reg, file, journal.as_deref(), *seed, set, *verbose, *quiet)
+        }
+        Command::Graph { file } => match load_file(file, None) {
+            Ok(l) => {
+                print!("{}", crate::graph::dot(&l.mission));
+                EXIT_OK
+            }
+            Err(report) => {
+                eprint!("{report}");
+                EXIT_INVALID
+            }
+        },
+        Command::Skills { json } => {
+            let reg = load_registry(&cli);
+            if *json {
+                let all: Vec<&mission_sdk::manifest::SkillManifest> = reg.skills.values().map(|s| &s.manifest).collect();
+                println!("{}", serde_json::to_string_pretty(&all).unwrap_or_default());
+            } else {
+                print_skills(&reg);
+            }
+            EXIT_OK
+        }
+        Command::Schema => {
+            let reg = load_registry(&cli);
+            let s = crate::format_schema::mission_schema(&reg);
+            println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());
+            EXIT_OK
+        }
+        Command::Replay { journal, verbose } => match read_journal(journal) {
+            Ok(events) => {
+                let mut out = std::io::stdout().lock();
+                for e in &events {
+                    if let Some(line) = format_event(e, *verbose) {
+                        let _ = writeln!(out, "{line}");
+                    }
+                }
+                let gaps = events.windows(2).filter(|w| w[1].seq != w[0].seq + 1).count();
+                let finished = events.iter().rev().find(|e| e.event == crate::events::Kind::MissionFinished);
+                let _ = writeln!(
+                    out,
+                    "{} events, {} gap(s){}",
+                    events.len(),
+                    gaps,
+                    if finished.is_some() { "" } else { ", no mission_finished (the run was killed?)" }
+                );
+                EXIT_OK
+            }
+            Err(e) => {
+                eprintln!("{e}");
+                EXIT_INVALID
+            }
+        },
+    }
+}
+
+fn count_states(m: &Machine) -> usize {
+    m.states
+        .iter()
+        .map(|s| {
+            1 + match &s.body {
+                Body::Machine(mm) => count_states(mm),
+                Body::Concurrent(c) => c.branches.len(),
+                Body::Skill(_) => 0,
+            }
+        })
+        .sum()
+}
+
+fn print_skills(reg: &Registry) {
+    if reg.skills.is_empty() {
+        println!("no skills loaded (build the plugins, or pass --plugins DIR)");
+        return;
+    }
+    for (name, s) in &reg.skills {
+        let m = &s.manifest;
+        println!("{name}  -  {}", m.description);
+        println!("  from:     {}", reg.file_of(name).map(|p| p.display().to_string()).unwrap_or_default());
+        let mut outs = m.outcomes.clone();
+        outs.push("error".into());
+        println!("  outcomes: {}", outs.join(", "));
+        let c = crate::schema::Checker::new(&m.params);
+        let req = c.required(&m.params);
+        let props = c.properties(&m.params);
+        if props.is_empty() {
+            println!(
+                "  params:   {}",
+                if c.open(&m.params) { "any keys" } else { "none" }
+            );
+        } else {
+            println!("  params:");
+            for (p, ps) in &props {
+                let default = c
+                    .resolve(ps)
+                    .get("default")
+                    .map(|d| format!(", default {d}"))
+                    .unwrap_or_default();
+                let required = if req.contains(p) { ", required" } else { "" };
+                let doc = c
+                    .resolve(ps)
+                    .get("description")
+                    .and_then(Value::as_str)
+                    .map(|d| format!("  -  {d}"))
+                    .unwrap_or_default();
+                println!("    {p}: {}{required}{default}{doc}", c.describe(ps));
+            }
+        }
+        let rc = crate::schema::Checker::new(&m.results);
+        let rprops = rc.properties(&m.results);
+        if !rprops.is_empty() {
+            let r: Vec<String> = rprops.iter().map(|(k, v)| format!("{k} ({})", rc.describe(v))).collect();
+            println!("  results:  {}", r.join(", "));
+        } else if rc.open(&m.results) {
+            println!("  results:  any keys");
+        }
+    }
+}
+
+fn parse_set(s: &str) -> Result<(String, Value), String> {
+    let (k, v) = s
+        .split_once('=')
+        .ok_or_else(|| format!("--set {s}: expected KEY=VALUE"))?;
+    if !crate::mission::valid_name(k) {
+        return Err(format!("--set {s}: `{k}` is not a valid blackboard key"));
+    }
+    let value = serde_saphyr::from_str::<Value>(v).unwrap_or_else(|_| Value::String(v.to_owned()));
+    Ok((k.to_owned(), value))
+}
+
+/// A new run id: mission name, UTC time, and a few random hex digits.
+pub fn new_run_id(mission: &str) -> String {
+    let now = std::time::SystemTime::now();
+    let stamp: String = humantime::format_rfc3339_seconds(now)
+        .to_string()
+        .chars()
+        .filter(char::is_ascii_digit)
+        .collect();
+    let nanos = now.duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+    let salt = (nanos ^ std::process::id().rotate_left(16)) & 0xffff;
+    format!("{mission}-{}-{}-{salt:04x}", &stamp[..8.min(stamp.len())], &stamp[8.min(stamp.len())..])
+}
+
+fn run_mission(reg: &Registry, file: &Path, journal: Option<&Path>, seed: u64, set: &[String], verbose: bool, quiet: bool) -> u8 {
+    let loaded = match load_file(file, Some(reg)) {
+        Ok(l) => l,
+        Err(report) => {
+            eprint!("{report}");
+            eprintln!("{}: {} error(s); nothing was run", file.display(), report.error_count());
+            return EXIT_INVALID;
+        }
+    };
+    eprint!("{}", loaded.warnings);
+    let mut overrides = Vec::new();
+    for s in set {
+        match parse_set(s) {
+            Ok(kv) => overrides.push(kv),
+            Err(e) => {
+                eprintln!("mission: error: {e}");
+                return EXIT_INVALID;
+            }
+        }
+    }
+    let mission = loaded.mission;
+    let run_id = new_run_id(&mission.name);
+    let journal_path = journal.map_or_else(|| PathBuf::from("runs").join(format!("{run_id}.jsonl")), Path::to_path_buf);
+    let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
+    match Journal::create(&journal_path) {
+        Ok(j) => sinks.push(Box::new(j)),
+        Err(e) => {
+            eprintln!("mission: error: cannot create journal {}: {e}", journal_path.display());
+            return EXIT_INVALID;
+        }
+    }
+    if !quiet {
+        sinks.push(Box::new(Trace::new(std::io::stdout(), verbose)));
+    }
+    let exec = Executor::new(
+        &mission,
+        reg,
+        Bus::new(sinks),
+        RunOptions {
+            seed,
+            run_id: run_id.clone(),
+            overrides,
+        },
+    );
+    let handle = exec.handle();
+    let presses = std::sync::atomic::AtomicU32::new(0);
+    let installed = ctrlc::set_handler(move || {
+        if presses.fetch_add(1, std::sync::atomic::Ordering::SeqCst) == 0 {
+            eprintln!("\nmission: interrupted: halting running skills (Ctrl-C again to quit at once)");
+            handle.interrupt();
+        } else {
+            eprintln!("mission: quitting without waiting for skills to halt");
+            std::process::exit(i32::from(EXIT_INTERRUPTED));
+        }
+    });
+    if let Err(e) = installed {
+        tracing::warn!("cannot install the Ctrl-C handler: {e}");
+    }
+    let summary = exec.run();
+    println!(
+        "{}: {} ({}); journal {}",
+        mission.name,
+        summary.outcome,
+        if summary.success { "success" } else { "failure" },
+        journal_path.display()
+    );
+    match (summary.stopped, summary.success) {
+        (Some(crate::executor::Stop::Interrupted), _) => EXIT_INTERRUPTED,
+        (_, true) => EXIT_OK,
+        _ => EXIT_FAILURE,
+    }
+}
+
+/// When run through `cargo run` inside this workspace, build the
+/// workspace's plugin libraries first: `cargo run` builds only the binary's
+/// own package, and plugins are loaded at run time, not linked in. Skipped
+/// when `MISSION_NO_BUILD` is set or when not run by cargo.
+fn build_workspace_plugins() {
+    let Some(cargo) = std::env::var_os("CARGO") else { return };
+    if std::env::var_os("MISSION_NO_BUILD").is_some() {
+        return;
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf);
+    let (Some(root), Ok(exe)) = (root, std::env::current_exe()) else {
+        return;
+    };
+    let Some(profile_dir) = exe.parent() else { return };
+    let in_workspace = profile_dir
+        .parent()
+        .is_some_and(|target| target.starts_with(&root) || std::env::var_os("CARGO_TARGET_DIR").is_some());
+    if !in_workspace || !root.join("Cargo.toml").is_file() {
+        return;
+    }
+    let profile = match profile_dir.file_name().and_then(|n| n.to_str()) {
+        Some("debug") => "dev".to_owned(),
+        Some(p) => p.to_owned(),
+        None => return,
+    };
+    eprintln!("mission: building this workspace's plugins (cargo build --workspace --lib --profile {profile})");
+    let status = std::process::Command::new(cargo)
+        .args(["build", "--workspace", "--lib", "--profile", &profile])
+        .current_dir(&root)
+        .stdout(std::process::Stdio::null())
+        .status();
+    match status {
+        Ok(s) if s.success() => {}
+        Ok(s) => eprintln!("mission: warning: building the plugins failed ({s}); using what is already built"),
+        Err(e) => eprintln!("mission: warning: cannot run cargo to build the plugins: {e}"),
+    }
+}

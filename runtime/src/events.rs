@@ -1,0 +1,393 @@
+//! Run events, the bus that numbers them, and the sinks that receive them:
+//! the JSON Lines journal and the live terminal trace.
+
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::Path;
+use std::sync::Mutex;
+use std::time::{Duration, Instant, SystemTime};
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+/// What happened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    /// The run began (carries mission, file, seed, run id).
+    MissionStarted,
+    /// A state was entered (skill, attempt).
+    StateEntered,
+    /// A state ended (outcome, next, message); `halted` when it was stopped.
+    StateExited,
+    /// A skill reported progress (data).
+    SkillFeedback,
+    /// A skill logged a line (level, message).
+    SkillLog,
+    /// A blackboard entry was written (key, value).
+    BlackboardSet,
+    /// The executor was paused.
+    Paused,
+    /// The executor was resumed.
+    Resumed,
+    /// A control command was received (message, from).
+    Command,
+    /// The run ended (outcome, success).
+    MissionFinished,
+}
+
+/// One journal line. Fields that do not apply are omitted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// Gapless number, from 0.
+    pub seq: u64,
+    /// Wall-clock time, RFC 3339.
+    #[serde(with = "rfc3339")]
+    pub time: SystemTime,
+    /// Seconds since the run began.
+    pub elapsed: f64,
+    /// What happened.
+    pub event: Kind,
+    /// Full state path.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub state: Option<String>,
+    /// Skill name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skill: Option<String>,
+    /// Outcome.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outcome: Option<String>,
+    /// Where the transition leads (state path or `outcome:NAME`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub next: Option<String>,
+    /// Explanation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+    /// Attempt number (0 first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attempt: Option<u32>,
+    /// True when the state was halted rather than ending by itself.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub halted: Option<bool>,
+    /// Blackboard key.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub key: Option<String>,
+    /// Blackboard value, or other payload.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value: Option<Value>,
+    /// Feedback data.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub data: Option<Value>,
+    /// Log level.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub level: Option<String>,
+    /// Run id.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<String>,
+    /// Mission name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mission: Option<String>,
+    /// Mission file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    /// Run seed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// Whether the final outcome is a success.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub success: Option<bool>,
+    /// Who sent a command.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from: Option<String>,
+}
+
+impl Event {
+    /// An event of `kind` with no fields set; the bus fills seq and time.
+    pub fn new(kind: Kind) -> Self {
+        Self {
+            seq: 0,
+            time: SystemTime::UNIX_EPOCH,
+            elapsed: 0.0,
+            event: kind,
+            state: None,
+            skill: None,
+            outcome: None,
+            next: None,
+            message: None,
+            attempt: None,
+            halted: None,
+            key: None,
+            value: None,
+            data: None,
+            level: None,
+            run: None,
+            mission: None,
+            file: None,
+            seed: None,
+            success: None,
+            from: None,
+        }
+    }
+
+    /// Sets the state path.
+    #[must_use]
+    pub fn state(mut self, s: &str) -> Self {
+        self.state = Some(s.to_owned());
+        self
+    }
+}
+
+mod rfc3339 {
+    use std::time::SystemTime;
+
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(t: &SystemTime, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(&humantime::format_rfc3339_micros(*t))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<SystemTime, D::Error> {
+        let s = String::deserialize(d)?;
+        humantime::parse_rfc3339(&s).map_err(serde::de::Error::custom)
+    }
+}
+
+/// Receives every event, in seq order, while the bus is locked.
+pub trait Sink: Send {
+    /// Handles one event. Must not block for long.
+    fn event(&mut self, e: &Event);
+}
+
+/// Numbers events and hands them to the sinks, one at a time.
+pub struct Bus {
+    inner: Mutex<Inner>,
+    start: Instant,
+    wall: SystemTime,
+}
+
+impl std::fmt::Debug for Bus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bus").field("start", &self.start).finish_non_exhaustive()
+    }
+}
+
+struct Inner {
+    seq: u64,
+    sinks: Vec<Box<dyn Sink>>,
+}
+
+impl Bus {
+    /// A bus with these sinks.
+    pub fn new(sinks: Vec<Box<dyn Sink>>) -> Self {
+        Self {
+            inner: Mutex::new(Inner { seq: 0, sinks }),
+            start: Instant::now(),
+            wall: SystemTime::now(),
+        }
+    }
+
+    /// Adds a sink.
+    pub fn add(&self, sink: Box<dyn Sink>) {
+        self.lock().sinks.push(sink);
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Numbers, stamps and delivers an event; returns its seq. When this
+    /// returns, every sink has handled it (the journal has written it).
+    pub fn emit(&self, mut e: Event) -> u64 {
+        let mut g = self.lock();
+        let elapsed = self.start.elapsed();
+        e.seq = g.seq;
+        e.time = self.wall + elapsed;
+        e.elapsed = round6(elapsed);
+        g.seq += 1;
+        for s in &mut g.sinks {
+            s.event(&e);
+        }
+        e.seq
+    }
+
+    /// The seq the next event will get.
+    pub fn next_seq(&self) -> u64 {
+        self.lock().seq
+    }
+
+    /// Time since the bus was made.
+    pub fn elapsed(&self) -> Duration {
+        self.start.elapsed()
+    }
+}
+
+fn round6(d: Duration) -> f64 {
+    (d.as_secs_f64() * 1e6).round() / 1e6
+}
+
+/// The JSON Lines journal: one event per line, written through to the
+/// operating system after each event, so a killed process loses at most
+/// the line being written.
+#[derive(Debug)]
+pub struct Journal {
+    out: BufWriter<File>,
+    failed: bool,
+}
+
+impl Journal {
+    /// Creates (or truncates) the journal file, creating its directory.
+    pub fn create(path: &Path) -> io::Result<Self> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        Ok(Self {
+            out: BufWriter::new(File::create(path)?),
+            failed: false,
+        })
+    }
+}
+
+impl Sink for Journal {
+    fn event(&mut self, e: &Event) {
+        let r = serde_json::to_writer(&mut self.out, e)
+            .map_err(io::Error::other)
+            .and_then(|()| self.out.write_all(b"\n"))
+            .and_then(|()| self.out.flush());
+        if let Err(err) = r
+            && !self.failed
+        {
+            self.failed = true;
+            tracing::error!("journal write failed: {err}; the run goes on, later events may be missing");
+        }
+    }
+}
+
+/// Collects events in memory (tests, benches, `mission replay`).
+#[derive(Debug, Default, Clone)]
+pub struct Memory(pub std::sync::Arc<Mutex<Vec<Event>>>);
+
+impl Memory {
+    /// A copy of the events so far.
+    pub fn events(&self) -> Vec<Event> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+}
+
+impl Sink for Memory {
+    fn event(&mut self, e: &Event) {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).push(e.clone());
+    }
+}
+
+/// The live, human-readable trace.
+#[derive(Debug)]
+pub struct Trace<W: Write + Send> {
+    out: W,
+    /// Also print feedback and log lines.
+    pub verbose: bool,
+}
+
+impl<W: Write + Send> Trace<W> {
+    /// A trace to `out`.
+    pub fn new(out: W, verbose: bool) -> Self {
+        Self { out, verbose }
+    }
+}
+
+impl<W: Write + Send> Sink for Trace<W> {
+    fn event(&mut self, e: &Event) {
+        if let Some(line) = format_event(e, self.verbose) {
+            let _ = writeln!(self.out, "{line}");
+            let _ = self.out.flush();
+        }
+    }
+}
+
+/// One trace line for an event (`None` for events the trace omits).
+pub fn format_event(e: &Event, verbose: bool) -> Option<String> {
+    let t = format!("[{:>8.3}]", e.elapsed);
+    let state = e.state.as_deref().unwrap_or("");
+    let msg = e.message.as_deref().map(|m| format!("  ({m})")).unwrap_or_default();
+    Some(match e.event {
+        Kind::MissionStarted => format!(
+            "{t} mission {} started (run {}, seed {}, file {})",
+            e.mission.as_deref().unwrap_or("?"),
+            e.run.as_deref().unwrap_or("?"),
+            e.seed.unwrap_or(0),
+            e.file.as_deref().unwrap_or("?")
+        ),
+        Kind::StateEntered => {
+            let skill = e.skill.as_deref().map(|s| format!("  [{s}]")).unwrap_or_default();
+            let attempt = match e.attempt {
+                Some(a) if a > 0 => format!("  (retry {a})"),
+                _ => String::new(),
+            };
+            format!("{t} -> {state}{skill}{attempt}")
+        }
+        Kind::StateExited => {
+            let outcome = e.outcome.as_deref().unwrap_or("?");
+            if e.halted == Some(true) {
+                format!("{t} <- {state}  halted{msg}")
+            } else {
+                let next = e.next.as_deref().map(|n| format!("  => {n}")).unwrap_or_default();
+                format!("{t} <- {state}  {outcome}{next}{msg}")
+            }
+        }
+        Kind::SkillFeedback => {
+            format!("{t}    {state}: {}", e.data.as_ref().map(Value::to_string).unwrap_or_default())
+        }
+        Kind::SkillLog => {
+            if !verbose {
+                return None;
+            }
+            format!(
+                "{t}    {state} {}: {}",
+                e.level.as_deref().unwrap_or("info"),
+                e.message.as_deref().unwrap_or("")
+            )
+        }
+        Kind::BlackboardSet => {
+            if !verbose {
+                return None;
+            }
+            format!(
+                "{t}    blackboard {} = {}",
+                e.key.as_deref().unwrap_or("?"),
+                e.value.as_ref().map(Value::to_string).unwrap_or_default()
+            )
+        }
+        Kind::Paused => format!("{t} paused{msg}"),
+        Kind::Resumed => format!("{t} resumed{msg}"),
+        Kind::Command => format!(
+            "{t} command {} from {}",
+            e.message.as_deref().unwrap_or("?"),
+            e.from.as_deref().unwrap_or("?")
+        ),
+        Kind::MissionFinished => format!(
+            "{t} mission finished: {} ({}){msg}",
+            e.outcome.as_deref().unwrap_or("?"),
+            if e.success == Some(true) { "success" } else { "failure" }
+        ),
+    })
+}
+
+/// Reads a journal back.
+pub fn read_journal(path: &Path) -> Result<Vec<Event>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read journal: {e}", path.display()))?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let e: Event = serde_json::from_str(line).map_err(|err| {
+            format!(
+                "{}:{}:{}: error: not a journal event: {err}",
+                path.display(),
+                i + 1,
+                err.column().max(1)
+            )
+        })?;
+        out.push(e);
+    }
+    Ok(out)
+}

@@ -1,0 +1,694 @@
+//! The hierarchical state machine executor.
+//!
+//! One thread runs the mission; a skill runs on the thread of the state
+//! that started it (the executor thread, or one thread per branch of a
+//! concurrent state), so a skill that returns at once costs no thread
+//! switch. Halting is cooperative and explicit: a state being left has its
+//! cancellation token set, the skill sees it through its context and
+//! returns, and only then is the next state entered. Other threads (Ctrl-C,
+//! remote control) act through an [`ExecutorHandle`].
+
+use std::collections::{BTreeMap, HashMap};
+use std::ffi::c_void;
+use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
+use std::sync::{Arc, Condvar, Mutex, mpsc};
+use std::time::{Duration, Instant};
+
+use mission_sdk::ERROR_OUTCOME;
+use mission_sdk::abi::{HostApi, RBytes, RStr};
+use serde_json::Value;
+
+use crate::events::{Bus, Event, Kind};
+use crate::mission::{Body, Concurrent, Machine, Mission, Mode, SkillCall, State, TIMEOUT_OUTCOME, Target};
+use crate::plugin::{Call, Registry};
+
+/// Outcome of a mission stopped by Ctrl-C.
+pub const INTERRUPTED: &str = "interrupted";
+/// Outcome of a mission stopped by an abort command.
+pub const ABORTED: &str = "aborted";
+
+/// Why the whole run was stopped from outside.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// Ctrl-C.
+    Interrupted,
+    /// An abort command.
+    Aborted,
+}
+
+/// A cancellation token; cancelling one cancels its descendants.
+#[derive(Debug)]
+pub struct Token {
+    parent: Option<Arc<Token>>,
+    cancelled: AtomicBool,
+    deadline: Option<Instant>,
+}
+
+impl Token {
+    fn root() -> Arc<Self> {
+        Arc::new(Self {
+            parent: None,
+            cancelled: AtomicBool::new(false),
+            deadline: None,
+        })
+    }
+
+    fn child(self: &Arc<Self>, deadline: Option<Instant>) -> Arc<Self> {
+        Arc::new(Self {
+            parent: Some(Arc::clone(self)),
+            cancelled: AtomicBool::new(false),
+            deadline,
+        })
+    }
+
+    /// True when this token, an ancestor, or a deadline on the way has fired.
+    pub fn is_cancelled(&self) -> bool {
+        let mut t = Some(self);
+        while let Some(x) = t {
+            if x.cancelled.load(Ordering::Acquire) || x.deadline.is_some_and(|d| Instant::now() >= d) {
+                return true;
+            }
+            t = x.parent.as_deref();
+        }
+        false
+    }
+
+    fn own_deadline_passed(&self) -> bool {
+        self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
+
+    fn nearest_deadline(&self) -> Option<Instant> {
+        let mut best: Option<Instant> = None;
+        let mut t = Some(self);
+        while let Some(x) = t {
+            if let Some(d) = x.deadline {
+                best = Some(best.map_or(d, |b| b.min(d)));
+            }
+            t = x.parent.as_deref();
+        }
+        best
+    }
+}
+
+/// State shared by the executor and its handles.
+#[derive(Debug)]
+struct Shared {
+    bus: Bus,
+    root: Arc<Token>,
+    paused: AtomicBool,
+    stop: AtomicU8,
+    wake: (Mutex<()>, Condvar),
+    active: Mutex<Vec<String>>,
+    blackboard: Mutex<BTreeMap<String, Value>>,
+}
+
+impl Shared {
+    fn notify(&self) {
+        let _g = self.wake.0.lock().unwrap_or_else(|e| e.into_inner());
+        self.wake.1.notify_all();
+    }
+
+    fn cancel(&self, t: &Token) {
+        t.cancelled.store(true, Ordering::Release);
+        self.notify();
+    }
+
+    /// Blocks up to `d` or until `t` is cancelled; true when cancelled.
+    fn wait(&self, t: &Token, d: Duration) -> bool {
+        let end = Instant::now() + d.min(Duration::from_secs(86_400 * 365));
+        let mut g = self.wake.0.lock().unwrap_or_else(|e| e.into_inner());
+        loop {
+            if t.is_cancelled() {
+                return true;
+            }
+            let now = Instant::now();
+            if now >= end {
+                return false;
+            }
+            let until = t.nearest_deadline().map_or(end, |dl| dl.min(end));
+            let step = until.saturating_duration_since(now).max(Duration::from_micros(100));
+            g = self.wake.1.wait_timeout(g, step).unwrap_or_else(|e| e.into_inner()).0;
+        }
+    }
+
+    /// Blocks while paused; false when cancelled meanwhile.
+    fn wait_unpaused(&self, t: &Token) -> bool {
+        if !self.paused.load(Ordering::Acquire) {
+            return true;
+        }
+        let mut g = self.wake.0.lock().unwrap_or_else(|e| e.into_inner());
+        while self.paused.load(Ordering::Acquire) {
+            if t.is_cancelled() {
+                return false;
+            }
+            g = self.wake.1.wait_timeout(g, Duration::from_millis(50)).unwrap_or_else(|e| e.into_inner()).0;
+        }
+        !t.is_cancelled()
+    }
+
+    fn stop_reason(&self) -> Option<Stop> {
+        match self.stop.load(Ordering::Acquire) {
+            1 => Some(Stop::Interrupted),
+            2 => Some(Stop::Aborted),
+            _ => None,
+        }
+    }
+}
+
+/// Controls a running executor from another thread.
+#[derive(Debug, Clone)]
+pub struct ExecutorHandle(Arc<Shared>);
+
+impl ExecutorHandle {
+    fn command(&self, what: &str, from: &str) {
+        let mut e = Event::new(Kind::Command);
+        e.message = Some(what.to_owned());
+        e.from = Some(from.to_owned());
+        self.0.bus.emit(e);
+    }
+
+    /// Holds the executor before it enters its next state; running skills
+    /// see `paused` through their context. `from` names the sender.
+    pub fn pause(&self, from: &str) {
+        self.command("pause", from);
+        if !self.0.paused.swap(true, Ordering::AcqRel) {
+            self.0.bus.emit(Event::new(Kind::Paused));
+        }
+    }
+
+    /// Lets a paused executor go on.
+    pub fn resume(&self, from: &str) {
+        self.command("resume", from);
+        if self.0.paused.swap(false, Ordering::AcqRel) {
+            self.0.bus.emit(Event::new(Kind::Resumed));
+        }
+        self.0.notify();
+    }
+
+    /// Halts every running skill and ends the mission with `aborted`.
+    pub fn abort(&self, from: &str) {
+        self.command("abort", from);
+        let _ = self.0.stop.compare_exchange(0, 2, Ordering::AcqRel, Ordering::Acquire);
+        self.0.cancel(&self.0.root);
+    }
+
+    /// Halts every running skill and ends the mission with `interrupted`
+    /// (what Ctrl-C does).
+    pub fn interrupt(&self) {
+        let _ = self.0.stop.compare_exchange(0, 1, Ordering::AcqRel, Ordering::Acquire);
+        self.0.cancel(&self.0.root);
+    }
+
+    /// True while paused.
+    pub fn is_paused(&self) -> bool {
+        self.0.paused.load(Ordering::Acquire)
+    }
+
+    /// The states active now (innermost paths; several inside a concurrent
+    /// state).
+    pub fn active(&self) -> Vec<String> {
+        self.0.active.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// A copy of the blackboard.
+    pub fn blackboard(&self) -> BTreeMap<String, Value> {
+        self.0.blackboard.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+}
+
+/// How a state ended, seen from its parent.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Exit {
+    /// It ended by itself with this outcome (and message).
+    Outcome(String, Option<String>),
+    /// It was halted from above.
+    Halted,
+}
+
+/// Settings of one run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The run's seed; every skill's generator derives from it.
+    pub seed: u64,
+    /// Run id (journal name, event field).
+    pub run_id: String,
+    /// Blackboard values that replace the mission's initial ones.
+    pub overrides: Vec<(String, Value)>,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// The mission's final outcome (or `interrupted` / `aborted`).
+    pub outcome: String,
+    /// Whether it is one of the mission's success outcomes.
+    pub success: bool,
+    /// Set when the run was stopped from outside.
+    pub stopped: Option<Stop>,
+    /// Number of events emitted.
+    pub events: u64,
+    /// The final blackboard.
+    pub blackboard: BTreeMap<String, Value>,
+}
+
+/// Runs one mission against a registry of skills.
+#[derive(Debug)]
+pub struct Executor<'a> {
+    mission: &'a Mission,
+    registry: &'a Registry,
+    shared: Arc<Shared>,
+    options: RunOptions,
+    constant_params: HashMap<usize, Vec<u8>>,
+}
+
+impl<'a> Executor<'a> {
+    /// Prepares a run; events go to `bus`.
+    pub fn new(mission: &'a Mission, registry: &'a Registry, bus: Bus, options: RunOptions) -> Self {
+        let mut constant_params = HashMap::new();
+        collect_constants(&mission.root, &mut constant_params);
+        let shared = Arc::new(Shared {
+            bus,
+            root: Token::root(),
+            paused: AtomicBool::new(false),
+            stop: AtomicU8::new(0),
+            wake: (Mutex::new(()), Condvar::new()),
+            active: Mutex::new(Vec::new()),
+            blackboard: Mutex::new(BTreeMap::new()),
+        });
+        Self {
+            mission,
+            registry,
+            shared,
+            options,
+            constant_params,
+        }
+    }
+
+    /// A handle for pause/resume/abort/interrupt from other threads.
+    pub fn handle(&self) -> ExecutorHandle {
+        ExecutorHandle(Arc::clone(&self.shared))
+    }
+
+    /// The event bus (to add sinks before running).
+    pub fn bus(&self) -> &Bus {
+        &self.shared.bus
+    }
+
+    /// Runs the mission to its end.
+    pub fn run(&self) -> RunSummary {
+        let m = self.mission;
+        let mut e = Event::new(Kind::MissionStarted);
+        e.mission = Some(m.name.clone());
+        e.file = Some(m.file.display().to_string());
+        e.seed = Some(self.options.seed);
+        e.run = Some(self.options.run_id.clone());
+        self.shared.bus.emit(e);
+        let mut initial: Vec<(String, Value)> = m.blackboard.clone();
+        for (k, v) in &self.options.overrides {
+            match initial.iter_mut().find(|(key, _)| key == k) {
+                Some(slot) => slot.1 = v.clone(),
+                None => initial.push((k.clone(), v.clone())),
+            }
+        }
+        for (k, v) in initial {
+            self.set(&m.name, &k, v);
+        }
+        let exit = self.run_machine(&m.root, &self.shared.root);
+        let (outcome, message) = match exit {
+            Exit::Outcome(o, msg) => (o, msg),
+            Exit::Halted => match self.shared.stop_reason() {
+                Some(Stop::Aborted) => (ABORTED.to_owned(), Some("aborted by command".to_owned())),
+                _ => (INTERRUPTED.to_owned(), Some("interrupted".to_owned())),
+            },
+        };
+        let success = m.success.contains(&outcome) && self.shared.stop_reason().is_none();
+        let mut e = Event::new(Kind::MissionFinished);
+        e.outcome = Some(outcome.clone());
+        e.success = Some(success);
+        e.message = message;
+        e.mission = Some(m.name.clone());
+        let last = self.shared.bus.emit(e);
+        RunSummary {
+            outcome,
+            success,
+            stopped: self.shared.stop_reason(),
+            events: last + 1,
+            blackboard: self.handle().blackboard(),
+        }
+    }
+
+    fn set(&self, state: &str, key: &str, value: Value) {
+        let mut e = Event::new(Kind::BlackboardSet).state(state);
+        e.key = Some(key.to_owned());
+        e.value = Some(value.clone());
+        self.shared
+            .blackboard
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(key.to_owned(), value);
+        self.shared.bus.emit(e);
+    }
+
+    fn run_machine(&self, m: &Machine, token: &Arc<Token>) -> Exit {
+        let mut cur = m.initial;
+        loop {
+            if !self.shared.wait_unpaused(token) || token.is_cancelled() {
+                return Exit::Halted;
+            }
+            let Some(st) = m.states.get(cur) else {
+                return Exit::Outcome(ERROR_OUTCOME.to_owned(), Some(format!("{} has no state {cur}", m.path)));
+            };
+            let next_of = |o: &str| match st.target(o) {
+                Some(Target::State(i)) => Some(m.states[*i].path.clone()),
+                Some(Target::Exit(name)) => Some(format!("outcome:{name}")),
+                None => Some(format!("outcome:{ERROR_OUTCOME} (unhandled `{o}`)")),
+            };
+            match self.run_state(st, token, &next_of) {
+                Exit::Halted => return Exit::Halted,
+                Exit::Outcome(o, msg) => match st.target(&o) {
+                    Some(Target::State(i)) => cur = *i,
+                    Some(Target::Exit(name)) => return Exit::Outcome(name.clone(), msg),
+                    None => {
+                        let why = msg.map(|m| format!(": {m}")).unwrap_or_default();
+                        return Exit::Outcome(
+                            ERROR_OUTCOME.to_owned(),
+                            Some(format!("`{o}` of {} is not handled{why}", st.path)),
+                        );
+                    }
+                },
+            }
+        }
+    }
+
+    fn run_state(&self, st: &State, parent: &Arc<Token>, next_of: &dyn Fn(&str) -> Option<String>) -> Exit {
+        let mut attempt = 0u32;
+        loop {
+            let token = match st.timeout {
+                Some(t) => parent.child(Some(Instant::now() + t)),
+                None => Arc::clone(parent),
+            };
+            let skill = match &st.body {
+                Body::Skill(c) => Some(c.skill.as_str()),
+                _ => None,
+            };
+            let mut e = Event::new(Kind::StateEntered).state(&st.path);
+            e.skill = skill.map(str::to_owned);
+            e.attempt = Some(attempt);
+            self.shared.bus.emit(e);
+            let leaf = skill.is_some();
+            if leaf {
+                self.shared
+                    .active
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push(st.path.clone());
+            }
+            let exit = match &st.body {
+                Body::Skill(c) => self.run_skill(st, c, &token, attempt),
+                Body::Machine(m) => self.run_machine(m, &token),
+                Body::Concurrent(c) => self.run_concurrent(c, &token),
+            };
+            if leaf {
+                let mut a = self.shared.active.lock().unwrap_or_else(|e| e.into_inner());
+                if let Some(i) = a.iter().rposition(|p| *p == st.path) {
+                    a.remove(i);
+                }
+            }
+            let exit = match (exit, st.timeout) {
+                (Exit::Halted, Some(t)) if token.own_deadline_passed() && !parent.is_cancelled() => Exit::Outcome(
+                    TIMEOUT_OUTCOME.to_owned(),
+                    Some(format!("timed out after {} s", t.as_secs_f64())),
+                ),
+                (e, _) => e,
+            };
+            let retry = matches!(&exit, Exit::Outcome(o, _) if st.retry.on.contains(o))
+                && attempt < st.retry.attempts
+                && !parent.is_cancelled();
+            let mut e = Event::new(Kind::StateExited).state(&st.path);
+            e.skill = skill.map(str::to_owned);
+            e.attempt = Some(attempt);
+            match &exit {
+                Exit::Outcome(o, msg) => {
+                    e.outcome = Some(o.clone());
+                    e.message = msg.clone();
+                    e.next = if retry {
+                        Some(format!("{} (retry {} of {})", st.path, attempt + 1, st.retry.attempts))
+                    } else {
+                        next_of(o)
+                    };
+                }
+                Exit::Halted => {
+                    e.halted = Some(true);
+                }
+            }
+            self.shared.bus.emit(e);
+            if retry {
+                attempt += 1;
+                continue;
+            }
+            return exit;
+        }
+    }
+
+    fn run_skill(&self, st: &State, c: &SkillCall, token: &Arc<Token>, attempt: u32) -> Exit {
+        let Some(entry) = self.registry.skills.get(&c.skill) else {
+            return Exit::Outcome(ERROR_OUTCOME.to_owned(), Some(format!("skill `{}` is not loaded", c.skill)));
+        };
+        let resolved;
+        let params: &[u8] = match self.constant_params.get(&(c as *const SkillCall as usize)) {
+            Some(p) => p,
+            None => {
+                let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
+                let v = c.params.resolve(&|k| bb.get(k).cloned());
+                drop(bb);
+                match v {
+                    Ok(v) => {
+                        resolved = serde_json::to_vec(&v).unwrap_or_default();
+                        &resolved
+                    }
+                    Err(k) => {
+                        return Exit::Outcome(
+                            ERROR_OUTCOME.to_owned(),
+                            Some(format!("blackboard entry `{k}` has no value when {} starts", st.path)),
+                        );
+                    }
+                }
+            }
+        };
+        let host = SkillHost {
+            shared: &self.shared,
+            token,
+            state: &st.path,
+        };
+        let api = HostApi {
+            size: std::mem::size_of::<HostApi>(),
+            ctx: &host as *const SkillHost<'_> as *mut c_void,
+            cancelled: h_cancelled,
+            wait: h_wait,
+            time_left: h_time_left,
+            paused: h_paused,
+            feedback: h_feedback,
+            log: h_log,
+            call: h_call,
+        };
+        let call = Call {
+            state: &st.path,
+            params,
+            seed: derive_seed(self.options.seed, &st.path, attempt),
+            attempt,
+        };
+        let r = self.registry.run(entry, &call, &api);
+        if r.halted || token.is_cancelled() {
+            return Exit::Halted;
+        }
+        if let Some(Value::Object(results)) = &r.results {
+            for (rk, bk) in &c.results {
+                if let Some(v) = results.get(rk) {
+                    self.set(&st.path, bk, v.clone());
+                }
+            }
+        }
+        Exit::Outcome(r.outcome, r.message)
+    }
+
+    fn run_concurrent(&self, c: &Concurrent, token: &Arc<Token>) -> Exit {
+        let group = token.child(None);
+        std::thread::scope(|s| {
+            let (tx, rx) = mpsc::channel::<(usize, Exit)>();
+            for (i, b) in c.branches.iter().enumerate() {
+                let tx = tx.clone();
+                let group = &group;
+                std::thread::Builder::new()
+                    .name(format!("branch {}", b.path))
+                    .spawn_scoped(s, move || {
+                        let e = self.run_state(b, group, &|_| None);
+                        let _ = tx.send((i, e));
+                    })
+                    .map_err(|e| tracing::error!("cannot start a branch thread: {e}"))
+                    .ok();
+            }
+            drop(tx);
+            match c.mode {
+                Mode::First => {
+                    let first = rx.recv();
+                    // Halt the others; the scope joins them before we return,
+                    // so every branch has exited before the next state.
+                    self.shared.cancel(&group);
+                    match first {
+                        Ok((_, Exit::Outcome(o, m))) if !token.is_cancelled() => Exit::Outcome(o, m),
+                        _ => Exit::Halted,
+                    }
+                }
+                Mode::All => {
+                    let mut results: Vec<Option<Exit>> = vec![None; c.branches.len()];
+                    for (i, e) in rx {
+                        results[i] = Some(e);
+                    }
+                    if token.is_cancelled() {
+                        return Exit::Halted;
+                    }
+                    let outcome_of = |i: usize| match &results[i] {
+                        Some(Exit::Outcome(o, _)) => Some(o.as_str()),
+                        _ => None,
+                    };
+                    for (out, conds) in &c.outcome_map {
+                        if conds.iter().all(|(i, want)| outcome_of(*i) == Some(want.as_str())) {
+                            return Exit::Outcome(out.clone(), None);
+                        }
+                    }
+                    let summary: Vec<String> = c
+                        .branches
+                        .iter()
+                        .enumerate()
+                        .map(|(i, b)| format!("{}: {}", b.name, outcome_of(i).unwrap_or("halted")))
+                        .collect();
+                    Exit::Outcome(
+                        c.otherwise.clone().unwrap_or_else(|| ERROR_OUTCOME.to_owned()),
+                        Some(summary.join(", ")),
+                    )
+                }
+            }
+        })
+    }
+}
+
+fn collect_constants(m: &Machine, out: &mut HashMap<usize, Vec<u8>>) {
+    fn state(s: &State, out: &mut HashMap<usize, Vec<u8>>) {
+        match &s.body {
+            Body::Skill(c) => {
+                if c.params.is_constant()
+                    && let Ok(v) = c.params.resolve(&|_| None)
+                {
+                    out.insert(c as *const SkillCall as usize, serde_json::to_vec(&v).unwrap_or_default());
+                }
+            }
+            Body::Machine(m) => collect_constants(m, out),
+            Body::Concurrent(c) => c.branches.iter().for_each(|b| state(b, out)),
+        }
+    }
+    m.states.iter().for_each(|s| state(s, out));
+}
+
+/// The seed a skill run gets: a mix of the run seed, the state path and the
+/// attempt, independent of timing and of other states.
+pub fn derive_seed(seed: u64, path: &str, attempt: u32) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in path.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    splitmix(seed ^ splitmix(h ^ u64::from(attempt).wrapping_mul(0x9e37_79b9_7f4a_7c15)))
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// What a running skill's host calls see.
+struct SkillHost<'a> {
+    shared: &'a Shared,
+    token: &'a Arc<Token>,
+    state: &'a str,
+}
+
+fn host<'a>(ctx: *mut c_void) -> &'a SkillHost<'a> {
+    // SAFETY: ctx is the &SkillHost built in run_skill, alive for the call.
+    unsafe { &*(ctx as *const SkillHost<'a>) }
+}
+
+unsafe extern "C" fn h_cancelled(ctx: *mut c_void) -> bool {
+    host(ctx).token.is_cancelled()
+}
+
+unsafe extern "C" fn h_wait(ctx: *mut c_void, seconds: f64) -> bool {
+    let h = host(ctx);
+    let d = if seconds.is_finite() && seconds > 0.0 {
+        Duration::from_secs_f64(seconds.min(1e9))
+    } else {
+        Duration::ZERO
+    };
+    h.shared.wait(h.token, d)
+}
+
+unsafe extern "C" fn h_time_left(ctx: *mut c_void) -> f64 {
+    match host(ctx).token.nearest_deadline() {
+        Some(d) => d.saturating_duration_since(Instant::now()).as_secs_f64(),
+        None => f64::INFINITY,
+    }
+}
+
+unsafe extern "C" fn h_paused(ctx: *mut c_void) -> bool {
+    host(ctx).shared.paused.load(Ordering::Acquire)
+}
+
+unsafe extern "C" fn h_feedback(ctx: *mut c_void, json: RStr) {
+    let h = host(ctx);
+    // SAFETY: the plugin keeps json alive during the call.
+    let bytes = unsafe { json.as_bytes() };
+    let data = serde_json::from_slice(bytes).unwrap_or_else(|_| Value::String(String::from_utf8_lossy(bytes).into_owned()));
+    let mut e = Event::new(Kind::SkillFeedback).state(h.state);
+    e.data = Some(data);
+    h.shared.bus.emit(e);
+}
+
+unsafe extern "C" fn h_log(ctx: *mut c_void, level: u32, message: RStr) {
+    let h = host(ctx);
+    // SAFETY: the plugin keeps message alive during the call.
+    let m = unsafe { message.to_string_lossy() };
+    let lv = match level {
+        0 => "error",
+        1 => "warn",
+        2 => "info",
+        3 => "debug",
+        _ => "trace",
+    };
+    match level {
+        0 => tracing::error!(state = h.state, "{m}"),
+        1 => tracing::warn!(state = h.state, "{m}"),
+        2 => tracing::info!(state = h.state, "{m}"),
+        _ => tracing::debug!(state = h.state, "{m}"),
+    }
+    let mut e = Event::new(Kind::SkillLog).state(h.state);
+    e.level = Some(lv.to_owned());
+    e.message = Some(m);
+    h.shared.bus.emit(e);
+}
+
+unsafe extern "C" fn h_call(ctx: *mut c_void, service: RStr, request: RStr) -> RBytes {
+    let h = host(ctx);
+    // SAFETY: the plugin keeps both alive during the call.
+    let (service, request) = unsafe { (service.to_string_lossy(), request.as_bytes()) };
+    let req: Value = serde_json::from_slice(request).unwrap_or(Value::Null);
+    let reply = match service.as_str() {
+        "blackboard.get" => {
+            let key = req.get("key").and_then(Value::as_str).unwrap_or("");
+            let bb = h.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
+            serde_json::json!({ "value": bb.get(key) })
+        }
+        other => serde_json::json!({ "error": format!("this host offers no service `{other}`") }),
+    };
+    RBytes::from_vec(serde_json::to_vec(&reply).unwrap_or_default())
+}

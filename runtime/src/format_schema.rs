@@ -1,0 +1,186 @@
+//! `mission schema`: a JSON Schema (draft-07, what yaml-language-server
+//! reads) of the mission format, with each loaded skill's parameters, so an
+//! editor completes skill names and parameters and flags mistakes.
+
+use serde_json::{Map, Value, json};
+
+use crate::mission::Catalog;
+
+/// Pattern of a blackboard reference, accepted wherever a parameter is.
+const REF_PATTERN: &str = "^\\$[A-Za-z_][A-Za-z0-9_.-]*$";
+
+/// Builds the schema for the skills in `catalog`.
+pub fn mission_schema(catalog: &dyn Catalog) -> Value {
+    let mut defs = Map::new();
+    let mut conditions = Vec::new();
+    let mut names = Vec::new();
+    for name in catalog.skill_names() {
+        let Some(m) = catalog.manifest(name) else { continue };
+        names.push(Value::String(name.to_owned()));
+        let prefix = format!("{name}.");
+        let mut params = hoist(&m.params, &prefix, &mut defs);
+        allow_refs(&mut params);
+        if let Some(o) = params.as_object_mut() {
+            o.remove("$schema");
+            o.remove("title");
+            o.insert(
+                "description".into(),
+                Value::String(format!("Parameters of {name}: {}", m.description)),
+            );
+        }
+        let results = hoist(&m.results, &prefix, &mut defs);
+        let result_names: Vec<Value> = results
+            .get("properties")
+            .and_then(Value::as_object)
+            .map(|p| p.keys().map(|k| Value::String(k.clone())).collect())
+            .unwrap_or_default();
+        let open_results = !matches!(results.get("additionalProperties"), Some(Value::Bool(false)));
+        let results_schema = if open_results {
+            json!({"type": "object", "additionalProperties": {"type": "string"}})
+        } else {
+            json!({
+                "type": "object",
+                "propertyNames": {"enum": result_names},
+                "additionalProperties": {"type": "string", "description": "blackboard entry to write the result to"}
+            })
+        };
+        let mut outcomes: Vec<Value> = m.outcomes.iter().map(|o| Value::String(o.clone())).collect();
+        outcomes.push(Value::String("error".into()));
+        outcomes.push(Value::String("timeout".into()));
+        conditions.push(json!({
+            "if": {"properties": {"skill": {"const": name}}, "required": ["skill"]},
+            "then": {"properties": {
+                "params": params,
+                "results": results_schema,
+                "transitions": {"type": "object", "propertyNames": {"enum": outcomes}, "additionalProperties": {"type": "string"}}
+            }}
+        }));
+    }
+    let skill = if names.is_empty() {
+        json!({"type": "string", "description": "skill name (no plugin was loaded when this schema was made)"})
+    } else {
+        json!({"enum": names, "description": "skill to run (from a loaded plugin)"})
+    };
+    let names_list = json!({"type": "array", "items": {"type": "string"}, "uniqueItems": true});
+    defs.insert(
+        "states".into(),
+        json!({"type": "object", "minProperties": 1, "additionalProperties": {"$ref": "#/definitions/state"}}),
+    );
+    defs.insert(
+        "machine".into(),
+        json!({
+            "type": "object", "additionalProperties": false,
+            "required": ["outcomes", "initial", "states"],
+            "properties": {
+                "outcomes": names_list,
+                "initial": {"type": "string"},
+                "states": {"$ref": "#/definitions/states"}
+            }
+        }),
+    );
+    defs.insert(
+        "concurrent".into(),
+        json!({
+            "type": "object", "additionalProperties": false,
+            "required": ["mode", "branches"],
+            "properties": {
+                "mode": {"enum": ["first", "all"], "description": "first: the first branch to end decides; all: wait for all, outcome_map decides"},
+                "branches": {"$ref": "#/definitions/states"},
+                "outcome_map": {"type": "object", "additionalProperties": {"type": "object", "additionalProperties": {"type": "string"}}},
+                "otherwise": {"type": "string"}
+            }
+        }),
+    );
+    defs.insert(
+        "state".into(),
+        json!({
+            "type": "object",
+            "additionalProperties": false,
+            "properties": {
+                "description": {"type": "string"},
+                "skill": skill,
+                "params": {"type": "object", "description": "skill parameters; `$name` reads blackboard entry `name`"},
+                "results": {"type": "object", "additionalProperties": {"type": "string"}},
+                "machine": {"$ref": "#/definitions/machine"},
+                "concurrent": {"$ref": "#/definitions/concurrent"},
+                "transitions": {"type": "object", "additionalProperties": {"type": "string"}, "description": "outcome -> next state or machine outcome"},
+                "timeout": {"type": "number", "exclusiveMinimum": 0, "description": "seconds; then the state is halted and ends with `timeout`"},
+                "retry": {"oneOf": [
+                    {"type": "integer", "minimum": 0},
+                    {"type": "object", "additionalProperties": false, "required": ["attempts"],
+                     "properties": {"attempts": {"type": "integer", "minimum": 0}, "on": names_list}}
+                ]}
+            },
+            "oneOf": [
+                {"required": ["skill"]},
+                {"required": ["machine"]},
+                {"required": ["concurrent"]}
+            ],
+            "allOf": conditions
+        }),
+    );
+    json!({
+        "$schema": "http://json-schema.org/draft-07/schema#",
+        "$id": "mission-format-v1",
+        "title": "Mission (format version 1)",
+        "type": "object",
+        "additionalProperties": false,
+        "required": ["version", "name", "outcomes", "success", "initial", "states"],
+        "properties": {
+            "version": {"const": 1},
+            "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_-]*$"},
+            "description": {"type": "string"},
+            "templates": {"description": "free-form: put YAML anchors here for reuse"},
+            "blackboard": {"type": "object", "description": "initial blackboard values"},
+            "outcomes": names_list,
+            "success": names_list,
+            "initial": {"type": "string"},
+            "states": {"$ref": "#/definitions/states"}
+        },
+        "definitions": defs
+    })
+}
+
+/// Moves a skill schema's `$defs` into the shared `definitions` under
+/// `prefix` and rewrites its `$ref`s to match.
+fn hoist(schema: &Value, prefix: &str, defs: &mut Map<String, Value>) -> Value {
+    let mut s = schema.clone();
+    for key in ["$defs", "definitions"] {
+        if let Some(Value::Object(local)) = s.as_object_mut().and_then(|o| o.remove(key)) {
+            for (k, v) in local {
+                defs.insert(format!("{prefix}{k}"), rewrite(&v, prefix));
+            }
+        }
+    }
+    rewrite(&s, prefix)
+}
+
+fn rewrite(v: &Value, prefix: &str) -> Value {
+    match v {
+        Value::Object(m) => Value::Object(
+            m.iter()
+                .map(|(k, x)| {
+                    if k == "$ref"
+                        && let Some(r) = x.as_str()
+                    {
+                        let name = r.trim_start_matches("#/$defs/").trim_start_matches("#/definitions/");
+                        return (k.clone(), Value::String(format!("#/definitions/{prefix}{name}")));
+                    }
+                    (k.clone(), rewrite(x, prefix))
+                })
+                .collect(),
+        ),
+        Value::Array(a) => Value::Array(a.iter().map(|x| rewrite(x, prefix)).collect()),
+        other => other.clone(),
+    }
+}
+
+/// Lets every top-level parameter also be a blackboard reference.
+fn allow_refs(params: &mut Value) {
+    if let Some(Value::Object(props)) = params.get_mut("properties") {
+        for (_, p) in props.iter_mut() {
+            let original = std::mem::take(p);
+            *p = json!({"anyOf": [original, {"type": "string", "pattern": REF_PATTERN}]});
+        }
+    }
+}

@@ -1,0 +1,373 @@
+//! Finding, checking and calling skill plugins.
+//!
+//! A plugin is loaded only after its handshake (ABI version, SDK version,
+//! rustc version) matches this runtime's; a file that fails is reported and
+//! skipped, and the runtime goes on with the plugins that loaded. Loaded
+//! libraries are never unloaded.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use mission_sdk::abi::{self, EntryFn, HostApi, PluginHeader, PluginVTable, RStr, RunArgs};
+use mission_sdk::manifest::{PluginManifest, RunResult, SkillManifest};
+
+use crate::mission::Catalog;
+
+/// File-name prefix of the plugins this workspace builds; the runtime looks
+/// for them in its own build output.
+pub const WORKSPACE_PREFIX: &str = "mission_plugin_";
+
+/// Environment variable with extra plugin directories or files
+/// (`:`-separated, like `PATH`).
+pub const PATH_ENV: &str = "MISSION_PLUGIN_PATH";
+
+/// Why a file was not loaded.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LoadError {
+    /// Not a shared library this system can load.
+    #[error("{path}: not a loadable shared library: {reason}")]
+    NotALibrary {
+        /// The file.
+        path: PathBuf,
+        /// What the dynamic loader said.
+        reason: String,
+    },
+    /// A library without the plugin entry symbol.
+    #[error("{path}: not a mission plugin: it does not export `{symbol}`")]
+    NoEntry {
+        /// The file.
+        path: PathBuf,
+        /// The missing symbol.
+        symbol: &'static str,
+    },
+    /// Handshake refused.
+    #[error("{path}: refused: {what} mismatch: the plugin has {plugin}, this runtime has {host}; rebuild the plugin against mission-sdk {sdk} with {rustc}")]
+    Mismatch {
+        /// The file.
+        path: PathBuf,
+        /// Which field differs.
+        what: &'static str,
+        /// The plugin's value.
+        plugin: String,
+        /// The runtime's value.
+        host: String,
+        /// The runtime's SDK version (for the hint).
+        sdk: &'static str,
+        /// The runtime's rustc (for the hint).
+        rustc: &'static str,
+    },
+    /// The plugin answered, but not sensibly.
+    #[error("{path}: refused: {reason}")]
+    Broken {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// A loaded plugin.
+#[derive(Debug)]
+pub struct Plugin {
+    /// The file it came from.
+    pub path: PathBuf,
+    /// What it declared.
+    pub manifest: PluginManifest,
+    vtable: &'static PluginVTable,
+}
+
+/// A skill offered by a loaded plugin.
+#[derive(Debug, Clone)]
+pub struct SkillEntry {
+    /// Its manifest.
+    pub manifest: SkillManifest,
+    /// Index of its plugin in [`Registry::plugins`].
+    pub plugin: usize,
+    /// Its index within the plugin.
+    pub index: u32,
+}
+
+/// Every loaded plugin and skill, and the files that were refused.
+#[derive(Debug, Default)]
+pub struct Registry {
+    /// Loaded plugins.
+    pub plugins: Vec<Plugin>,
+    /// Skills by name.
+    pub skills: BTreeMap<String, SkillEntry>,
+    /// Files that were not loaded, and skills that were ignored.
+    pub problems: Vec<String>,
+}
+
+impl Catalog for Registry {
+    fn manifest(&self, name: &str) -> Option<&SkillManifest> {
+        self.skills.get(name).map(|s| &s.manifest)
+    }
+
+    fn skill_names(&self) -> Vec<&str> {
+        self.skills.keys().map(String::as_str).collect()
+    }
+}
+
+/// Where to look for plugins.
+#[derive(Debug, Clone, Default)]
+pub struct Search {
+    /// Directories (every shared library in them) or files, in order.
+    pub paths: Vec<PathBuf>,
+    /// Also look in the directory of the running executable (and its
+    /// `deps/`) for `libmission_plugin_*` files: the workspace's own build.
+    pub workspace: bool,
+}
+
+impl Search {
+    /// `--plugins` paths, then [`PATH_ENV`], then the workspace build output.
+    pub fn standard(explicit: &[PathBuf]) -> Self {
+        let mut paths = explicit.to_vec();
+        if let Some(p) = std::env::var_os(PATH_ENV) {
+            paths.extend(std::env::split_paths(&p).filter(|p| !p.as_os_str().is_empty()));
+        }
+        Self { paths, workspace: true }
+    }
+
+    /// The candidate files, in load order, without duplicates.
+    pub fn candidates(&self) -> (Vec<PathBuf>, Vec<String>) {
+        let mut files = Vec::new();
+        let mut problems = Vec::new();
+        for p in &self.paths {
+            if p.is_dir() {
+                files.extend(libraries_in(p, None));
+            } else if p.is_file() {
+                files.push(p.clone());
+            } else {
+                problems.push(format!("{}: plugin path does not exist", p.display()));
+            }
+        }
+        if self.workspace
+            && let Some(dir) = std::env::current_exe().ok().and_then(|e| e.parent().map(Path::to_path_buf))
+        {
+            // `cargo build` puts cdylibs next to the binary; `cargo test`
+            // leaves them in deps/. Take the newest copy of each.
+            let mut newest: BTreeMap<String, (std::time::SystemTime, PathBuf)> = BTreeMap::new();
+            for d in [dir.clone(), dir.join("deps")] {
+                for f in libraries_in(&d, Some(WORKSPACE_PREFIX)) {
+                    let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                    let t = f.metadata().and_then(|m| m.modified()).unwrap_or(std::time::UNIX_EPOCH);
+                    if newest.get(&name).is_none_or(|(old, _)| t > *old) {
+                        newest.insert(name, (t, f));
+                    }
+                }
+            }
+            files.extend(newest.into_values().map(|(_, f)| f));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        files.retain(|f| seen.insert(f.canonicalize().unwrap_or_else(|_| f.clone())));
+        (files, problems)
+    }
+}
+
+/// Shared libraries in `dir` (sorted), optionally only `lib{prefix}*` ones
+/// without a cargo hash suffix.
+fn libraries_in(dir: &Path, prefix: Option<&str>) -> Vec<PathBuf> {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut out: Vec<PathBuf> = rd
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.is_file())
+        .filter(|p| {
+            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let Some(stem) = name.strip_suffix(std::env::consts::DLL_SUFFIX) else {
+                return false;
+            };
+            match prefix {
+                None => true,
+                Some(pre) => stem
+                    .strip_prefix(std::env::consts::DLL_PREFIX)
+                    .is_some_and(|s| s.starts_with(pre) && !s.contains('-')),
+            }
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+impl Registry {
+    /// Loads every candidate of `search`, keeping what loads.
+    pub fn load(search: &Search) -> Self {
+        let (files, problems) = search.candidates();
+        let mut reg = Registry {
+            problems,
+            ..Registry::default()
+        };
+        for f in files {
+            match load_plugin(&f) {
+                Ok(p) => reg.add(p),
+                Err(e) => reg.problems.push(e.to_string()),
+            }
+        }
+        reg
+    }
+
+    /// Adds a loaded plugin; skills whose names are taken are ignored.
+    pub fn add(&mut self, plugin: Plugin) {
+        let idx = self.plugins.len();
+        for (i, s) in plugin.manifest.skills.iter().enumerate() {
+            if let Some(existing) = self.skills.get(&s.name) {
+                self.problems.push(format!(
+                    "{}: skill `{}` ignored: already provided by {}",
+                    plugin.path.display(),
+                    s.name,
+                    self.plugins[existing.plugin].path.display()
+                ));
+                continue;
+            }
+            self.skills.insert(
+                s.name.clone(),
+                SkillEntry {
+                    manifest: s.clone(),
+                    plugin: idx,
+                    index: u32::try_from(i).unwrap_or(u32::MAX),
+                },
+            );
+        }
+        self.plugins.push(plugin);
+    }
+
+    /// The file a skill came from.
+    pub fn file_of(&self, skill: &str) -> Option<&Path> {
+        self.skills.get(skill).map(|s| self.plugins[s.plugin].path.as_path())
+    }
+
+    /// Runs a skill through its plugin, blocking until it returns.
+    pub fn run(&self, skill: &SkillEntry, call: &Call<'_>, host: &HostApi) -> RunResult {
+        let plugin = &self.plugins[skill.plugin];
+        let args = RunArgs {
+            size: std::mem::size_of::<RunArgs>(),
+            seed: call.seed,
+            attempt: call.attempt,
+            state: RStr::new(call.state.as_bytes()),
+            params: RStr::new(call.params),
+        };
+        // SAFETY: the vtable was accepted by the handshake; args and host
+        // outlive the call; the reply is freed by the plugin's allocator.
+        let bytes = unsafe {
+            let reply = (plugin.vtable.run)(skill.index, &args, host);
+            reply.into_vec()
+        };
+        serde_json::from_slice(&bytes).unwrap_or_else(|e| {
+            RunResult::error(format!("plugin {} returned an unreadable result: {e}", plugin.path.display()))
+        })
+    }
+}
+
+/// One skill call's arguments.
+#[derive(Debug)]
+pub struct Call<'a> {
+    /// Full state path.
+    pub state: &'a str,
+    /// Parameters as JSON.
+    pub params: &'a [u8],
+    /// Seed for the skill's generator.
+    pub seed: u64,
+    /// Attempt number.
+    pub attempt: u32,
+}
+
+/// Opens one plugin file and performs the handshake.
+pub fn load_plugin(path: &Path) -> Result<Plugin, LoadError> {
+    // SAFETY: loading a library runs its initialisers; that is the point of
+    // a plugin. It is never unloaded (leaked below).
+    let lib = unsafe { libloading::Library::new(path) }.map_err(|e| LoadError::NotALibrary {
+        path: path.to_owned(),
+        reason: e.to_string(),
+    })?;
+    let lib: &'static libloading::Library = Box::leak(Box::new(lib));
+    // SAFETY: the symbol's type is fixed by the SDK for every ABI version.
+    let entry: EntryFn = unsafe { lib.get::<EntryFn>(abi::ENTRY_SYMBOL.as_bytes()) }
+        .map(|s| *s)
+        .map_err(|_| LoadError::NoEntry {
+            path: path.to_owned(),
+            symbol: abi::ENTRY_SYMBOL,
+        })?;
+    // SAFETY: the entry returns a pointer to a static header.
+    let header: *const PluginHeader = unsafe { entry() };
+    if header.is_null() {
+        return Err(LoadError::Broken {
+            path: path.to_owned(),
+            reason: "its entry returned no header".to_owned(),
+        });
+    }
+    // SAFETY: non-null, static; the first three fields are frozen across
+    // ABI versions, so reading them is sound whatever version it speaks.
+    let header: &'static PluginHeader = unsafe { &*header };
+    let mismatch = |what, plugin: String, host: &str| LoadError::Mismatch {
+        path: path.to_owned(),
+        what,
+        plugin,
+        host: host.to_owned(),
+        sdk: abi::SDK_VERSION,
+        rustc: abi::RUSTC_VERSION,
+    };
+    if header.abi_version != abi::ABI_VERSION {
+        return Err(mismatch(
+            "plugin ABI version",
+            header.abi_version.to_string(),
+            &abi::ABI_VERSION.to_string(),
+        ));
+    }
+    // SAFETY: ABI version matches: both strings are static views.
+    let (sdk, rustc) = unsafe {
+        (
+            bounded(header.sdk_version).to_string_lossy(),
+            bounded(header.rustc_version).to_string_lossy(),
+        )
+    };
+    if sdk != abi::SDK_VERSION {
+        return Err(mismatch("mission-sdk version", sdk, abi::SDK_VERSION));
+    }
+    if rustc != abi::RUSTC_VERSION {
+        return Err(mismatch("rustc version", rustc, abi::RUSTC_VERSION));
+    }
+    if header.vtable.is_null() {
+        return Err(LoadError::Broken {
+            path: path.to_owned(),
+            reason: "its header has no function table".to_owned(),
+        });
+    }
+    // SAFETY: checked non-null; static in the plugin, which is never unloaded.
+    let vtable: &'static PluginVTable = unsafe { &*header.vtable };
+    if vtable.size < std::mem::size_of::<PluginVTable>() {
+        return Err(LoadError::Broken {
+            path: path.to_owned(),
+            reason: format!("its function table is too small ({} bytes)", vtable.size),
+        });
+    }
+    // SAFETY: accepted vtable; the buffer is freed by its allocator.
+    let bytes = unsafe { (vtable.manifest)().into_vec() };
+    let manifest: PluginManifest = serde_json::from_slice(&bytes).map_err(|e| LoadError::Broken {
+        path: path.to_owned(),
+        reason: format!("its manifest is not readable: {e}"),
+    })?;
+    for s in &manifest.skills {
+        if !crate::mission::valid_name(&s.name) {
+            return Err(LoadError::Broken {
+                path: path.to_owned(),
+                reason: format!("it declares a skill with an invalid name `{}`", s.name),
+            });
+        }
+    }
+    Ok(Plugin {
+        path: path.to_owned(),
+        manifest,
+        vtable,
+    })
+}
+
+/// Caps a version string read from a foreign header (defence against a
+/// garbage length).
+fn bounded(s: RStr) -> RStr {
+    RStr {
+        ptr: s.ptr,
+        len: if s.ptr.is_null() { 0 } else { s.len.min(256) },
+    }
+}
