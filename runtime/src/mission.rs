@@ -524,9 +524,13 @@ impl Builder<'_> {
             }
         }
         let mut outcomes: Vec<String>;
+        // False when a skill is unknown (or not checked): its outcomes are
+        // then unknown too, and transitions are not checked against them.
+        let mut known = true;
         let body = if let Some(skill) = &raw.skill {
             let (call, outs) = self.skill_call(ypath, skill, raw);
-            outcomes = outs;
+            known = outs.is_some();
+            outcomes = outs.unwrap_or_default();
             Body::Skill(call)
         } else if let Some(m) = &raw.machine {
             let mm = self.nested(&path, &format!("{ypath}.machine"), m);
@@ -596,7 +600,7 @@ impl Builder<'_> {
                 let tmap = t.as_ref().map_or(&empty, |t| &t.value);
                 for (o, target) in &tmap.0 {
                     let tp = format!("{ypath}.transitions.{}", o.value);
-                    if !outcomes.contains(&o.value) {
+                    if known && !outcomes.contains(&o.value) {
                         self.err(pos(o), &tp, format!("state `{name}` never ends with outcome `{}`", o.value)).help =
                             Some(match did_you_mean(&o.value, outcomes.iter().map(String::as_str)) {
                                 Some(m) => format!("did you mean `{m}`? it can end with {}", list(&outcomes)),
@@ -622,7 +626,7 @@ impl Builder<'_> {
                     .iter()
                     .filter(|o| *o != ERROR_OUTCOME && *o != TIMEOUT_OUTCOME && tmap.get(o).is_none())
                     .collect();
-                if !missing.is_empty() {
+                if known && !missing.is_empty() {
                     let what = match &body {
                         Body::Skill(c) => format!("skill `{}`", c.skill),
                         Body::Machine(_) => "its machine".to_owned(),
@@ -741,7 +745,7 @@ impl Builder<'_> {
         (cc, outcomes)
     }
 
-    fn skill_call(&mut self, ypath: &str, skill: &Spanned<String>, raw: &RawState) -> (SkillCall, Vec<String>) {
+    fn skill_call(&mut self, ypath: &str, skill: &Spanned<String>, raw: &RawState) -> (SkillCall, Option<Vec<String>>) {
         let params = raw.params.as_ref();
         let param = params.map_or(Param::Obj(Vec::new()), |p| {
             Param::Obj(p.value.0.iter().map(|(k, v)| (k.value.clone(), to_param(&v.value))).collect())
@@ -762,7 +766,7 @@ impl Builder<'_> {
                     params: param,
                     results,
                 },
-                Vec::new(),
+                None,
             );
         };
         let Some(m) = catalog.manifest(&skill.value) else {
@@ -782,7 +786,7 @@ impl Builder<'_> {
                     params: param,
                     results,
                 },
-                Vec::new(),
+                None,
             );
         };
         let m = m.clone();
@@ -831,7 +835,12 @@ impl Builder<'_> {
         // Results mapping.
         let rchecker = Checker::new(&m.results);
         let rprops = rchecker.properties(&m.results);
-        let ropen = rchecker.open(&m.results);
+        // A results type lists what it returns; only a map type (explicit
+        // `additionalProperties`) returns keys it does not list.
+        let ropen = rchecker
+            .resolve(&m.results)
+            .get("additionalProperties")
+            .is_some_and(|a| a != &Value::Bool(false));
         if let Some(rs) = &raw.results {
             for (k, v) in &rs.value.0 {
                 let schema = rprops.iter().find(|(n, _)| *n == k.value).map(|(_, s)| inline_refs(&m.results, s));
@@ -856,7 +865,7 @@ impl Builder<'_> {
                 params: param,
                 results,
             },
-            outcomes,
+            Some(outcomes),
         )
     }
 

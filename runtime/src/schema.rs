@@ -386,9 +386,8 @@ impl<'a> Checker<'a> {
                     });
                 }
                 None => {
-                    if let Some(e) = extra {
-                        self.check(e, v, &sub, issues, refs);
-                    }
+                    let any = Value::Bool(true);
+                    self.check(extra.unwrap_or(&any), v, &sub, issues, refs);
                 }
             }
         }

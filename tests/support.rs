@@ -1,0 +1,93 @@
+//! Helpers shared by the end-to-end tests: where the binary and the
+//! plugins are, and how to run missions in-process.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use mission_runtime::events::{Bus, Event, Memory, Sink};
+use mission_runtime::executor::{Executor, RunOptions, RunSummary};
+use mission_runtime::mission::{Mission, load_str};
+use mission_runtime::plugin::{Registry, Search};
+
+/// The workspace root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf()
+}
+
+/// The build directory of this test (`target/debug`).
+pub fn target_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test exe");
+    let deps = exe.parent().expect("deps dir");
+    deps.parent().expect("profile dir").to_path_buf()
+}
+
+/// The `mission` binary built with this test run.
+pub fn mission_bin() -> PathBuf {
+    let p = target_dir().join(format!("mission{}", std::env::consts::EXE_SUFFIX));
+    assert!(p.is_file(), "{} is not built", p.display());
+    p
+}
+
+/// Newest copy of a workspace cdylib (`lib{name}.so`) in the build output.
+pub fn cdylib(name: &str) -> PathBuf {
+    let file = format!("{}{name}{}", std::env::consts::DLL_PREFIX, std::env::consts::DLL_SUFFIX);
+    let t = target_dir();
+    [t.join(&file), t.join("deps").join(&file)]
+        .into_iter()
+        .filter(|p| p.is_file())
+        .max_by_key(|p| p.metadata().and_then(|m| m.modified()).ok())
+        .unwrap_or_else(|| panic!("{file} is not built in {}", t.display()))
+}
+
+/// The example plugin's library.
+pub fn example_plugin() -> PathBuf {
+    cdylib("mission_plugin_example")
+}
+
+/// A registry with just the example plugin.
+pub fn registry() -> Registry {
+    let reg = Registry::load(&Search {
+        paths: vec![example_plugin()],
+        workspace: false,
+    });
+    assert!(reg.problems.is_empty(), "{:?}", reg.problems);
+    assert!(reg.skills.contains_key("Sleep"), "example plugin not loaded");
+    reg
+}
+
+/// Loads a mission from text, panicking with the rendered report if invalid.
+pub fn mission(reg: &Registry, yaml: &str) -> Mission {
+    match load_str(Path::new("test.yaml"), yaml, Some(reg)) {
+        Ok(l) => l.mission,
+        Err(r) => panic!("invalid test mission:\n{r}"),
+    }
+}
+
+/// Runs a mission in-process, returning its summary and every event.
+pub fn run(reg: &Registry, m: &Mission, seed: u64) -> (RunSummary, Vec<Event>) {
+    let mem = Memory::default();
+    let exec = Executor::new(m, reg, Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]), options(seed));
+    let s = exec.run();
+    (s, mem.events())
+}
+
+/// Run options with a seed.
+pub fn options(seed: u64) -> RunOptions {
+    RunOptions {
+        seed,
+        run_id: "test-run".to_owned(),
+        overrides: Vec::new(),
+    }
+}
+
+/// A `mission` command that never triggers the cargo auto-build.
+pub fn mission_cmd() -> Command {
+    let mut c = Command::new(mission_bin());
+    c.env("MISSION_NO_BUILD", "1").env_remove("MISSION_PLUGIN_PATH").current_dir(root());
+    c
+}
+
+/// Runs `mission ARGS...` and returns its output.
+pub fn mission_out(args: &[&str]) -> Output {
+    mission_cmd().args(args).output().expect("run mission")
+}

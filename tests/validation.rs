@@ -1,0 +1,100 @@
+//! Every fixture in `tests/missions/`: `valid-*.yaml` must load, and each
+//! `invalid-*.yaml` must fail with exactly the errors its `# expect: L:C
+//! text` lines list, at exactly those places. The shipped missions in
+//! `missions/` must be valid too.
+
+use std::path::{Path, PathBuf};
+
+use mission_e2e::{mission_out, registry, root};
+use mission_runtime::diag::Severity;
+use mission_runtime::mission::load_file;
+
+fn fixtures(prefix: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("tests/missions"))
+        .expect("fixture dir")
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with(prefix)))
+        .collect();
+    v.sort();
+    assert!(!v.is_empty(), "no {prefix}* fixtures");
+    v
+}
+
+fn expectations(path: &Path) -> Vec<(u32, u32, String)> {
+    let text = std::fs::read_to_string(path).expect("fixture");
+    text.lines()
+        .filter_map(|l| l.strip_prefix("# expect: "))
+        .map(|l| {
+            let (loc, msg) = l.split_once(' ').unwrap_or((l, ""));
+            let (line, col) = loc.split_once(':').expect("L:C");
+            (line.parse().expect("line"), col.parse().expect("col"), msg.trim().to_owned())
+        })
+        .collect()
+}
+
+#[test]
+fn invalid_fixtures_fail_with_the_expected_errors_at_the_expected_places() {
+    let reg = registry();
+    for f in fixtures("invalid-") {
+        let expected = expectations(&f);
+        assert!(!expected.is_empty(), "{} has no `# expect:` lines", f.display());
+        let report = match load_file(&f, Some(&reg)) {
+            Ok(_) => panic!("{} loaded, but it is invalid", f.display()),
+            Err(r) => r,
+        };
+        let errors: Vec<_> = report.diagnostics.iter().filter(|d| d.severity == Severity::Error).collect();
+        let rendered = report.to_string();
+        for (line, col, msg) in &expected {
+            assert!(
+                errors.iter().any(|d| d.pos.line == *line && d.pos.col == *col && d.message.contains(msg.as_str())),
+                "{}: expected an error at {line}:{col} containing {msg:?}; got:\n{rendered}",
+                f.display()
+            );
+            let head = format!("{}:{line}:{col}: error: ", f.display());
+            assert!(rendered.contains(&head), "rendering lacks {head:?}:\n{rendered}");
+        }
+        assert_eq!(errors.len(), expected.len(), "{}: unexpected extra errors:\n{rendered}", f.display());
+        assert!(!rendered.contains(".rs:"), "a Rust source location leaked:\n{rendered}");
+        assert!(rendered.contains("  at ") || errors.iter().all(|d| d.path.is_empty()));
+    }
+}
+
+#[test]
+fn valid_fixtures_and_shipped_missions_load() {
+    let reg = registry();
+    let mut files = fixtures("valid-");
+    files.extend(
+        std::fs::read_dir(root().join("missions"))
+            .expect("missions dir")
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|e| e == "yaml")),
+    );
+    for f in files {
+        if let Err(r) = load_file(&f, Some(&reg)) {
+            panic!("{} should be valid:\n{r}", f.display());
+        }
+    }
+}
+
+#[test]
+fn validate_command_exits_2_with_located_errors_and_0_when_valid() {
+    let bad = mission_out(&["validate", "tests/missions/invalid-unknown-skill.yaml"]);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("tests/missions/invalid-unknown-skill.yaml:8:12: error: unknown skill `Slep`"), "{err}");
+    assert!(err.contains("at states.a.skill"), "{err}");
+    assert!(err.contains("8 |     skill: Slep"), "{err}");
+    assert!(err.contains("did you mean `Sleep`?"), "{err}");
+
+    let good = mission_out(&["validate", "missions/demo.yaml", "tests/missions/valid-nested.yaml"]);
+    assert_eq!(good.status.code(), Some(0), "{}", String::from_utf8_lossy(&good.stderr));
+
+    let mixed = mission_out(&["validate", "missions/demo.yaml", "tests/missions/invalid-syntax.yaml"]);
+    assert_eq!(mixed.status.code(), Some(2));
+
+    let missing = mission_out(&["validate", "tests/missions/no-such-file.yaml"]);
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no-such-file.yaml:1:1: error: cannot read"));
+}
