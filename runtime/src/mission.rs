@@ -79,6 +79,9 @@ pub struct State {
     pub retry: Retry,
     /// Every outcome the state can end with (for graphs and checks).
     pub outcomes: Vec<String>,
+    /// False when the outcomes are not known (a skill that is not loaded,
+    /// or loading without a catalog): they are then not checked.
+    pub outcomes_known: bool,
 }
 
 impl State {
@@ -538,6 +541,7 @@ impl Builder<'_> {
             Body::Machine(mm)
         } else if let Some(c) = &raw.concurrent {
             let (cc, outs) = self.concurrent(&path, &format!("{ypath}.concurrent"), c);
+            known = cc.branches.iter().all(|b| b.outcomes_known);
             outcomes = outs;
             Body::Concurrent(cc)
         } else {
@@ -573,7 +577,7 @@ impl Builder<'_> {
                 let on = match &r.value.on {
                     Some(on) => {
                         for o in &on.value {
-                            if !outcomes.contains(&o.value) {
+                            if known && !outcomes.contains(&o.value) {
                                 self.err(pos(o), &format!("{ypath}.retry.on"), format!("state `{name}` never ends with `{}`", o.value))
                                     .help = Some(format!("it can end with {}", list(&outcomes)));
                             }
@@ -650,6 +654,7 @@ impl Builder<'_> {
             timeout,
             retry,
             outcomes,
+            outcomes_known: known,
         }
     }
 
@@ -705,7 +710,7 @@ impl Builder<'_> {
                         for (bname, bout) in &conds.value.0 {
                             match branches.iter().position(|b| b.name == bname.value) {
                                 Some(i) => {
-                                    if !branches[i].outcomes.contains(&bout.value) {
+                                    if branches[i].outcomes_known && !branches[i].outcomes.contains(&bout.value) {
                                         self.err(pos(bout), &format!("{mp}.{}", bname.value), format!("branch `{}` never ends with `{}`", bname.value, bout.value))
                                             .help = Some(format!("it can end with {}", list(&branches[i].outcomes)));
                                     }

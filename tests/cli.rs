@@ -1,0 +1,134 @@
+//! The `mission` command end to end: exit codes, journal, graph, schema,
+//! replay, Ctrl-C.
+
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use mission_e2e::{mission_cmd, mission_out};
+use mission_runtime::events::{Kind, read_journal};
+
+#[test]
+fn run_demo_succeeds_and_writes_a_gapless_journal() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let journal = dir.path().join("demo.jsonl");
+    let out = mission_cmd()
+        .args(["run", "missions/demo.yaml", "--seed", "5", "--journal"])
+        .arg(&journal)
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("-> demo/drive/move/go  [Sleep]"), "{stdout}");
+    assert!(stdout.contains("demo: succeeded (success)"), "{stdout}");
+    let ev = read_journal(&journal).expect("journal");
+    for (i, e) in ev.iter().enumerate() {
+        assert_eq!(e.seq, i as u64, "seq must be gapless from 0");
+    }
+    assert_eq!(ev[0].event, Kind::MissionStarted);
+    let last = ev.last().expect("events");
+    assert_eq!(last.event, Kind::MissionFinished);
+    assert_eq!(last.outcome.as_deref(), Some("succeeded"));
+    assert!(ev.iter().any(|e| e.event == Kind::SkillFeedback));
+    assert!(ev.iter().any(|e| e.event == Kind::BlackboardSet && e.key.as_deref() == Some("goal")));
+
+    let replay = mission_out(&["replay", journal.to_str().expect("utf8")]);
+    assert_eq!(replay.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&replay.stdout);
+    assert!(text.contains("mission finished: succeeded") && text.contains(", 0 gap(s)"), "{text}");
+}
+
+#[test]
+fn a_failure_outcome_exits_1_and_invalid_input_exits_2() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let f = dir.path().join("fail.yaml");
+    std::fs::write(
+        &f,
+        "version: 1\nname: f\noutcomes: [ok, failed]\nsuccess: [ok]\ninitial: a\nstates:\n  a: {skill: Fail, transitions: {error: failed}}\n",
+    )
+    .expect("write");
+    let j = dir.path().join("j.jsonl");
+    let out = mission_cmd().arg("run").arg(&f).arg("--journal").arg(&j).output().expect("run");
+    assert_eq!(out.status.code(), Some(1));
+    let bad = mission_out(&["run", "tests/missions/invalid-params.yaml"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("nothing was run"));
+    let bad_set = mission_cmd()
+        .args(["run", "missions/demo.yaml", "--set", "no_equals_sign", "--journal"])
+        .arg(dir.path().join("k.jsonl"))
+        .output()
+        .expect("run");
+    assert_eq!(bad_set.status.code(), Some(2));
+}
+
+#[test]
+fn ctrl_c_halts_the_skills_and_exits_130() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let f = dir.path().join("long.yaml");
+    std::fs::write(
+        &f,
+        "version: 1\nname: long\noutcomes: [ok]\nsuccess: [ok]\ninitial: a\nstates:\n  a: {skill: Sleep, params: {seconds: 60}, transitions: {done: ok}}\n",
+    )
+    .expect("write");
+    let j = dir.path().join("j.jsonl");
+    let mut child = mission_cmd()
+        .arg("run")
+        .arg(&f)
+        .arg("--journal")
+        .arg(&j)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn");
+    let t = Instant::now();
+    while !std::fs::read_to_string(&j).unwrap_or_default().contains("state_entered") {
+        assert!(t.elapsed() < Duration::from_secs(20), "mission did not start");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(kill.success());
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("wait") {
+            break s;
+        }
+        if t.elapsed() > Duration::from_secs(10) {
+            let _ = child.kill();
+            panic!("mission did not stop after SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(status.code(), Some(130));
+    let ev = read_journal(&j).expect("journal");
+    assert!(ev.iter().any(|e| e.event == Kind::StateExited && e.halted == Some(true)));
+    assert_eq!(ev.last().and_then(|e| e.outcome.as_deref()), Some("interrupted"));
+}
+
+#[test]
+fn graph_prints_dot_with_clusters_and_labelled_transitions() {
+    let out = mission_out(&["graph", "missions/demo.yaml"]);
+    assert_eq!(out.status.code(), Some(0));
+    let dot = String::from_utf8_lossy(&out.stdout);
+    assert!(dot.starts_with("digraph \"demo\""), "{dot}");
+    assert!(dot.contains("subgraph \"cluster_demo/drive\""), "{dot}");
+    assert!(dot.contains("(concurrent, first)"), "{dot}");
+    assert!(dot.contains("\"demo/drive/plan\" -> \"demo/drive/move/__entry\" [label=\"done\"]"), "{dot}");
+}
+
+#[test]
+fn schema_describes_the_format_and_each_skill() {
+    let out = mission_out(&["schema"]);
+    assert_eq!(out.status.code(), Some(0));
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).expect("schema is JSON");
+    assert_eq!(s["properties"]["version"]["const"], 1);
+    let skills = &s["definitions"]["state"]["properties"]["skill"]["enum"];
+    assert!(skills.as_array().expect("enum").iter().any(|v| v == "Sleep"));
+    let conds = s["definitions"]["state"]["allOf"].as_array().expect("conditions");
+    let sleep = conds
+        .iter()
+        .find(|c| c["if"]["properties"]["skill"]["const"] == "Sleep")
+        .expect("Sleep condition");
+    assert!(sleep["then"]["properties"]["params"]["properties"]["seconds"].is_object());
+}
