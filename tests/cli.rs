@@ -17,7 +17,12 @@ fn run_demo_succeeds_and_writes_a_gapless_journal() {
         .output()
         .expect("run");
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("-> demo/drive/move/go  [Sleep]"), "{stdout}");
     assert!(stdout.contains("demo: succeeded (success)"), "{stdout}");
     let ev = read_journal(&journal).expect("journal");
@@ -29,12 +34,18 @@ fn run_demo_succeeds_and_writes_a_gapless_journal() {
     assert_eq!(last.event, Kind::MissionFinished);
     assert_eq!(last.outcome.as_deref(), Some("succeeded"));
     assert!(ev.iter().any(|e| e.event == Kind::SkillFeedback));
-    assert!(ev.iter().any(|e| e.event == Kind::BlackboardSet && e.key.as_deref() == Some("goal")));
+    assert!(
+        ev.iter()
+            .any(|e| e.event == Kind::BlackboardSet && e.key.as_deref() == Some("goal"))
+    );
 
     let replay = mission_out(&["replay", journal.to_str().expect("utf8")]);
     assert_eq!(replay.status.code(), Some(0));
     let text = String::from_utf8_lossy(&replay.stdout);
-    assert!(text.contains("mission finished: succeeded") && text.contains(", 0 gap(s)"), "{text}");
+    assert!(
+        text.contains("mission finished: succeeded") && text.contains(", 0 gap(s)"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -47,7 +58,13 @@ fn a_failure_outcome_exits_1_and_invalid_input_exits_2() {
     )
     .expect("write");
     let j = dir.path().join("j.jsonl");
-    let out = mission_cmd().arg("run").arg(&f).arg("--journal").arg(&j).output().expect("run");
+    let out = mission_cmd()
+        .arg("run")
+        .arg(&f)
+        .arg("--journal")
+        .arg(&j)
+        .output()
+        .expect("run");
     assert_eq!(out.status.code(), Some(1));
     let bad = mission_out(&["run", "tests/missions/invalid-params.yaml"]);
     assert_eq!(bad.status.code(), Some(2));
@@ -80,7 +97,10 @@ fn ctrl_c_halts_the_skills_and_exits_130() {
         .spawn()
         .expect("spawn");
     let t = Instant::now();
-    while !std::fs::read_to_string(&j).unwrap_or_default().contains("state_entered") {
+    while !std::fs::read_to_string(&j)
+        .unwrap_or_default()
+        .contains("state_entered")
+    {
         assert!(t.elapsed() < Duration::from_secs(20), "mission did not start");
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -102,7 +122,10 @@ fn ctrl_c_halts_the_skills_and_exits_130() {
     };
     assert_eq!(status.code(), Some(130));
     let ev = read_journal(&j).expect("journal");
-    assert!(ev.iter().any(|e| e.event == Kind::StateExited && e.halted == Some(true)));
+    assert!(
+        ev.iter()
+            .any(|e| e.event == Kind::StateExited && e.halted == Some(true))
+    );
     assert_eq!(ev.last().and_then(|e| e.outcome.as_deref()), Some("interrupted"));
 }
 
@@ -114,7 +137,10 @@ fn graph_prints_dot_with_clusters_and_labelled_transitions() {
     assert!(dot.starts_with("digraph \"demo\""), "{dot}");
     assert!(dot.contains("subgraph \"cluster_demo/drive\""), "{dot}");
     assert!(dot.contains("(concurrent, first)"), "{dot}");
-    assert!(dot.contains("\"demo/drive/plan\" -> \"demo/drive/move/__entry\" [label=\"done\"]"), "{dot}");
+    assert!(
+        dot.contains("\"demo/drive/plan\" -> \"demo/drive/move/__entry\" [label=\"done\"]"),
+        "{dot}"
+    );
 }
 
 #[test]

@@ -51,7 +51,10 @@ fn nested_machines_enter_their_initial_child_and_paths_are_full() {
     let (s, ev) = run(&reg, &mission(&reg, NESTED), 0);
     assert_eq!(s.outcome, "ok");
     assert!(s.success);
-    assert_eq!(entered(&ev), ["m/outer", "m/outer/inner", "m/outer/inner/leaf", "m/last"]);
+    assert_eq!(
+        entered(&ev),
+        ["m/outer", "m/outer/inner", "m/outer/inner/leaf", "m/last"]
+    );
     let leaf = exited(&ev, "m/outer/inner/leaf");
     assert_eq!(leaf[0].next.as_deref(), Some("outcome:done"));
     // Seq is gapless from 0 and the last event is mission_finished.
@@ -206,7 +209,10 @@ states:
     assert_eq!(s.outcome, "gave_up");
     let tries = exited(&ev, "m/flaky");
     assert_eq!(tries.len(), 3);
-    assert_eq!(tries.iter().map(|e| e.attempt.unwrap_or(99)).collect::<Vec<_>>(), [0, 1, 2]);
+    assert_eq!(
+        tries.iter().map(|e| e.attempt.unwrap_or(99)).collect::<Vec<_>>(),
+        [0, 1, 2]
+    );
     assert!(tries[0].next.as_deref().unwrap_or("").contains("retry 1 of 2"));
     assert_eq!(tries[2].message.as_deref(), Some("try again"));
 }
@@ -294,7 +300,12 @@ fn interrupt_halts_a_long_skill_promptly() {
     let reg = registry();
     let m = mission(&reg, LONG);
     let mem = Memory::default();
-    let exec = Executor::new(&m, &reg, Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]), options(0));
+    let exec = Executor::new(
+        &m,
+        &reg,
+        Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]),
+        options(0),
+    );
     let h = exec.handle();
     let t = Instant::now();
     std::thread::scope(|s| {
@@ -309,7 +320,10 @@ fn interrupt_halts_a_long_skill_promptly() {
     assert!(t.elapsed() < Duration::from_secs(5));
     let ev = mem.events();
     assert_eq!(exited(&ev, "m/a")[0].halted, Some(true));
-    assert!(!entered(&ev).contains(&"m/b".to_owned()), "no state may start after an interrupt");
+    assert!(
+        !entered(&ev).contains(&"m/b".to_owned()),
+        "no state may start after an interrupt"
+    );
 }
 
 #[test]
@@ -317,7 +331,12 @@ fn abort_ends_the_mission_with_aborted_and_journals_the_sender() {
     let reg = registry();
     let m = mission(&reg, LONG);
     let mem = Memory::default();
-    let exec = Executor::new(&m, &reg, Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]), options(0));
+    let exec = Executor::new(
+        &m,
+        &reg,
+        Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]),
+        options(0),
+    );
     let h = exec.handle();
     std::thread::scope(|s| {
         s.spawn(|| {
@@ -348,7 +367,12 @@ states:
 "#,
     );
     let mem = Memory::default();
-    let exec = Executor::new(&m, &reg, Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]), options(0));
+    let exec = Executor::new(
+        &m,
+        &reg,
+        Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]),
+        options(0),
+    );
     let h = exec.handle();
     std::thread::scope(|s| {
         s.spawn(|| {
@@ -357,7 +381,10 @@ states:
             wait_for(&mem, |ev| !exited(ev, "m/a").is_empty());
             // Paused: b must not start.
             std::thread::sleep(Duration::from_millis(150));
-            assert!(!entered(&mem.events()).contains(&"m/b".to_owned()), "b started while paused");
+            assert!(
+                !entered(&mem.events()).contains(&"m/b".to_owned()),
+                "b started while paused"
+            );
             h.resume("test");
         });
         assert_eq!(exec.run().outcome, "ok");

@@ -12,8 +12,8 @@ use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
 const NOISE: &[&str] = &[
-    " ", ":", "-", "{", "}", "[", "]", "$", "&a", "*a", "<<: *x", "#", "\n", "\t", "'", "\"", "x", "0", "-1", "1e999", "~",
-    "!!str ", "|", ">", "?", ",", "%", "@", "`", "\u{feff}", "é", "\0",
+    " ", ":", "-", "{", "}", "[", "]", "$", "&a", "*a", "<<: *x", "#", "\n", "\t", "'", "\"", "x", "0", "-1", "1e999",
+    "~", "!!str ", "|", ">", "?", ",", "%", "@", "`", "\u{feff}", "é", "\0",
 ];
 
 fn mutate(rng: &mut StdRng, text: &str) -> String {
@@ -65,7 +65,10 @@ fn sources() -> Vec<(String, String)> {
     for dir in ["missions", "tests/missions"] {
         for e in std::fs::read_dir(root().join(dir)).expect("dir").filter_map(Result::ok) {
             let p = e.path();
-            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             if p.extension().is_some_and(|x| x == "yaml") && !name.starts_with("invalid-") {
                 out.push((name, std::fs::read_to_string(&p).expect("read")));
             }
@@ -91,7 +94,11 @@ fn corrupted_missions_never_panic_and_always_point_into_the_file() {
             let lines = bad.lines().count().max(1) as u32;
             for d in &report.diagnostics {
                 assert!(d.pos.line >= 1 && d.pos.col >= 1, "{d:?}");
-                assert!(d.pos.line <= lines + 1, "line {} beyond the file ({lines} lines): {d:?}", d.pos.line);
+                assert!(
+                    d.pos.line <= lines + 1,
+                    "line {} beyond the file ({lines} lines): {d:?}",
+                    d.pos.line
+                );
             }
             let rendered = catch_unwind(AssertUnwindSafe(|| report.to_string()))
                 .unwrap_or_else(|_| panic!("rendering panicked on mutant {n} of {name}:\n{bad}"));
@@ -100,7 +107,10 @@ fn corrupted_missions_never_panic_and_always_point_into_the_file() {
         }
     }
     // Most corruptions break a mission; a few (in a comment, say) do not.
-    assert!(rejected * 10 >= total * 6, "only {rejected} of {total} mutants were rejected");
+    assert!(
+        rejected * 10 >= total * 6,
+        "only {rejected} of {total} mutants were rejected"
+    );
 }
 
 #[test]

@@ -7,14 +7,23 @@ use std::path::{Path, PathBuf};
 use mission_e2e::{cdylib, example_plugin, mission_cmd, target_dir};
 
 fn fake_in(dir: &Path) -> PathBuf {
-    let to = dir.join(format!("{}fake{}", std::env::consts::DLL_PREFIX, std::env::consts::DLL_SUFFIX));
+    let to = dir.join(format!(
+        "{}fake{}",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    ));
     std::fs::copy(cdylib("fake_plugin"), &to).expect("copy fake plugin");
     to
 }
 
 fn skills_with(dir: &Path, env: &[(&str, &str)]) -> (i32, String, String) {
     let mut c = mission_cmd();
-    c.arg("--no-workspace-plugins").arg("--plugins").arg(dir).arg("--plugins").arg(example_plugin()).arg("skills");
+    c.arg("--no-workspace-plugins")
+        .arg("--plugins")
+        .arg(dir)
+        .arg("--plugins")
+        .arg(example_plugin())
+        .arg("skills");
     for (k, v) in env {
         c.env(k, v);
     }
@@ -33,7 +42,10 @@ fn abi_version_mismatch_is_refused_naming_the_file_and_both_versions() {
     let (code, out, err) = skills_with(dir.path(), &[("FAKE_PLUGIN_ABI", "99")]);
     assert_eq!(code, 0, "the runtime keeps going");
     assert!(err.contains(&fake.display().to_string()), "{err}");
-    assert!(err.contains("plugin ABI version mismatch: the plugin has 99, this runtime has 1"), "{err}");
+    assert!(
+        err.contains("plugin ABI version mismatch: the plugin has 99, this runtime has 1"),
+        "{err}"
+    );
     assert!(out.contains("Sleep"), "the example plugin still loads: {out}");
 }
 
@@ -42,9 +54,15 @@ fn sdk_and_rustc_version_mismatches_are_refused() {
     let dir = tempfile::tempdir().expect("tempdir");
     fake_in(dir.path());
     let (_, _, err) = skills_with(dir.path(), &[("FAKE_PLUGIN_SDK", "9.9.9")]);
-    assert!(err.contains("mission-sdk version mismatch: the plugin has 9.9.9, this runtime has"), "{err}");
+    assert!(
+        err.contains("mission-sdk version mismatch: the plugin has 9.9.9, this runtime has"),
+        "{err}"
+    );
     let (_, _, err) = skills_with(dir.path(), &[("FAKE_PLUGIN_RUSTC", "rustc 1.0.0 (ancient)")]);
-    assert!(err.contains("rustc version mismatch: the plugin has rustc 1.0.0 (ancient), this runtime has rustc"), "{err}");
+    assert!(
+        err.contains("rustc version mismatch: the plugin has rustc 1.0.0 (ancient), this runtime has rustc"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -68,7 +86,10 @@ fn files_that_are_not_plugins_are_refused_with_their_path() {
         .filter_map(Result::ok)
         .map(|e| e.path())
         .find(|p| {
-            let n = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let n = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             n.starts_with("libserde_derive-") && n.ends_with(std::env::consts::DLL_SUFFIX)
         })
         .expect("a proc-macro library in target/*/deps");
@@ -76,8 +97,17 @@ fn files_that_are_not_plugins_are_refused_with_their_path() {
     std::fs::copy(proc_macro, &nosym).expect("copy");
     let (code, out, err) = skills_with(dir.path(), &[]);
     assert_eq!(code, 0);
-    assert!(err.contains(&format!("{}: not a loadable shared library", junk.display())), "{err}");
-    assert!(err.contains(&format!("{}: not a mission plugin: it does not export `mission_plugin_entry`", nosym.display())), "{err}");
+    assert!(
+        err.contains(&format!("{}: not a loadable shared library", junk.display())),
+        "{err}"
+    );
+    assert!(
+        err.contains(&format!(
+            "{}: not a mission plugin: it does not export `mission_plugin_entry`",
+            nosym.display()
+        )),
+        "{err}"
+    );
     assert!(out.contains("Echo"), "{out}");
 }
 

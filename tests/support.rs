@@ -11,7 +11,10 @@ use mission_runtime::plugin::{Registry, Search};
 
 /// The workspace root.
 pub fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("workspace root")
+        .to_path_buf()
 }
 
 /// The build directory of this test (`target/debug`).
@@ -66,7 +69,12 @@ pub fn mission(reg: &Registry, yaml: &str) -> Mission {
 /// Runs a mission in-process, returning its summary and every event.
 pub fn run(reg: &Registry, m: &Mission, seed: u64) -> (RunSummary, Vec<Event>) {
     let mem = Memory::default();
-    let exec = Executor::new(m, reg, Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]), options(seed));
+    let exec = Executor::new(
+        m,
+        reg,
+        Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]),
+        options(seed),
+    );
     let s = exec.run();
     (s, mem.events())
 }
@@ -83,7 +91,9 @@ pub fn options(seed: u64) -> RunOptions {
 /// A `mission` command that never triggers the cargo auto-build.
 pub fn mission_cmd() -> Command {
     let mut c = Command::new(mission_bin());
-    c.env("MISSION_NO_BUILD", "1").env_remove("MISSION_PLUGIN_PATH").current_dir(root());
+    c.env("MISSION_NO_BUILD", "1")
+        .env_remove("MISSION_PLUGIN_PATH")
+        .current_dir(root());
     c
 }
 

@@ -28,7 +28,11 @@ fn expectations(path: &Path) -> Vec<(u32, u32, String)> {
         .map(|l| {
             let (loc, msg) = l.split_once(' ').unwrap_or((l, ""));
             let (line, col) = loc.split_once(':').expect("L:C");
-            (line.parse().expect("line"), col.parse().expect("col"), msg.trim().to_owned())
+            (
+                line.parse().expect("line"),
+                col.parse().expect("col"),
+                msg.trim().to_owned(),
+            )
         })
         .collect()
 }
@@ -43,18 +47,29 @@ fn invalid_fixtures_fail_with_the_expected_errors_at_the_expected_places() {
             Ok(_) => panic!("{} loaded, but it is invalid", f.display()),
             Err(r) => r,
         };
-        let errors: Vec<_> = report.diagnostics.iter().filter(|d| d.severity == Severity::Error).collect();
+        let errors: Vec<_> = report
+            .diagnostics
+            .iter()
+            .filter(|d| d.severity == Severity::Error)
+            .collect();
         let rendered = report.to_string();
         for (line, col, msg) in &expected {
             assert!(
-                errors.iter().any(|d| d.pos.line == *line && d.pos.col == *col && d.message.contains(msg.as_str())),
+                errors
+                    .iter()
+                    .any(|d| d.pos.line == *line && d.pos.col == *col && d.message.contains(msg.as_str())),
                 "{}: expected an error at {line}:{col} containing {msg:?}; got:\n{rendered}",
                 f.display()
             );
             let head = format!("{}:{line}:{col}: error: ", f.display());
             assert!(rendered.contains(&head), "rendering lacks {head:?}:\n{rendered}");
         }
-        assert_eq!(errors.len(), expected.len(), "{}: unexpected extra errors:\n{rendered}", f.display());
+        assert_eq!(
+            errors.len(),
+            expected.len(),
+            "{}: unexpected extra errors:\n{rendered}",
+            f.display()
+        );
         assert!(!rendered.contains(".rs:"), "a Rust source location leaked:\n{rendered}");
         assert!(rendered.contains("  at ") || errors.iter().all(|d| d.path.is_empty()));
     }
@@ -83,7 +98,10 @@ fn validate_command_exits_2_with_located_errors_and_0_when_valid() {
     let bad = mission_out(&["validate", "tests/missions/invalid-unknown-skill.yaml"]);
     assert_eq!(bad.status.code(), Some(2));
     let err = String::from_utf8_lossy(&bad.stderr);
-    assert!(err.contains("tests/missions/invalid-unknown-skill.yaml:8:12: error: unknown skill `Slep`"), "{err}");
+    assert!(
+        err.contains("tests/missions/invalid-unknown-skill.yaml:8:12: error: unknown skill `Slep`"),
+        "{err}"
+    );
     assert!(err.contains("at states.a.skill"), "{err}");
     assert!(err.contains("8 |     skill: Slep"), "{err}");
     assert!(err.contains("did you mean `Sleep`?"), "{err}");

@@ -1,1 +1,135 @@
-fn main() {}
+//! The executor's own overhead (criterion):
+//! - `transitions/noop_chain`: a mission whose 1000 states each run the
+//!   example plugin's `Noop` skill (returns at once) across the plugin
+//!   boundary; reported per transition. Events go to no sink, so this is
+//!   the executor plus the plugin call, not disk I/O.
+//! - `transitions/noop_chain_journal`: the same with the JSON Lines journal
+//!   written (to /dev/null), flushed per event as in a real run.
+//! - `plugin_call/noop`: one call across the plugin boundary alone.
+//!
+//! Run: `cargo bench -p mission-runtime --bench executor` (builds the
+//! example plugin first if needed: `cargo build --release -p mission-plugin-example`).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use mission_runtime::events::{Bus, Journal, Sink};
+use mission_runtime::executor::{Executor, RunOptions};
+use mission_runtime::mission::load_str;
+use mission_runtime::plugin::{Call, Registry, Search};
+
+const STATES: usize = 1000;
+
+fn plugin() -> PathBuf {
+    let exe = std::env::current_exe().expect("bench exe");
+    let dir = exe.parent().and_then(Path::parent).expect("target/release");
+    let name = format!(
+        "{}mission_plugin_example{}",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    );
+    for p in [dir.join(&name), dir.join("deps").join(&name)] {
+        if p.is_file() {
+            return p;
+        }
+    }
+    panic!("build the example plugin first: cargo build --release -p mission-plugin-example");
+}
+
+fn chain() -> String {
+    let mut y = String::from("version: 1\nname: bench\noutcomes: [ok]\nsuccess: [ok]\ninitial: s0\nstates:\n");
+    for i in 0..STATES {
+        let next = if i + 1 == STATES {
+            "ok".to_owned()
+        } else {
+            format!("s{}", i + 1)
+        };
+        let _ = writeln!(y, "  s{i}: {{skill: Noop, transitions: {{done: {next}}}}}");
+    }
+    y
+}
+
+fn opts() -> RunOptions {
+    RunOptions {
+        seed: 1,
+        run_id: "bench".into(),
+        overrides: Vec::new(),
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let reg = Registry::load(&Search {
+        paths: vec![plugin()],
+        workspace: false,
+    });
+    let m = load_str(Path::new("bench.yaml"), &chain(), Some(&reg))
+        .expect("valid")
+        .mission;
+    let mut g = c.benchmark_group("transitions");
+    g.throughput(Throughput::Elements(STATES as u64));
+    g.bench_function("noop_chain", |b| {
+        b.iter(|| {
+            let exec = Executor::new(&m, &reg, Bus::new(Vec::new()), opts());
+            assert!(exec.run().success);
+        });
+    });
+    g.bench_function("noop_chain_journal", |b| {
+        b.iter(|| {
+            let j = Journal::create(Path::new("/dev/null")).expect("journal");
+            let exec = Executor::new(&m, &reg, Bus::new(vec![Box::new(j) as Box<dyn Sink>]), opts());
+            assert!(exec.run().success);
+        });
+    });
+    g.finish();
+
+    let entry = reg.skills.get("Noop").expect("Noop").clone();
+    let sh = mission_sdk::abi::HostApi {
+        size: std::mem::size_of::<mission_sdk::abi::HostApi>(),
+        ctx: std::ptr::null_mut(),
+        cancelled: never,
+        wait: no_wait,
+        time_left: inf,
+        paused: never,
+        feedback: ignore,
+        log: ignore_log,
+        call: no_call,
+    };
+    c.bench_function("plugin_call/noop", |b| {
+        b.iter(|| {
+            let r = reg.run(
+                &entry,
+                &Call {
+                    state: "bench/s0",
+                    params: b"{}",
+                    seed: 1,
+                    attempt: 0,
+                },
+                &sh,
+            );
+            assert_eq!(r.outcome, "done");
+        });
+    });
+}
+
+unsafe extern "C" fn never(_: *mut std::ffi::c_void) -> bool {
+    false
+}
+unsafe extern "C" fn no_wait(_: *mut std::ffi::c_void, _: f64) -> bool {
+    false
+}
+unsafe extern "C" fn inf(_: *mut std::ffi::c_void) -> f64 {
+    f64::INFINITY
+}
+unsafe extern "C" fn ignore(_: *mut std::ffi::c_void, _: mission_sdk::abi::RStr) {}
+unsafe extern "C" fn ignore_log(_: *mut std::ffi::c_void, _: u32, _: mission_sdk::abi::RStr) {}
+unsafe extern "C" fn no_call(
+    _: *mut std::ffi::c_void,
+    _: mission_sdk::abi::RStr,
+    _: mission_sdk::abi::RStr,
+) -> mission_sdk::abi::RBytes {
+    mission_sdk::abi::RBytes::empty()
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

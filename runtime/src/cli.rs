@@ -93,8 +93,12 @@ pub enum Command {
 
 /// Entry point of the binary.
 pub fn main() -> ExitCode {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -163,7 +167,8 @@ pub fn run_cli(cli: Cli) -> u8 {
         Command::Skills { json } => {
             let reg = load_registry(&cli);
             if *json {
-                let all: Vec<&mission_sdk::manifest::SkillManifest> = reg.skills.values().map(|s| &s.manifest).collect();
+                let all: Vec<&mission_sdk::manifest::SkillManifest> =
+                    reg.skills.values().map(|s| &s.manifest).collect();
                 println!("{}", serde_json::to_string_pretty(&all).unwrap_or_default());
             } else {
                 print_skills(&reg);
@@ -185,13 +190,20 @@ pub fn run_cli(cli: Cli) -> u8 {
                     }
                 }
                 let gaps = events.windows(2).filter(|w| w[1].seq != w[0].seq + 1).count();
-                let finished = events.iter().rev().find(|e| e.event == crate::events::Kind::MissionFinished);
+                let finished = events
+                    .iter()
+                    .rev()
+                    .find(|e| e.event == crate::events::Kind::MissionFinished);
                 let _ = writeln!(
                     out,
                     "{} events, {} gap(s){}",
                     events.len(),
                     gaps,
-                    if finished.is_some() { "" } else { ", no mission_finished (the run was killed?)" }
+                    if finished.is_some() {
+                        ""
+                    } else {
+                        ", no mission_finished (the run was killed?)"
+                    }
                 );
                 EXIT_OK
             }
@@ -224,7 +236,10 @@ fn print_skills(reg: &Registry) {
     for (name, s) in &reg.skills {
         let m = &s.manifest;
         println!("{name}  -  {}", m.description);
-        println!("  from:     {}", reg.file_of(name).map(|p| p.display().to_string()).unwrap_or_default());
+        println!(
+            "  from:     {}",
+            reg.file_of(name).map(|p| p.display().to_string()).unwrap_or_default()
+        );
         let mut outs = m.outcomes.clone();
         outs.push("error".into());
         println!("  outcomes: {}", outs.join(", "));
@@ -232,10 +247,7 @@ fn print_skills(reg: &Registry) {
         let req = c.required(&m.params);
         let props = c.properties(&m.params);
         if props.is_empty() {
-            println!(
-                "  params:   {}",
-                if c.open(&m.params) { "any keys" } else { "none" }
-            );
+            println!("  params:   {}", if c.open(&m.params) { "any keys" } else { "none" });
         } else {
             println!("  params:");
             for (p, ps) in &props {
@@ -257,7 +269,10 @@ fn print_skills(reg: &Registry) {
         let rc = crate::schema::Checker::new(&m.results);
         let rprops = rc.properties(&m.results);
         if !rprops.is_empty() {
-            let r: Vec<String> = rprops.iter().map(|(k, v)| format!("{k} ({})", rc.describe(v))).collect();
+            let r: Vec<String> = rprops
+                .iter()
+                .map(|(k, v)| format!("{k} ({})", rc.describe(v)))
+                .collect();
             println!("  results:  {}", r.join(", "));
         } else if rc.open(&m.results) {
             println!("  results:  any keys");
@@ -284,12 +299,27 @@ pub fn new_run_id(mission: &str) -> String {
         .chars()
         .filter(char::is_ascii_digit)
         .collect();
-    let nanos = now.duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+    let nanos = now
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos())
+        .unwrap_or(0);
     let salt = (nanos ^ std::process::id().rotate_left(16)) & 0xffff;
-    format!("{mission}-{}-{}-{salt:04x}", &stamp[..8.min(stamp.len())], &stamp[8.min(stamp.len())..])
+    format!(
+        "{mission}-{}-{}-{salt:04x}",
+        &stamp[..8.min(stamp.len())],
+        &stamp[8.min(stamp.len())..]
+    )
 }
 
-fn run_mission(reg: &Registry, file: &Path, journal: Option<&Path>, seed: u64, set: &[String], verbose: bool, quiet: bool) -> u8 {
+fn run_mission(
+    reg: &Registry,
+    file: &Path,
+    journal: Option<&Path>,
+    seed: u64,
+    set: &[String],
+    verbose: bool,
+    quiet: bool,
+) -> u8 {
     let loaded = match load_file(file, Some(reg)) {
         Ok(l) => l,
         Err(report) => {
@@ -311,7 +341,10 @@ fn run_mission(reg: &Registry, file: &Path, journal: Option<&Path>, seed: u64, s
     }
     let mission = loaded.mission;
     let run_id = new_run_id(&mission.name);
-    let journal_path = journal.map_or_else(|| PathBuf::from("runs").join(format!("{run_id}.jsonl")), Path::to_path_buf);
+    let journal_path = journal.map_or_else(
+        || PathBuf::from("runs").join(format!("{run_id}.jsonl")),
+        Path::to_path_buf,
+    );
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
     match Journal::create(&journal_path) {
         Ok(j) => sinks.push(Box::new(j)),

@@ -19,7 +19,11 @@ pub struct Pos {
 
 impl Pos {
     /// Start of the file, for errors with no better place.
-    pub const START: Pos = Pos { line: 1, col: 1, len: 1 };
+    pub const START: Pos = Pos {
+        line: 1,
+        col: 1,
+        len: 1,
+    };
 
     /// From a serde-saphyr location (falls back to the file start).
     pub fn from_location(l: &Location) -> Self {
@@ -105,7 +109,10 @@ impl Report {
 
     /// Number of errors.
     pub fn error_count(&self) -> usize {
-        self.diagnostics.iter().filter(|d| d.severity == Severity::Error).count()
+        self.diagnostics
+            .iter()
+            .filter(|d| d.severity == Severity::Error)
+            .count()
     }
 }
 
@@ -135,7 +142,14 @@ pub fn render(file: &Path, source: &str, d: &Diagnostic) -> String {
         Severity::Warning => "warning",
     };
     let mut out = String::new();
-    let _ = writeln!(out, "{}:{}:{}: {kind}: {}", file.display(), d.pos.line, d.pos.col, d.message);
+    let _ = writeln!(
+        out,
+        "{}:{}:{}: {kind}: {}",
+        file.display(),
+        d.pos.line,
+        d.pos.col,
+        d.message
+    );
     if !d.path.is_empty() {
         let _ = writeln!(out, "  at {}", d.path);
     }
@@ -172,5 +186,9 @@ pub fn did_you_mean<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str
 /// Formats a list for messages: `a`, `b`, `c`.
 pub fn list<S: AsRef<str>>(items: impl IntoIterator<Item = S>) -> String {
     let v: Vec<String> = items.into_iter().map(|s| format!("`{}`", s.as_ref())).collect();
-    if v.is_empty() { "(none)".to_owned() } else { v.join(", ") }
+    if v.is_empty() {
+        "(none)".to_owned()
+    } else {
+        v.join(", ")
+    }
 }

@@ -167,7 +167,9 @@ pub struct Bus {
 
 impl std::fmt::Debug for Bus {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Bus").field("start", &self.start).finish_non_exhaustive()
+        f.debug_struct("Bus")
+            .field("start", &self.start)
+            .finish_non_exhaustive()
     }
 }
 
@@ -334,7 +336,10 @@ pub fn format_event(e: &Event, verbose: bool) -> Option<String> {
             }
         }
         Kind::SkillFeedback => {
-            format!("{t}    {state}: {}", e.data.as_ref().map(Value::to_string).unwrap_or_default())
+            format!(
+                "{t}    {state}: {}",
+                e.data.as_ref().map(Value::to_string).unwrap_or_default()
+            )
         }
         Kind::SkillLog => {
             if !verbose {

@@ -141,7 +141,12 @@ impl Shared {
             if t.is_cancelled() {
                 return false;
             }
-            g = self.wake.1.wait_timeout(g, Duration::from_millis(50)).unwrap_or_else(|e| e.into_inner()).0;
+            g = self
+                .wake
+                .1
+                .wait_timeout(g, Duration::from_millis(50))
+                .unwrap_or_else(|e| e.into_inner())
+                .0;
         }
         !t.is_cancelled()
     }
@@ -452,7 +457,10 @@ impl<'a> Executor<'a> {
 
     fn run_skill(&self, st: &State, c: &SkillCall, token: &Arc<Token>, attempt: u32) -> Exit {
         let Some(entry) = self.registry.skills.get(&c.skill) else {
-            return Exit::Outcome(ERROR_OUTCOME.to_owned(), Some(format!("skill `{}` is not loaded", c.skill)));
+            return Exit::Outcome(
+                ERROR_OUTCOME.to_owned(),
+                Some(format!("skill `{}` is not loaded", c.skill)),
+            );
         };
         let resolved;
         let params: &[u8] = match self.constant_params.get(&(c as *const SkillCall as usize)) {
@@ -579,7 +587,10 @@ fn collect_constants(m: &Machine, out: &mut HashMap<usize, Vec<u8>>) {
                 if c.params.is_constant()
                     && let Ok(v) = c.params.resolve(&|_| None)
                 {
-                    out.insert(c as *const SkillCall as usize, serde_json::to_vec(&v).unwrap_or_default());
+                    out.insert(
+                        c as *const SkillCall as usize,
+                        serde_json::to_vec(&v).unwrap_or_default(),
+                    );
                 }
             }
             Body::Machine(m) => collect_constants(m, out),
@@ -648,7 +659,8 @@ unsafe extern "C" fn h_feedback(ctx: *mut c_void, json: RStr) {
     let h = host(ctx);
     // SAFETY: the plugin keeps json alive during the call.
     let bytes = unsafe { json.as_bytes() };
-    let data = serde_json::from_slice(bytes).unwrap_or_else(|_| Value::String(String::from_utf8_lossy(bytes).into_owned()));
+    let data =
+        serde_json::from_slice(bytes).unwrap_or_else(|_| Value::String(String::from_utf8_lossy(bytes).into_owned()));
     let mut e = Event::new(Kind::SkillFeedback).state(h.state);
     e.data = Some(data);
     h.shared.bus.emit(e);

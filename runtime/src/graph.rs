@@ -98,11 +98,20 @@ fn state(out: &mut String, s: &State, depth: usize) {
         }
         Body::Machine(m) => {
             let _ = writeln!(out, "{pad}subgraph {} {{", id(&format!("cluster_{}", s.path)));
-            let _ = writeln!(out, "{pad}  label=\"{}{extras}\"; style=rounded; color=gray40;", esc(&s.name));
+            let _ = writeln!(
+                out,
+                "{pad}  label=\"{}{extras}\"; style=rounded; color=gray40;",
+                esc(&s.name)
+            );
             let _ = writeln!(out, "{pad}  {} [shape=point, style=invis];", id(&entry(s)));
             let _ = writeln!(out, "{pad}  {} [shape=point, width=0.08, label=\"\"];", id(&exit(s)));
             machine(out, m, &[], depth + 1);
-            let _ = writeln!(out, "{pad}  {} -> {} [style=invis];", id(&entry(s)), id(&format!("{}/__start", m.path)));
+            let _ = writeln!(
+                out,
+                "{pad}  {} -> {} [style=invis];",
+                id(&entry(s)),
+                id(&format!("{}/__start", m.path))
+            );
             for o in &m.outcomes {
                 let _ = writeln!(
                     out,

@@ -297,7 +297,9 @@ fn yaml_path_at(text: &str, line: u32) -> String {
     let indent = |l: &str| l.len() - l.trim_start().len();
     let key = |l: &str| {
         let t = l.trim_start().trim_start_matches("- ");
-        t.split_once(':').map(|(k, _)| k.trim().to_owned()).filter(|k| !k.is_empty() && !k.contains(' '))
+        t.split_once(':')
+            .map(|(k, _)| k.trim().to_owned())
+            .filter(|k| !k.is_empty() && !k.contains(' '))
     };
     let mut parts = Vec::new();
     let mut cur = indent(lines[start]);
@@ -360,14 +362,18 @@ impl Builder<'_> {
         }
         let name = raw.name.value.clone();
         if !valid_name(&name) {
-            self.err(pos(&raw.name), "name", format!("invalid mission name `{name}`")).help =
-                Some("use letters, digits, `_` and `-`, starting with a letter".to_owned());
+            self.err(pos(&raw.name), "name", format!("invalid mission name `{name}`"))
+                .help = Some("use letters, digits, `_` and `-`, starting with a letter".to_owned());
         }
         let mut blackboard = Vec::new();
         for (k, v) in &raw.blackboard.0 {
             if !valid_name(&k.value) {
-                self.err(pos(k), &format!("blackboard.{}", k.value), format!("invalid blackboard key `{}`", k.value))
-                    .help = Some("use letters, digits and `_`, starting with a letter or `_`".to_owned());
+                self.err(
+                    pos(k),
+                    &format!("blackboard.{}", k.value),
+                    format!("invalid blackboard key `{}`", k.value),
+                )
+                .help = Some("use letters, digits and `_`, starting with a letter or `_`".to_owned());
             }
             let value = v.value.to_json();
             self.provided
@@ -380,12 +386,17 @@ impl Builder<'_> {
         let success = names(&raw.success);
         for s in &raw.success.value {
             if !outcomes.contains(&s.value) {
-                self.err(pos(s), "success", format!("`{}` is not an outcome of the mission", s.value))
-                    .help = Some(format!("the mission's outcomes are {}", list(&outcomes)));
+                self.err(
+                    pos(s),
+                    "success",
+                    format!("`{}` is not an outcome of the mission", s.value),
+                )
+                .help = Some(format!("the mission's outcomes are {}", list(&outcomes)));
             }
         }
         if success.is_empty() {
-            self.err(pos(&raw.success), "success", "no outcome counts as success").help =
+            self.err(pos(&raw.success), "success", "no outcome counts as success")
+                .help =
                 Some("list the outcomes that mean the mission succeeded, e.g. `success: [succeeded]`".to_owned());
         }
         let root = self.machine(&name, "", &raw.outcomes, &raw.initial, &raw.states, pos(&raw.name));
@@ -410,7 +421,13 @@ impl Builder<'_> {
         states: &Spanned<SpannedMap<Spanned<RawState>>>,
         at: Pos,
     ) -> Machine {
-        let yp = |k: &str| if ypath.is_empty() { k.to_owned() } else { format!("{ypath}.{k}") };
+        let yp = |k: &str| {
+            if ypath.is_empty() {
+                k.to_owned()
+            } else {
+                format!("{ypath}.{k}")
+            }
+        };
         let outs = names(outcomes);
         if outs.is_empty() {
             self.err(pos(outcomes), &yp("outcomes"), "a machine needs at least one outcome");
@@ -418,7 +435,11 @@ impl Builder<'_> {
         let mut seen = BTreeSet::new();
         for o in &outcomes.value {
             if !seen.insert(o.value.clone()) {
-                self.err(pos(o), &yp("outcomes"), format!("outcome `{}` is listed twice", o.value));
+                self.err(
+                    pos(o),
+                    &yp("outcomes"),
+                    format!("outcome `{}` is listed twice", o.value),
+                );
             }
             if !valid_name(&o.value) {
                 self.err(pos(o), &yp("outcomes"), format!("invalid outcome name `{}`", o.value));
@@ -441,11 +462,17 @@ impl Builder<'_> {
         let initial_idx = match state_names.iter().position(|n| *n == initial.value) {
             Some(i) => i,
             None => {
-                let d = self.err(pos(initial), &yp("initial"), format!("initial state `{}` does not exist", initial.value));
-                d.help = Some(match did_you_mean(&initial.value, state_names.iter().map(String::as_str)) {
-                    Some(m) => format!("did you mean `{m}`?"),
-                    None => format!("states of this machine: {}", list(&state_names)),
-                });
+                let d = self.err(
+                    pos(initial),
+                    &yp("initial"),
+                    format!("initial state `{}` does not exist", initial.value),
+                );
+                d.help = Some(
+                    match did_you_mean(&initial.value, state_names.iter().map(String::as_str)) {
+                        Some(m) => format!("did you mean `{m}`?"),
+                        None => format!("states of this machine: {}", list(&state_names)),
+                    },
+                );
                 0
             }
         };
@@ -477,7 +504,10 @@ impl Builder<'_> {
                     self.err(
                         pos(k),
                         &format!("{}.{}", yp("states"), k.value),
-                        format!("state `{}` can never be reached from the initial state `{}`", k.value, initial.value),
+                        format!(
+                            "state `{}` can never be reached from the initial state `{}`",
+                            k.value, initial.value
+                        ),
                     )
                     .help = Some("add a transition to it, or remove it".to_owned());
                 }
@@ -516,14 +546,23 @@ impl Builder<'_> {
             } else {
                 format!("state `{name}` has more than one of `skill`, `machine`, `concurrent`")
             };
-            self.err(pos(key), ypath, msg).help = Some("give each state exactly one of `skill`, `machine` or `concurrent`".to_owned());
+            self.err(pos(key), ypath, msg).help =
+                Some("give each state exactly one of `skill`, `machine` or `concurrent`".to_owned());
         }
         if raw.skill.is_none() {
             if let Some(p) = &raw.params {
-                self.err(pos(p), &format!("{ypath}.params"), "`params` only applies to a state that runs a skill");
+                self.err(
+                    pos(p),
+                    &format!("{ypath}.params"),
+                    "`params` only applies to a state that runs a skill",
+                );
             }
             if let Some(r) = &raw.results {
-                self.err(pos(r), &format!("{ypath}.results"), "`results` only applies to a state that runs a skill");
+                self.err(
+                    pos(r),
+                    &format!("{ypath}.results"),
+                    "`results` only applies to a state that runs a skill",
+                );
             }
         }
         let mut outcomes: Vec<String>;
@@ -557,7 +596,11 @@ impl Builder<'_> {
             if t.value.is_finite() && t.value > 0.0 && t.value < 1e9 {
                 Some(Duration::from_secs_f64(t.value))
             } else {
-                self.err(pos(t), &format!("{ypath}.timeout"), format!("timeout must be a positive number of seconds, got {}", t.value));
+                self.err(
+                    pos(t),
+                    &format!("{ypath}.timeout"),
+                    format!("timeout must be a positive number of seconds, got {}", t.value),
+                );
                 None
             }
         });
@@ -572,14 +615,22 @@ impl Builder<'_> {
             Some(r) => {
                 let attempts = u32::try_from(r.value.attempts.value).ok().filter(|a| *a <= 1000);
                 if attempts.is_none() {
-                    self.err(pos(&r.value.attempts), &format!("{ypath}.retry"), "retry attempts must be between 0 and 1000");
+                    self.err(
+                        pos(&r.value.attempts),
+                        &format!("{ypath}.retry"),
+                        "retry attempts must be between 0 and 1000",
+                    );
                 }
                 let on = match &r.value.on {
                     Some(on) => {
                         for o in &on.value {
                             if known && !outcomes.contains(&o.value) {
-                                self.err(pos(o), &format!("{ypath}.retry.on"), format!("state `{name}` never ends with `{}`", o.value))
-                                    .help = Some(format!("it can end with {}", list(&outcomes)));
+                                self.err(
+                                    pos(o),
+                                    &format!("{ypath}.retry.on"),
+                                    format!("state `{name}` never ends with `{}`", o.value),
+                                )
+                                .help = Some(format!("it can end with {}", list(&outcomes)));
                             }
                         }
                         names(on)
@@ -595,8 +646,12 @@ impl Builder<'_> {
         let mut transitions = Vec::new();
         match (siblings, &raw.transitions) {
             (None, Some(t)) => {
-                self.err(pos(t), &format!("{ypath}.transitions"), "a concurrent branch has no transitions").help =
-                    Some("the concurrent state's own transitions decide what happens next".to_owned());
+                self.err(
+                    pos(t),
+                    &format!("{ypath}.transitions"),
+                    "a concurrent branch has no transitions",
+                )
+                .help = Some("the concurrent state's own transitions decide what happens next".to_owned());
             }
             (None, None) => {}
             (Some((states, machine_outcomes)), t) => {
@@ -605,11 +660,15 @@ impl Builder<'_> {
                 for (o, target) in &tmap.0 {
                     let tp = format!("{ypath}.transitions.{}", o.value);
                     if known && !outcomes.contains(&o.value) {
-                        self.err(pos(o), &tp, format!("state `{name}` never ends with outcome `{}`", o.value)).help =
-                            Some(match did_you_mean(&o.value, outcomes.iter().map(String::as_str)) {
-                                Some(m) => format!("did you mean `{m}`? it can end with {}", list(&outcomes)),
-                                None => format!("it can end with {}", list(&outcomes)),
-                            });
+                        self.err(
+                            pos(o),
+                            &tp,
+                            format!("state `{name}` never ends with outcome `{}`", o.value),
+                        )
+                        .help = Some(match did_you_mean(&o.value, outcomes.iter().map(String::as_str)) {
+                            Some(m) => format!("did you mean `{m}`? it can end with {}", list(&outcomes)),
+                            None => format!("it can end with {}", list(&outcomes)),
+                        });
                         continue;
                     }
                     if let Some(i) = states.iter().position(|s| *s == target.value) {
@@ -618,8 +677,15 @@ impl Builder<'_> {
                         transitions.push((o.value.clone(), Target::Exit(target.value.clone())));
                     } else {
                         let cands = states.iter().chain(machine_outcomes.iter()).map(String::as_str);
-                        self.err(pos(target), &tp, format!("transition to `{}`, which is neither a state nor an outcome of this machine", target.value))
-                            .help = Some(match did_you_mean(&target.value, cands) {
+                        self.err(
+                            pos(target),
+                            &tp,
+                            format!(
+                                "transition to `{}`, which is neither a state nor an outcome of this machine",
+                                target.value
+                            ),
+                        )
+                        .help = Some(match did_you_mean(&target.value, cands) {
                             Some(m) => format!("did you mean `{m}`?"),
                             None => format!("states: {}; outcomes: {}", list(states), list(machine_outcomes)),
                         });
@@ -639,7 +705,10 @@ impl Builder<'_> {
                     self.err(
                         tpos,
                         &format!("{ypath}.transitions"),
-                        format!("state `{name}` has no transition for {} ({what} can end with it)", list(&missing)),
+                        format!(
+                            "state `{name}` has no transition for {} ({what} can end with it)",
+                            list(&missing)
+                        ),
                     )
                     .help = Some(format!("add `{}: <state or outcome>` under `transitions`", missing[0]));
                 }
@@ -669,13 +738,24 @@ impl Builder<'_> {
             "first" => Mode::First,
             "all" => Mode::All,
             other => {
-                self.err(pos(&r.mode), &format!("{ypath}.mode"), format!("unknown concurrency mode `{other}`")).help =
-                    Some("use `first` (first branch to end decides) or `all` (wait for all, `outcome_map` decides)".to_owned());
+                self.err(
+                    pos(&r.mode),
+                    &format!("{ypath}.mode"),
+                    format!("unknown concurrency mode `{other}`"),
+                )
+                .help = Some(
+                    "use `first` (first branch to end decides) or `all` (wait for all, `outcome_map` decides)"
+                        .to_owned(),
+                );
                 Mode::All
             }
         };
         if r.branches.value.0.is_empty() {
-            self.err(pos(&r.branches), &format!("{ypath}.branches"), "a concurrent state needs at least one branch");
+            self.err(
+                pos(&r.branches),
+                &format!("{ypath}.branches"),
+                "a concurrent state needs at least one branch",
+            );
         }
         let mut branches = Vec::new();
         for (k, b) in &r.branches.value.0 {
@@ -693,10 +773,18 @@ impl Builder<'_> {
                     }
                 }
                 if let Some(m) = &r.outcome_map {
-                    self.err(pos(m), &format!("{ypath}.outcome_map"), "`outcome_map` only applies to `mode: all`");
+                    self.err(
+                        pos(m),
+                        &format!("{ypath}.outcome_map"),
+                        "`outcome_map` only applies to `mode: all`",
+                    );
                 }
                 if let Some(o) = &r.otherwise {
-                    self.err(pos(o), &format!("{ypath}.otherwise"), "`otherwise` only applies to `mode: all`");
+                    self.err(
+                        pos(o),
+                        &format!("{ypath}.otherwise"),
+                        "`otherwise` only applies to `mode: all`",
+                    );
                 }
             }
             Mode::All => {
@@ -711,14 +799,23 @@ impl Builder<'_> {
                             match branches.iter().position(|b| b.name == bname.value) {
                                 Some(i) => {
                                     if branches[i].outcomes_known && !branches[i].outcomes.contains(&bout.value) {
-                                        self.err(pos(bout), &format!("{mp}.{}", bname.value), format!("branch `{}` never ends with `{}`", bname.value, bout.value))
-                                            .help = Some(format!("it can end with {}", list(&branches[i].outcomes)));
+                                        self.err(
+                                            pos(bout),
+                                            &format!("{mp}.{}", bname.value),
+                                            format!("branch `{}` never ends with `{}`", bname.value, bout.value),
+                                        )
+                                        .help = Some(format!("it can end with {}", list(&branches[i].outcomes)));
                                     }
                                     cs.push((i, bout.value.clone()));
                                 }
                                 None => {
-                                    self.err(pos(bname), &format!("{mp}.{}", bname.value), format!("no branch named `{}`", bname.value))
-                                        .help = Some(format!("branches: {}", list(branches.iter().map(|b| b.name.as_str()))));
+                                    self.err(
+                                        pos(bname),
+                                        &format!("{mp}.{}", bname.value),
+                                        format!("no branch named `{}`", bname.value),
+                                    )
+                                    .help =
+                                        Some(format!("branches: {}", list(branches.iter().map(|b| b.name.as_str()))));
                                 }
                             }
                         }
@@ -735,8 +832,12 @@ impl Builder<'_> {
                         }
                     }
                     None => {
-                        self.err(pos(c), ypath, "`mode: all` needs `otherwise`: the outcome when no `outcome_map` entry holds")
-                            .help = Some("e.g. `otherwise: failed`".to_owned());
+                        self.err(
+                            pos(c),
+                            ypath,
+                            "`mode: all` needs `otherwise`: the outcome when no `outcome_map` entry holds",
+                        )
+                        .help = Some("e.g. `otherwise: failed`".to_owned());
                     }
                 }
             }
@@ -753,12 +854,24 @@ impl Builder<'_> {
     fn skill_call(&mut self, ypath: &str, skill: &Spanned<String>, raw: &RawState) -> (SkillCall, Option<Vec<String>>) {
         let params = raw.params.as_ref();
         let param = params.map_or(Param::Obj(Vec::new()), |p| {
-            Param::Obj(p.value.0.iter().map(|(k, v)| (k.value.clone(), to_param(&v.value))).collect())
+            Param::Obj(
+                p.value
+                    .0
+                    .iter()
+                    .map(|(k, v)| (k.value.clone(), to_param(&v.value)))
+                    .collect(),
+            )
         });
         let results: Vec<(String, String)> = raw
             .results
             .as_ref()
-            .map(|r| r.value.0.iter().map(|(k, v)| (k.value.clone(), v.value.clone())).collect())
+            .map(|r| {
+                r.value
+                    .0
+                    .iter()
+                    .map(|(k, v)| (k.value.clone(), v.value.clone()))
+                    .collect()
+            })
             .unwrap_or_default();
         let Some(catalog) = self.catalog else {
             // Structure-only: accept any skill, any parameters.
@@ -776,7 +889,11 @@ impl Builder<'_> {
         };
         let Some(m) = catalog.manifest(&skill.value) else {
             let names = catalog.skill_names();
-            let d = self.err(pos(skill), &format!("{ypath}.skill"), format!("unknown skill `{}`", skill.value));
+            let d = self.err(
+                pos(skill),
+                &format!("{ypath}.skill"),
+                format!("unknown skill `{}`", skill.value),
+            );
             d.help = Some(match did_you_mean(&skill.value, names.iter().copied()) {
                 Some(n) => format!("did you mean `{n}`?"),
                 None if names.is_empty() => "no plugin is loaded; build the plugins or pass --plugins DIR".to_owned(),
@@ -821,9 +938,11 @@ impl Builder<'_> {
         checker.check(&m.params, node, &format!("{ypath}.params"), &mut issues, &mut refs);
         for i in issues {
             let msg = if i.message.starts_with("unknown key") {
-                i.message.replacen("unknown key", &format!("skill `{}` has no parameter", m.name), 1)
+                i.message
+                    .replacen("unknown key", &format!("skill `{}` has no parameter", m.name), 1)
             } else if i.message.starts_with("missing key") && i.path == format!("{ypath}.params") {
-                i.message.replacen("missing key", &format!("missing parameter for skill `{}`:", m.name), 1)
+                i.message
+                    .replacen("missing key", &format!("missing parameter for skill `{}`:", m.name), 1)
             } else {
                 i.message
             };
@@ -848,19 +967,33 @@ impl Builder<'_> {
             .is_some_and(|a| a != &Value::Bool(false));
         if let Some(rs) = &raw.results {
             for (k, v) in &rs.value.0 {
-                let schema = rprops.iter().find(|(n, _)| *n == k.value).map(|(_, s)| inline_refs(&m.results, s));
+                let schema = rprops
+                    .iter()
+                    .find(|(n, _)| *n == k.value)
+                    .map(|(_, s)| inline_refs(&m.results, s));
                 if schema.is_none() && !ropen {
                     let names: Vec<&str> = rprops.iter().map(|(n, _)| n.as_str()).collect();
-                    self.err(pos(k), &format!("{ypath}.results.{}", k.value), format!("skill `{}` returns no result `{}`", m.name, k.value))
-                        .help = Some(match did_you_mean(&k.value, names.iter().copied()) {
+                    self.err(
+                        pos(k),
+                        &format!("{ypath}.results.{}", k.value),
+                        format!("skill `{}` returns no result `{}`", m.name, k.value),
+                    )
+                    .help = Some(match did_you_mean(&k.value, names.iter().copied()) {
                         Some(n) => format!("did you mean `{n}`?"),
                         None => format!("its results are {}", list(names)),
                     });
                 }
                 if !valid_name(&v.value) {
-                    self.err(pos(v), &format!("{ypath}.results.{}", k.value), format!("invalid blackboard key `{}`", v.value));
+                    self.err(
+                        pos(v),
+                        &format!("{ypath}.results.{}", k.value),
+                        format!("invalid blackboard key `{}`", v.value),
+                    );
                 }
-                self.provided.entry(v.value.clone()).or_default().push(Provider::Result(schema));
+                self.provided
+                    .entry(v.value.clone())
+                    .or_default()
+                    .push(Provider::Result(schema));
             }
         }
         let outcomes = m.outcomes.clone();
@@ -886,8 +1019,15 @@ impl Builder<'_> {
                         r.full
                     ),
                 };
-                self.err(r.pos, &r.path, format!("blackboard entry `{}` is read here, but no initial value or state provides it", r.key))
-                    .help = Some(help);
+                self.err(
+                    r.pos,
+                    &r.path,
+                    format!(
+                        "blackboard entry `{}` is read here, but no initial value or state provides it",
+                        r.key
+                    ),
+                )
+                .help = Some(help);
                 continue;
             };
             let (Some(want), false) = (&r.schema, r.full.contains('.')) else {
@@ -897,7 +1037,10 @@ impl Builder<'_> {
             let want_types = checker.types(want);
             for p in providers.clone() {
                 let problem = match &p {
-                    Provider::Initial(v) => checker.check_json(want, v).err().map(|e| format!("{e} (initial value {v})")),
+                    Provider::Initial(v) => checker
+                        .check_json(want, v)
+                        .err()
+                        .map(|e| format!("{e} (initial value {v})")),
                     Provider::Result(Some(s)) => {
                         let have = Checker::new(s).types(s);
                         match (&have, &want_types) {
@@ -989,7 +1132,8 @@ fn has_escape(v: &SValue) -> bool {
 /// first, then letters, digits, `_` or `-`.
 pub fn valid_name(s: &str) -> bool {
     let mut c = s.chars();
-    c.next().is_some_and(|f| f.is_ascii_alphabetic() || f == '_') && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
+    c.next().is_some_and(|f| f.is_ascii_alphabetic() || f == '_')
+        && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
 }
 
 /// Severity filter helper for callers printing only warnings.

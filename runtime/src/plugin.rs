@@ -41,7 +41,9 @@ pub enum LoadError {
         symbol: &'static str,
     },
     /// Handshake refused.
-    #[error("{path}: refused: {what} mismatch: the plugin has {plugin}, this runtime has {host}; rebuild the plugin against mission-sdk {sdk} with {rustc}")]
+    #[error(
+        "{path}: refused: {what} mismatch: the plugin has {plugin}, this runtime has {host}; rebuild the plugin against mission-sdk {sdk} with {rustc}"
+    )]
     Mismatch {
         /// The file.
         path: PathBuf,
@@ -142,14 +144,19 @@ impl Search {
             }
         }
         if self.workspace
-            && let Some(dir) = std::env::current_exe().ok().and_then(|e| e.parent().map(Path::to_path_buf))
+            && let Some(dir) = std::env::current_exe()
+                .ok()
+                .and_then(|e| e.parent().map(Path::to_path_buf))
         {
             // `cargo build` puts cdylibs next to the binary; `cargo test`
             // leaves them in deps/. Take the newest copy of each.
             let mut newest: BTreeMap<String, (std::time::SystemTime, PathBuf)> = BTreeMap::new();
             for d in [dir.clone(), dir.join("deps")] {
                 for f in libraries_in(&d, Some(WORKSPACE_PREFIX)) {
-                    let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                    let name = f
+                        .file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                        .unwrap_or_default();
                     let t = f.metadata().and_then(|m| m.modified()).unwrap_or(std::time::UNIX_EPOCH);
                     if newest.get(&name).is_none_or(|(old, _)| t > *old) {
                         newest.insert(name, (t, f));
@@ -175,7 +182,10 @@ fn libraries_in(dir: &Path, prefix: Option<&str>) -> Vec<PathBuf> {
         .map(|e| e.path())
         .filter(|p| p.is_file())
         .filter(|p| {
-            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let Some(stem) = name.strip_suffix(std::env::consts::DLL_SUFFIX) else {
                 return false;
             };
@@ -255,7 +265,10 @@ impl Registry {
             reply.into_vec()
         };
         serde_json::from_slice(&bytes).unwrap_or_else(|e| {
-            RunResult::error(format!("plugin {} returned an unreadable result: {e}", plugin.path.display()))
+            RunResult::error(format!(
+                "plugin {} returned an unreadable result: {e}",
+                plugin.path.display()
+            ))
         })
     }
 }

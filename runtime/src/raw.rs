@@ -143,7 +143,9 @@ impl<'de> Deserialize<'de> for SValue {
                 Ok(SValue::Int(v))
             }
             fn visit_u128<E: de::Error>(self, v: u128) -> Result<SValue, E> {
-                i128::try_from(v).map(SValue::Int).map_err(|_| E::custom("integer too large"))
+                i128::try_from(v)
+                    .map(SValue::Int)
+                    .map_err(|_| E::custom("integer too large"))
             }
             fn visit_f64<E: de::Error>(self, v: f64) -> Result<SValue, E> {
                 Ok(SValue::Float(v))

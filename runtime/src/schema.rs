@@ -149,7 +149,10 @@ impl<'a> Checker<'a> {
     pub fn describe(&self, schema: &Value) -> String {
         let s = self.resolve(schema);
         if let Some(e) = s.get("enum").and_then(Value::as_array) {
-            return format!("one of {}", list(e.iter().map(|v| v.to_string().trim_matches('"').to_owned())));
+            return format!(
+                "one of {}",
+                list(e.iter().map(|v| v.to_string().trim_matches('"').to_owned()))
+            );
         }
         if let Some(c) = s.get("const") {
             return format!("exactly {c}");
@@ -184,7 +187,14 @@ impl<'a> Checker<'a> {
     }
 
     /// Checks `node` against `schema`, collecting problems and references.
-    pub fn check(&self, schema: &Value, node: &Spanned<SValue>, path: &str, issues: &mut Vec<Issue>, refs: &mut Vec<RefUse>) {
+    pub fn check(
+        &self,
+        schema: &Value,
+        node: &Spanned<SValue>,
+        path: &str,
+        issues: &mut Vec<Issue>,
+        refs: &mut Vec<RefUse>,
+    ) {
         let s = self.resolve(schema);
         let p = pos(node);
         let issue = |message: String| Issue {
@@ -236,7 +246,11 @@ impl<'a> Checker<'a> {
                 }
                 if let Some((i, _)) = best {
                     if branches.len() > 1 && i.iter().all(|x| x.pos == p) {
-                        issues.push(issue(format!("expected {}, found {}", self.describe(s), node.value.kind())));
+                        issues.push(issue(format!(
+                            "expected {}, found {}",
+                            self.describe(s),
+                            node.value.kind()
+                        )));
                     } else {
                         issues.extend(i);
                     }
@@ -246,7 +260,11 @@ impl<'a> Checker<'a> {
         if let Some(types) = self.types_here(s)
             && !types.iter().any(|t| kind_matches(t, &node.value))
         {
-            issues.push(issue(format!("expected {}, found {}", self.describe(s), show(&node.value))));
+            issues.push(issue(format!(
+                "expected {}, found {}",
+                self.describe(s),
+                show(&node.value)
+            )));
             return;
         }
         if let Some(e) = s.get("enum").and_then(Value::as_array) {
@@ -313,7 +331,13 @@ impl<'a> Checker<'a> {
         }
     }
 
-    fn check_number(&self, s: &Value, node: &Spanned<SValue>, issue: &dyn Fn(String) -> Issue, issues: &mut Vec<Issue>) {
+    fn check_number(
+        &self,
+        s: &Value,
+        node: &Spanned<SValue>,
+        issue: &dyn Fn(String) -> Issue,
+        issues: &mut Vec<Issue>,
+    ) {
         let x = match node.value {
             SValue::Int(i) => i as f64,
             SValue::Float(f) => f,

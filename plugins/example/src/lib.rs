@@ -202,7 +202,10 @@ impl Skill for Random {
 
     fn run(p: RandomParams, ctx: &mut Context) -> Result<Outcome<RandomResults>, SkillError> {
         if !(p.min < p.max) {
-            return Err(SkillError::msg(format!("min ({}) must be below max ({})", p.min, p.max)));
+            return Err(SkillError::msg(format!(
+                "min ({}) must be below max ({})",
+                p.min, p.max
+            )));
         }
         let value = ctx.rng().random_range(p.min..p.max);
         let name = if value < p.threshold { "low" } else { "high" };

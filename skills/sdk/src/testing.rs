@@ -170,7 +170,11 @@ unsafe extern "C" fn t_feedback(ctx: *mut c_void, json: RStr) {
 unsafe extern "C" fn t_log(ctx: *mut c_void, level: u32, message: RStr) {
     // SAFETY: the plugin keeps message alive during the call.
     let m = unsafe { message.to_string_lossy() };
-    host(ctx).logs.lock().unwrap_or_else(|e| e.into_inner()).push((level, m));
+    host(ctx)
+        .logs
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .push((level, m));
 }
 
 unsafe extern "C" fn t_call(_ctx: *mut c_void, service: RStr, _request: RStr) -> RBytes {
