@@ -214,6 +214,9 @@ pub struct RawMachine {
     pub states: Spanned<SpannedMap<Spanned<RawState>>>,
 }
 
+/// `outcome -> {branch: branch outcome}` of a concurrent state.
+pub type OutcomeMap = SpannedMap<Spanned<SpannedMap<Spanned<String>>>>;
+
 /// A concurrent state: branches run together.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -226,7 +229,7 @@ pub struct RawConcurrent {
     /// `all` mode: outcome -> the branch outcomes that produce it; the first
     /// entry whose every condition holds wins.
     #[serde(default)]
-    pub outcome_map: Option<Spanned<SpannedMap<Spanned<SpannedMap<Spanned<String>>>>>>,
+    pub outcome_map: Option<Spanned<OutcomeMap>>,
     /// `all` mode: the outcome when no `outcome_map` entry holds.
     #[serde(default)]
     pub otherwise: Option<Spanned<String>>,

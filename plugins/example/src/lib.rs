@@ -201,7 +201,7 @@ impl Skill for Random {
     type Results = RandomResults;
 
     fn run(p: RandomParams, ctx: &mut Context) -> Result<Outcome<RandomResults>, SkillError> {
-        if !(p.min < p.max) {
+        if p.min.partial_cmp(&p.max) != Some(std::cmp::Ordering::Less) {
             return Err(SkillError::msg(format!(
                 "min ({}) must be below max ({})",
                 p.min, p.max

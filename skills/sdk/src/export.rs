@@ -65,7 +65,7 @@ pub unsafe fn run_skill<S: Skill>(args: &RunArgs, host: *const HostApi) -> RunRe
                     S::OUTCOMES.join(", ")
                 ));
             }
-            let results = match out.results.map(|r| serde_json::to_value(r)).transpose() {
+            let results = match out.results.map(serde_json::to_value).transpose() {
                 Ok(r) => r,
                 Err(e) => return RunResult::error(format!("could not serialise results: {e}")),
             };
