@@ -157,4 +157,13 @@ fn schema_describes_the_format_and_each_skill() {
         .find(|c| c["if"]["properties"]["skill"]["const"] == "Sleep")
         .expect("Sleep condition");
     assert!(sleep["then"]["properties"]["params"]["properties"]["seconds"].is_object());
+    // The editor schema and the validator agree on which results exist.
+    let random = conds
+        .iter()
+        .find(|c| c["if"]["properties"]["skill"]["const"] == "Random")
+        .expect("Random condition");
+    assert_eq!(
+        random["then"]["properties"]["results"]["propertyNames"]["enum"],
+        serde_json::json!(["value"])
+    );
 }

@@ -274,7 +274,7 @@ fn print_skills(reg: &Registry) {
                 .map(|(k, v)| format!("{k} ({})", rc.describe(v)))
                 .collect();
             println!("  results:  {}", r.join(", "));
-        } else if rc.open(&m.results) {
+        } else if rc.returns_unlisted(&m.results) {
             println!("  results:  any keys");
         }
     }

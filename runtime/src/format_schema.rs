@@ -34,7 +34,7 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
             .and_then(Value::as_object)
             .map(|p| p.keys().map(|k| Value::String(k.clone())).collect())
             .unwrap_or_default();
-        let open_results = !matches!(results.get("additionalProperties"), Some(Value::Bool(false)));
+        let open_results = crate::schema::Checker::new(&m.results).returns_unlisted(&m.results);
         let results_schema = if open_results {
             json!({"type": "object", "additionalProperties": {"type": "string"}})
         } else {

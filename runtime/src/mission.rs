@@ -959,12 +959,7 @@ impl Builder<'_> {
         // Results mapping.
         let rchecker = Checker::new(&m.results);
         let rprops = rchecker.properties(&m.results);
-        // A results type lists what it returns; only a map type (explicit
-        // `additionalProperties`) returns keys it does not list.
-        let ropen = rchecker
-            .resolve(&m.results)
-            .get("additionalProperties")
-            .is_some_and(|a| a != &Value::Bool(false));
+        let ropen = rchecker.returns_unlisted(&m.results);
         if let Some(rs) = &raw.results {
             for (k, v) in &rs.value.0 {
                 let schema = rprops

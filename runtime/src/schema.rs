@@ -120,6 +120,16 @@ impl<'a> Checker<'a> {
             && !matches!(s.get("unevaluatedProperties"), Some(Value::Bool(false)))
     }
 
+    /// Whether a *results* schema returns keys it does not list. A results
+    /// struct lists everything it returns (schemars omits
+    /// `additionalProperties` for it); only a map type says
+    /// `additionalProperties: true` (or gives a value schema).
+    pub fn returns_unlisted(&self, schema: &Value) -> bool {
+        self.resolve(schema)
+            .get("additionalProperties")
+            .is_some_and(|a| a != &Value::Bool(false))
+    }
+
     /// The JSON types a schema admits (`None` when unconstrained).
     pub fn types(&self, schema: &Value) -> Option<Vec<String>> {
         let s = self.resolve(schema);
