@@ -116,3 +116,21 @@ fn validate_command_exits_2_with_located_errors_and_0_when_valid() {
     assert_eq!(missing.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&missing.stderr).contains("no-such-file.yaml:1:1: error: cannot read"));
 }
+
+#[test]
+fn an_outcome_no_transition_reaches_is_a_warning_not_an_error() {
+    let reg = registry();
+    let yaml = "version: 1\nname: w\noutcomes: [ok, never]\nsuccess: [ok]\ninitial: a\nstates:\n  a: {skill: Noop, transitions: {done: ok}}\n";
+    let loaded =
+        mission_runtime::mission::load_str(Path::new("w.yaml"), yaml, Some(&reg)).expect("warnings do not fail");
+    let w = &loaded.warnings.diagnostics;
+    assert_eq!(w.len(), 1, "{}", loaded.warnings);
+    assert_eq!((w[0].pos.line, w[0].pos.col), (3, 16));
+    assert_eq!(w[0].severity, Severity::Warning);
+    assert!(
+        loaded
+            .warnings
+            .to_string()
+            .starts_with("w.yaml:3:16: warning: no transition ends this machine with `never`")
+    );
+}

@@ -7,8 +7,9 @@
 //!   written (to /dev/null), flushed per event as in a real run.
 //! - `plugin_call/noop`: one call across the plugin boundary alone.
 //!
-//! Run: `cargo bench -p mission-runtime --bench executor` (builds the
-//! example plugin first if needed: `cargo build --release -p mission-plugin-example`).
+//! Run: `cargo build --release -p mission-plugin-example`, then
+//! `cargo bench -p mission-runtime --bench executor` (it loads the plugin
+//! from the release build output and says so if it is missing).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

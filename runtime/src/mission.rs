@@ -12,9 +12,9 @@ use petgraph::visit::Dfs;
 use serde_json::Value;
 use serde_saphyr::Spanned;
 
-use crate::diag::{Diagnostic, Pos, Report, Severity, did_you_mean, list};
+use crate::diag::{Diagnostic, Pos, Report, did_you_mean, list};
 use crate::raw::{RawConcurrent, RawMachine, RawMission, RawState, SValue, SpannedMap, pos};
-use crate::schema::{Checker, RefUse, as_reference, json_type, type_fits};
+use crate::schema::{Checker, RefUse, as_reference, type_fits};
 
 /// The mission format version this runtime reads.
 pub const FORMAT_VERSION: i64 = 1;
@@ -399,7 +399,7 @@ impl Builder<'_> {
                 .help =
                 Some("list the outcomes that mean the mission succeeded, e.g. `success: [succeeded]`".to_owned());
         }
-        let root = self.machine(&name, "", &raw.outcomes, &raw.initial, &raw.states, pos(&raw.name));
+        let root = self.machine(&name, "", &raw.outcomes, &raw.initial, &raw.states);
         Mission {
             name,
             description: raw.description,
@@ -419,7 +419,6 @@ impl Builder<'_> {
         outcomes: &Spanned<Vec<Spanned<String>>>,
         initial: &Spanned<String>,
         states: &Spanned<SpannedMap<Spanned<RawState>>>,
-        at: Pos,
     ) -> Machine {
         let yp = |k: &str| {
             if ypath.is_empty() {
@@ -476,7 +475,6 @@ impl Builder<'_> {
                 0
             }
         };
-        let _ = at;
         let mut built = Vec::new();
         for (k, st) in &states.value.0 {
             let sp = format!("{}.{}", yp("states"), k.value);
@@ -511,6 +509,23 @@ impl Builder<'_> {
                     )
                     .help = Some("add a transition to it, or remove it".to_owned());
                 }
+            }
+        }
+        // An outcome no transition leads to is dead weight for the parent,
+        // which must still handle it: say so.
+        for o in &outcomes.value {
+            let reached = built
+                .iter()
+                .any(|s| s.transitions.iter().any(|(_, t)| *t == Target::Exit(o.value.clone())));
+            if !reached && !built.is_empty() {
+                self.diags.push(
+                    Diagnostic::warning(
+                        pos(o),
+                        yp("outcomes"),
+                        format!("no transition ends this machine with `{}`", o.value),
+                    )
+                    .with_help("remove the outcome, or add a transition that leads to it"),
+                );
             }
         }
         Machine {
@@ -729,7 +744,7 @@ impl Builder<'_> {
 
     fn nested(&mut self, path: &str, ypath: &str, m: &Spanned<RawMachine>) -> Machine {
         let r = &m.value;
-        self.machine(path, ypath, &r.outcomes, &r.initial, &r.states, pos(m))
+        self.machine(path, ypath, &r.outcomes, &r.initial, &r.states)
     }
 
     fn concurrent(&mut self, path: &str, ypath: &str, c: &Spanned<RawConcurrent>) -> (Concurrent, Vec<String>) {
@@ -1050,7 +1065,6 @@ impl Builder<'_> {
                     Provider::Result(None) => None,
                 };
                 if let Some(problem) = problem {
-                    let _ = json_type;
                     self.err(r.pos, &r.path, format!("`${}` has the wrong type: {problem}", r.full));
                     break;
                 }
@@ -1129,9 +1143,4 @@ pub fn valid_name(s: &str) -> bool {
     let mut c = s.chars();
     c.next().is_some_and(|f| f.is_ascii_alphabetic() || f == '_')
         && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
-}
-
-/// Severity filter helper for callers printing only warnings.
-pub fn warnings(report: &Report) -> impl Iterator<Item = &Diagnostic> {
-    report.diagnostics.iter().filter(|d| d.severity == Severity::Warning)
 }

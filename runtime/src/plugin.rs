@@ -42,7 +42,9 @@ pub enum LoadError {
     },
     /// Handshake refused.
     #[error(
-        "{path}: refused: {what} mismatch: the plugin has {plugin}, this runtime has {host}; rebuild the plugin against mission-sdk {sdk} with {rustc}"
+        "{path}: refused: {what} mismatch: the plugin has {plugin}, this runtime has {host}; rebuild the plugin against mission-sdk {} with {}",
+        abi::SDK_VERSION,
+        abi::RUSTC_VERSION
     )]
     Mismatch {
         /// The file.
@@ -53,10 +55,6 @@ pub enum LoadError {
         plugin: String,
         /// The runtime's value.
         host: String,
-        /// The runtime's SDK version (for the hint).
-        sdk: &'static str,
-        /// The runtime's rustc (for the hint).
-        rustc: &'static str,
     },
     /// The plugin answered, but not sensibly.
     #[error("{path}: refused: {reason}")]
@@ -318,8 +316,6 @@ pub fn load_plugin(path: &Path) -> Result<Plugin, LoadError> {
         what,
         plugin,
         host: host.to_owned(),
-        sdk: abi::SDK_VERSION,
-        rustc: abi::RUSTC_VERSION,
     };
     if header.abi_version != abi::ABI_VERSION {
         return Err(mismatch(

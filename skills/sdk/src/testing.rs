@@ -75,12 +75,14 @@ impl TestHost {
     }
 
     fn is_cancelled(&self) -> bool {
-        let expired = self
-            .deadline
+        self.deadline_passed() || *self.cancel.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn deadline_passed(&self) -> bool {
+        self.deadline
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .is_some_and(|d| Instant::now() >= d);
-        expired || *self.cancel.0.lock().unwrap_or_else(|e| e.into_inner())
+            .is_some_and(|d| Instant::now() >= d)
     }
 
     /// Runs `S` with `params` (a JSON object) through the same guarded
@@ -129,7 +131,7 @@ unsafe extern "C" fn t_wait(ctx: *mut c_void, seconds: f64) -> bool {
     let end = Instant::now() + Duration::from_secs_f64(seconds.clamp(0.0, 1e9));
     let mut g = h.cancel.0.lock().unwrap_or_else(|e| e.into_inner());
     loop {
-        if *g || h.is_cancelled_unlocked() {
+        if *g || h.deadline_passed() {
             return true;
         }
         let now = Instant::now();
@@ -138,15 +140,6 @@ unsafe extern "C" fn t_wait(ctx: *mut c_void, seconds: f64) -> bool {
         }
         let step = (end - now).min(Duration::from_millis(10));
         g = h.cancel.1.wait_timeout(g, step).unwrap_or_else(|e| e.into_inner()).0;
-    }
-}
-
-impl TestHost {
-    fn is_cancelled_unlocked(&self) -> bool {
-        self.deadline
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .is_some_and(|d| Instant::now() >= d)
     }
 }
 
