@@ -4,9 +4,9 @@
 
 use std::time::{Duration, Instant};
 
-use mission_e2e::{mission, options, registry, run};
-use mission_runtime::events::{Bus, Event, Kind, Memory, Sink};
-use mission_runtime::executor::{Executor, Stop};
+use mission_e2e::{mission, recorded, registry, run};
+use mission_runtime::events::{Event, Kind, Memory};
+use mission_runtime::executor::Stop;
 use serde_json::json;
 
 fn entered(ev: &[Event]) -> Vec<String> {
@@ -131,6 +131,41 @@ states:
     assert_eq!(a.outcome.as_deref(), Some("done"), "branch a must run to its end");
     let both = exited(&ev, "m/both")[0];
     assert_eq!(both.outcome.as_deref(), Some("good"));
+}
+
+#[test]
+fn concurrent_all_falls_back_to_otherwise_when_no_entry_holds() {
+    let reg = registry();
+    let m = mission(
+        &reg,
+        r#"
+version: 1
+name: m
+outcomes: [ok, fallback]
+success: [ok]
+initial: both
+states:
+  both:
+    concurrent:
+      mode: all
+      branches:
+        a: {skill: Noop}
+        b: {skill: Random, params: {threshold: 2.0}}
+      outcome_map:
+        lucky: {a: done, b: high}
+      otherwise: unlucky
+    transitions: {lucky: ok, unlucky: fallback}
+"#,
+    );
+    let (s, ev) = run(&reg, &m, 0);
+    assert_eq!(s.outcome, "fallback");
+    let both = exited(&ev, "m/both")[0];
+    assert_eq!(both.outcome.as_deref(), Some("unlucky"));
+    assert_eq!(
+        both.message.as_deref(),
+        Some("a: done, b: low"),
+        "the message says what each branch did"
+    );
 }
 
 #[test]
@@ -299,13 +334,7 @@ fn wait_for(mem: &Memory, what: impl Fn(&[Event]) -> bool) {
 fn interrupt_halts_a_long_skill_promptly() {
     let reg = registry();
     let m = mission(&reg, LONG);
-    let mem = Memory::default();
-    let exec = Executor::new(
-        &m,
-        &reg,
-        Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]),
-        options(0),
-    );
+    let (exec, mem) = recorded(&reg, &m, 0);
     let h = exec.handle();
     let t = Instant::now();
     std::thread::scope(|s| {
@@ -330,13 +359,7 @@ fn interrupt_halts_a_long_skill_promptly() {
 fn abort_ends_the_mission_with_aborted_and_journals_the_sender() {
     let reg = registry();
     let m = mission(&reg, LONG);
-    let mem = Memory::default();
-    let exec = Executor::new(
-        &m,
-        &reg,
-        Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]),
-        options(0),
-    );
+    let (exec, mem) = recorded(&reg, &m, 0);
     let h = exec.handle();
     std::thread::scope(|s| {
         s.spawn(|| {
@@ -366,13 +389,7 @@ states:
   b: {skill: Noop, transitions: {done: ok}}
 "#,
     );
-    let mem = Memory::default();
-    let exec = Executor::new(
-        &m,
-        &reg,
-        Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]),
-        options(0),
-    );
+    let (exec, mem) = recorded(&reg, &m, 0);
     let h = exec.handle();
     std::thread::scope(|s| {
         s.spawn(|| {

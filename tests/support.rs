@@ -66,15 +66,17 @@ pub fn mission(reg: &Registry, yaml: &str) -> Mission {
     }
 }
 
+/// An executor for `m` whose events are collected in memory, so a test
+/// can drive it through its handle and read what happened.
+pub fn recorded<'a>(reg: &'a Registry, m: &'a Mission, seed: u64) -> (Executor<'a>, Memory) {
+    let mem = Memory::default();
+    let sinks: Vec<Box<dyn Sink>> = vec![Box::new(mem.clone())];
+    (Executor::new(m, reg, Bus::new(sinks), options(seed)), mem)
+}
+
 /// Runs a mission in-process, returning its summary and every event.
 pub fn run(reg: &Registry, m: &Mission, seed: u64) -> (RunSummary, Vec<Event>) {
-    let mem = Memory::default();
-    let exec = Executor::new(
-        m,
-        reg,
-        Bus::new(vec![Box::new(mem.clone()) as Box<dyn Sink>]),
-        options(seed),
-    );
+    let (exec, mem) = recorded(reg, m, seed);
     let s = exec.run();
     (s, mem.events())
 }
