@@ -627,36 +627,7 @@ impl Builder<'_> {
         }
         let retry = match &raw.retry {
             None => Retry::default(),
-            Some(r) => {
-                let attempts = u32::try_from(r.value.attempts.value).ok().filter(|a| *a <= 1000);
-                if attempts.is_none() {
-                    self.err(
-                        pos(&r.value.attempts),
-                        &format!("{ypath}.retry"),
-                        "retry attempts must be between 0 and 1000",
-                    );
-                }
-                let on = match &r.value.on {
-                    Some(on) => {
-                        for o in &on.value {
-                            if known && !outcomes.contains(&o.value) {
-                                self.err(
-                                    pos(o),
-                                    &format!("{ypath}.retry.on"),
-                                    format!("state `{name}` never ends with `{}`", o.value),
-                                )
-                                .help = Some(format!("it can end with {}", list(&outcomes)));
-                            }
-                        }
-                        names(on)
-                    }
-                    None => vec![ERROR_OUTCOME.to_owned(), TIMEOUT_OUTCOME.to_owned()],
-                };
-                Retry {
-                    attempts: attempts.unwrap_or(0),
-                    on,
-                }
-            }
+            Some(r) => self.retry(&format!("{ypath}.retry"), &name, r, &outcomes, known),
         };
         let mut transitions = Vec::new();
         match (siblings, &raw.transitions) {
@@ -740,6 +711,87 @@ impl Builder<'_> {
             outcomes,
             outcomes_known: known,
         }
+    }
+
+    /// `retry: N` or `retry: {attempts: N, on: [outcome, ...]}`.
+    fn retry(&mut self, ypath: &str, state: &str, r: &Spanned<SValue>, outcomes: &[String], known: bool) -> Retry {
+        let attempts = |this: &mut Self, node: &Spanned<SValue>| match node.value {
+            SValue::Int(n) if (0..=1000).contains(&n) => n as u32,
+            _ => {
+                this.err(
+                    pos(node),
+                    ypath,
+                    format!(
+                        "retry attempts must be a whole number from 0 to 1000, found {}",
+                        node.value.kind()
+                    ),
+                );
+                0
+            }
+        };
+        let mut retry = Retry {
+            attempts: 0,
+            on: vec![ERROR_OUTCOME.to_owned(), TIMEOUT_OUTCOME.to_owned()],
+        };
+        let SValue::Map(m) = &r.value else {
+            if matches!(r.value, SValue::Int(_)) {
+                retry.attempts = attempts(self, r);
+            } else {
+                self.err(
+                    pos(r),
+                    ypath,
+                    "retry must be a number of attempts or {attempts: N, on: [outcome, ...]}",
+                );
+            }
+            return retry;
+        };
+        match m.get("attempts") {
+            Some(a) => retry.attempts = attempts(self, a),
+            None => {
+                self.err(pos(r), ypath, "missing key `attempts` in retry");
+            }
+        }
+        for (k, v) in &m.0 {
+            match k.value.as_str() {
+                "attempts" => {}
+                "on" => {
+                    let SValue::Seq(items) = &v.value else {
+                        self.err(pos(v), &format!("{ypath}.on"), "retry `on` must be a list of outcomes");
+                        continue;
+                    };
+                    retry.on.clear();
+                    for it in items {
+                        match &it.value {
+                            SValue::Str(o) if !known || outcomes.contains(o) => retry.on.push(o.clone()),
+                            SValue::Str(o) => {
+                                self.err(
+                                    pos(it),
+                                    &format!("{ypath}.on"),
+                                    format!("state `{state}` never ends with `{o}`"),
+                                )
+                                .help = Some(format!("it can end with {}", list(outcomes)));
+                            }
+                            other => {
+                                self.err(
+                                    pos(it),
+                                    &format!("{ypath}.on"),
+                                    format!("expected an outcome name, found {}", other.kind()),
+                                );
+                            }
+                        }
+                    }
+                }
+                other => {
+                    self.err(
+                        pos(k),
+                        &format!("{ypath}.{other}"),
+                        format!("unknown key `{other}` in retry"),
+                    )
+                    .help = Some("retry takes `attempts` and `on`".to_owned());
+                }
+            }
+        }
+        retry
     }
 
     fn nested(&mut self, path: &str, ypath: &str, m: &Spanned<RawMachine>) -> Machine {

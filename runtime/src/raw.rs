@@ -235,88 +235,6 @@ pub struct RawConcurrent {
     pub otherwise: Option<Spanned<String>>,
 }
 
-/// `retry: 3` or `retry: {attempts: 3, on: [error, timeout]}`.
-#[derive(Debug)]
-pub struct RawRetry {
-    /// Extra attempts after the first.
-    pub attempts: Spanned<i64>,
-    /// Outcomes that trigger a retry (default: `error`, `timeout`).
-    pub on: Option<Spanned<Vec<Spanned<String>>>>,
-}
-
-impl<'de> Deserialize<'de> for RawRetry {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let v: Spanned<SValue> = Spanned::deserialize(d)?;
-        match &v.value {
-            SValue::Int(n) => Ok(RawRetry {
-                attempts: Spanned {
-                    value: i64::try_from(*n).unwrap_or(i64::MAX),
-                    referenced: v.referenced,
-                    defined: v.defined,
-                },
-                on: None,
-            }),
-            SValue::Map(m) => {
-                let mut attempts = None;
-                let mut on = None;
-                for (k, val) in &m.0 {
-                    match k.value.as_str() {
-                        "attempts" => match val.value {
-                            SValue::Int(n) => {
-                                attempts = Some(Spanned {
-                                    value: i64::try_from(n).unwrap_or(i64::MAX),
-                                    referenced: val.referenced,
-                                    defined: val.defined,
-                                })
-                            }
-                            _ => return Err(de::Error::custom(at(val, "`attempts` must be a whole number"))),
-                        },
-                        "on" => match &val.value {
-                            SValue::Seq(items) => {
-                                let mut names = Vec::new();
-                                for it in items {
-                                    match &it.value {
-                                        SValue::Str(s) => names.push(Spanned {
-                                            value: s.clone(),
-                                            referenced: it.referenced,
-                                            defined: it.defined,
-                                        }),
-                                        _ => return Err(de::Error::custom(at(it, "retry `on` lists outcome names"))),
-                                    }
-                                }
-                                on = Some(Spanned {
-                                    value: names,
-                                    referenced: val.referenced,
-                                    defined: val.defined,
-                                });
-                            }
-                            _ => return Err(de::Error::custom(at(val, "retry `on` must be a list of outcomes"))),
-                        },
-                        other => {
-                            return Err(de::Error::custom(at(
-                                k,
-                                &format!("unknown field `{other}` in retry, expected `attempts` or `on`"),
-                            )));
-                        }
-                    }
-                }
-                let attempts = attempts.ok_or_else(|| de::Error::custom(at(&v, "retry needs `attempts`")))?;
-                Ok(RawRetry { attempts, on })
-            }
-            _ => Err(de::Error::custom(at(
-                &v,
-                "retry must be a number of attempts or {attempts: N, on: [outcomes]}",
-            ))),
-        }
-    }
-}
-
-/// A message for a custom serde error; serde-saphyr attaches the location
-/// of the node being read.
-fn at<T>(_node: &Spanned<T>, msg: &str) -> String {
-    msg.to_owned()
-}
-
 /// One state (or one branch of a concurrent state).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -345,7 +263,8 @@ pub struct RawState {
     /// Seconds before the state is halted and ends with `timeout`.
     #[serde(default)]
     pub timeout: Option<Spanned<f64>>,
-    /// How often to try again.
+    /// How often to try again: `3` or `{attempts: 3, on: [error, timeout]}`
+    /// (checked by the loader, which knows every node's place).
     #[serde(default)]
-    pub retry: Option<Spanned<RawRetry>>,
+    pub retry: Option<Spanned<SValue>>,
 }
