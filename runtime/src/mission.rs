@@ -940,69 +940,49 @@ impl Builder<'_> {
                     .collect()
             })
             .unwrap_or_default();
-        let Some(catalog) = self.catalog else {
-            // Structure-only: accept any skill, any parameters.
-            for (_, v) in &results {
+        let call = SkillCall {
+            skill: skill.value.clone(),
+            params: param,
+            results,
+        };
+        // Without a catalog (structure only), or for an unknown skill,
+        // nothing about parameters, results or outcomes can be checked.
+        let manifest = self.catalog.and_then(|catalog| {
+            let found = catalog.manifest(&skill.value).cloned();
+            if found.is_none() {
+                let names = catalog.skill_names();
+                self.err(
+                    pos(skill),
+                    &format!("{ypath}.skill"),
+                    format!("unknown skill `{}`", skill.value),
+                )
+                .help = Some(match did_you_mean(&skill.value, names.iter().copied()) {
+                    Some(n) => format!("did you mean `{n}`?"),
+                    None if names.is_empty() => {
+                        "no plugin is loaded; build the plugins or pass --plugins DIR".to_owned()
+                    }
+                    None => format!("loaded skills: {}; `mission skills` lists them", list(&names)),
+                });
+            }
+            found
+        });
+        let Some(m) = manifest else {
+            for (_, v) in &call.results {
                 self.provided.entry(v.clone()).or_default().push(Provider::Result(None));
             }
-            return (
-                SkillCall {
-                    skill: skill.value.clone(),
-                    params: param,
-                    results,
-                },
-                None,
-            );
+            return (call, None);
         };
-        let Some(m) = catalog.manifest(&skill.value) else {
-            let names = catalog.skill_names();
-            let d = self.err(
-                pos(skill),
-                &format!("{ypath}.skill"),
-                format!("unknown skill `{}`", skill.value),
-            );
-            d.help = Some(match did_you_mean(&skill.value, names.iter().copied()) {
-                Some(n) => format!("did you mean `{n}`?"),
-                None if names.is_empty() => "no plugin is loaded; build the plugins or pass --plugins DIR".to_owned(),
-                None => format!("loaded skills: {}; `mission skills` lists them", list(&names)),
-            });
-            for (_, v) in &results {
-                self.provided.entry(v.clone()).or_default().push(Provider::Result(None));
-            }
-            return (
-                SkillCall {
-                    skill: skill.value.clone(),
-                    params: param,
-                    results,
-                },
-                None,
-            );
-        };
-        let m = m.clone();
         // Parameters against the skill's schema.
         let checker = Checker::new(&m.params);
         let mut issues = Vec::new();
         let mut refs = Vec::new();
-        let synthetic;
-        let node = match params {
-            Some(p) => {
-                synthetic = Spanned {
-                    value: SValue::Map(p.value.clone()),
-                    referenced: p.referenced,
-                    defined: p.defined,
-                };
-                &synthetic
-            }
-            None => {
-                synthetic = Spanned {
-                    value: SValue::Map(SpannedMap::default()),
-                    referenced: skill.referenced,
-                    defined: skill.defined,
-                };
-                &synthetic
-            }
+        // The `params` mapping (an empty one at the skill name when absent).
+        let node = Spanned {
+            value: SValue::Map(params.map(|p| p.value.clone()).unwrap_or_default()),
+            referenced: params.map_or(skill.referenced, |p| p.referenced),
+            defined: params.map_or(skill.defined, |p| p.defined),
         };
-        checker.check(&m.params, node, &format!("{ypath}.params"), &mut issues, &mut refs);
+        checker.check(&m.params, &node, &format!("{ypath}.params"), &mut issues, &mut refs);
         for i in issues {
             let msg = if i.message.starts_with("unknown key") {
                 i.message
@@ -1058,15 +1038,7 @@ impl Builder<'_> {
                     .push(Provider::Result(schema));
             }
         }
-        let outcomes = m.outcomes.clone();
-        (
-            SkillCall {
-                skill: skill.value.clone(),
-                params: param,
-                results,
-            },
-            Some(outcomes),
-        )
+        (call, Some(m.outcomes))
     }
 
     fn check_refs(&mut self) {
