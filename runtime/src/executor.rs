@@ -8,7 +8,7 @@
 //! returns, and only then is the next state entered. Other threads (Ctrl-C,
 //! remote control) act through an [`ExecutorHandle`].
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::ffi::c_void;
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::sync::{Arc, Condvar, Mutex, mpsc};
@@ -263,14 +263,11 @@ pub struct Executor<'a> {
     registry: &'a Registry,
     shared: Arc<Shared>,
     options: RunOptions,
-    constant_params: HashMap<usize, Vec<u8>>,
 }
 
 impl<'a> Executor<'a> {
     /// Prepares a run; events go to `bus`.
     pub fn new(mission: &'a Mission, registry: &'a Registry, bus: Bus, options: RunOptions) -> Self {
-        let mut constant_params = HashMap::new();
-        collect_constants(&mission.root, &mut constant_params);
         let shared = Arc::new(Shared {
             bus,
             root: Token::root(),
@@ -285,7 +282,6 @@ impl<'a> Executor<'a> {
             registry,
             shared,
             options,
-            constant_params,
         }
     }
 
@@ -463,7 +459,7 @@ impl<'a> Executor<'a> {
             );
         };
         let resolved;
-        let params: &[u8] = match self.constant_params.get(&(c as *const SkillCall as usize)) {
+        let params: &[u8] = match &c.constant_json {
             Some(p) => p,
             None => {
                 let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
@@ -578,26 +574,6 @@ impl<'a> Executor<'a> {
             }
         })
     }
-}
-
-fn collect_constants(m: &Machine, out: &mut HashMap<usize, Vec<u8>>) {
-    fn state(s: &State, out: &mut HashMap<usize, Vec<u8>>) {
-        match &s.body {
-            Body::Skill(c) => {
-                if c.params.is_constant()
-                    && let Ok(v) = c.params.resolve(&|_| None)
-                {
-                    out.insert(
-                        c as *const SkillCall as usize,
-                        serde_json::to_vec(&v).unwrap_or_default(),
-                    );
-                }
-            }
-            Body::Machine(m) => collect_constants(m, out),
-            Body::Concurrent(c) => c.branches.iter().for_each(|b| state(b, out)),
-        }
-    }
-    m.states.iter().for_each(|s| state(s, out));
 }
 
 /// The seed a skill run gets: a mix of the run seed, the state path and the

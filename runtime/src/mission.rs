@@ -111,6 +111,9 @@ pub struct SkillCall {
     pub params: Param,
     /// Skill result -> blackboard entry.
     pub results: Vec<(String, String)>,
+    /// The parameters as JSON when they read no blackboard entry (encoded
+    /// once, at load).
+    pub constant_json: Option<Vec<u8>>,
 }
 
 /// A parameter value: literal, blackboard reference, or a structure of them.
@@ -940,10 +943,16 @@ impl Builder<'_> {
                     .collect()
             })
             .unwrap_or_default();
+        let constant_json = param
+            .is_constant()
+            .then(|| param.resolve(&|_| None).ok())
+            .flatten()
+            .and_then(|v| serde_json::to_vec(&v).ok());
         let call = SkillCall {
             skill: skill.value.clone(),
             params: param,
             results,
+            constant_json,
         };
         // Without a catalog (structure only), or for an unknown skill,
         // nothing about parameters, results or outcomes can be checked.
