@@ -340,6 +340,11 @@ fn interrupt_halts_a_long_skill_promptly() {
     std::thread::scope(|s| {
         s.spawn(|| {
             wait_for(&mem, |ev| entered(ev).contains(&"m/a".to_owned()));
+            assert_eq!(
+                h.active(),
+                ["m/a"],
+                "the active configuration is the running state's path"
+            );
             h.interrupt();
         });
         let summary = exec.run();

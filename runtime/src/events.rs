@@ -216,11 +216,6 @@ impl Bus {
     pub fn next_seq(&self) -> u64 {
         self.lock().seq
     }
-
-    /// Time since the bus was made.
-    pub fn elapsed(&self) -> Duration {
-        self.start.elapsed()
-    }
 }
 
 fn round6(d: Duration) -> f64 {
