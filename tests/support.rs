@@ -87,6 +87,7 @@ pub fn options(seed: u64) -> RunOptions {
         seed,
         run_id: "test-run".to_owned(),
         overrides: Vec::new(),
+        net: None,
     }
 }
 

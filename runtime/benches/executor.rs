@@ -56,6 +56,7 @@ fn opts() -> RunOptions {
         seed: 1,
         run_id: "bench".into(),
         overrides: Vec::new(),
+        net: None,
     }
 }
 

@@ -11,6 +11,7 @@ use crate::events::{Bus, Journal, Sink, Trace, format_event, read_journal};
 use crate::executor::{Executor, RunOptions};
 use crate::mission::{Body, Machine, load_file};
 use crate::plugin::{Registry, Search};
+use mission_bus::Bus as Net;
 
 /// Exit status: the mission ended in a success outcome / the files are valid.
 pub const EXIT_OK: u8 = 0;
@@ -66,6 +67,64 @@ pub enum Command {
         /// Print only the final line.
         #[arg(short, long)]
         quiet: bool,
+        #[command(flatten)]
+        net: NetArgs,
+        /// Run id (default: MISSION-DATE-TIME-XXXX); monitors name it.
+        #[arg(long, value_name = "ID")]
+        run_id: Option<String>,
+        /// World for the embedded simulator (default: the mission's
+        /// `simulator:`). Ignored with --connect.
+        #[arg(long, value_name = "WORLD")]
+        sim: Option<String>,
+        /// Clock of the embedded simulator.
+        #[arg(long, value_enum, default_value_t = SimClock::Lockstep)]
+        sim_clock: SimClock,
+        /// Keep the run visible this long after it ends, so monitors can
+        /// fetch the last events (e.g. 500ms).
+        #[arg(long, value_parser = humantime::parse_duration, default_value = "300ms")]
+        linger: std::time::Duration,
+    },
+    /// Watch a run live: machine tree, events, feedback, gaps, liveliness.
+    Monitor {
+        /// Run id (default: the only run visible).
+        run: Option<String>,
+        /// Endpoint of the runtime (or a router) to connect to.
+        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+        connect: String,
+        /// A zenoh JSON5 configuration replacing the default.
+        #[arg(long, value_name = "FILE")]
+        zenoh_config: Option<PathBuf>,
+        /// Write every event, in order, as JSON Lines (the journal's format).
+        #[arg(long, value_name = "PATH")]
+        record: Option<PathBuf>,
+        /// How long to wait for the run to appear.
+        #[arg(long, value_parser = humantime::parse_duration, default_value = "10s")]
+        wait: std::time::Duration,
+        /// Print only the summary.
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// List the runs visible on the network.
+    Ls {
+        /// Endpoint of a runtime (or a router) to connect to.
+        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+        connect: String,
+        /// A zenoh JSON5 configuration replacing the default.
+        #[arg(long, value_name = "FILE")]
+        zenoh_config: Option<PathBuf>,
+    },
+    /// Send pause, resume, abort or estop to a run.
+    Control {
+        /// Run id.
+        run: String,
+        /// pause | resume | abort | estop
+        command: String,
+        /// Endpoint of the runtime (or a router) to connect to.
+        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+        connect: String,
+        /// A zenoh JSON5 configuration replacing the default.
+        #[arg(long, value_name = "FILE")]
+        zenoh_config: Option<PathBuf>,
     },
     /// Print the machine as Graphviz DOT (pipe into `dot -Tsvg`).
     Graph {
@@ -89,6 +148,31 @@ pub enum Command {
         #[arg(short, long)]
         verbose: bool,
     },
+}
+
+/// Clock of the embedded simulator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SimClock {
+    /// Advances only when skills step it: faster than real time, repeatable.
+    Lockstep,
+    /// Advances with the wall clock.
+    Realtime,
+}
+
+/// Network options of `mission run`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct NetArgs {
+    /// Connect to a robot, simulator or router here instead of starting the
+    /// embedded simulator (repeatable), e.g. tcp/127.0.0.1:7448.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Listen here for monitors (repeatable). If the default port is taken,
+    /// a free loopback port is used and printed.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// A zenoh JSON5 configuration replacing the loopback-only default.
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
 }
 
 /// Entry point of the binary.
@@ -150,9 +234,90 @@ pub fn run_cli(cli: Cli) -> u8 {
             set,
             verbose,
             quiet,
+            net,
+            run_id,
+            sim,
+            sim_clock,
+            linger,
         } => {
             let reg = load_registry(&cli);
-            run_mission(&reg, file, journal.as_deref(), *seed, set, *verbose, *quiet)
+            let opts = RunArgs {
+                journal: journal.as_deref(),
+                seed: *seed,
+                set,
+                verbose: *verbose,
+                quiet: *quiet,
+                net,
+                run_id: run_id.as_deref(),
+                sim: sim.as_deref(),
+                sim_clock: *sim_clock,
+                linger: *linger,
+            };
+            run_mission(&reg, file, &opts)
+        }
+        Command::Monitor { run, connect, zenoh_config, record, wait, quiet } => {
+            let net = match client(connect, zenoh_config) {
+                Ok(n) => n,
+                Err(code) => return code,
+            };
+            let opts = crate::monitor::MonitorOptions {
+                run: run.clone(),
+                record: record.clone(),
+                wait: *wait,
+                print: !quiet,
+                queue: 65_536,
+            };
+            match crate::monitor::monitor(&net, &opts) {
+                Ok(r) if r.outcome.is_some() => EXIT_OK,
+                Ok(_) => EXIT_FAILURE,
+                Err(e) => {
+                    eprintln!("mission monitor: error: {e}");
+                    EXIT_INVALID
+                }
+            }
+        }
+        Command::Ls { connect, zenoh_config } => {
+            let net = match client(connect, zenoh_config) {
+                Ok(n) => n,
+                Err(code) => return code,
+            };
+            let runs = crate::remote::list_runs(&net, std::time::Duration::from_secs(1)).unwrap_or_default();
+            if runs.is_empty() {
+                println!("no runs visible on {}", net.endpoints());
+            }
+            for r in runs {
+                match crate::remote::snapshot(&net, &r, std::time::Duration::from_secs(2)) {
+                    Ok(s) => println!(
+                        "{r}  mission {}  {}  active {}  last seq {}",
+                        s["mission"].as_str().unwrap_or("?"),
+                        if s["paused"] == true { "paused" } else { "running" },
+                        s["active"],
+                        s["last_seq"]
+                    ),
+                    Err(e) => println!("{r}  (no snapshot: {e})"),
+                }
+            }
+            EXIT_OK
+        }
+        Command::Control { run, command, connect, zenoh_config } => {
+            if let Err(e) = crate::remote::parse_control(command.as_bytes()) {
+                eprintln!("mission control: error: {e}");
+                return EXIT_INVALID;
+            }
+            let net = match client(connect, zenoh_config) {
+                Ok(n) => n,
+                Err(code) => return code,
+            };
+            match crate::remote::control(&net, run, command, std::time::Duration::from_secs(3)) {
+                Ok(v) => {
+                    println!("{run}: {command}: {v}");
+                    EXIT_OK
+                }
+                Err(e) => {
+                    eprintln!("mission control: error: {e}");
+                    EXIT_INVALID
+                }
+            }
         }
         Command::Graph { file } => match load_file(file, None) {
             Ok(l) => {
@@ -311,15 +476,70 @@ pub fn new_run_id(mission: &str) -> String {
     )
 }
 
-fn run_mission(
-    reg: &Registry,
-    file: &Path,
-    journal: Option<&Path>,
-    seed: u64,
-    set: &[String],
-    verbose: bool,
-    quiet: bool,
-) -> u8 {
+/// Options of one `mission run`.
+#[derive(Debug)]
+pub struct RunArgs<'a> {
+    /// Journal path.
+    pub journal: Option<&'a Path>,
+    /// Seed.
+    pub seed: u64,
+    /// `--set` values.
+    pub set: &'a [String],
+    /// Verbose trace.
+    pub verbose: bool,
+    /// Final line only.
+    pub quiet: bool,
+    /// Network options.
+    pub net: &'a NetArgs,
+    /// Run id.
+    pub run_id: Option<&'a str>,
+    /// World of the embedded simulator.
+    pub sim: Option<&'a str>,
+    /// Its clock.
+    pub sim_clock: SimClock,
+    /// Time the run stays visible after it ends.
+    pub linger: std::time::Duration,
+}
+
+fn client(connect: &str, config: &Option<PathBuf>) -> Result<Net, u8> {
+    let mut o = mission_bus::BusOptions::connect_to(connect);
+    o.config_file = config.clone();
+    Net::open(&o).map_err(|e| {
+        eprintln!("mission: error: {e}");
+        EXIT_INVALID
+    })
+}
+
+/// Opens the run's session: the given endpoints, or the default port, or
+/// (when that is taken by another run) a free loopback port.
+fn open_run_session(args: &NetArgs) -> Result<Net, String> {
+    let mut o = mission_bus::BusOptions {
+        config_file: args.zenoh_config.clone(),
+        listen: args.listen.clone(),
+        connect: args.connect.clone(),
+        no_listen: false,
+    };
+    match Net::open(&o) {
+        Ok(n) => Ok(n),
+        Err(e) if args.listen.is_empty() && args.zenoh_config.is_none() && matches!(e, mission_bus::BusError::Open { .. }) => {
+            let port = std::net::TcpListener::bind("127.0.0.1:0")
+                .and_then(|l| l.local_addr())
+                .map(|a| a.port())
+                .map_err(|e2| format!("{e}; and no free port: {e2}"))?;
+            o.listen = vec![format!("tcp/127.0.0.1:{port}")];
+            let n = Net::open(&o).map_err(|e2| format!("{e}; then {e2}"))?;
+            eprintln!(
+                "mission: port {} is taken (another run?); monitors connect to tcp/127.0.0.1:{port}",
+                mission_bus::DEFAULT_PORT
+            );
+            Ok(n)
+        }
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+fn run_mission(reg: &Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
+    let RunArgs { journal, seed, set, verbose, quiet, .. } = *args;
     let loaded = match load_file(file, Some(reg)) {
         Ok(l) => l,
         Err(report) => {
@@ -340,7 +560,34 @@ fn run_mission(
         }
     }
     let mission = loaded.mission;
-    let run_id = new_run_id(&mission.name);
+    let run_id = args.run_id.map_or_else(|| new_run_id(&mission.name), str::to_owned);
+    if !crate::mission::valid_name(&run_id) {
+        eprintln!("mission: error: run id `{run_id}` must be letters, digits, `_` and `-`");
+        return EXIT_INVALID;
+    }
+    let net = match open_run_session(args.net) {
+        Ok(n) => n,
+        Err(e) => {
+            eprintln!("mission: error: {e}");
+            return EXIT_INVALID;
+        }
+    };
+    // The embedded simulator: same process, same session.
+    let world = if args.net.connect.is_empty() {
+        args.sim.map(str::to_owned).or_else(|| mission.simulator.clone())
+    } else {
+        None
+    };
+    let _server = match &world {
+        Some(w) => match start_embedded(&net, w, seed, args.sim_clock) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                eprintln!("mission: error: {e}");
+                return EXIT_INVALID;
+            }
+        },
+        None => None,
+    };
     let journal_path = journal.map_or_else(
         || PathBuf::from("runs").join(format!("{run_id}.jsonl")),
         Path::to_path_buf,
@@ -364,8 +611,22 @@ fn run_mission(
             seed,
             run_id: run_id.clone(),
             overrides,
+            net: Some(net.clone()),
         },
     );
+    let telemetry = match crate::remote::Telemetry::start(&net, &run_id, &mission, exec.handle()) {
+        Ok((t, sink)) => {
+            exec.bus().add(sink);
+            t
+        }
+        Err(e) => {
+            eprintln!("mission: error: cannot publish the run: {e}");
+            return EXIT_INVALID;
+        }
+    };
+    if !quiet {
+        eprintln!("mission: run {run_id} on {}; watch with `mission monitor {run_id}`", net.endpoints());
+    }
     let handle = exec.handle();
     let presses = std::sync::atomic::AtomicU32::new(0);
     let installed = ctrlc::set_handler(move || {
@@ -381,6 +642,10 @@ fn run_mission(
         tracing::warn!("cannot install the Ctrl-C handler: {e}");
     }
     let summary = exec.run();
+    drop(exec);
+    telemetry.finish(args.linger);
+    drop(_server);
+    net.close();
     println!(
         "{}: {} ({}); journal {}",
         mission.name,
@@ -431,4 +696,13 @@ fn build_workspace_plugins() {
         Ok(s) => eprintln!("mission: warning: building the plugins failed ({s}); using what is already built"),
         Err(e) => eprintln!("mission: warning: cannot run cargo to build the plugins: {e}"),
     }
+}
+
+fn start_embedded(net: &Net, world: &str, seed: u64, clock: SimClock) -> Result<sim::Server, String> {
+    let spec = sim::worlds::build(world, seed)?;
+    let clock = match clock {
+        SimClock::Lockstep => robot_interface::ClockMode::Lockstep,
+        SimClock::Realtime => robot_interface::ClockMode::Realtime,
+    };
+    sim::Server::start(net, sim::Sim::new(spec), "base", clock).map_err(|e| e.to_string())
 }

@@ -19,6 +19,7 @@ use mission_sdk::abi::{HostApi, RBytes, RStr};
 use serde_json::Value;
 
 use crate::events::{Bus, Event, Kind};
+use mission_bus::Bus as Net;
 use crate::mission::{Body, Concurrent, Machine, Mission, Mode, SkillCall, State, TIMEOUT_OUTCOME, Target};
 use crate::plugin::{Call, Registry};
 
@@ -26,6 +27,8 @@ use crate::plugin::{Call, Registry};
 pub const INTERRUPTED: &str = "interrupted";
 /// Outcome of a mission stopped by an abort command.
 pub const ABORTED: &str = "aborted";
+/// Outcome of a mission stopped by an emergency stop.
+pub const ESTOPPED: &str = "estopped";
 
 /// Why the whole run was stopped from outside.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -34,6 +37,8 @@ pub enum Stop {
     Interrupted,
     /// An abort command.
     Aborted,
+    /// An emergency stop.
+    Estopped,
 }
 
 /// A cancellation token; cancelling one cancels its descendants.
@@ -100,6 +105,7 @@ struct Shared {
     wake: (Mutex<()>, Condvar),
     active: Mutex<Vec<String>>,
     blackboard: Mutex<BTreeMap<String, Value>>,
+    net: Option<Net>,
 }
 
 impl Shared {
@@ -155,6 +161,7 @@ impl Shared {
         match self.stop.load(Ordering::Acquire) {
             1 => Some(Stop::Interrupted),
             2 => Some(Stop::Aborted),
+            3 => Some(Stop::Estopped),
             _ => None,
         }
     }
@@ -197,6 +204,34 @@ impl ExecutorHandle {
         self.0.cancel(&self.0.root);
     }
 
+    /// Emergency stop: commands every robot on the network to stop at once
+    /// (`robots/{robot}/cmd/estop`), then halts every running skill and ends
+    /// the mission with `estopped`. Returns the robots told to stop.
+    pub fn estop(&self, from: &str) -> Vec<String> {
+        let mut robots = Vec::new();
+        if let Some(net) = &self.0.net {
+            let stop = serde_json::json!({ "from": from }).to_string();
+            // Robots in this process (the embedded simulator) answer at
+            // once; remote ones within the timeout.
+            let keys = net.alive("robots/*/alive", Duration::from_millis(200)).unwrap_or_default();
+            for k in keys {
+                let Some(name) = k.strip_prefix("robots/").and_then(|r| r.strip_suffix("/alive")) else { continue };
+                if let Err(e) = net.put(&format!("robots/{name}/cmd/estop"), stop.clone()) {
+                    tracing::error!("e-stop to robot {name} failed: {e}");
+                }
+                robots.push(name.to_string());
+            }
+        }
+        let mut e = Event::new(Kind::Command);
+        e.message = Some("estop".to_owned());
+        e.from = Some(from.to_owned());
+        e.data = Some(serde_json::json!({ "robots": robots }));
+        self.0.bus.emit(e);
+        let _ = self.0.stop.compare_exchange(0, 3, Ordering::AcqRel, Ordering::Acquire);
+        self.0.cancel(&self.0.root);
+        robots
+    }
+
     /// Halts every running skill and ends the mission with `interrupted`
     /// (what Ctrl-C does).
     pub fn interrupt(&self) {
@@ -231,7 +266,7 @@ pub enum Exit {
 }
 
 /// Settings of one run.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     /// The run's seed; every skill's generator derives from it.
     pub seed: u64,
@@ -239,6 +274,9 @@ pub struct RunOptions {
     pub run_id: String,
     /// Blackboard values that replace the mission's initial ones.
     pub overrides: Vec<(String, Value)>,
+    /// The zenoh session skills reach through their bus host calls (none:
+    /// those calls answer "unavailable").
+    pub net: Option<Net>,
 }
 
 /// How a run ended.
@@ -276,6 +314,7 @@ impl<'a> Executor<'a> {
             wake: (Mutex::new(()), Condvar::new()),
             active: Mutex::new(Vec::new()),
             blackboard: Mutex::new(BTreeMap::new()),
+            net: options.net.clone(),
         });
         Self {
             mission,
@@ -319,6 +358,7 @@ impl<'a> Executor<'a> {
             Exit::Outcome(o, msg) => (o, msg),
             Exit::Halted => match self.shared.stop_reason() {
                 Some(Stop::Aborted) => (ABORTED.to_owned(), Some("aborted by command".to_owned())),
+                Some(Stop::Estopped) => (ESTOPPED.to_owned(), Some("emergency stop".to_owned())),
                 _ => (INTERRUPTED.to_owned(), Some("interrupted".to_owned())),
             },
         };
@@ -483,6 +523,7 @@ impl<'a> Executor<'a> {
             shared: &self.shared,
             token,
             state: &st.path,
+            decls: Mutex::new(BTreeMap::new()),
         };
         let api = HostApi {
             size: std::mem::size_of::<HostApi>(),
@@ -494,6 +535,13 @@ impl<'a> Executor<'a> {
             feedback: h_feedback,
             log: h_log,
             call: h_call,
+            bus_put: netcalls::put,
+            bus_subscribe: netcalls::subscribe,
+            bus_recv: netcalls::recv,
+            bus_query: netcalls::query,
+            bus_token: netcalls::token,
+            bus_alive: netcalls::alive,
+            bus_undeclare: netcalls::undeclare,
         };
         let call = Call {
             state: &st.path,
@@ -599,6 +647,169 @@ struct SkillHost<'a> {
     shared: &'a Shared,
     token: &'a Arc<Token>,
     state: &'a str,
+    /// Subscriptions and tokens the skill declared, by handle; all dropped
+    /// (undeclared) when the run ends.
+    decls: Mutex<BTreeMap<i64, Decl>>,
+}
+
+enum Decl {
+    Sub(mission_bus::Subscription),
+    Token(#[allow(dead_code)] mission_bus::Token),
+}
+
+/// The `bus_*` host calls: the skill's synchronous view of the session.
+mod netcalls {
+    use super::*;
+    use mission_sdk::abi::{BUS_ERROR, BUS_HALTED, BUS_OK, BUS_TIMEOUT, BUS_UNAVAILABLE, wire};
+
+    fn fail(out: *mut RBytes, message: impl std::fmt::Display) -> i32 {
+        if !out.is_null() {
+            // SAFETY: the plugin passes a valid, writable RBytes.
+            unsafe { *out = RBytes::from_vec(message.to_string().into_bytes()) };
+        }
+        BUS_ERROR
+    }
+
+    fn give(out: *mut RBytes, bytes: Vec<u8>) {
+        if !out.is_null() {
+            // SAFETY: as in fail.
+            unsafe { *out = RBytes::from_vec(bytes) };
+        }
+    }
+
+    fn text(s: RStr) -> String {
+        // SAFETY: the plugin keeps the string alive during the call.
+        unsafe { s.to_string_lossy() }
+    }
+
+    fn timeout(seconds: f64) -> Duration {
+        if seconds.is_finite() && seconds > 0.0 { Duration::from_secs_f64(seconds.min(3600.0)) } else { Duration::ZERO }
+    }
+
+    fn next_handle(h: &SkillHost<'_>) -> i64 {
+        h.decls.lock().unwrap_or_else(|e| e.into_inner()).keys().next_back().map_or(1, |k| k + 1)
+    }
+
+    pub(super) unsafe extern "C" fn put(ctx: *mut c_void, key: RStr, payload: RStr, out: *mut RBytes) -> i32 {
+        let h = host(ctx);
+        let Some(net) = &h.shared.net else { return BUS_UNAVAILABLE };
+        // SAFETY: the plugin keeps payload alive during the call.
+        let bytes = unsafe { payload.as_bytes() }.to_vec();
+        match net.put(&text(key), bytes) {
+            Ok(()) => BUS_OK,
+            Err(e) => fail(out, e),
+        }
+    }
+
+    pub(super) unsafe extern "C" fn subscribe(
+        ctx: *mut c_void,
+        key: RStr,
+        capacity: u32,
+        liveliness: bool,
+        out: *mut RBytes,
+    ) -> i64 {
+        let h = host(ctx);
+        let Some(net) = &h.shared.net else { return i64::from(BUS_UNAVAILABLE) };
+        let key = text(key);
+        let cap = capacity.clamp(1, 65_536) as usize;
+        let sub = if liveliness { net.watch_liveliness(&key, cap) } else { net.subscribe(&key, cap) };
+        match sub {
+            Ok(s) => {
+                let id = next_handle(h);
+                h.decls.lock().unwrap_or_else(|e| e.into_inner()).insert(id, Decl::Sub(s));
+                id
+            }
+            Err(e) => i64::from(fail(out, e)),
+        }
+    }
+
+    pub(super) unsafe extern "C" fn recv(ctx: *mut c_void, handle: i64, seconds: f64, out: *mut RBytes) -> i32 {
+        let h = host(ctx);
+        let end = Instant::now() + timeout(seconds);
+        loop {
+            if h.token.is_cancelled() {
+                return BUS_HALTED;
+            }
+            let left = end.saturating_duration_since(Instant::now());
+            let got = {
+                let decls = h.decls.lock().unwrap_or_else(|e| e.into_inner());
+                let Some(Decl::Sub(sub)) = decls.get(&handle) else {
+                    return fail(out, format!("no subscription with handle {handle}"));
+                };
+                // Wait in short slices so a halt is seen within 10 ms.
+                sub.recv_timeout(left.min(Duration::from_millis(10)))
+            };
+            if let Some(s) = got {
+                let mut b = Vec::with_capacity(s.key.len() + s.payload.len() + 9);
+                wire::push(&mut b, s.put, &s.key, &s.payload);
+                give(out, b);
+                return BUS_OK;
+            }
+            if left.is_zero() {
+                return BUS_TIMEOUT;
+            }
+        }
+    }
+
+    pub(super) unsafe extern "C" fn query(
+        ctx: *mut c_void,
+        key: RStr,
+        payload: RStr,
+        seconds: f64,
+        out: *mut RBytes,
+    ) -> i32 {
+        let h = host(ctx);
+        let Some(net) = &h.shared.net else { return BUS_UNAVAILABLE };
+        if h.token.is_cancelled() {
+            return BUS_HALTED;
+        }
+        // SAFETY: the plugin keeps payload alive during the call.
+        let p = unsafe { payload.as_bytes() };
+        match net.query(&text(key), (!p.is_empty()).then_some(p), timeout(seconds)) {
+            Ok(replies) => {
+                let mut b = Vec::new();
+                for r in replies {
+                    wire::push(&mut b, r.ok, &r.key, &r.payload);
+                }
+                give(out, b);
+                BUS_OK
+            }
+            Err(e) => fail(out, e),
+        }
+    }
+
+    pub(super) unsafe extern "C" fn token(ctx: *mut c_void, key: RStr, out: *mut RBytes) -> i64 {
+        let h = host(ctx);
+        let Some(net) = &h.shared.net else { return i64::from(BUS_UNAVAILABLE) };
+        match net.declare_token(&text(key)) {
+            Ok(t) => {
+                let id = next_handle(h);
+                h.decls.lock().unwrap_or_else(|e| e.into_inner()).insert(id, Decl::Token(t));
+                id
+            }
+            Err(e) => i64::from(fail(out, e)),
+        }
+    }
+
+    pub(super) unsafe extern "C" fn alive(ctx: *mut c_void, key: RStr, seconds: f64, out: *mut RBytes) -> i32 {
+        let h = host(ctx);
+        let Some(net) = &h.shared.net else { return BUS_UNAVAILABLE };
+        match net.alive(&text(key), timeout(seconds)) {
+            Ok(keys) => {
+                let mut b = Vec::new();
+                for k in keys {
+                    wire::push(&mut b, true, &k, &[]);
+                }
+                give(out, b);
+                BUS_OK
+            }
+            Err(e) => fail(out, e),
+        }
+    }
+
+    pub(super) unsafe extern "C" fn undeclare(ctx: *mut c_void, handle: i64) {
+        host(ctx).decls.lock().unwrap_or_else(|e| e.into_inner()).remove(&handle);
+    }
 }
 
 fn host<'a>(ctx: *mut c_void) -> &'a SkillHost<'a> {

@@ -25,3 +25,5 @@ pub mod mission;
 pub mod plugin;
 pub mod raw;
 pub mod schema;
+pub mod remote;
+pub mod monitor;

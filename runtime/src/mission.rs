@@ -37,6 +37,8 @@ pub struct Mission {
     pub name: String,
     /// Free text.
     pub description: Option<String>,
+    /// World of the embedded simulator (`simulator:`), if any.
+    pub simulator: Option<String>,
     /// The file it was read from.
     pub file: PathBuf,
     /// Initial blackboard values, in file order.
@@ -368,6 +370,16 @@ impl Builder<'_> {
             self.err(pos(&raw.name), "name", format!("invalid mission name `{name}`"))
                 .help = Some("use letters, digits, `_` and `-`, starting with a letter".to_owned());
         }
+        if let Some(w) = &raw.simulator
+            && !sim::worlds::WORLDS.iter().any(|(n, _)| *n == w.value)
+        {
+            let names: Vec<&str> = sim::worlds::WORLDS.iter().map(|w| w.0).collect();
+            let d = self.err(pos(w), "simulator", format!("unknown simulator world `{}`", w.value));
+            d.help = Some(match crate::diag::did_you_mean(&w.value, names.iter().copied()) {
+                Some(s) => format!("did you mean `{s}`? known worlds: {}", names.join(", ")),
+                None => format!("known worlds: {}", names.join(", ")),
+            });
+        }
         let mut blackboard = Vec::new();
         for (k, v) in &raw.blackboard.0 {
             if !valid_name(&k.value) {
@@ -406,6 +418,7 @@ impl Builder<'_> {
         Mission {
             name,
             description: raw.description,
+            simulator: raw.simulator.as_ref().map(|s| s.value.clone()),
             file: file.to_owned(),
             blackboard,
             success,

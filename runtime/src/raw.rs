@@ -186,6 +186,10 @@ pub struct RawMission {
     /// Free text.
     #[serde(default)]
     pub description: Option<String>,
+    /// The world the embedded simulator serves when `mission run` is given
+    /// no `--connect` (see `sim worlds`).
+    #[serde(default)]
+    pub simulator: Option<Spanned<String>>,
     /// Free-form; a place to put YAML anchors for reuse. Never read.
     #[serde(default)]
     pub templates: Option<IgnoredAny>,

@@ -19,8 +19,13 @@
 use std::ffi::c_void;
 
 /// Version of the binary interface described in this module. Bumped whenever
-/// a change is not a pure append to one of the tables.
-pub const ABI_VERSION: u32 = 1;
+/// a change is not a pure append to one of the tables, or when plugins come
+/// to rely on entries an older host lacks.
+///
+/// - 1: lifecycle, feedback, log, generic `call`.
+/// - 2: the zenoh bus calls (`bus_*`). A plugin built for 1 is refused with
+///   both versions named, and must be rebuilt against this SDK.
+pub const ABI_VERSION: u32 = 2;
 
 /// Version of this SDK crate, compared exactly by the host.
 pub const SDK_VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -263,6 +268,98 @@ pub struct HostApi {
     /// JSON request. Returns a JSON reply (`{"error": ...}` for an unknown
     /// service). Lets hosts offer new services without an ABI change.
     pub call: unsafe extern "C" fn(ctx: *mut c_void, service: RStr, request: RStr) -> RBytes,
+
+    // ---- ABI 2: the zenoh bus of the host's one session. ----
+    // Every call returns a [`BusStatus`] code (or a handle > 0); on
+    // `BUS_ERROR` the host fills `out` with a UTF-8 message.
+    /// Publishes `payload` on the concrete key `key` (reliable, Block).
+    pub bus_put: unsafe extern "C" fn(ctx: *mut c_void, key: RStr, payload: RStr, out: *mut RBytes) -> i32,
+    /// Subscribes to `key` (samples) or, with `liveliness`, watches the
+    /// liveliness tokens matching it (present ones first). Samples are
+    /// queued, at most `capacity`; when full, new ones are dropped. Returns
+    /// a handle > 0, or a negative status.
+    pub bus_subscribe:
+        unsafe extern "C" fn(ctx: *mut c_void, key: RStr, capacity: u32, liveliness: bool, out: *mut RBytes) -> i64,
+    /// Waits up to `timeout` seconds for the next sample of subscription
+    /// `handle`; on `BUS_OK`, `out` holds it as one [`wire`] frame (flag 1
+    /// put, 0 delete).
+    pub bus_recv: unsafe extern "C" fn(ctx: *mut c_void, handle: i64, timeout: f64, out: *mut RBytes) -> i32,
+    /// Queries `key` (with `payload` unless it is empty), collecting the
+    /// replies that arrive within `timeout` seconds into `out` as [`wire`]
+    /// frames (flag 1 reply, 0 error reply).
+    pub bus_query:
+        unsafe extern "C" fn(ctx: *mut c_void, key: RStr, payload: RStr, timeout: f64, out: *mut RBytes) -> i32,
+    /// Declares a liveliness token on `key`; returns a handle > 0.
+    pub bus_token: unsafe extern "C" fn(ctx: *mut c_void, key: RStr, out: *mut RBytes) -> i64,
+    /// Lists the liveliness tokens alive that match `key` (waiting up to
+    /// `timeout` seconds) into `out` as [`wire`] frames with empty payloads.
+    pub bus_alive: unsafe extern "C" fn(ctx: *mut c_void, key: RStr, timeout: f64, out: *mut RBytes) -> i32,
+    /// Undeclares a subscription or token. Everything a skill declared is
+    /// also undeclared by the host when the skill's run ends.
+    pub bus_undeclare: unsafe extern "C" fn(ctx: *mut c_void, handle: i64),
+}
+
+/// Status codes of the `bus_*` host calls.
+pub type BusStatus = i32;
+/// Done (for `bus_recv`: a sample is in `out`).
+pub const BUS_OK: BusStatus = 0;
+/// Nothing arrived before the timeout.
+pub const BUS_TIMEOUT: BusStatus = 1;
+/// The skill was asked to halt while waiting.
+pub const BUS_HALTED: BusStatus = -1;
+/// The call failed; `out` holds the message.
+pub const BUS_ERROR: BusStatus = -2;
+/// The host runs without a zenoh session.
+pub const BUS_UNAVAILABLE: BusStatus = -3;
+
+/// The framing of bus records in an [`RBytes`]: a sequence of frames, each
+/// `flag: u8, key_len: u32 LE, key, payload_len: u32 LE, payload`.
+pub mod wire {
+    /// One record.
+    #[derive(Debug, Clone, PartialEq, Eq)]
+    pub struct Frame {
+        /// Meaning depends on the call (put/delete, reply/error).
+        pub flag: bool,
+        /// A key expression.
+        pub key: String,
+        /// Bytes.
+        pub payload: Vec<u8>,
+    }
+
+    /// Appends one frame to `out`.
+    pub fn push(out: &mut Vec<u8>, flag: bool, key: &str, payload: &[u8]) {
+        out.push(u8::from(flag));
+        out.extend_from_slice(&(key.len() as u32).to_le_bytes());
+        out.extend_from_slice(key.as_bytes());
+        out.extend_from_slice(&(payload.len() as u32).to_le_bytes());
+        out.extend_from_slice(payload);
+    }
+
+    /// Reads every frame; `None` when the bytes are not well framed.
+    pub fn parse(mut b: &[u8]) -> Option<Vec<Frame>> {
+        fn take<'a>(b: &mut &'a [u8], n: usize) -> Option<&'a [u8]> {
+            if b.len() < n {
+                return None;
+            }
+            let (h, t) = b.split_at(n);
+            *b = t;
+            Some(h)
+        }
+        fn len(b: &mut &[u8]) -> Option<usize> {
+            let h = take(b, 4)?;
+            Some(u32::from_le_bytes([h[0], h[1], h[2], h[3]]) as usize)
+        }
+        let mut out = Vec::new();
+        while !b.is_empty() {
+            let flag = take(&mut b, 1)?[0] != 0;
+            let n = len(&mut b)?;
+            let key = String::from_utf8(take(&mut b, n)?.to_vec()).ok()?;
+            let n = len(&mut b)?;
+            let payload = take(&mut b, n)?.to_vec();
+            out.push(Frame { flag, key, payload });
+        }
+        Some(out)
+    }
 }
 
 /// Returns true when a table of `size` bytes contains the field that ends

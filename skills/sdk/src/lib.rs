@@ -68,6 +68,8 @@ pub mod abi;
 #[doc(hidden)]
 pub mod export;
 pub mod manifest;
+pub mod net;
+pub mod robot;
 mod skill;
 pub mod testing;
 

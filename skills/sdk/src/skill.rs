@@ -200,6 +200,10 @@ impl Context {
         unsafe { &*self.host }
     }
 
+    pub(crate) fn host_api(&self) -> &HostApi {
+        self.api()
+    }
+
     /// Full path of the state running this skill.
     pub fn state_path(&self) -> &str {
         &self.state

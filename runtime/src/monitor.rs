@@ -1,0 +1,252 @@
+//! `mission monitor`: a live, line-oriented view of a run on another
+//! process or machine, that proves it lost nothing.
+//!
+//! It subscribes to the run's events, fetches everything it missed from the
+//! run's `history` queryable (so it can join late), and whenever a gap shows
+//! (a sequence number skipped because this monitor fell behind and its queue
+//! overflowed) it counts it and fills it from the history again. The
+//! runtime never waits for a monitor: a slow monitor only loses its own
+//! queue.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use mission_bus::{BadMessages, Bus as Net};
+use serde_json::Value;
+
+use crate::events::{Event, Kind, format_event};
+use crate::remote::{self, key};
+
+/// What to watch and how.
+#[derive(Debug, Clone)]
+pub struct MonitorOptions {
+    /// The run id; `None`: the only run visible.
+    pub run: Option<String>,
+    /// Write every event, in order, as JSON Lines (like the journal).
+    pub record: Option<PathBuf>,
+    /// How long to wait for the run to appear.
+    pub wait: Duration,
+    /// Print the event stream (else only the summary).
+    pub print: bool,
+    /// Queue size for incoming events (a smaller queue loses its view
+    /// sooner and resynchronises).
+    pub queue: usize,
+}
+
+/// What a monitor saw.
+#[derive(Debug, Clone, Default)]
+pub struct MonitorReport {
+    /// The run watched.
+    pub run: String,
+    /// Events applied, in order, from 0.
+    pub events: u64,
+    /// Last seq applied.
+    pub last_seq: Option<u64>,
+    /// Gaps detected (each filled from the history).
+    pub gaps: u64,
+    /// The run's final outcome, if it finished while watched.
+    pub outcome: Option<String>,
+    /// True when the run's liveliness token disappeared.
+    pub liveliness_lost: bool,
+    /// The blackboard as the events describe it.
+    pub blackboard: BTreeMap<String, Value>,
+    /// Messages that did not parse.
+    pub bad_messages: u64,
+}
+
+struct View {
+    report: MonitorReport,
+    expected: u64,
+    record: Option<std::io::BufWriter<std::fs::File>>,
+    print: bool,
+}
+
+impl View {
+    fn apply(&mut self, e: &Event) {
+        if e.seq < self.expected {
+            return;
+        }
+        self.expected = e.seq + 1;
+        self.report.events += 1;
+        self.report.last_seq = Some(e.seq);
+        match e.event {
+            Kind::BlackboardSet => {
+                if let (Some(k), Some(v)) = (&e.key, &e.value) {
+                    self.report.blackboard.insert(k.clone(), v.clone());
+                }
+            }
+            Kind::MissionFinished => self.report.outcome = e.outcome.clone(),
+            _ => {}
+        }
+        if let Some(w) = &mut self.record
+            && let Ok(line) = serde_json::to_string(e)
+        {
+            let _ = writeln!(w, "{line}");
+        }
+        if self.print
+            && let Some(line) = format_event(e, false)
+        {
+            println!("{line}");
+        }
+    }
+}
+
+/// Draws the machine tree of a snapshot, marking active states.
+pub fn render_tree(snapshot: &Value) -> String {
+    let active: Vec<&str> = snapshot["active"].as_array().map(|a| a.iter().filter_map(Value::as_str).collect()).unwrap_or_default();
+    let mut out = String::new();
+    fn walk(m: &Value, depth: usize, active: &[&str], out: &mut String) {
+        for s in m["states"].as_array().into_iter().flatten() {
+            let path = s["path"].as_str().unwrap_or("");
+            let on = active.iter().any(|a| *a == path || a.starts_with(&format!("{path}/")));
+            let what = s["skill"].as_str().map(|k| format!(" ({k})")).unwrap_or_default();
+            out.push_str(&format!("{}{} {}{what}\n", "  ".repeat(depth), if on { ">" } else { " " }, s["name"].as_str().unwrap_or("")));
+            if s["machine"].is_object() {
+                walk(&s["machine"], depth + 1, active, out);
+            }
+        }
+    }
+    out.push_str(&format!("{}\n", snapshot["mission"].as_str().unwrap_or("?")));
+    walk(&snapshot["machine"], 1, &active, &mut out);
+    out
+}
+
+fn find_run(net: &Net, run: Option<&str>, wait: Duration) -> Result<String, String> {
+    let end = Instant::now() + wait;
+    loop {
+        let runs = remote::list_runs(net, Duration::from_millis(300)).map_err(|e| e.to_string())?;
+        match run {
+            Some(r) if runs.iter().any(|x| x == r) => return Ok(r.to_string()),
+            None if runs.len() == 1 => return Ok(runs[0].clone()),
+            None if runs.len() > 1 => {
+                return Err(format!("several runs are visible, name one: {}", runs.join(", ")));
+            }
+            _ => {}
+        }
+        if Instant::now() >= end {
+            return Err(match run {
+                Some(r) => format!(
+                    "run `{r}` is not visible on {} (runs visible: {})",
+                    net.endpoints(),
+                    if runs.is_empty() { "none".into() } else { runs.join(", ") }
+                ),
+                None => format!("no run is visible on {}", net.endpoints()),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// Watches a run until it finishes or its liveliness token goes away.
+pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String> {
+    let run = find_run(net, opts.run.as_deref(), opts.wait)?;
+    let events = net.subscribe(&key(&run, "events"), opts.queue).map_err(|e| e.to_string())?;
+    let alive = net.watch_liveliness(&key(&run, "alive"), 16).map_err(|e| e.to_string())?;
+    let status = net.subscribe(&key(&run, "status"), 4).map_err(|e| e.to_string())?;
+    let bad = BadMessages::default();
+    let record = match &opts.record {
+        Some(p) => Some(std::io::BufWriter::new(std::fs::File::create(p).map_err(|e| format!("{}: {e}", p.display()))?)),
+        None => None,
+    };
+    let mut view = View {
+        report: MonitorReport { run: run.clone(), ..MonitorReport::default() },
+        expected: 0,
+        record,
+        print: opts.print,
+    };
+    let timeout = Duration::from_secs(3);
+    if let Ok(snap) = remote::snapshot(net, &run, timeout)
+        && opts.print
+    {
+        println!("== run {run}\n{}", render_tree(&snap));
+    }
+    for e in remote::history(net, &run, 0, None, timeout)? {
+        view.apply(&e);
+    }
+    let mut dropped_seen = 0;
+    let mut last_status = Instant::now();
+    loop {
+        if view.report.outcome.is_some() {
+            break;
+        }
+        while let Some(s) = alive.try_recv() {
+            if !s.put {
+                view.report.liveliness_lost = true;
+            }
+        }
+        if view.report.liveliness_lost {
+            println!("== run {run}: LIVELINESS LOST (the runtime process is gone or unreachable); last seq {:?}", view.report.last_seq);
+            break;
+        }
+        let got = events.recv_timeout(Duration::from_millis(100));
+        let dropped = events.dropped();
+        let mut resync = dropped > dropped_seen;
+        dropped_seen = dropped;
+        if let Some(s) = got {
+            match serde_json::from_slice::<Event>(&s.payload) {
+                Ok(e) if e.seq > view.expected => {
+                    if !resync_from(net, &run, &mut view, Some(e.seq - 1), opts.print)? {
+                        continue;
+                    }
+                    view.apply(&e);
+                    resync = false;
+                }
+                Ok(e) => view.apply(&e),
+                Err(err) => bad.record(&s.key, err),
+            }
+        }
+        if resync {
+            resync_from(net, &run, &mut view, None, opts.print)?;
+        }
+        if opts.print && last_status.elapsed() >= Duration::from_secs(1) {
+            last_status = Instant::now();
+            if let Some(s) = status.try_recv()
+                && let Ok(v) = serde_json::from_slice::<Value>(&s.payload)
+                && v["feedback"].as_object().is_some_and(|f| !f.is_empty())
+            {
+                println!("   status: active {} feedback {}", v["active"], v["feedback"]);
+            }
+        }
+    }
+    // Anything still queued (the run may have ended with events in flight).
+    while let Some(s) = events.try_recv() {
+        if let Ok(e) = serde_json::from_slice::<Event>(&s.payload) {
+            view.apply(&e);
+        }
+    }
+    view.report.bad_messages = bad.count();
+    if let Some(w) = &mut view.record {
+        let _ = w.flush();
+    }
+    let r = &view.report;
+    println!(
+        "== run {run}: {} events (seq 0..={}), {} gap(s) filled, outcome {}",
+        r.events,
+        r.last_seq.map_or("-".into(), |s| s.to_string()),
+        r.gaps,
+        r.outcome.as_deref().unwrap_or("unknown (not finished)")
+    );
+    Ok(view.report)
+}
+
+/// Fills the view from the history up to `to`; false when the run has gone.
+fn resync_from(net: &Net, run: &str, view: &mut View, to: Option<u64>, print: bool) -> Result<bool, String> {
+    view.report.gaps += 1;
+    if print {
+        println!("== gap at seq {}: resynchronising from the run's history", view.expected);
+    }
+    match remote::history(net, run, view.expected, to, Duration::from_secs(3)) {
+        Ok(evs) => {
+            for e in &evs {
+                view.apply(e);
+            }
+            Ok(true)
+        }
+        Err(e) => {
+            println!("== could not resynchronise: {e}");
+            Ok(false)
+        }
+    }
+}

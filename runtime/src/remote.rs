@@ -1,0 +1,385 @@
+//! A run seen from the network: telemetry publication, the control and
+//! state queryables (server side, [`Telemetry`]), and the client side used
+//! by `mission monitor`, `mission ls` and `mission control`.
+//!
+//! Keys (all JSON, see the README's "Remote monitoring" section):
+//!
+//! | key | kind | content |
+//! |---|---|---|
+//! | `missions/{run}/events` | put, Block | every journal event, with its `seq` |
+//! | `missions/{run}/status` | put, 10 Hz | active paths, paused, latest feedback, last seq |
+//! | `missions/{run}/state` | queryable | snapshot: machine tree, active, blackboard, last seq |
+//! | `missions/{run}/history` | queryable | events `?from=A&to=B` (the last [`HISTORY`]) |
+//! | `missions/{run}/control` | queryable | `pause` `resume` `abort` `estop` |
+//! | `missions/{run}/alive` | liveliness | present while the run lives |
+
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use mission_bus::{Bus as Net, BusError, Queryable, Token};
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+
+use crate::events::{Event, Kind, Sink};
+use crate::executor::ExecutorHandle;
+use crate::mission::{Body, Machine, Mission, Target};
+
+/// Events kept in memory for `missions/{run}/history`.
+pub const HISTORY: usize = 200_000;
+/// Rate of `missions/{run}/status`.
+pub const STATUS_PERIOD: Duration = Duration::from_millis(100);
+
+/// `missions/{run}/{suffix}`.
+pub fn key(run: &str, suffix: &str) -> String {
+    format!("missions/{run}/{suffix}")
+}
+
+/// The machine tree as JSON: what a monitor draws.
+pub fn structure(m: &Machine) -> Value {
+    let states: Vec<Value> = m
+        .states
+        .iter()
+        .map(|s| {
+            let transitions: BTreeMap<&str, String> = s
+                .transitions
+                .iter()
+                .map(|(o, t)| {
+                    let to = match t {
+                        Target::State(i) => m.states[*i].name.clone(),
+                        Target::Exit(x) => format!("exit:{x}"),
+                    };
+                    (o.as_str(), to)
+                })
+                .collect();
+            let mut v = json!({ "name": s.name, "path": s.path, "transitions": transitions });
+            match &s.body {
+                Body::Skill(c) => v["skill"] = json!(c.skill),
+                Body::Machine(mm) => v["machine"] = structure(mm),
+                Body::Concurrent(c) => {
+                    v["concurrent"] = Value::Array(
+                        c.branches.iter().map(|b| json!({"name": b.name, "path": b.path})).collect(),
+                    )
+                }
+            }
+            v
+        })
+        .collect();
+    json!({ "path": m.path, "initial": m.states[m.initial].name, "outcomes": m.outcomes, "states": states })
+}
+
+#[derive(Default)]
+struct Live {
+    history: VecDeque<(u64, Arc<str>)>,
+    last_seq: Option<u64>,
+    feedback: BTreeMap<String, Value>,
+    finished: Option<Value>,
+}
+
+/// The sink that feeds the network: never blocks the executor (events go
+/// into an unbounded queue that a publisher thread drains).
+struct RemoteSink {
+    tx: Arc<Mutex<Option<flume::Sender<Arc<str>>>>>,
+    live: Arc<Mutex<Live>>,
+}
+
+impl Sink for RemoteSink {
+    fn event(&mut self, e: &Event) {
+        let Ok(text) = serde_json::to_string(e) else { return };
+        let text: Arc<str> = text.into();
+        {
+            let mut l = self.live.lock().unwrap_or_else(|p| p.into_inner());
+            l.last_seq = Some(e.seq);
+            match e.event {
+                Kind::SkillFeedback => {
+                    if let (Some(s), Some(d)) = (&e.state, &e.data) {
+                        l.feedback.insert(s.clone(), d.clone());
+                    }
+                }
+                Kind::StateExited => {
+                    if let Some(s) = &e.state {
+                        l.feedback.remove(s);
+                    }
+                }
+                Kind::MissionFinished => {
+                    l.finished = Some(json!({"outcome": e.outcome, "message": e.message}));
+                }
+                _ => {}
+            }
+            if l.history.len() == HISTORY {
+                l.history.pop_front();
+            }
+            l.history.push_back((e.seq, text.clone()));
+        }
+        if let Some(tx) = &*self.tx.lock().unwrap_or_else(|p| p.into_inner()) {
+            let _ = tx.send(text);
+        }
+    }
+}
+
+/// A request to `missions/{run}/control`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ControlRequest {
+    /// `pause`, `resume`, `abort` or `estop`.
+    pub command: String,
+    /// Who sends it (the sender's zenoh id; journaled).
+    #[serde(default)]
+    pub from: String,
+}
+
+/// The commands `missions/{run}/control` accepts.
+pub const COMMANDS: &[&str] = &["pause", "resume", "abort", "estop"];
+
+/// Parses a control payload: JSON `{"command": ..., "from": ...}` or the
+/// bare command word.
+pub fn parse_control(payload: &[u8]) -> Result<ControlRequest, String> {
+    let text = std::str::from_utf8(payload).map_err(|_| "the request is not UTF-8".to_string())?.trim();
+    let req = if text.starts_with('{') {
+        serde_json::from_str::<ControlRequest>(text)
+            .map_err(|e| format!("malformed control request ({e}); send {{\"command\": \"pause\", \"from\": \"me\"}}"))?
+    } else {
+        ControlRequest { command: text.to_string(), from: String::new() }
+    };
+    if !COMMANDS.contains(&req.command.as_str()) {
+        return Err(format!("unknown command `{}`; expected one of: {}", req.command, COMMANDS.join(", ")));
+    }
+    Ok(req)
+}
+
+/// A run published on the network. Dropping it (after [`Telemetry::finish`])
+/// withdraws the run.
+pub struct Telemetry {
+    live: Arc<Mutex<Live>>,
+    tx: Arc<Mutex<Option<flume::Sender<Arc<str>>>>>,
+    publisher: Option<JoinHandle<()>>,
+    status: Option<JoinHandle<()>>,
+    control: Option<JoinHandle<()>>,
+    stop: Arc<AtomicBool>,
+    published: Arc<AtomicU64>,
+    decls: Option<(Token, Vec<Queryable>)>,
+}
+
+impl std::fmt::Debug for Telemetry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Telemetry").finish_non_exhaustive()
+    }
+}
+
+fn lock(l: &Mutex<Live>) -> std::sync::MutexGuard<'_, Live> {
+    l.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn history_range(params: &str) -> Result<(u64, u64), String> {
+    let mut from = 0;
+    let mut to = u64::MAX;
+    for kv in params.split(';').chain(params.split('&')).filter(|s| !s.is_empty()) {
+        let (k, v) = kv.split_once('=').unwrap_or((kv, ""));
+        let n = || v.parse::<u64>().map_err(|_| format!("`{kv}`: expected a number"));
+        match k {
+            "from" => from = n()?,
+            "to" => to = n()?,
+            _ => {}
+        }
+    }
+    Ok((from, to))
+}
+
+impl Telemetry {
+    /// Publishes run `run` of `mission` on `net` and obeys its control
+    /// queryable through `handle`. Returns the telemetry and the sink to add
+    /// to the executor's event bus.
+    pub fn start(
+        net: &Net,
+        run: &str,
+        mission: &Mission,
+        handle: ExecutorHandle,
+    ) -> Result<(Self, Box<dyn Sink>), BusError> {
+        let live = Arc::new(Mutex::new(Live::default()));
+        let (tx, rx) = flume::unbounded::<Arc<str>>();
+        let published = Arc::new(AtomicU64::new(0));
+        let publisher = net.publisher(&key(run, "events"))?;
+        let p2 = published.clone();
+        let publisher = std::thread::Builder::new()
+            .name("telemetry".into())
+            .spawn(move || {
+                for text in rx {
+                    if let Err(e) = publisher.put(text.as_bytes().to_vec()) {
+                        tracing::debug!("publishing an event: {e}");
+                    }
+                    p2.fetch_add(1, Ordering::Relaxed);
+                }
+            })
+            .map_err(|e| BusError::Zenoh(e.to_string()))?;
+
+        let stop = Arc::new(AtomicBool::new(false));
+        let (n2, l2, h2, st, r2) = (net.clone(), live.clone(), handle.clone(), stop.clone(), run.to_string());
+        let status = std::thread::Builder::new()
+            .name("status".into())
+            .spawn(move || {
+                let k = key(&r2, "status");
+                while !st.load(Ordering::Acquire) {
+                    let msg = {
+                        let l = lock(&l2);
+                        json!({
+                            "run": r2, "active": h2.active(), "paused": h2.is_paused(),
+                            "feedback": l.feedback, "last_seq": l.last_seq, "finished": l.finished,
+                        })
+                    };
+                    let _ = n2.put(&k, msg.to_string());
+                    std::thread::sleep(STATUS_PERIOD);
+                }
+            })
+            .map_err(|e| BusError::Zenoh(e.to_string()))?;
+
+        let mut queryables = Vec::new();
+        let tree = structure(&mission.root);
+        let (l3, h3, r3, name) = (live.clone(), handle.clone(), run.to_string(), mission.name.clone());
+        queryables.push(net.queryable(&key(run, "state"), move |_| {
+            let l = lock(&l3);
+            let snap = json!({
+                "run": r3, "mission": name, "machine": tree, "active": h3.active(), "paused": h3.is_paused(),
+                "blackboard": h3.blackboard(), "last_seq": l.last_seq, "feedback": l.feedback, "finished": l.finished,
+            });
+            Ok(snap.to_string().into_bytes())
+        })?);
+        let l4 = live.clone();
+        queryables.push(net.queryable(&key(run, "history"), move |req| {
+            let (from, to) = history_range(&req.parameters)?;
+            let l = lock(&l4);
+            let first = l.history.front().map_or(0, |h| h.0);
+            if from < first {
+                return Err(format!("events before seq {first} are no longer kept; read the journal"));
+            }
+            let mut out = String::from("[");
+            for (i, (_, t)) in l.history.iter().filter(|(s, _)| *s >= from && *s <= to).enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                out.push_str(t);
+            }
+            out.push(']');
+            Ok(out.into_bytes())
+        })?);
+        let (ctx, crx) = flume::unbounded::<ControlRequest>();
+        queryables.push(net.queryable(&key(run, "control"), move |req| {
+            let c = parse_control(&req.payload)?;
+            let reply = json!({"ok": true, "command": c.command});
+            ctx.send(c).map_err(|_| "the run has ended".to_string())?;
+            Ok(reply.to_string().into_bytes())
+        })?);
+        // Commands run on their own thread: an e-stop talks to the network,
+        // which must not happen inside zenoh's callback.
+        let st2 = stop.clone();
+        let control = std::thread::Builder::new()
+            .name("control".into())
+            .spawn(move || {
+                while !st2.load(Ordering::Acquire) {
+                    let Ok(c) = crx.recv_timeout(Duration::from_millis(50)) else { continue };
+                    let from = if c.from.is_empty() { "remote" } else { c.from.as_str() };
+                    match c.command.as_str() {
+                        "pause" => handle.pause(from),
+                        "resume" => handle.resume(from),
+                        "abort" => handle.abort(from),
+                        _ => {
+                            handle.estop(from);
+                        }
+                    }
+                }
+            })
+            .map_err(|e| BusError::Zenoh(e.to_string()))?;
+        let token = net.declare_token(&key(run, "alive"))?;
+        let tx = Arc::new(Mutex::new(Some(tx)));
+        let t = Self {
+            live: live.clone(),
+            tx: tx.clone(),
+            publisher: Some(publisher),
+            status: Some(status),
+            control: Some(control),
+            stop,
+            published,
+            decls: Some((token, queryables)),
+        };
+        Ok((t, Box::new(RemoteSink { tx, live })))
+    }
+
+    /// Once the executor has finished: waits until every event is handed to
+    /// zenoh, keeps the run queryable for `linger` so monitors can fetch the
+    /// last events, then withdraws it. Returns the events published.
+    pub fn finish(mut self, linger: Duration) -> u64 {
+        self.tx.lock().unwrap_or_else(|p| p.into_inner()).take();
+        if let Some(p) = self.publisher.take() {
+            let _ = p.join();
+        }
+        let end = Instant::now() + linger;
+        while Instant::now() < end {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        self.stop.store(true, Ordering::Release);
+        if let Some(s) = self.status.take() {
+            let _ = s.join();
+        }
+        self.decls = None;
+        if let Some(c) = self.control.take() {
+            let _ = c.join();
+        }
+        let _ = &self.live;
+        self.published.load(Ordering::Relaxed)
+    }
+}
+
+// ---------------------------------------------------------------- clients
+
+/// The runs visible on the network (their liveliness tokens).
+pub fn list_runs(net: &Net, timeout: Duration) -> Result<Vec<String>, BusError> {
+    Ok(net
+        .alive("missions/*/alive", timeout)?
+        .into_iter()
+        .filter_map(|k| k.strip_prefix("missions/")?.strip_suffix("/alive").map(str::to_string))
+        .collect())
+}
+
+/// Fetches the snapshot of `run`.
+pub fn snapshot(net: &Net, run: &str, timeout: Duration) -> Result<Value, String> {
+    let replies = net.query(&key(run, "state"), None, timeout).map_err(|e| e.to_string())?;
+    let r = replies.into_iter().next().ok_or_else(|| format!("run `{run}` did not answer"))?;
+    if !r.ok {
+        return Err(String::from_utf8_lossy(&r.payload).into_owned());
+    }
+    serde_json::from_slice(&r.payload).map_err(|e| format!("the snapshot of `{run}` does not parse: {e}"))
+}
+
+/// Fetches events `from..=to` of `run`.
+pub fn history(net: &Net, run: &str, from: u64, to: Option<u64>, timeout: Duration) -> Result<Vec<Event>, String> {
+    let sel = match to {
+        Some(t) => format!("{}?from={from};to={t}", key(run, "history")),
+        None => format!("{}?from={from}", key(run, "history")),
+    };
+    let replies = net.query(&sel, None, timeout).map_err(|e| e.to_string())?;
+    let r = replies.into_iter().next().ok_or_else(|| format!("run `{run}` did not answer its history"))?;
+    if !r.ok {
+        return Err(String::from_utf8_lossy(&r.payload).into_owned());
+    }
+    serde_json::from_slice(&r.payload).map_err(|e| format!("the history of `{run}` does not parse: {e}"))
+}
+
+/// Sends `command` to `run`. A run that does not answer, or answers with an
+/// error, is an `Err` naming what to do.
+pub fn control(net: &Net, run: &str, command: &str, timeout: Duration) -> Result<Value, String> {
+    let req = ControlRequest { command: command.to_string(), from: net.zid() };
+    let body = serde_json::to_vec(&req).unwrap_or_default();
+    let replies = net.query(&key(run, "control"), Some(&body), timeout).map_err(|e| e.to_string())?;
+    let Some(r) = replies.into_iter().next() else {
+        let runs = list_runs(net, Duration::from_millis(500)).unwrap_or_default();
+        return Err(format!(
+            "no run `{run}` answered on {}; runs visible: {}",
+            net.endpoints(),
+            if runs.is_empty() { "none".to_string() } else { runs.join(", ") }
+        ));
+    };
+    if !r.ok {
+        return Err(format!("run `{run}` refused: {}", String::from_utf8_lossy(&r.payload)));
+    }
+    serde_json::from_slice(&r.payload).map_err(|e| e.to_string())
+}

@@ -1,0 +1,16 @@
+//! # sim
+//!
+//! Planar simulators on rapier2d, served over zenoh as robot interface v1
+//! (`docs/robot-interface.md`), so a skill cannot tell the simulator from a
+//! robot driver.
+//!
+//! - [`physics`]: the rigid-body world with a differential-drive robot.
+//! - [`worlds`]: the built-in worlds, by name.
+//! - [`serve`]: the zenoh server, lockstep or real time.
+
+pub mod physics;
+pub mod serve;
+pub mod worlds;
+
+pub use physics::Sim;
+pub use serve::Server;

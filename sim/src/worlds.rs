@@ -1,0 +1,57 @@
+//! The worlds `sim serve` knows, by name.
+
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use robot_interface::{BaseInfo, Pose};
+
+use crate::physics::{BoxObject, Wall, WorldSpec};
+
+/// Names and one-line descriptions of the built-in worlds.
+pub const WORLDS: &[(&str, &str)] = &[(
+    "room",
+    "a 4 m x 3 m walled room, a differential-drive robot on the west side and a free 0.4 m box (8 kg) east of it",
+)];
+
+/// Builds world `name`; `seed` jitters initial poses by up to 1 cm so runs
+/// differ between seeds and repeat for one.
+pub fn build(name: &str, seed: u64) -> Result<WorldSpec, String> {
+    match name {
+        "room" => Ok(room(seed)),
+        other => {
+            let known: Vec<&str> = WORLDS.iter().map(|w| w.0).collect();
+            Err(format!("unknown world `{other}`; known worlds: {} (`sim worlds` describes them)", known.join(", ")))
+        }
+    }
+}
+
+fn walls_around(w: f64, h: f64, t: f64) -> Vec<Wall> {
+    vec![
+        Wall { x: 0.0, y: h / 2.0 + t, hx: w / 2.0 + 2.0 * t, hy: t },
+        Wall { x: 0.0, y: -h / 2.0 - t, hx: w / 2.0 + 2.0 * t, hy: t },
+        Wall { x: w / 2.0 + t, y: 0.0, hx: t, hy: h / 2.0 },
+        Wall { x: -w / 2.0 - t, y: 0.0, hx: t, hy: h / 2.0 },
+    ]
+}
+
+fn room(seed: u64) -> WorldSpec {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut jitter = || rng.random_range(-0.01..=0.01);
+    WorldSpec {
+        name: "room".into(),
+        walls: walls_around(4.0, 3.0, 0.05),
+        boxes: vec![BoxObject {
+            name: "box".into(),
+            pose: Pose { x: 0.3 + jitter(), y: jitter(), theta: 0.0 },
+            half: (0.2, 0.2),
+            mass: 8.0,
+            damping: (3.0, 3.0),
+        }],
+        start: Pose { x: -1.2, y: 0.0, theta: 0.0 },
+        base: BaseInfo { radius: 0.25, max_v: 0.8, max_w: 2.0 },
+        robot_mass: 60.0,
+        period: 0.02,
+        substeps: 2,
+        cmd_timeout: 0.5,
+    }
+}

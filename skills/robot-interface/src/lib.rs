@@ -1,0 +1,196 @@
+//! The robot interface, version [`INTERFACE_VERSION`]: what a skill sends to
+//! a robot and what a robot publishes, as zenoh key expressions carrying
+//! JSON. `docs/robot-interface.md` is the one-page reference; this crate is
+//! its Rust mirror (serde types, no zenoh), so a driver written in any
+//! language implements the same messages without linking this project.
+//!
+//! Units are SI throughout: metres, radians, seconds, newtons. Poses are in
+//! the world frame (x east, y north, theta counter-clockwise from x).
+
+use serde::{Deserialize, Serialize};
+
+/// Version of this interface. A robot reports it in [`RobotInfo`]; a client
+/// refuses a robot with another major version.
+pub const INTERFACE_VERSION: u32 = 1;
+
+/// Key of robot `robot`'s item `suffix`: `robots/{robot}/{suffix}`.
+pub fn key(robot: &str, suffix: &str) -> String {
+    format!("robots/{robot}/{suffix}")
+}
+
+/// Liveliness token a robot holds while it is up.
+pub const ALIVE: &str = "alive";
+/// Queryable: answers [`RobotInfo`].
+pub const INFO: &str = "info";
+/// Put, client to robot: [`Twist`], the base velocity to hold.
+pub const CMD_TWIST: &str = "cmd/twist";
+/// Put, client to robot: [`Estop`], stop every actuator now.
+pub const CMD_ESTOP: &str = "cmd/estop";
+/// Put, robot to clients, every control period: [`RobotState`]. Also a
+/// queryable answering the latest state (how a client starts).
+pub const STATE: &str = "state";
+/// Put, robot (or motion capture) to clients, every period: [`Objects`].
+pub const OBJECTS: &str = "objects";
+/// Put, robot to clients, every period: [`Clock`].
+pub const CLOCK: &str = "clock";
+/// Queryable, lockstep robots only: [`Step`] in, [`RobotState`] out.
+pub const STEP: &str = "step";
+
+/// How a robot's time advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClockMode {
+    /// Wall-clock time: the robot runs its control loop on its own.
+    Realtime,
+    /// The robot (a simulator) advances only when a client sends [`Step`].
+    Lockstep,
+}
+
+/// Limits and shape of a differential-drive base.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BaseInfo {
+    /// Radius of the circular footprint (m).
+    pub radius: f64,
+    /// Largest forward speed (m/s).
+    pub max_v: f64,
+    /// Largest yaw rate (rad/s).
+    pub max_w: f64,
+}
+
+/// What a robot says about itself (reply of `robots/{robot}/info`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotInfo {
+    /// [`INTERFACE_VERSION`] the robot implements.
+    pub interface: u32,
+    /// The robot's name (the `{robot}` of its keys).
+    pub robot: String,
+    /// Kind of robot, e.g. `diff_drive`.
+    pub kind: String,
+    /// How its clock advances.
+    pub clock: ClockMode,
+    /// Control period (s): state is published once per period.
+    pub period: f64,
+    /// A twist command is held this long (s), then the robot stops by itself.
+    pub cmd_timeout: f64,
+    /// The base.
+    pub base: BaseInfo,
+    /// Name of the world (simulator) or site (real robot).
+    pub world: String,
+}
+
+/// A planar pose.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    /// x (m).
+    pub x: f64,
+    /// y (m).
+    pub y: f64,
+    /// Heading (rad).
+    pub theta: f64,
+}
+
+/// Base velocity of a differential-drive robot.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Twist {
+    /// Forward speed (m/s).
+    pub v: f64,
+    /// Yaw rate (rad/s).
+    pub w: f64,
+}
+
+/// Emergency stop request.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Estop {
+    /// Who asked (a zenoh id or an operator name).
+    #[serde(default)]
+    pub from: String,
+}
+
+/// The robot's state, published every control period.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RobotState {
+    /// Number of this period, from 0 at start.
+    pub seq: u64,
+    /// Robot time (s).
+    pub t: f64,
+    /// Base pose.
+    pub pose: Pose,
+    /// Measured base velocity.
+    pub twist: Twist,
+    /// The twist being applied (after limits, watchdog and e-stop).
+    pub cmd: Twist,
+    /// Names of the bodies the base touches.
+    #[serde(default)]
+    pub contacts: Vec<String>,
+    /// True from an e-stop until the next twist command.
+    #[serde(default)]
+    pub estopped: bool,
+}
+
+/// A tracked object.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ObjectState {
+    /// The object's name.
+    pub name: String,
+    /// Its pose.
+    pub pose: Pose,
+    /// Linear velocity, world frame (m/s).
+    pub vx: f64,
+    /// Linear velocity, world frame (m/s).
+    pub vy: f64,
+    /// Angular velocity (rad/s).
+    pub w: f64,
+}
+
+/// Poses of tracked objects at robot time `t`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Objects {
+    /// Robot time (s).
+    pub t: f64,
+    /// The objects.
+    pub objects: Vec<ObjectState>,
+}
+
+/// Robot time, published every period.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    /// Robot time (s).
+    pub t: f64,
+    /// Control period (s).
+    pub period: f64,
+}
+
+/// Lockstep request: advance this many control periods, then reply with
+/// the state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Step {
+    /// Periods to advance (at least 1).
+    #[serde(default = "one")]
+    pub periods: u32,
+}
+
+fn one() -> u32 {
+    1
+}
+
+impl Default for Step {
+    fn default() -> Self {
+        Self { periods: 1 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_read_the_documented_json() {
+        let t: Twist = serde_json::from_str(r#"{"v": 0.3, "w": -0.1}"#).unwrap();
+        assert_eq!(t, Twist { v: 0.3, w: -0.1 });
+        let s: Step = serde_json::from_str("{}").unwrap();
+        assert_eq!(s.periods, 1);
+        let c: ClockMode = serde_json::from_str(r#""lockstep""#).unwrap();
+        assert_eq!(c, ClockMode::Lockstep);
+        assert_eq!(key("r1", CMD_TWIST), "robots/r1/cmd/twist");
+    }
+}

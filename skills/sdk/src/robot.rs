@@ -1,0 +1,234 @@
+//! A client of the robot interface (`docs/robot-interface.md`) for skills:
+//! connect to a robot by name, command its base, advance one control period
+//! at a time, and notice when the robot goes away.
+//!
+//! The same code drives a lockstep simulator (each [`RobotLink::tick`] asks
+//! it to advance one period) and a real-time robot or simulator (each tick
+//! waits for the robot's next state message).
+
+use std::time::{Duration, Instant};
+
+pub use robot_interface as msg;
+use robot_interface::{ClockMode, Objects, RobotInfo, RobotState, Twist};
+
+use crate::net::{BusError, Subscriber};
+use crate::skill::{Context, SkillError};
+
+/// The outcome a skill should end with when its robot disappears.
+pub const LINK_LOST: &str = "link_lost";
+
+/// Why a robot call failed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LinkError {
+    /// The skill was asked to halt.
+    Halted,
+    /// The robot's liveliness token went away or it stopped answering.
+    Lost(String),
+    /// Anything else (bad reply, no session, wrong interface version).
+    Failed(String),
+}
+
+impl std::fmt::Display for LinkError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Halted => f.write_str("halted"),
+            Self::Lost(m) | Self::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<BusError> for LinkError {
+    fn from(e: BusError) -> Self {
+        match e {
+            BusError::Halted => Self::Halted,
+            other => Self::Failed(other.to_string()),
+        }
+    }
+}
+
+impl From<LinkError> for SkillError {
+    fn from(e: LinkError) -> Self {
+        match e {
+            LinkError::Halted => SkillError::Halted,
+            other => SkillError::Failed(other.to_string()),
+        }
+    }
+}
+
+/// A connection to one robot, for the duration of a skill run.
+#[derive(Debug)]
+pub struct RobotLink<'c> {
+    ctx: &'c Context,
+    name: String,
+    info: RobotInfo,
+    alive: Subscriber<'c>,
+    states: Subscriber<'c>,
+    objects: Subscriber<'c>,
+    state: RobotState,
+    latest_objects: Objects,
+}
+
+fn parse<T: serde::de::DeserializeOwned>(what: &str, bytes: &[u8]) -> Result<T, LinkError> {
+    serde_json::from_slice(bytes).map_err(|e| LinkError::Failed(format!("{what} does not parse: {e}")))
+}
+
+impl<'c> RobotLink<'c> {
+    /// Connects to robot `name`, waiting up to `timeout` for it to answer
+    /// its `info` query; `Err(Lost)` when it does not.
+    pub fn connect(ctx: &'c Context, name: &str, timeout: Duration) -> Result<Self, LinkError> {
+        let key = |s| msg::key(name, s);
+        let alive = ctx.watch_liveliness(&key(msg::ALIVE))?;
+        let states = ctx.subscribe(&key(msg::STATE), 8)?;
+        let objects = ctx.subscribe(&key(msg::OBJECTS), 8)?;
+        let end = Instant::now() + timeout;
+        let info: RobotInfo = loop {
+            ctx.check().map_err(|_| LinkError::Halted)?;
+            let left = end.saturating_duration_since(Instant::now());
+            let replies = ctx.query(&key(msg::INFO), &[], left.clamp(Duration::from_millis(100), Duration::from_secs(1)))?;
+            if let Some(r) = replies.iter().find(|r| r.ok) {
+                break parse("robot info", &r.payload)?;
+            }
+            if Instant::now() >= end {
+                return Err(LinkError::Lost(format!(
+                    "robot `{name}` did not answer on {} within {:.1} s (is the simulator or driver running, and connected?)",
+                    key(msg::INFO),
+                    timeout.as_secs_f64()
+                )));
+            }
+            ctx.sleep(Duration::from_millis(100)).map_err(|_| LinkError::Halted)?;
+        };
+        if info.interface != msg::INTERFACE_VERSION {
+            return Err(LinkError::Failed(format!(
+                "robot `{name}` speaks robot interface {}, this skill speaks {}",
+                info.interface,
+                msg::INTERFACE_VERSION
+            )));
+        }
+        let mut link = Self {
+            ctx,
+            name: name.to_string(),
+            info,
+            alive,
+            states,
+            objects,
+            state: RobotState::default(),
+            latest_objects: Objects::default(),
+        };
+        link.check_alive()?;
+        let replies = ctx.query(&key(msg::STATE), &[], Duration::from_secs(2))?;
+        match replies.iter().find(|r| r.ok) {
+            Some(r) => link.state = parse("robot state", &r.payload)?,
+            None => {
+                return Err(LinkError::Lost(format!("robot `{name}` did not answer its state query")));
+            }
+        }
+        link.refresh()?;
+        Ok(link)
+    }
+
+    /// What the robot said about itself.
+    pub fn info(&self) -> &RobotInfo {
+        &self.info
+    }
+
+    /// The latest state received.
+    pub fn state(&self) -> &RobotState {
+        &self.state
+    }
+
+    /// The latest tracked objects received.
+    pub fn objects(&self) -> &Objects {
+        &self.latest_objects
+    }
+
+    /// Commands the base velocity (held until the next command or the
+    /// robot's command timeout).
+    pub fn twist(&self, v: f64, w: f64) -> Result<(), LinkError> {
+        self.ctx.publish_json(&msg::key(&self.name, msg::CMD_TWIST), &Twist { v, w })?;
+        Ok(())
+    }
+
+    /// Commands zero velocity.
+    pub fn stop(&self) -> Result<(), LinkError> {
+        self.twist(0.0, 0.0)
+    }
+
+    fn check_alive(&mut self) -> Result<(), LinkError> {
+        while let Some(s) = self.alive.try_recv()? {
+            if !s.put {
+                return Err(LinkError::Lost(format!("robot `{}` went away (its liveliness token {} is gone)", self.name, s.key)));
+            }
+        }
+        Ok(())
+    }
+
+    fn refresh(&mut self) -> Result<(), LinkError> {
+        while let Some(s) = self.states.try_recv()? {
+            self.state = parse("robot state", &s.payload)?;
+        }
+        while let Some(s) = self.objects.try_recv()? {
+            self.latest_objects = parse("objects", &s.payload)?;
+        }
+        Ok(())
+    }
+
+    /// Advances one control period and returns the new state. Lockstep:
+    /// asks the robot to step; real time: waits for its next state. Fails
+    /// with `Lost` when the robot's token goes away or it stays silent for
+    /// longer than its lease (2 s).
+    pub fn tick(&mut self) -> Result<&RobotState, LinkError> {
+        self.check_alive()?;
+        let silent = Duration::from_secs(2);
+        match self.info.clock {
+            ClockMode::Lockstep => {
+                let key = msg::key(&self.name, msg::STEP);
+                let req = serde_json::to_vec(&msg::Step { periods: 1 }).unwrap_or_default();
+                let replies = self.ctx.query(&key, &req, silent)?;
+                match replies.into_iter().next() {
+                    Some(r) if r.ok => {
+                        self.state = parse("step reply", &r.payload)?;
+                    }
+                    Some(r) => {
+                        return Err(LinkError::Failed(format!(
+                            "robot `{}` refused to step: {}",
+                            self.name,
+                            String::from_utf8_lossy(&r.payload)
+                        )));
+                    }
+                    None => {
+                        self.check_alive()?;
+                        return Err(LinkError::Lost(format!(
+                            "robot `{}` did not answer a step within {} s",
+                            self.name,
+                            silent.as_secs()
+                        )));
+                    }
+                }
+                // Objects published during the step are queued by now or
+                // arrive shortly; take what is there.
+                while let Some(s) = self.objects.try_recv()? {
+                    self.latest_objects = parse("objects", &s.payload)?;
+                }
+                while self.states.try_recv()?.is_some() {}
+            }
+            ClockMode::Realtime => {
+                let end = Instant::now() + silent;
+                loop {
+                    let left = end.saturating_duration_since(Instant::now());
+                    let wait = left.min(Duration::from_millis(100));
+                    if let Some(s) = self.states.recv(wait)? {
+                        self.state = parse("robot state", &s.payload)?;
+                        break;
+                    }
+                    self.check_alive()?;
+                    if left.is_zero() {
+                        return Err(LinkError::Lost(format!("robot `{}` sent no state for {} s", self.name, silent.as_secs())));
+                    }
+                }
+                self.refresh()?;
+            }
+        }
+        self.check_alive()?;
+        Ok(&self.state)
+    }
+}
