@@ -31,6 +31,21 @@ pub fn mission_bin() -> PathBuf {
     p
 }
 
+/// The `sim` binary built with this test run.
+pub fn sim_bin() -> PathBuf {
+    let p = target_dir().join(format!("sim{}", std::env::consts::EXE_SUFFIX));
+    assert!(p.is_file(), "{} is not built", p.display());
+    p
+}
+
+/// A free TCP port on 127.0.0.1.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
 /// Newest copy of a workspace cdylib (`lib{name}.so`) in the build output.
 pub fn cdylib(name: &str) -> PathBuf {
     let file = format!("{}{name}{}", std::env::consts::DLL_PREFIX, std::env::consts::DLL_SUFFIX);

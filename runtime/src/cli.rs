@@ -256,9 +256,19 @@ pub fn run_cli(cli: Cli) -> u8 {
             run_mission(&reg, file, &opts)
         }
         Command::Monitor { run, connect, zenoh_config, record, wait, quiet } => {
-            let net = match client(connect, zenoh_config) {
-                Ok(n) => n,
-                Err(code) => return code,
+            // The runtime may not be up yet: keep trying for --wait.
+            let end = std::time::Instant::now() + *wait;
+            let net = loop {
+                let mut o = mission_bus::BusOptions::connect_to(connect.as_str());
+                o.config_file = zenoh_config.clone();
+                match Net::open(&o) {
+                    Ok(n) => break n,
+                    Err(e) if std::time::Instant::now() >= end || !matches!(e, mission_bus::BusError::Open { .. }) => {
+                        eprintln!("mission monitor: error: {e}");
+                        return EXIT_INVALID;
+                    }
+                    Err(_) => std::thread::sleep(std::time::Duration::from_millis(200)),
+                }
             };
             let opts = crate::monitor::MonitorOptions {
                 run: run.clone(),

@@ -1,0 +1,59 @@
+//! The `sim` binary: its worlds, its errors, and one lockstep step over zenoh.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use mission_bus::{Bus, BusOptions};
+use robot_interface::{self as ri, RobotInfo, RobotState};
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+#[test]
+fn unknown_world_is_a_clear_error() {
+    let out = Command::new(env!("CARGO_BIN_EXE_sim")).args(["serve", "rooom"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unknown world `rooom`") && err.contains("room"), "{err}");
+}
+
+#[test]
+fn lockstep_server_steps_only_when_asked_and_obeys_twists() {
+    let port = free_port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(["serve", "room", "--listen", &ep, "--max-seconds", "30"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    assert!(line.contains("serving world `room`"), "{line}");
+    let bus = Bus::open(&BusOptions::connect_to(&ep)).unwrap();
+    let q = |k: &str, p: Option<&[u8]>| {
+        let r = bus.query(&ri::key("base", k), p, Duration::from_secs(3)).unwrap();
+        assert!(r.len() == 1 && r[0].ok, "{k}: {r:?}");
+        r[0].payload.clone()
+    };
+    let info: RobotInfo = serde_json::from_slice(&q(ri::INFO, None)).unwrap();
+    assert_eq!(info.interface, ri::INTERFACE_VERSION);
+    assert_eq!(info.clock, ri::ClockMode::Lockstep);
+    let s0: RobotState = serde_json::from_slice(&q(ri::STATE, None)).unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let s1: RobotState = serde_json::from_slice(&q(ri::STATE, None)).unwrap();
+    assert_eq!(s0.t, s1.t, "a lockstep world must not advance by itself");
+    bus.put(&ri::key("base", ri::CMD_TWIST), r#"{"v": 0.5, "w": 0.0}"#).unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    let s2: RobotState = serde_json::from_slice(&q(ri::STEP, Some(br#"{"periods": 25}"#))).unwrap();
+    assert_eq!(s2.seq, s1.seq + 25);
+    assert!((s2.t - s1.t - 0.5).abs() < 1e-9, "{} -> {}", s1.t, s2.t);
+    assert!(s2.pose.x - s1.pose.x > 0.2, "the robot should have moved: {:?} -> {:?}", s1.pose, s2.pose);
+    // Bad requests get error replies, garbage commands are ignored.
+    let bad = bus.query(&ri::key("base", ri::STEP), Some(b"{\"periods\": 0}"), Duration::from_secs(3)).unwrap();
+    assert!(bad.len() == 1 && !bad[0].ok);
+    bus.put(&ri::key("base", ri::CMD_TWIST), "not json").unwrap();
+    let _ = child.kill();
+    let _ = child.wait();
+}

@@ -1,0 +1,226 @@
+//! Remote operation over zenoh with real OS processes on loopback: a `sim
+//! serve` process, a `mission run --connect` process, monitors and control
+//! commands from other processes.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use mission_bus::{Bus, BusOptions};
+use mission_e2e::{free_port, mission_cmd, root, sim_bin};
+use robot_interface::{self as ri, RobotState};
+
+/// A child process killed (by its own handle) if the test fails early.
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn sim(port: u16, clock: &str) -> Proc {
+    let mut c = Command::new(sim_bin())
+        .args(["serve", "room", "--clock", clock, "--max-seconds", "120"])
+        .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("sim starts");
+    let mut line = String::new();
+    BufReader::new(c.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    assert!(line.contains("serving"), "{line}");
+    Proc(c)
+}
+
+fn run(mission: &str, sim_port: u16, listen: u16, run_id: &str, journal: &Path, extra: &[&str]) -> Proc {
+    let c = mission_cmd()
+        .current_dir(root())
+        .args(["run", mission, "-q", "--run-id", run_id])
+        .args(["--connect", &format!("tcp/127.0.0.1:{sim_port}")])
+        .args(["--listen", &format!("tcp/127.0.0.1:{listen}")])
+        .arg("--journal")
+        .arg(journal)
+        .args(extra)
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("mission starts");
+    Proc(c)
+}
+
+fn journal(path: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
+    let end = Instant::now() + timeout;
+    while !f() {
+        assert!(Instant::now() < end, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn wait_exit(p: &mut Proc, timeout: Duration) -> i32 {
+    let end = Instant::now() + timeout;
+    loop {
+        if let Some(s) = p.0.try_wait().unwrap() {
+            return s.code().unwrap_or(-1);
+        }
+        assert!(Instant::now() < end, "process did not exit in {timeout:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Watches the robot's state topic from the test process.
+struct Watch {
+    _bus: Bus,
+    sub: mission_bus::Subscription,
+}
+
+impl Watch {
+    fn new(sim_port: u16) -> Self {
+        let bus = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{sim_port}"))).unwrap();
+        let sub = bus.subscribe(&ri::key("base", ri::STATE), 1024).unwrap();
+        Self { _bus: bus, sub }
+    }
+
+    /// The latest state, waiting for a fresh one.
+    fn latest(&self) -> RobotState {
+        let mut last = None;
+        while let Some(s) = self.sub.try_recv() {
+            last = Some(s);
+        }
+        let s = last.or_else(|| self.sub.recv_timeout(Duration::from_secs(2))).expect("robot state");
+        serde_json::from_slice(&s.payload).unwrap()
+    }
+}
+
+fn control(listen: u16, run: &str, cmd: &str) -> (i32, String) {
+    let out = mission_cmd()
+        .args(["control", run, cmd, "--connect", &format!("tcp/127.0.0.1:{listen}")])
+        .output()
+        .unwrap();
+    (out.status.code().unwrap_or(-1), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+}
+
+#[test]
+fn three_processes_monitor_receives_every_event_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let (sp, lp) = (free_port(), free_port());
+    let _sim = sim(sp, "lockstep");
+    let j = dir.path().join("run.jsonl");
+    let rec = dir.path().join("monitor.jsonl");
+    let mut m = run("missions/room.yaml", sp, lp, "room-e2e", &j, &["--linger", "5s"]);
+    let mon = mission_cmd()
+        .args(["monitor", "room-e2e", "--quiet", "--connect", &format!("tcp/127.0.0.1:{lp}")])
+        .arg("--record")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&mon.stdout);
+    assert_eq!(mon.status.code(), Some(0), "monitor: {text}{}", String::from_utf8_lossy(&mon.stderr));
+    assert_eq!(wait_exit(&mut m, Duration::from_secs(30)), 0, "the room mission should succeed");
+    let journal = journal(&j);
+    let recorded: Vec<serde_json::Value> = std::fs::read_to_string(&rec)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(journal.len() > 10, "journal too short: {}", journal.len());
+    for (i, e) in recorded.iter().enumerate() {
+        assert_eq!(e["seq"], i as u64, "monitor events out of order at {i}");
+    }
+    assert_eq!(recorded, journal, "the monitor's record must equal the journal, event for event");
+    assert!(text.contains("outcome done"), "{text}");
+}
+
+#[test]
+fn pause_resume_estop_and_abort_from_another_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let (sp, lp) = (free_port(), free_port());
+    let _sim = sim(sp, "realtime");
+    let watch = Watch::new(sp);
+    let j = dir.path().join("a.jsonl");
+    let mut m = run("tests/missions/remote-circle.yaml", sp, lp, "circle-a", &j, &[]);
+    wait_for("the robot to move", Duration::from_secs(20), || watch.latest().twist.v > 0.2);
+
+    // Errors: no such run, bad command.
+    let (code, out) = control(lp, "no-such-run", "pause");
+    assert_eq!(code, 2, "{out}");
+    assert!(out.contains("no run `no-such-run` answered") && out.contains("circle-a"), "{out}");
+    let (code, out) = control(lp, "circle-a", "jump");
+    assert_eq!(code, 2, "{out}");
+    assert!(out.contains("unknown command `jump`"), "{out}");
+
+    let (code, out) = control(lp, "circle-a", "pause");
+    assert_eq!(code, 0, "{out}");
+    wait_for("the robot to stop while paused", Duration::from_secs(3), || watch.latest().twist.v.abs() < 0.01);
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(watch.latest().twist.v.abs() < 0.01, "the robot must stay still while paused");
+    let (code, out) = control(lp, "circle-a", "resume");
+    assert_eq!(code, 0, "{out}");
+    wait_for("the robot to move again", Duration::from_secs(3), || watch.latest().twist.v > 0.2);
+
+    let (code, out) = control(lp, "circle-a", "estop");
+    assert_eq!(code, 0, "{out}");
+    // One control period is 20 ms; allow for the message crossing processes.
+    let t0 = Instant::now();
+    wait_for("the e-stop to stop the robot", Duration::from_secs(1), || {
+        let s = watch.latest();
+        s.estopped && s.twist.v.abs() < 1e-3
+    });
+    assert!(t0.elapsed() < Duration::from_millis(500));
+    assert_eq!(wait_exit(&mut m, Duration::from_secs(10)), 1);
+    let ev = journal(&j);
+    let cmds: Vec<&str> = ev.iter().filter(|e| e["event"] == "command").filter_map(|e| e["message"].as_str()).collect();
+    assert_eq!(cmds, ["pause", "resume", "estop"]);
+    for e in ev.iter().filter(|e| e["event"] == "command") {
+        let from = e["from"].as_str().unwrap_or("");
+        assert!(from.len() >= 16 && from.chars().all(|c| c.is_ascii_hexdigit()), "sender must be a zenoh id: {from}");
+    }
+    assert!(ev.iter().any(|e| e["event"] == "paused") && ev.iter().any(|e| e["event"] == "resumed"));
+    assert_eq!(ev.last().unwrap()["outcome"], "estopped");
+
+    // A second run on the same simulator, aborted.
+    let j2 = dir.path().join("b.jsonl");
+    let mut m2 = run("tests/missions/remote-circle.yaml", sp, lp, "circle-b", &j2, &[]);
+    wait_for("the robot to move (2nd run, after the e-stop hold)", Duration::from_secs(20), || watch.latest().twist.v > 0.2);
+    let (code, out) = control(lp, "circle-b", "abort");
+    assert_eq!(code, 0, "{out}");
+    assert_eq!(wait_exit(&mut m2, Duration::from_secs(10)), 1);
+    wait_for("the robot to stop after the abort", Duration::from_secs(2), || watch.latest().twist.v.abs() < 0.01);
+    assert_eq!(journal(&j2).last().unwrap()["outcome"], "aborted");
+}
+
+#[test]
+fn killing_the_simulator_mid_skill_gives_link_lost_within_3_s() {
+    let dir = tempfile::tempdir().unwrap();
+    let (sp, lp) = (free_port(), free_port());
+    let mut simp = sim(sp, "realtime");
+    let watch = Watch::new(sp);
+    let j = dir.path().join("k.jsonl");
+    let mut m = run("tests/missions/remote-circle.yaml", sp, lp, "circle-k", &j, &[]);
+    wait_for("the robot to move", Duration::from_secs(20), || watch.latest().twist.v > 0.2);
+    simp.0.kill().unwrap();
+    let killed = Instant::now();
+    let _ = simp.0.wait();
+    wait_for("link_lost in the journal", Duration::from_secs(5), || {
+        journal(&j).iter().any(|e| e["event"] == "state_exited" && e["outcome"] == "link_lost")
+    });
+    let took = killed.elapsed();
+    assert!(took < Duration::from_secs(3), "link_lost took {took:?}");
+    assert_eq!(wait_exit(&mut m, Duration::from_secs(10)), 1);
+    let ev = journal(&j);
+    assert_eq!(ev.last().unwrap()["outcome"], "robot_lost", "the mission follows the link_lost transition");
+
+    // The robot comes back: a new run works without restarting anything else.
+    let _sim2 = sim(sp, "lockstep");
+    let j2 = dir.path().join("k2.jsonl");
+    let mut m2 = run("missions/room.yaml", sp, lp, "room-after", &j2, &[]);
+    assert_eq!(wait_exit(&mut m2, Duration::from_secs(30)), 0);
+}
