@@ -95,7 +95,9 @@ impl Watch {
         while let Some(s) = self.sub.try_recv() {
             last = Some(s);
         }
-        let s = last.or_else(|| self.sub.recv_timeout(Duration::from_secs(2))).expect("robot state");
+        let s = last
+            .or_else(|| self.sub.recv_timeout(Duration::from_secs(2)))
+            .expect("robot state");
         serde_json::from_slice(&s.payload).unwrap()
     }
 }
@@ -105,7 +107,14 @@ fn control(listen: u16, run: &str, cmd: &str) -> (i32, String) {
         .args(["control", run, cmd, "--connect", &format!("tcp/127.0.0.1:{listen}")])
         .output()
         .unwrap();
-    (out.status.code().unwrap_or(-1), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+    (
+        out.status.code().unwrap_or(-1),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
 }
 
 #[test]
@@ -117,14 +126,29 @@ fn three_processes_monitor_receives_every_event_in_order() {
     let rec = dir.path().join("monitor.jsonl");
     let mut m = run("missions/room.yaml", sp, lp, "room-e2e", &j, &["--linger", "5s"]);
     let mon = mission_cmd()
-        .args(["monitor", "room-e2e", "--quiet", "--connect", &format!("tcp/127.0.0.1:{lp}")])
+        .args([
+            "monitor",
+            "room-e2e",
+            "--quiet",
+            "--connect",
+            &format!("tcp/127.0.0.1:{lp}"),
+        ])
         .arg("--record")
         .arg(&rec)
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&mon.stdout);
-    assert_eq!(mon.status.code(), Some(0), "monitor: {text}{}", String::from_utf8_lossy(&mon.stderr));
-    assert_eq!(wait_exit(&mut m, Duration::from_secs(30)), 0, "the room mission should succeed");
+    assert_eq!(
+        mon.status.code(),
+        Some(0),
+        "monitor: {text}{}",
+        String::from_utf8_lossy(&mon.stderr)
+    );
+    assert_eq!(
+        wait_exit(&mut m, Duration::from_secs(30)),
+        0,
+        "the room mission should succeed"
+    );
     let journal = journal(&j);
     let recorded: Vec<serde_json::Value> = std::fs::read_to_string(&rec)
         .unwrap()
@@ -135,7 +159,10 @@ fn three_processes_monitor_receives_every_event_in_order() {
     for (i, e) in recorded.iter().enumerate() {
         assert_eq!(e["seq"], i as u64, "monitor events out of order at {i}");
     }
-    assert_eq!(recorded, journal, "the monitor's record must equal the journal, event for event");
+    assert_eq!(
+        recorded, journal,
+        "the monitor's record must equal the journal, event for event"
+    );
     assert!(text.contains("outcome done"), "{text}");
 }
 
@@ -147,24 +174,36 @@ fn pause_resume_estop_and_abort_from_another_process() {
     let watch = Watch::new(sp);
     let j = dir.path().join("a.jsonl");
     let mut m = run("tests/missions/remote-circle.yaml", sp, lp, "circle-a", &j, &[]);
-    wait_for("the robot to move", Duration::from_secs(20), || watch.latest().twist.v > 0.2);
+    wait_for("the robot to move", Duration::from_secs(20), || {
+        watch.latest().twist.v > 0.2
+    });
 
     // Errors: no such run, bad command.
     let (code, out) = control(lp, "no-such-run", "pause");
     assert_eq!(code, 2, "{out}");
-    assert!(out.contains("no run `no-such-run` answered") && out.contains("circle-a"), "{out}");
+    assert!(
+        out.contains("no run `no-such-run` answered") && out.contains("circle-a"),
+        "{out}"
+    );
     let (code, out) = control(lp, "circle-a", "jump");
     assert_eq!(code, 2, "{out}");
     assert!(out.contains("unknown command `jump`"), "{out}");
 
     let (code, out) = control(lp, "circle-a", "pause");
     assert_eq!(code, 0, "{out}");
-    wait_for("the robot to stop while paused", Duration::from_secs(3), || watch.latest().twist.v.abs() < 0.01);
+    wait_for("the robot to stop while paused", Duration::from_secs(3), || {
+        watch.latest().twist.v.abs() < 0.01
+    });
     std::thread::sleep(Duration::from_millis(300));
-    assert!(watch.latest().twist.v.abs() < 0.01, "the robot must stay still while paused");
+    assert!(
+        watch.latest().twist.v.abs() < 0.01,
+        "the robot must stay still while paused"
+    );
     let (code, out) = control(lp, "circle-a", "resume");
     assert_eq!(code, 0, "{out}");
-    wait_for("the robot to move again", Duration::from_secs(3), || watch.latest().twist.v > 0.2);
+    wait_for("the robot to move again", Duration::from_secs(3), || {
+        watch.latest().twist.v > 0.2
+    });
 
     let (code, out) = control(lp, "circle-a", "estop");
     assert_eq!(code, 0, "{out}");
@@ -177,11 +216,18 @@ fn pause_resume_estop_and_abort_from_another_process() {
     assert!(t0.elapsed() < Duration::from_millis(500));
     assert_eq!(wait_exit(&mut m, Duration::from_secs(10)), 1);
     let ev = journal(&j);
-    let cmds: Vec<&str> = ev.iter().filter(|e| e["event"] == "command").filter_map(|e| e["message"].as_str()).collect();
+    let cmds: Vec<&str> = ev
+        .iter()
+        .filter(|e| e["event"] == "command")
+        .filter_map(|e| e["message"].as_str())
+        .collect();
     assert_eq!(cmds, ["pause", "resume", "estop"]);
     for e in ev.iter().filter(|e| e["event"] == "command") {
         let from = e["from"].as_str().unwrap_or("");
-        assert!(from.len() >= 16 && from.chars().all(|c| c.is_ascii_hexdigit()), "sender must be a zenoh id: {from}");
+        assert!(
+            from.len() >= 16 && from.chars().all(|c| c.is_ascii_hexdigit()),
+            "sender must be a zenoh id: {from}"
+        );
     }
     assert!(ev.iter().any(|e| e["event"] == "paused") && ev.iter().any(|e| e["event"] == "resumed"));
     assert_eq!(ev.last().unwrap()["outcome"], "estopped");
@@ -189,11 +235,17 @@ fn pause_resume_estop_and_abort_from_another_process() {
     // A second run on the same simulator, aborted.
     let j2 = dir.path().join("b.jsonl");
     let mut m2 = run("tests/missions/remote-circle.yaml", sp, lp, "circle-b", &j2, &[]);
-    wait_for("the robot to move (2nd run, after the e-stop hold)", Duration::from_secs(20), || watch.latest().twist.v > 0.2);
+    wait_for(
+        "the robot to move (2nd run, after the e-stop hold)",
+        Duration::from_secs(20),
+        || watch.latest().twist.v > 0.2,
+    );
     let (code, out) = control(lp, "circle-b", "abort");
     assert_eq!(code, 0, "{out}");
     assert_eq!(wait_exit(&mut m2, Duration::from_secs(10)), 1);
-    wait_for("the robot to stop after the abort", Duration::from_secs(2), || watch.latest().twist.v.abs() < 0.01);
+    wait_for("the robot to stop after the abort", Duration::from_secs(2), || {
+        watch.latest().twist.v.abs() < 0.01
+    });
     assert_eq!(journal(&j2).last().unwrap()["outcome"], "aborted");
 }
 
@@ -205,18 +257,26 @@ fn killing_the_simulator_mid_skill_gives_link_lost_within_3_s() {
     let watch = Watch::new(sp);
     let j = dir.path().join("k.jsonl");
     let mut m = run("tests/missions/remote-circle.yaml", sp, lp, "circle-k", &j, &[]);
-    wait_for("the robot to move", Duration::from_secs(20), || watch.latest().twist.v > 0.2);
+    wait_for("the robot to move", Duration::from_secs(20), || {
+        watch.latest().twist.v > 0.2
+    });
     simp.0.kill().unwrap();
     let killed = Instant::now();
     let _ = simp.0.wait();
     wait_for("link_lost in the journal", Duration::from_secs(5), || {
-        journal(&j).iter().any(|e| e["event"] == "state_exited" && e["outcome"] == "link_lost")
+        journal(&j)
+            .iter()
+            .any(|e| e["event"] == "state_exited" && e["outcome"] == "link_lost")
     });
     let took = killed.elapsed();
     assert!(took < Duration::from_secs(3), "link_lost took {took:?}");
     assert_eq!(wait_exit(&mut m, Duration::from_secs(10)), 1);
     let ev = journal(&j);
-    assert_eq!(ev.last().unwrap()["outcome"], "robot_lost", "the mission follows the link_lost transition");
+    assert_eq!(
+        ev.last().unwrap()["outcome"],
+        "robot_lost",
+        "the mission follows the link_lost transition"
+    );
 
     // The robot comes back: a new run works without restarting anything else.
     let _sim2 = sim(sp, "lockstep");

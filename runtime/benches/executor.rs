@@ -85,6 +85,7 @@ fn bench(c: &mut Criterion) {
     });
     g.finish();
 
+    use mission_sdk::abi::no_bus;
     let entry = reg.skills.get("Noop").expect("Noop").clone();
     let sh = mission_sdk::abi::HostApi {
         size: std::mem::size_of::<mission_sdk::abi::HostApi>(),
@@ -96,6 +97,13 @@ fn bench(c: &mut Criterion) {
         feedback: ignore,
         log: ignore_log,
         call: no_call,
+        bus_put: no_bus::put,
+        bus_subscribe: no_bus::subscribe,
+        bus_recv: no_bus::recv,
+        bus_query: no_bus::query,
+        bus_token: no_bus::token,
+        bus_alive: no_bus::alive,
+        bus_undeclare: no_bus::undeclare,
     };
     c.bench_function("plugin_call/noop", |b| {
         b.iter(|| {

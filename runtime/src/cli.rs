@@ -255,7 +255,14 @@ pub fn run_cli(cli: Cli) -> u8 {
             };
             run_mission(&reg, file, &opts)
         }
-        Command::Monitor { run, connect, zenoh_config, record, wait, quiet } => {
+        Command::Monitor {
+            run,
+            connect,
+            zenoh_config,
+            record,
+            wait,
+            quiet,
+        } => {
             // The runtime may not be up yet: keep trying for --wait.
             let end = std::time::Instant::now() + *wait;
             let net = loop {
@@ -309,7 +316,12 @@ pub fn run_cli(cli: Cli) -> u8 {
             }
             EXIT_OK
         }
-        Command::Control { run, command, connect, zenoh_config } => {
+        Command::Control {
+            run,
+            command,
+            connect,
+            zenoh_config,
+        } => {
             if let Err(e) = crate::remote::parse_control(command.as_bytes()) {
                 eprintln!("mission control: error: {e}");
                 return EXIT_INVALID;
@@ -531,7 +543,11 @@ fn open_run_session(args: &NetArgs) -> Result<Net, String> {
     };
     match Net::open(&o) {
         Ok(n) => Ok(n),
-        Err(e) if args.listen.is_empty() && args.zenoh_config.is_none() && matches!(e, mission_bus::BusError::Open { .. }) => {
+        Err(e)
+            if args.listen.is_empty()
+                && args.zenoh_config.is_none()
+                && matches!(e, mission_bus::BusError::Open { .. }) =>
+        {
             let port = std::net::TcpListener::bind("127.0.0.1:0")
                 .and_then(|l| l.local_addr())
                 .map(|a| a.port())
@@ -549,7 +565,14 @@ fn open_run_session(args: &NetArgs) -> Result<Net, String> {
 }
 
 fn run_mission(reg: &Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
-    let RunArgs { journal, seed, set, verbose, quiet, .. } = *args;
+    let RunArgs {
+        journal,
+        seed,
+        set,
+        verbose,
+        quiet,
+        ..
+    } = *args;
     let loaded = match load_file(file, Some(reg)) {
         Ok(l) => l,
         Err(report) => {
@@ -635,7 +658,10 @@ fn run_mission(reg: &Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
         }
     };
     if !quiet {
-        eprintln!("mission: run {run_id} on {}; watch with `mission monitor {run_id}`", net.endpoints());
+        eprintln!(
+            "mission: run {run_id} on {}; watch with `mission monitor {run_id}`",
+            net.endpoints()
+        );
     }
     let handle = exec.handle();
     let presses = std::sync::atomic::AtomicU32::new(0);

@@ -19,9 +19,9 @@ use mission_sdk::abi::{HostApi, RBytes, RStr};
 use serde_json::Value;
 
 use crate::events::{Bus, Event, Kind};
-use mission_bus::Bus as Net;
 use crate::mission::{Body, Concurrent, Machine, Mission, Mode, SkillCall, State, TIMEOUT_OUTCOME, Target};
 use crate::plugin::{Call, Registry};
+use mission_bus::Bus as Net;
 
 /// Outcome of a mission stopped by Ctrl-C.
 pub const INTERRUPTED: &str = "interrupted";
@@ -213,9 +213,13 @@ impl ExecutorHandle {
             let stop = serde_json::json!({ "from": from }).to_string();
             // Robots in this process (the embedded simulator) answer at
             // once; remote ones within the timeout.
-            let keys = net.alive("robots/*/alive", Duration::from_millis(200)).unwrap_or_default();
+            let keys = net
+                .alive("robots/*/alive", Duration::from_millis(200))
+                .unwrap_or_default();
             for k in keys {
-                let Some(name) = k.strip_prefix("robots/").and_then(|r| r.strip_suffix("/alive")) else { continue };
+                let Some(name) = k.strip_prefix("robots/").and_then(|r| r.strip_suffix("/alive")) else {
+                    continue;
+                };
                 if let Err(e) = net.put(&format!("robots/{name}/cmd/estop"), stop.clone()) {
                     tracing::error!("e-stop to robot {name} failed: {e}");
                 }
@@ -683,16 +687,27 @@ mod netcalls {
     }
 
     fn timeout(seconds: f64) -> Duration {
-        if seconds.is_finite() && seconds > 0.0 { Duration::from_secs_f64(seconds.min(3600.0)) } else { Duration::ZERO }
+        if seconds.is_finite() && seconds > 0.0 {
+            Duration::from_secs_f64(seconds.min(3600.0))
+        } else {
+            Duration::ZERO
+        }
     }
 
     fn next_handle(h: &SkillHost<'_>) -> i64 {
-        h.decls.lock().unwrap_or_else(|e| e.into_inner()).keys().next_back().map_or(1, |k| k + 1)
+        h.decls
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .keys()
+            .next_back()
+            .map_or(1, |k| k + 1)
     }
 
     pub(super) unsafe extern "C" fn put(ctx: *mut c_void, key: RStr, payload: RStr, out: *mut RBytes) -> i32 {
         let h = host(ctx);
-        let Some(net) = &h.shared.net else { return BUS_UNAVAILABLE };
+        let Some(net) = &h.shared.net else {
+            return BUS_UNAVAILABLE;
+        };
         // SAFETY: the plugin keeps payload alive during the call.
         let bytes = unsafe { payload.as_bytes() }.to_vec();
         match net.put(&text(key), bytes) {
@@ -709,14 +724,23 @@ mod netcalls {
         out: *mut RBytes,
     ) -> i64 {
         let h = host(ctx);
-        let Some(net) = &h.shared.net else { return i64::from(BUS_UNAVAILABLE) };
+        let Some(net) = &h.shared.net else {
+            return i64::from(BUS_UNAVAILABLE);
+        };
         let key = text(key);
         let cap = capacity.clamp(1, 65_536) as usize;
-        let sub = if liveliness { net.watch_liveliness(&key, cap) } else { net.subscribe(&key, cap) };
+        let sub = if liveliness {
+            net.watch_liveliness(&key, cap)
+        } else {
+            net.subscribe(&key, cap)
+        };
         match sub {
             Ok(s) => {
                 let id = next_handle(h);
-                h.decls.lock().unwrap_or_else(|e| e.into_inner()).insert(id, Decl::Sub(s));
+                h.decls
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .insert(id, Decl::Sub(s));
                 id
             }
             Err(e) => i64::from(fail(out, e)),
@@ -759,7 +783,9 @@ mod netcalls {
         out: *mut RBytes,
     ) -> i32 {
         let h = host(ctx);
-        let Some(net) = &h.shared.net else { return BUS_UNAVAILABLE };
+        let Some(net) = &h.shared.net else {
+            return BUS_UNAVAILABLE;
+        };
         if h.token.is_cancelled() {
             return BUS_HALTED;
         }
@@ -780,11 +806,16 @@ mod netcalls {
 
     pub(super) unsafe extern "C" fn token(ctx: *mut c_void, key: RStr, out: *mut RBytes) -> i64 {
         let h = host(ctx);
-        let Some(net) = &h.shared.net else { return i64::from(BUS_UNAVAILABLE) };
+        let Some(net) = &h.shared.net else {
+            return i64::from(BUS_UNAVAILABLE);
+        };
         match net.declare_token(&text(key)) {
             Ok(t) => {
                 let id = next_handle(h);
-                h.decls.lock().unwrap_or_else(|e| e.into_inner()).insert(id, Decl::Token(t));
+                h.decls
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .insert(id, Decl::Token(t));
                 id
             }
             Err(e) => i64::from(fail(out, e)),
@@ -793,7 +824,9 @@ mod netcalls {
 
     pub(super) unsafe extern "C" fn alive(ctx: *mut c_void, key: RStr, seconds: f64, out: *mut RBytes) -> i32 {
         let h = host(ctx);
-        let Some(net) = &h.shared.net else { return BUS_UNAVAILABLE };
+        let Some(net) = &h.shared.net else {
+            return BUS_UNAVAILABLE;
+        };
         match net.alive(&text(key), timeout(seconds)) {
             Ok(keys) => {
                 let mut b = Vec::new();
@@ -808,7 +841,11 @@ mod netcalls {
     }
 
     pub(super) unsafe extern "C" fn undeclare(ctx: *mut c_void, handle: i64) {
-        host(ctx).decls.lock().unwrap_or_else(|e| e.into_inner()).remove(&handle);
+        host(ctx)
+            .decls
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .remove(&handle);
     }
 }
 

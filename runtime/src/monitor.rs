@@ -95,14 +95,22 @@ impl View {
 
 /// Draws the machine tree of a snapshot, marking active states.
 pub fn render_tree(snapshot: &Value) -> String {
-    let active: Vec<&str> = snapshot["active"].as_array().map(|a| a.iter().filter_map(Value::as_str).collect()).unwrap_or_default();
+    let active: Vec<&str> = snapshot["active"]
+        .as_array()
+        .map(|a| a.iter().filter_map(Value::as_str).collect())
+        .unwrap_or_default();
     let mut out = String::new();
     fn walk(m: &Value, depth: usize, active: &[&str], out: &mut String) {
         for s in m["states"].as_array().into_iter().flatten() {
             let path = s["path"].as_str().unwrap_or("");
             let on = active.iter().any(|a| *a == path || a.starts_with(&format!("{path}/")));
             let what = s["skill"].as_str().map(|k| format!(" ({k})")).unwrap_or_default();
-            out.push_str(&format!("{}{} {}{what}\n", "  ".repeat(depth), if on { ">" } else { " " }, s["name"].as_str().unwrap_or("")));
+            out.push_str(&format!(
+                "{}{} {}{what}\n",
+                "  ".repeat(depth),
+                if on { ">" } else { " " },
+                s["name"].as_str().unwrap_or("")
+            ));
             if s["machine"].is_object() {
                 walk(&s["machine"], depth + 1, active, out);
             }
@@ -130,7 +138,11 @@ fn find_run(net: &Net, run: Option<&str>, wait: Duration) -> Result<String, Stri
                 Some(r) => format!(
                     "run `{r}` is not visible on {} (runs visible: {})",
                     net.endpoints(),
-                    if runs.is_empty() { "none".into() } else { runs.join(", ") }
+                    if runs.is_empty() {
+                        "none".into()
+                    } else {
+                        runs.join(", ")
+                    }
                 ),
                 None => format!("no run is visible on {}", net.endpoints()),
             });
@@ -142,16 +154,25 @@ fn find_run(net: &Net, run: Option<&str>, wait: Duration) -> Result<String, Stri
 /// Watches a run until it finishes or its liveliness token goes away.
 pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String> {
     let run = find_run(net, opts.run.as_deref(), opts.wait)?;
-    let events = net.subscribe(&key(&run, "events"), opts.queue).map_err(|e| e.to_string())?;
-    let alive = net.watch_liveliness(&key(&run, "alive"), 16).map_err(|e| e.to_string())?;
+    let events = net
+        .subscribe(&key(&run, "events"), opts.queue)
+        .map_err(|e| e.to_string())?;
+    let alive = net
+        .watch_liveliness(&key(&run, "alive"), 16)
+        .map_err(|e| e.to_string())?;
     let status = net.subscribe(&key(&run, "status"), 4).map_err(|e| e.to_string())?;
     let bad = BadMessages::default();
     let record = match &opts.record {
-        Some(p) => Some(std::io::BufWriter::new(std::fs::File::create(p).map_err(|e| format!("{}: {e}", p.display()))?)),
+        Some(p) => Some(std::io::BufWriter::new(
+            std::fs::File::create(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        )),
         None => None,
     };
     let mut view = View {
-        report: MonitorReport { run: run.clone(), ..MonitorReport::default() },
+        report: MonitorReport {
+            run: run.clone(),
+            ..MonitorReport::default()
+        },
         expected: 0,
         record,
         print: opts.print,
@@ -177,7 +198,10 @@ pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String
             }
         }
         if view.report.liveliness_lost {
-            println!("== run {run}: LIVELINESS LOST (the runtime process is gone or unreachable); last seq {:?}", view.report.last_seq);
+            println!(
+                "== run {run}: LIVELINESS LOST (the runtime process is gone or unreachable); last seq {:?}",
+                view.report.last_seq
+            );
             break;
         }
         let got = events.recv_timeout(Duration::from_millis(100));
@@ -235,7 +259,10 @@ pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String
 fn resync_from(net: &Net, run: &str, view: &mut View, to: Option<u64>, print: bool) -> Result<bool, String> {
     view.report.gaps += 1;
     if print {
-        println!("== gap at seq {}: resynchronising from the run's history", view.expected);
+        println!(
+            "== gap at seq {}: resynchronising from the run's history",
+            view.expected
+        );
     }
     match remote::history(net, run, view.expected, to, Duration::from_secs(3)) {
         Ok(evs) => {

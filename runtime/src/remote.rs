@@ -60,7 +60,10 @@ pub fn structure(m: &Machine) -> Value {
                 Body::Machine(mm) => v["machine"] = structure(mm),
                 Body::Concurrent(c) => {
                     v["concurrent"] = Value::Array(
-                        c.branches.iter().map(|b| json!({"name": b.name, "path": b.path})).collect(),
+                        c.branches
+                            .iter()
+                            .map(|b| json!({"name": b.name, "path": b.path}))
+                            .collect(),
                     )
                 }
             }
@@ -135,15 +138,25 @@ pub const COMMANDS: &[&str] = &["pause", "resume", "abort", "estop"];
 /// Parses a control payload: JSON `{"command": ..., "from": ...}` or the
 /// bare command word.
 pub fn parse_control(payload: &[u8]) -> Result<ControlRequest, String> {
-    let text = std::str::from_utf8(payload).map_err(|_| "the request is not UTF-8".to_string())?.trim();
+    let text = std::str::from_utf8(payload)
+        .map_err(|_| "the request is not UTF-8".to_string())?
+        .trim();
     let req = if text.starts_with('{') {
-        serde_json::from_str::<ControlRequest>(text)
-            .map_err(|e| format!("malformed control request ({e}); send {{\"command\": \"pause\", \"from\": \"me\"}}"))?
+        serde_json::from_str::<ControlRequest>(text).map_err(|e| {
+            format!("malformed control request ({e}); send {{\"command\": \"pause\", \"from\": \"me\"}}")
+        })?
     } else {
-        ControlRequest { command: text.to_string(), from: String::new() }
+        ControlRequest {
+            command: text.to_string(),
+            from: String::new(),
+        }
     };
     if !COMMANDS.contains(&req.command.as_str()) {
-        return Err(format!("unknown command `{}`; expected one of: {}", req.command, COMMANDS.join(", ")));
+        return Err(format!(
+            "unknown command `{}`; expected one of: {}",
+            req.command,
+            COMMANDS.join(", ")
+        ));
     }
     Ok(req)
 }
@@ -250,7 +263,9 @@ impl Telemetry {
             let l = lock(&l4);
             let first = l.history.front().map_or(0, |h| h.0);
             if from < first {
-                return Err(format!("events before seq {first} are no longer kept; read the journal"));
+                return Err(format!(
+                    "events before seq {first} are no longer kept; read the journal"
+                ));
             }
             let mut out = String::from("[");
             for (i, (_, t)) in l.history.iter().filter(|(s, _)| *s >= from && *s <= to).enumerate() {
@@ -276,7 +291,9 @@ impl Telemetry {
             .name("control".into())
             .spawn(move || {
                 while !st2.load(Ordering::Acquire) {
-                    let Ok(c) = crx.recv_timeout(Duration::from_millis(50)) else { continue };
+                    let Ok(c) = crx.recv_timeout(Duration::from_millis(50)) else {
+                        continue;
+                    };
                     let from = if c.from.is_empty() { "remote" } else { c.from.as_str() };
                     match c.command.as_str() {
                         "pause" => handle.pause(from),
@@ -342,8 +359,13 @@ pub fn list_runs(net: &Net, timeout: Duration) -> Result<Vec<String>, BusError> 
 
 /// Fetches the snapshot of `run`.
 pub fn snapshot(net: &Net, run: &str, timeout: Duration) -> Result<Value, String> {
-    let replies = net.query(&key(run, "state"), None, timeout).map_err(|e| e.to_string())?;
-    let r = replies.into_iter().next().ok_or_else(|| format!("run `{run}` did not answer"))?;
+    let replies = net
+        .query(&key(run, "state"), None, timeout)
+        .map_err(|e| e.to_string())?;
+    let r = replies
+        .into_iter()
+        .next()
+        .ok_or_else(|| format!("run `{run}` did not answer"))?;
     if !r.ok {
         return Err(String::from_utf8_lossy(&r.payload).into_owned());
     }
@@ -357,7 +379,10 @@ pub fn history(net: &Net, run: &str, from: u64, to: Option<u64>, timeout: Durati
         None => format!("{}?from={from}", key(run, "history")),
     };
     let replies = net.query(&sel, None, timeout).map_err(|e| e.to_string())?;
-    let r = replies.into_iter().next().ok_or_else(|| format!("run `{run}` did not answer its history"))?;
+    let r = replies
+        .into_iter()
+        .next()
+        .ok_or_else(|| format!("run `{run}` did not answer its history"))?;
     if !r.ok {
         return Err(String::from_utf8_lossy(&r.payload).into_owned());
     }
@@ -367,15 +392,24 @@ pub fn history(net: &Net, run: &str, from: u64, to: Option<u64>, timeout: Durati
 /// Sends `command` to `run`. A run that does not answer, or answers with an
 /// error, is an `Err` naming what to do.
 pub fn control(net: &Net, run: &str, command: &str, timeout: Duration) -> Result<Value, String> {
-    let req = ControlRequest { command: command.to_string(), from: net.zid() };
+    let req = ControlRequest {
+        command: command.to_string(),
+        from: net.zid(),
+    };
     let body = serde_json::to_vec(&req).unwrap_or_default();
-    let replies = net.query(&key(run, "control"), Some(&body), timeout).map_err(|e| e.to_string())?;
+    let replies = net
+        .query(&key(run, "control"), Some(&body), timeout)
+        .map_err(|e| e.to_string())?;
     let Some(r) = replies.into_iter().next() else {
         let runs = list_runs(net, Duration::from_millis(500)).unwrap_or_default();
         return Err(format!(
             "no run `{run}` answered on {}; runs visible: {}",
             net.endpoints(),
-            if runs.is_empty() { "none".to_string() } else { runs.join(", ") }
+            if runs.is_empty() {
+                "none".to_string()
+            } else {
+                runs.join(", ")
+            }
         ));
     };
     if !r.ok {

@@ -10,7 +10,11 @@ use mission_bus::{Bus, BusOptions};
 use robot_interface::ClockMode;
 
 #[derive(Parser)]
-#[command(name = "sim", version, about = "Planar simulators served over zenoh as robot interface v1")]
+#[command(
+    name = "sim",
+    version,
+    about = "Planar simulators served over zenoh as robot interface v1"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -80,9 +84,23 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Serve { world, listen, connect, zenoh_config, robot, clock, seed, max_seconds } => {
+        Command::Serve {
+            world,
+            listen,
+            connect,
+            zenoh_config,
+            robot,
+            clock,
+            seed,
+            max_seconds,
+        } => {
             let spec = sim::worlds::build(&world, seed).map_err(anyhow::Error::msg)?;
-            let bus = Bus::open(&BusOptions { config_file: zenoh_config, listen, connect, no_listen: false })?;
+            let bus = Bus::open(&BusOptions {
+                config_file: zenoh_config,
+                listen,
+                connect,
+                no_listen: false,
+            })?;
             let clock = match clock {
                 Clock::Lockstep => ClockMode::Lockstep,
                 Clock::Realtime => ClockMode::Realtime,

@@ -88,7 +88,10 @@ pub struct Sim {
 
 impl std::fmt::Debug for Sim {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Sim").field("world", &self.spec.name).field("t", &self.t).finish_non_exhaustive()
+        f.debug_struct("Sim")
+            .field("world", &self.spec.name)
+            .field("t", &self.t)
+            .finish_non_exhaustive()
     }
 }
 
@@ -259,7 +262,11 @@ impl Sim {
             .contact_pairs_with(self.robot_collider)
             .filter(|p| p.has_any_active_contact())
             .filter_map(|p| {
-                let other = if p.collider1 == self.robot_collider { p.collider2 } else { p.collider1 };
+                let other = if p.collider1 == self.robot_collider {
+                    p.collider2
+                } else {
+                    p.collider1
+                };
                 self.names.get(&other).cloned()
             })
             .collect();

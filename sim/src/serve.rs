@@ -43,7 +43,11 @@ impl Out {
         put(ri::OBJECTS, serde_json::to_value(sim.objects()).unwrap_or_default());
         put(
             ri::CLOCK,
-            serde_json::to_value(ri::Clock { t: sim.time(), period: sim.spec().period }).unwrap_or_default(),
+            serde_json::to_value(ri::Clock {
+                t: sim.time(),
+                period: sim.spec().period,
+            })
+            .unwrap_or_default(),
         );
     }
 }
@@ -60,16 +64,21 @@ impl Server {
     pub fn start(bus: &Bus, sim: Sim, robot: &str, clock: ClockMode) -> Result<Self, BusError> {
         let sim = Arc::new(Mutex::new(sim));
         let bad = Arc::new(BadMessages::default());
-        let out = Arc::new(Out { bus: bus.clone(), robot: robot.to_string() });
+        let out = Arc::new(Out {
+            bus: bus.clone(),
+            robot: robot.to_string(),
+        });
         let key = |s: &str| ri::key(robot, s);
         let mut subs = Vec::new();
         let mut queryables = Vec::new();
 
         let (s, b, k) = (sim.clone(), bad.clone(), key(ri::CMD_TWIST));
-        subs.push(bus.subscribe_with(&k.clone(), move |m| match serde_json::from_slice::<Twist>(&m.payload) {
-            Ok(t) => lock(&s).set_twist(t),
-            Err(e) => b.record(&k, e),
-        })?);
+        subs.push(
+            bus.subscribe_with(&k.clone(), move |m| match serde_json::from_slice::<Twist>(&m.payload) {
+                Ok(t) => lock(&s).set_twist(t),
+                Err(e) => b.record(&k, e),
+            })?,
+        );
         let (s, b, k, o) = (sim.clone(), bad.clone(), key(ri::CMD_ESTOP), out.clone());
         subs.push(bus.subscribe_with(&k.clone(), move |m| {
             let from = serde_json::from_slice::<Estop>(&m.payload).map(|e| e.from);

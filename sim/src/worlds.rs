@@ -20,17 +20,40 @@ pub fn build(name: &str, seed: u64) -> Result<WorldSpec, String> {
         "room" => Ok(room(seed)),
         other => {
             let known: Vec<&str> = WORLDS.iter().map(|w| w.0).collect();
-            Err(format!("unknown world `{other}`; known worlds: {} (`sim worlds` describes them)", known.join(", ")))
+            Err(format!(
+                "unknown world `{other}`; known worlds: {} (`sim worlds` describes them)",
+                known.join(", ")
+            ))
         }
     }
 }
 
 fn walls_around(w: f64, h: f64, t: f64) -> Vec<Wall> {
     vec![
-        Wall { x: 0.0, y: h / 2.0 + t, hx: w / 2.0 + 2.0 * t, hy: t },
-        Wall { x: 0.0, y: -h / 2.0 - t, hx: w / 2.0 + 2.0 * t, hy: t },
-        Wall { x: w / 2.0 + t, y: 0.0, hx: t, hy: h / 2.0 },
-        Wall { x: -w / 2.0 - t, y: 0.0, hx: t, hy: h / 2.0 },
+        Wall {
+            x: 0.0,
+            y: h / 2.0 + t,
+            hx: w / 2.0 + 2.0 * t,
+            hy: t,
+        },
+        Wall {
+            x: 0.0,
+            y: -h / 2.0 - t,
+            hx: w / 2.0 + 2.0 * t,
+            hy: t,
+        },
+        Wall {
+            x: w / 2.0 + t,
+            y: 0.0,
+            hx: t,
+            hy: h / 2.0,
+        },
+        Wall {
+            x: -w / 2.0 - t,
+            y: 0.0,
+            hx: t,
+            hy: h / 2.0,
+        },
     ]
 }
 
@@ -42,13 +65,25 @@ fn room(seed: u64) -> WorldSpec {
         walls: walls_around(4.0, 3.0, 0.05),
         boxes: vec![BoxObject {
             name: "box".into(),
-            pose: Pose { x: 0.3 + jitter(), y: jitter(), theta: 0.0 },
+            pose: Pose {
+                x: 0.3 + jitter(),
+                y: jitter(),
+                theta: 0.0,
+            },
             half: (0.2, 0.2),
             mass: 8.0,
             damping: (3.0, 3.0),
         }],
-        start: Pose { x: -1.2, y: 0.0, theta: 0.0 },
-        base: BaseInfo { radius: 0.25, max_v: 0.8, max_w: 2.0 },
+        start: Pose {
+            x: -1.2,
+            y: 0.0,
+            theta: 0.0,
+        },
+        base: BaseInfo {
+            radius: 0.25,
+            max_v: 0.8,
+            max_w: 2.0,
+        },
         robot_mass: 60.0,
         period: 0.02,
         substeps: 2,

@@ -8,12 +8,19 @@ use mission_bus::{Bus, BusOptions};
 use robot_interface::{self as ri, RobotInfo, RobotState};
 
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }
 
 #[test]
 fn unknown_world_is_a_clear_error() {
-    let out = Command::new(env!("CARGO_BIN_EXE_sim")).args(["serve", "rooom"]).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(["serve", "rooom"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("unknown world `rooom`") && err.contains("room"), "{err}");
@@ -29,7 +36,9 @@ fn lockstep_server_steps_only_when_asked_and_obeys_twists() {
         .spawn()
         .unwrap();
     let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
     assert!(line.contains("serving world `room`"), "{line}");
     let bus = Bus::open(&BusOptions::connect_to(&ep)).unwrap();
     let q = |k: &str, p: Option<&[u8]>| {
@@ -44,14 +53,26 @@ fn lockstep_server_steps_only_when_asked_and_obeys_twists() {
     std::thread::sleep(Duration::from_millis(200));
     let s1: RobotState = serde_json::from_slice(&q(ri::STATE, None)).unwrap();
     assert_eq!(s0.t, s1.t, "a lockstep world must not advance by itself");
-    bus.put(&ri::key("base", ri::CMD_TWIST), r#"{"v": 0.5, "w": 0.0}"#).unwrap();
+    bus.put(&ri::key("base", ri::CMD_TWIST), r#"{"v": 0.5, "w": 0.0}"#)
+        .unwrap();
     std::thread::sleep(Duration::from_millis(100));
     let s2: RobotState = serde_json::from_slice(&q(ri::STEP, Some(br#"{"periods": 25}"#))).unwrap();
     assert_eq!(s2.seq, s1.seq + 25);
     assert!((s2.t - s1.t - 0.5).abs() < 1e-9, "{} -> {}", s1.t, s2.t);
-    assert!(s2.pose.x - s1.pose.x > 0.2, "the robot should have moved: {:?} -> {:?}", s1.pose, s2.pose);
+    assert!(
+        s2.pose.x - s1.pose.x > 0.2,
+        "the robot should have moved: {:?} -> {:?}",
+        s1.pose,
+        s2.pose
+    );
     // Bad requests get error replies, garbage commands are ignored.
-    let bad = bus.query(&ri::key("base", ri::STEP), Some(b"{\"periods\": 0}"), Duration::from_secs(3)).unwrap();
+    let bad = bus
+        .query(
+            &ri::key("base", ri::STEP),
+            Some(b"{\"periods\": 0}"),
+            Duration::from_secs(3),
+        )
+        .unwrap();
     assert!(bad.len() == 1 && !bad[0].ok);
     bus.put(&ri::key("base", ri::CMD_TWIST), "not json").unwrap();
     let _ = child.kill();

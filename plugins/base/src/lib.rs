@@ -47,7 +47,12 @@ pub struct PoseResult {
 
 fn pose_of(link: &RobotLink<'_>) -> PoseResult {
     let s = link.state();
-    PoseResult { x: s.pose.x, y: s.pose.y, theta: s.pose.theta, t: s.t }
+    PoseResult {
+        x: s.pose.x,
+        y: s.pose.y,
+        theta: s.pose.theta,
+        t: s.t,
+    }
 }
 
 /// What a link error means for a skill: `link_lost` is an outcome, a halt
@@ -146,17 +151,24 @@ impl Skill for DriveTo {
                 let _ = link.stop();
                 return Ok(Outcome::new("blocked")
                     .with_results(pose_of(&link))
-                    .with_message(format!("no progress for {:.1} s, {dist:.2} m from the goal", p.stall_after)));
+                    .with_message(format!(
+                        "no progress for {:.1} s, {dist:.2} m from the goal",
+                        p.stall_after
+                    )));
             }
             let err = wrap(dy.atan2(dx) - s.pose.theta);
             let w = (3.0 * err).clamp(-link.info().base.max_w, link.info().base.max_w);
-            let v = if err.abs() < 0.6 { p.speed.min(dist * 1.5 + 0.05) * err.cos() } else { 0.0 };
+            let v = if err.abs() < 0.6 {
+                p.speed.min(dist * 1.5 + 0.05) * err.cos()
+            } else {
+                0.0
+            };
             let sent = link.twist(v, w).and_then(|()| link.tick().map(drop));
             if let Err(e) = sent {
                 return on_link_error(e, Some(&link));
             }
             n += 1;
-            if n % 25 == 0 {
+            if n.is_multiple_of(25) {
                 ctx.feedback(&serde_json::json!({"x": s.pose.x, "y": s.pose.y, "distance": dist, "t": s.t}));
             }
         }
@@ -212,7 +224,7 @@ impl Skill for Drive {
             }
             elapsed += (link.state().t - t0).max(0.0);
             n += 1;
-            if n % 25 == 0 {
+            if n.is_multiple_of(25) {
                 let s = link.state();
                 ctx.feedback(&serde_json::json!({"x": s.pose.x, "y": s.pose.y, "elapsed": elapsed, "t": s.t}));
             }

@@ -130,15 +130,20 @@ pub fn load_config(path: &Path) -> Result<Config, BusError> {
 /// addresses are refused so a typo cannot open the robot to every network.
 pub fn check_endpoint(e: &str) -> Result<(), BusError> {
     let bad = |m: &str| BusError::Endpoint(e.to_string(), m.to_string());
-    let (proto, addr) = e.split_once('/').ok_or_else(|| bad("expected PROTO/HOST:PORT, e.g. tcp/127.0.0.1:7447"))?;
+    let (proto, addr) = e
+        .split_once('/')
+        .ok_or_else(|| bad("expected PROTO/HOST:PORT, e.g. tcp/127.0.0.1:7447"))?;
     if proto.is_empty() {
         return Err(bad("missing protocol, e.g. tcp/127.0.0.1:7447"));
     }
     let addr = addr.split('#').next().unwrap_or(addr);
     let (host, port) = addr.rsplit_once(':').ok_or_else(|| bad("missing :PORT"))?;
-    port.parse::<u16>().map_err(|_| bad("the port must be a number from 0 to 65535"))?;
+    port.parse::<u16>()
+        .map_err(|_| bad("the port must be a number from 0 to 65535"))?;
     if host == "0.0.0.0" || host == "[::]" {
-        return Err(bad("wildcard addresses are refused; name the interface address (e.g. 127.0.0.1)"));
+        return Err(bad(
+            "wildcard addresses are refused; name the interface address (e.g. 127.0.0.1)",
+        ));
     }
     Ok(())
 }
@@ -304,7 +309,12 @@ impl Bus {
 
     /// Declares a liveliness token on `key`, alive until dropped.
     pub fn declare_token(&self, key: &str) -> Result<Token, BusError> {
-        let t = self.session.liveliness().declare_token(key.to_string()).wait().map_err(zerr)?;
+        let t = self
+            .session
+            .liveliness()
+            .declare_token(key.to_string())
+            .wait()
+            .map_err(zerr)?;
         Ok(Token { _token: t })
     }
 
@@ -393,7 +403,11 @@ impl Bus {
 
 fn describe_endpoints(config: &Config) -> String {
     let get = |k: &str| config.get_json(k).unwrap_or_else(|_| "[]".into());
-    format!("listen {}, connect {}", get("listen/endpoints"), get("connect/endpoints"))
+    format!(
+        "listen {}, connect {}",
+        get("listen/endpoints"),
+        get("connect/endpoints")
+    )
 }
 
 /// A query received by a [`Bus::queryable`] handler.
@@ -500,7 +514,9 @@ impl BadMessages {
         let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
         g.0 += 1;
         if g.1.insert(key.to_string()) {
-            tracing::warn!("ignoring a message on {key} that does not parse: {error} (further ones on this key are only counted)");
+            tracing::warn!(
+                "ignoring a message on {key} that does not parse: {error} (further ones on this key are only counted)"
+            );
         }
     }
 

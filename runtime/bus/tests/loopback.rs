@@ -8,7 +8,11 @@ use std::time::Duration;
 use mission_bus::{Bus, BusOptions, DEFAULT_CONFIG, check_endpoint};
 
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }
 
 fn json(config: &mission_bus::Config, key: &str) -> serde_json::Value {
@@ -21,7 +25,10 @@ fn shipped_default_has_scouting_and_gossip_off_and_loopback_endpoints() {
     assert_eq!(json(&config, "mode"), "peer");
     assert_eq!(json(&config, "scouting/multicast/enabled"), false);
     assert_eq!(json(&config, "scouting/gossip/enabled"), false);
-    assert_eq!(json(&config, "listen/endpoints"), serde_json::json!(["tcp/127.0.0.1:7447"]));
+    assert_eq!(
+        json(&config, "listen/endpoints"),
+        serde_json::json!(["tcp/127.0.0.1:7447"])
+    );
     assert_eq!(json(&config, "connect/endpoints"), serde_json::json!([]));
     assert_eq!(json(&config, "timestamping/enabled")["peer"], true);
     assert_eq!(json(&config, "transport/link/tx/lease"), 2000);
@@ -44,7 +51,9 @@ fn own_sockets() -> Vec<(String, String)> {
     let inodes = own_socket_inodes();
     let mut out = Vec::new();
     for table in ["tcp", "tcp6", "udp", "udp6", "raw", "raw6"] {
-        let Ok(text) = std::fs::read_to_string(format!("/proc/net/{table}")) else { continue };
+        let Ok(text) = std::fs::read_to_string(format!("/proc/net/{table}")) else {
+            continue;
+        };
         for line in text.lines().skip(1) {
             let f: Vec<&str> = line.split_whitespace().collect();
             if f.len() > 9 && inodes.contains(f[9]) {
@@ -80,7 +89,13 @@ fn a_default_session_opens_sockets_on_127_0_0_1_only() {
 
 #[test]
 fn wildcard_and_malformed_endpoints_are_refused() {
-    for bad in ["tcp/0.0.0.0:7447", "tcp/[::]:7447", "127.0.0.1:7447", "tcp/127.0.0.1", "tcp/127.0.0.1:x"] {
+    for bad in [
+        "tcp/0.0.0.0:7447",
+        "tcp/[::]:7447",
+        "127.0.0.1:7447",
+        "tcp/127.0.0.1",
+        "tcp/127.0.0.1:x",
+    ] {
         assert!(check_endpoint(bad).is_err(), "{bad} accepted");
     }
     check_endpoint("tcp/127.0.0.1:7447").unwrap();

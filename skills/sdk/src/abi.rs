@@ -367,3 +367,38 @@ pub mod wire {
 pub const fn table_has(size: usize, end: usize) -> bool {
     size >= end
 }
+
+/// `bus_*` entries for a host without a zenoh session (a unit-test host,
+/// a benchmark): every call answers [`BUS_UNAVAILABLE`], and a skill sees
+/// `BusError::Unavailable`.
+pub mod no_bus {
+    use super::{BUS_UNAVAILABLE, RBytes, RStr};
+    use std::ffi::c_void;
+
+    /// See [`super::HostApi::bus_put`].
+    pub extern "C" fn put(_: *mut c_void, _: RStr, _: RStr, _: *mut RBytes) -> i32 {
+        BUS_UNAVAILABLE
+    }
+    /// See [`super::HostApi::bus_subscribe`].
+    pub extern "C" fn subscribe(_: *mut c_void, _: RStr, _: u32, _: bool, _: *mut RBytes) -> i64 {
+        i64::from(BUS_UNAVAILABLE)
+    }
+    /// See [`super::HostApi::bus_recv`].
+    pub extern "C" fn recv(_: *mut c_void, _: i64, _: f64, _: *mut RBytes) -> i32 {
+        BUS_UNAVAILABLE
+    }
+    /// See [`super::HostApi::bus_query`].
+    pub extern "C" fn query(_: *mut c_void, _: RStr, _: RStr, _: f64, _: *mut RBytes) -> i32 {
+        BUS_UNAVAILABLE
+    }
+    /// See [`super::HostApi::bus_token`].
+    pub extern "C" fn token(_: *mut c_void, _: RStr, _: *mut RBytes) -> i64 {
+        i64::from(BUS_UNAVAILABLE)
+    }
+    /// See [`super::HostApi::bus_alive`].
+    pub extern "C" fn alive(_: *mut c_void, _: RStr, _: f64, _: *mut RBytes) -> i32 {
+        BUS_UNAVAILABLE
+    }
+    /// See [`super::HostApi::bus_undeclare`].
+    pub extern "C" fn undeclare(_: *mut c_void, _: i64) {}
+}

@@ -69,7 +69,11 @@ impl Context {
     fn bus_api(&self) -> Result<&HostApi, BusError> {
         let api = self.host_api();
         let end = std::mem::offset_of!(HostApi, bus_undeclare) + std::mem::size_of::<usize>();
-        if abi::table_has(api.size, end) { Ok(api) } else { Err(BusError::Unavailable) }
+        if abi::table_has(api.size, end) {
+            Ok(api)
+        } else {
+            Err(BusError::Unavailable)
+        }
     }
 
     fn status(code: i64, out: RBytes) -> Result<Vec<u8>, BusError> {
@@ -129,7 +133,13 @@ impl Context {
         let mut out = RBytes::empty();
         // SAFETY: as in publish.
         let code = unsafe {
-            (api.bus_query)(api.ctx, RStr::new(key.as_bytes()), RStr::new(payload), secs(timeout), &mut out)
+            (api.bus_query)(
+                api.ctx,
+                RStr::new(key.as_bytes()),
+                RStr::new(payload),
+                secs(timeout),
+                &mut out,
+            )
         };
         let bytes = Self::status(i64::from(code), out)?;
         let frames = wire::parse(&bytes).ok_or_else(|| BusError::Failed("badly framed replies".into()))?;

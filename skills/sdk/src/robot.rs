@@ -84,7 +84,11 @@ impl<'c> RobotLink<'c> {
         let info: RobotInfo = loop {
             ctx.check().map_err(|_| LinkError::Halted)?;
             let left = end.saturating_duration_since(Instant::now());
-            let replies = ctx.query(&key(msg::INFO), &[], left.clamp(Duration::from_millis(100), Duration::from_secs(1)))?;
+            let replies = ctx.query(
+                &key(msg::INFO),
+                &[],
+                left.clamp(Duration::from_millis(100), Duration::from_secs(1)),
+            )?;
             if let Some(r) = replies.iter().find(|r| r.ok) {
                 break parse("robot info", &r.payload)?;
             }
@@ -119,7 +123,9 @@ impl<'c> RobotLink<'c> {
         match replies.iter().find(|r| r.ok) {
             Some(r) => link.state = parse("robot state", &r.payload)?,
             None => {
-                return Err(LinkError::Lost(format!("robot `{name}` did not answer its state query")));
+                return Err(LinkError::Lost(format!(
+                    "robot `{name}` did not answer its state query"
+                )));
             }
         }
         link.refresh()?;
@@ -144,7 +150,8 @@ impl<'c> RobotLink<'c> {
     /// Commands the base velocity (held until the next command or the
     /// robot's command timeout).
     pub fn twist(&self, v: f64, w: f64) -> Result<(), LinkError> {
-        self.ctx.publish_json(&msg::key(&self.name, msg::CMD_TWIST), &Twist { v, w })?;
+        self.ctx
+            .publish_json(&msg::key(&self.name, msg::CMD_TWIST), &Twist { v, w })?;
         Ok(())
     }
 
@@ -156,7 +163,10 @@ impl<'c> RobotLink<'c> {
     fn check_alive(&mut self) -> Result<(), LinkError> {
         while let Some(s) = self.alive.try_recv()? {
             if !s.put {
-                return Err(LinkError::Lost(format!("robot `{}` went away (its liveliness token {} is gone)", self.name, s.key)));
+                return Err(LinkError::Lost(format!(
+                    "robot `{}` went away (its liveliness token {} is gone)",
+                    self.name, s.key
+                )));
             }
         }
         Ok(())
@@ -222,7 +232,11 @@ impl<'c> RobotLink<'c> {
                     }
                     self.check_alive()?;
                     if left.is_zero() {
-                        return Err(LinkError::Lost(format!("robot `{}` sent no state for {} s", self.name, silent.as_secs())));
+                        return Err(LinkError::Lost(format!(
+                            "robot `{}` sent no state for {} s",
+                            self.name,
+                            silent.as_secs()
+                        )));
                     }
                 }
                 self.refresh()?;

@@ -23,7 +23,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::abi::{BUS_UNAVAILABLE, HostApi, RBytes, RStr, RunArgs};
+use crate::abi::{HostApi, RBytes, RStr, RunArgs, no_bus};
 use crate::export::{Runner, dispatch, run_skill};
 use crate::manifest::RunResult;
 use crate::skill::Skill;
@@ -107,13 +107,13 @@ impl TestHost {
             feedback: t_feedback,
             log: t_log,
             call: t_call,
-            bus_put: t_bus_put,
-            bus_subscribe: t_bus_subscribe,
-            bus_recv: t_bus_recv,
-            bus_query: t_bus_query,
-            bus_token: t_bus_token,
-            bus_alive: t_bus_alive,
-            bus_undeclare: t_bus_undeclare,
+            bus_put: no_bus::put,
+            bus_subscribe: no_bus::subscribe,
+            bus_recv: no_bus::recv,
+            bus_query: no_bus::query,
+            bus_token: no_bus::token,
+            bus_alive: no_bus::alive,
+            bus_undeclare: no_bus::undeclare,
         };
         let runners: [Runner; 1] = [run_skill::<S>];
         // SAFETY: args and api live until dispatch returns.
@@ -183,25 +183,3 @@ unsafe extern "C" fn t_call(_ctx: *mut c_void, service: RStr, _request: RStr) ->
     let reply = serde_json::json!({"error": format!("the test host offers no service `{s}`")});
     RBytes::from_vec(serde_json::to_vec(&reply).unwrap_or_default())
 }
-
-// The test host has no zenoh session: every bus call says so, and a skill
-// sees `BusError::Unavailable`.
-unsafe extern "C" fn t_bus_put(_: *mut c_void, _: RStr, _: RStr, _: *mut RBytes) -> i32 {
-    BUS_UNAVAILABLE
-}
-unsafe extern "C" fn t_bus_subscribe(_: *mut c_void, _: RStr, _: u32, _: bool, _: *mut RBytes) -> i64 {
-    i64::from(BUS_UNAVAILABLE)
-}
-unsafe extern "C" fn t_bus_recv(_: *mut c_void, _: i64, _: f64, _: *mut RBytes) -> i32 {
-    BUS_UNAVAILABLE
-}
-unsafe extern "C" fn t_bus_query(_: *mut c_void, _: RStr, _: RStr, _: f64, _: *mut RBytes) -> i32 {
-    BUS_UNAVAILABLE
-}
-unsafe extern "C" fn t_bus_token(_: *mut c_void, _: RStr, _: *mut RBytes) -> i64 {
-    i64::from(BUS_UNAVAILABLE)
-}
-unsafe extern "C" fn t_bus_alive(_: *mut c_void, _: RStr, _: f64, _: *mut RBytes) -> i32 {
-    BUS_UNAVAILABLE
-}
-unsafe extern "C" fn t_bus_undeclare(_: *mut c_void, _: i64) {}
