@@ -125,7 +125,14 @@ fn the_binary_exits_2_on_corrupted_missions() {
         let expect_invalid = load_str(Path::new(name), &bad, Some(&reg)).is_err();
         let f = dir.path().join(format!("mutant-{n}.yaml"));
         std::fs::write(&f, &bad).expect("write");
-        let out = mission_cmd().arg("validate").arg(&f).output().expect("run");
+        // The same plugins as the in-process registry.
+        let out = mission_cmd()
+            .args(["--no-workspace-plugins", "--plugins"])
+            .arg(mission_e2e::example_plugin())
+            .arg("validate")
+            .arg(&f)
+            .output()
+            .expect("run");
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(!stderr.contains("panicked"), "{stderr}");
         let want = if expect_invalid { 2 } else { 0 };

@@ -39,14 +39,20 @@ fn skills_with(dir: &Path, env: &[(&str, &str)]) -> (i32, String, String) {
 fn abi_version_mismatch_is_refused_naming_the_file_and_both_versions() {
     let dir = tempfile::tempdir().expect("tempdir");
     let fake = fake_in(dir.path());
-    let (code, out, err) = skills_with(dir.path(), &[("FAKE_PLUGIN_ABI", "99")]);
-    assert_eq!(code, 0, "the runtime keeps going");
-    assert!(err.contains(&fake.display().to_string()), "{err}");
-    assert!(
-        err.contains("plugin ABI version mismatch: the plugin has 99, this runtime has 1"),
-        "{err}"
-    );
-    assert!(out.contains("Sleep"), "the example plugin still loads: {out}");
+    let abi = mission_sdk::abi::ABI_VERSION;
+    // 1 is a plugin built before the zenoh host calls (ABI 2) existed.
+    for old in ["99", "1"] {
+        let (code, out, err) = skills_with(dir.path(), &[("FAKE_PLUGIN_ABI", old)]);
+        assert_eq!(code, 0, "the runtime keeps going");
+        assert!(err.contains(&fake.display().to_string()), "{err}");
+        assert!(
+            err.contains(&format!(
+                "plugin ABI version mismatch: the plugin has {old}, this runtime has {abi}"
+            )),
+            "{err}"
+        );
+        assert!(out.contains("Sleep"), "the example plugin still loads: {out}");
+    }
 }
 
 #[test]

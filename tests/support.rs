@@ -96,6 +96,18 @@ pub fn run(reg: &Registry, m: &Mission, seed: u64) -> (RunSummary, Vec<Event>) {
     (s, mem.events())
 }
 
+/// A registry with every plugin of this workspace (what the shipped
+/// missions use).
+pub fn full_registry() -> Registry {
+    let reg = Registry::load(&Search {
+        paths: vec![example_plugin(), cdylib("mission_plugin_base")],
+        workspace: false,
+    });
+    assert!(reg.problems.is_empty(), "{:?}", reg.problems);
+    assert!(reg.skills.contains_key("DriveTo"), "base plugin not loaded");
+    reg
+}
+
 /// Run options with a seed.
 pub fn options(seed: u64) -> RunOptions {
     RunOptions {

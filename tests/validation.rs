@@ -77,8 +77,9 @@ fn invalid_fixtures_fail_with_the_expected_errors_at_the_expected_places() {
 
 #[test]
 fn valid_fixtures_and_shipped_missions_load() {
-    let reg = registry();
+    let reg = mission_e2e::full_registry();
     let mut files = fixtures("valid-");
+    files.extend(fixtures("remote-"));
     files.extend(
         std::fs::read_dir(root().join("missions"))
             .expect("missions dir")
