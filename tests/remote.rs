@@ -189,6 +189,13 @@ fn pause_resume_estop_and_abort_from_another_process() {
     assert_eq!(code, 2, "{out}");
     assert!(out.contains("unknown command `jump`"), "{out}");
 
+    let ls = mission_cmd()
+        .args(["ls", "--connect", &format!("tcp/127.0.0.1:{lp}")])
+        .output()
+        .unwrap();
+    let ls = String::from_utf8_lossy(&ls.stdout);
+    assert!(ls.contains("circle-a  mission circle  running"), "{ls}");
+
     let (code, out) = control(lp, "circle-a", "pause");
     assert_eq!(code, 0, "{out}");
     wait_for("the robot to stop while paused", Duration::from_secs(3), || {
@@ -283,4 +290,89 @@ fn killing_the_simulator_mid_skill_gives_link_lost_within_3_s() {
     let j2 = dir.path().join("k2.jsonl");
     let mut m2 = run("missions/room.yaml", sp, lp, "room-after", &j2, &[]);
     assert_eq!(wait_exit(&mut m2, Duration::from_secs(30)), 0);
+}
+
+#[test]
+fn a_slow_monitor_loses_its_queue_resynchronises_and_never_slows_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    // A pause first, so the monitor is attached when the burst comes.
+    let mut y = String::from(
+        "version: 1\nname: burst\noutcomes: [ok]\nsuccess: [ok]\ninitial: wait\nstates:\n  wait: {skill: Sleep, params: {seconds: 1.5}, transitions: {done: s0}}\n",
+    );
+    const N: usize = 400;
+    for i in 0..N {
+        let next = if i + 1 == N {
+            "ok".to_string()
+        } else {
+            format!("s{}", i + 1)
+        };
+        y.push_str(&format!("  s{i}: {{skill: Noop, transitions: {{done: {next}}}}}\n"));
+    }
+    let file = dir.path().join("burst.yaml");
+    std::fs::write(&file, y).unwrap();
+    let lp = free_port();
+    let j = dir.path().join("burst.jsonl");
+    let mut m = Proc(
+        mission_cmd()
+            .current_dir(root())
+            .arg("run")
+            .arg(&file)
+            .args([
+                "-q",
+                "--run-id",
+                "burst",
+                "--linger",
+                "4s",
+                "--listen",
+                &format!("tcp/127.0.0.1:{lp}"),
+            ])
+            .arg("--journal")
+            .arg(&j)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let net = {
+        let end = Instant::now() + Duration::from_secs(10);
+        loop {
+            match Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{lp}"))) {
+                Ok(n) => break n,
+                Err(e) => assert!(Instant::now() < end, "{e}"),
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    let rec = dir.path().join("slow.jsonl");
+    let opts = mission_runtime::monitor::MonitorOptions {
+        run: Some("burst".into()),
+        record: Some(rec.clone()),
+        wait: Duration::from_secs(10),
+        print: false,
+        queue: 2,
+        delay: Duration::from_millis(5),
+    };
+    let report = mission_runtime::monitor::monitor(&net, &opts).unwrap();
+    assert_eq!(wait_exit(&mut m, Duration::from_secs(20)), 0);
+    let journal = journal(&j);
+    let recorded: Vec<serde_json::Value> = std::fs::read_to_string(&rec)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(
+        recorded, journal,
+        "after resynchronising, the slow monitor has every event"
+    );
+    assert_eq!(report.outcome.as_deref(), Some("ok"));
+    assert!(report.gaps >= 1, "the burst should have overflowed the 2-event queue");
+    // The run itself went at full speed: 800 events in well under the
+    // ~4 s this monitor would need to process them one by one.
+    let burst_start = journal.iter().find(|e| e["state"] == "burst/s0").unwrap()["elapsed"]
+        .as_f64()
+        .unwrap();
+    let burst = journal.last().unwrap()["elapsed"].as_f64().unwrap() - burst_start;
+    assert!(
+        burst < 1.0,
+        "the burst took {burst} s: a slow monitor slowed the run down"
+    );
 }

@@ -195,10 +195,10 @@ fn main() {
     });
     report(&net);
 
-    // Paced: Sleep 2 ms per state, two events per state (enter, exit).
+    // Paced: Sleep 1.8 ms per state, two events per state (enter, exit).
     let paced = load_str(
         Path::new("paced.yaml"),
-        &chain("Sleep", "{seconds: 0.002, report_every: 10}", 1500),
+        &chain("Sleep", "{seconds: 0.0018, report_every: 10}", 1500),
         Some(&reg),
     )
     .expect("paced mission")

@@ -283,6 +283,7 @@ pub fn run_cli(cli: Cli) -> u8 {
                 wait: *wait,
                 print: !quiet,
                 queue: 65_536,
+                delay: std::time::Duration::ZERO,
             };
             match crate::monitor::monitor(&net, &opts) {
                 Ok(r) if r.outcome.is_some() => EXIT_OK,

@@ -33,6 +33,9 @@ pub struct MonitorOptions {
     /// Queue size for incoming events (a smaller queue loses its view
     /// sooner and resynchronises).
     pub queue: usize,
+    /// Time spent on each event after applying it: stands in for a slow
+    /// terminal or a slow link in tests (zero in `mission monitor`).
+    pub delay: Duration,
 }
 
 /// What a monitor saw.
@@ -219,6 +222,9 @@ pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String
                 }
                 Ok(e) => view.apply(&e),
                 Err(err) => bad.record(&s.key, err),
+            }
+            if !opts.delay.is_zero() {
+                std::thread::sleep(opts.delay);
             }
         }
         if resync {

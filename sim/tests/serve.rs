@@ -78,3 +78,53 @@ fn lockstep_server_steps_only_when_asked_and_obeys_twists() {
     let _ = child.kill();
     let _ = child.wait();
 }
+
+#[test]
+fn garbage_commands_are_counted_not_obeyed_and_estop_stops_at_once() {
+    let port = free_port();
+    let host = Bus::open(&BusOptions::listen_port(port)).unwrap();
+    let spec = sim::worlds::build("room", 1).unwrap();
+    let server = sim::Server::start(&host, sim::Sim::new(spec), "base", ri::ClockMode::Lockstep).unwrap();
+    let client = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let twist = ri::key("base", ri::CMD_TWIST);
+    client.put(&twist, "{\"v\": \"fast\"}").unwrap();
+    client.put(&twist, "not json").unwrap();
+    client.put(&twist, r#"{"v": 0.5, "w": 0.0}"#).unwrap();
+    let end = std::time::Instant::now() + Duration::from_secs(3);
+    while server.bad_messages() < 2 && std::time::Instant::now() < end {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!(server.bad_messages(), 2);
+    let step = |n: u32| -> RobotState {
+        let body = format!("{{\"periods\": {n}}}");
+        let r = client
+            .query(
+                &ri::key("base", ri::STEP),
+                Some(body.as_bytes()),
+                Duration::from_secs(3),
+            )
+            .unwrap();
+        serde_json::from_slice(&r[0].payload).unwrap()
+    };
+    let moving = step(10);
+    assert!(moving.twist.v > 0.4, "the valid twist is obeyed: {moving:?}");
+    client
+        .put(&ri::key("base", ri::CMD_ESTOP), r#"{"from": "test"}"#)
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    server.with_sim(|s| {
+        let st = s.state();
+        assert!(
+            st.estopped && st.twist.v.abs() < 1e-6,
+            "stopped before the next period: {st:?}"
+        );
+    });
+    client.put(&twist, r#"{"v": 0.5, "w": 0.0}"#).unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    let held = step(10);
+    assert!(
+        held.twist.v.abs() < 1e-3,
+        "twists are ignored during the e-stop hold: {held:?}"
+    );
+}

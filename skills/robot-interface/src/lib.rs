@@ -7,6 +7,8 @@
 //! Units are SI throughout: metres, radians, seconds, newtons. Poses are in
 //! the world frame (x east, y north, theta counter-clockwise from x).
 
+#![warn(missing_docs)]
+
 use serde::{Deserialize, Serialize};
 
 /// Version of this interface. A robot reports it in [`RobotInfo`]; a client

@@ -62,7 +62,12 @@
 //! - [`abi`]: the `#[repr(C)]` boundary (handshake header, tables, buffers).
 //! - [`manifest`]: the JSON documents that cross it.
 //! - `skill`: the [`Skill`] trait, [`Outcome`], [`SkillError`], [`Context`].
+//! - [`net`]: the zenoh bus through the host's session (publish, subscribe,
+//!   query, liveliness), without linking zenoh.
+//! - [`robot`]: [`robot::RobotLink`], a client of the robot interface.
 //! - [`testing`]: run a skill in-process in unit tests, without the runtime.
+
+#![warn(missing_docs)]
 
 pub mod abi;
 #[doc(hidden)]
