@@ -376,3 +376,56 @@ fn a_slow_monitor_loses_its_queue_resynchronises_and_never_slows_the_run() {
         "the burst took {burst} s: a slow monitor slowed the run down"
     );
 }
+
+#[test]
+fn a_monitor_says_so_when_the_run_disappears() {
+    let dir = tempfile::tempdir().unwrap();
+    let (sp, lp) = (free_port(), free_port());
+    let _sim = sim(sp, "realtime");
+    let watch = Watch::new(sp);
+    let j = dir.path().join("gone.jsonl");
+    let mut m = run("tests/missions/remote-circle.yaml", sp, lp, "circle-gone", &j, &[]);
+    let mut mon = Proc(
+        mission_cmd()
+            .args(["monitor", "circle-gone", "--connect", &format!("tcp/127.0.0.1:{lp}")])
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    // Follow the monitor's output; kill the run once the monitor shows it.
+    let stdout = mon.0.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            all.push_str(&line);
+            all.push('\n');
+            let _ = tx.send(line);
+        }
+        all
+    });
+    let end = Instant::now() + Duration::from_secs(20);
+    loop {
+        let line = rx
+            .recv_timeout(end.saturating_duration_since(Instant::now()))
+            .expect("the monitor shows the run");
+        if line.contains("circle/circle: {") {
+            break; // a feedback line: the monitor is live
+        }
+    }
+    assert!(watch.latest().twist.v > 0.2, "the robot is moving");
+    m.0.kill().unwrap();
+    let _ = m.0.wait();
+    let killed = Instant::now();
+    let code = wait_exit(&mut mon, Duration::from_secs(5));
+    let took = killed.elapsed();
+    let out = reader.join().unwrap();
+    assert_eq!(code, 1, "a monitor whose run vanished exits 1:\n{out}");
+    assert!(took < Duration::from_secs(3), "{took:?}");
+    assert!(out.contains("circle/circle"), "the tree and events are shown:\n{out}");
+    assert!(out.contains("== run circle-gone: LIVELINESS LOST"), "{out}");
+    // The robot's own watchdog stops it once commands stop coming.
+    wait_for("the watchdog to stop the robot", Duration::from_secs(3), || {
+        watch.latest().twist.v.abs() < 0.01
+    });
+}
