@@ -7,8 +7,10 @@
 //! - [`physics`]: the rigid-body world with a differential-drive robot.
 //! - [`worlds`]: the built-in worlds, by name.
 //! - [`serve`]: the zenoh server, lockstep or real time.
+//! - [`render`]: the world (and paths over it) as SVG.
 
 pub mod physics;
+pub mod render;
 pub mod serve;
 pub mod worlds;
 

@@ -58,6 +58,21 @@ enum Command {
     },
     /// List the built-in worlds.
     Worlds,
+    /// Draw WORLD as SVG, with the robot's path from mission journals.
+    Scene {
+        /// A built-in world.
+        world: String,
+        /// A mission journal whose skill feedback carries `x`, `y`
+        /// (repeatable; one path each).
+        #[arg(long)]
+        journal: Vec<PathBuf>,
+        /// Output file.
+        #[arg(short, long, default_value = "scene.svg")]
+        out: PathBuf,
+        /// Seed of the world's initial jitter.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
 }
 
 fn main() -> ExitCode {
@@ -82,6 +97,42 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             for (name, about) in sim::worlds::WORLDS {
                 println!("{name:<10} {about}");
             }
+            Ok(())
+        }
+        Command::Scene {
+            world,
+            journal,
+            out,
+            seed,
+        } => {
+            let spec = sim::worlds::build(&world, seed).map_err(anyhow::Error::msg)?;
+            let colours = ["#d62728", "#2ca02c", "#9467bd", "#ff7f0e"];
+            let mut tracks = Vec::new();
+            for (i, j) in journal.iter().enumerate() {
+                let text = std::fs::read_to_string(j).map_err(|e| anyhow::anyhow!("{}: {e}", j.display()))?;
+                let mut points = vec![(spec.start.x, spec.start.y)];
+                for (n, line) in text.lines().enumerate() {
+                    let e: serde_json::Value = serde_json::from_str(line)
+                        .map_err(|e| anyhow::anyhow!("{}:{}: not a journal line: {e}", j.display(), n + 1))?;
+                    if e["event"] == "skill_feedback"
+                        && let (Some(x), Some(y)) = (e["data"]["x"].as_f64(), e["data"]["y"].as_f64())
+                    {
+                        points.push((x, y));
+                    }
+                }
+                let label = j
+                    .file_name()
+                    .map(|f| f.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                tracks.push(sim::render::Track {
+                    label,
+                    points,
+                    colour: colours[i % colours.len()].to_string(),
+                });
+            }
+            std::fs::write(&out, sim::render::scene_svg(&spec, &tracks))
+                .map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+            println!("wrote {}", out.display());
             Ok(())
         }
         Command::Serve {

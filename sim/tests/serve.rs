@@ -128,3 +128,46 @@ fn garbage_commands_are_counted_not_obeyed_and_estop_stops_at_once() {
         "twists are ignored during the e-stop hold: {held:?}"
     );
 }
+
+#[test]
+fn scene_draws_the_world_and_a_journal_path() {
+    let dir = std::env::temp_dir().join(format!("sim-scene-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let j = dir.join("run.jsonl");
+    std::fs::write(
+        &j,
+        concat!(
+            r#"{"seq":0,"event":"mission_started"}"#,
+            "\n",
+            r#"{"seq":1,"event":"skill_feedback","data":{"x":0.5,"y":0.25}}"#,
+            "\n",
+            r#"{"seq":2,"event":"skill_feedback","data":{"x":1.0,"y":0.5}}"#,
+            "\n",
+        ),
+    )
+    .unwrap();
+    let out = dir.join("room.svg");
+    let st = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(["scene", "room", "--journal"])
+        .arg(&j)
+        .arg("-o")
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let svg = std::fs::read_to_string(&out).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    assert!(svg.contains("box (8 kg)"), "the box is drawn");
+    // Start, then the two feedback points, in centimetres with y up.
+    assert!(svg.contains(r#"points="-120.0,-0.0 50.0,-25.0 100.0,-50.0""#), "{svg}");
+    // A journal that is not one is refused with its line.
+    std::fs::write(&j, "not json\n").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_sim"))
+        .args(["scene", "room", "--journal"])
+        .arg(&j)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("run.jsonl:1: not a journal line"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

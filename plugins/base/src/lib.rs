@@ -82,6 +82,11 @@ fn hold_while_paused(ctx: &Context, link: &mut RobotLink<'_>) -> Result<(), Link
     Ok(())
 }
 
+/// Millimetre (or milliradian, millisecond) precision for feedback.
+fn r3(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0
+}
+
 fn wrap(a: f64) -> f64 {
     let t = std::f64::consts::TAU;
     (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI
@@ -169,7 +174,9 @@ impl Skill for DriveTo {
             }
             n += 1;
             if n.is_multiple_of(25) {
-                ctx.feedback(&serde_json::json!({"x": s.pose.x, "y": s.pose.y, "distance": dist, "t": s.t}));
+                ctx.feedback(
+                    &serde_json::json!({"x": r3(s.pose.x), "y": r3(s.pose.y), "distance": r3(dist), "t": r3(s.t)}),
+                );
             }
         }
     }
@@ -226,7 +233,9 @@ impl Skill for Drive {
             n += 1;
             if n.is_multiple_of(25) {
                 let s = link.state();
-                ctx.feedback(&serde_json::json!({"x": s.pose.x, "y": s.pose.y, "elapsed": elapsed, "t": s.t}));
+                ctx.feedback(
+                    &serde_json::json!({"x": r3(s.pose.x), "y": r3(s.pose.y), "elapsed": r3(elapsed), "t": r3(s.t)}),
+                );
             }
         }
         let _ = link.stop();
