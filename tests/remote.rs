@@ -429,3 +429,66 @@ fn a_monitor_says_so_when_the_run_disappears() {
         watch.latest().twist.v.abs() < 0.01
     });
 }
+
+#[test]
+fn network_mistakes_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    // Nothing listens on the port we connect to.
+    let nobody = free_port();
+    let out = mission_cmd()
+        .current_dir(root())
+        .args([
+            "run",
+            "missions/room.yaml",
+            "-q",
+            "--connect",
+            &format!("tcp/127.0.0.1:{nobody}"),
+        ])
+        .args(["--listen", &format!("tcp/127.0.0.1:{}", free_port())])
+        .arg("--journal")
+        .arg(dir.path().join("x.jsonl"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("could not open the zenoh session") && err.contains(&nobody.to_string()),
+        "{err}"
+    );
+    // Wildcard addresses are refused before anything is opened.
+    let out = mission_cmd()
+        .args(["ls", "--connect", "tcp/0.0.0.0:7447"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(err.contains("wildcard addresses are refused"), "{err}");
+    // A zenoh configuration that does not parse names its file.
+    let cfg = dir.path().join("bad.json5");
+    std::fs::write(&cfg, "{ mode: \"peer\", listen: { endpoints: [ }").unwrap();
+    let out = mission_cmd()
+        .args(["ls", "--connect", "tcp/127.0.0.1:1", "--zenoh-config"])
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(err.contains(&cfg.display().to_string()), "{err}");
+    // A monitor for a run nobody publishes.
+    let lp = free_port();
+    let _host = Bus::open(&BusOptions::listen_port(lp)).unwrap();
+    let out = mission_cmd()
+        .args([
+            "monitor",
+            "ghost",
+            "--wait",
+            "1s",
+            "--connect",
+            &format!("tcp/127.0.0.1:{lp}"),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(err.contains("run `ghost` is not visible"), "{err}");
+}

@@ -542,24 +542,31 @@ fn open_run_session(args: &NetArgs) -> Result<Net, String> {
         connect: args.connect.clone(),
         no_listen: false,
     };
+    // Another run holds the default port: take a free one and say so.
+    let defaults = args.listen.is_empty() && args.zenoh_config.is_none();
+    let use_free_port = |o: &mut mission_bus::BusOptions| -> Result<(), String> {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .map(|a| a.port())
+            .map_err(|e| format!("no free loopback port: {e}"))?;
+        o.listen = vec![format!("tcp/127.0.0.1:{port}")];
+        eprintln!(
+            "mission: port {} is taken (another run?); monitors connect to tcp/127.0.0.1:{port}",
+            mission_bus::DEFAULT_PORT
+        );
+        Ok(())
+    };
+    if defaults && std::net::TcpListener::bind(("127.0.0.1", mission_bus::DEFAULT_PORT)).is_err() {
+        use_free_port(&mut o)?;
+    }
     match Net::open(&o) {
         Ok(n) => Ok(n),
-        Err(e)
-            if args.listen.is_empty()
-                && args.zenoh_config.is_none()
-                && matches!(e, mission_bus::BusError::Open { .. }) =>
+        // Lost a race for the default port with another process.
+        Err(mission_bus::BusError::Open { message, .. })
+            if defaults && o.listen.is_empty() && message.to_lowercase().contains("in use") =>
         {
-            let port = std::net::TcpListener::bind("127.0.0.1:0")
-                .and_then(|l| l.local_addr())
-                .map(|a| a.port())
-                .map_err(|e2| format!("{e}; and no free port: {e2}"))?;
-            o.listen = vec![format!("tcp/127.0.0.1:{port}")];
-            let n = Net::open(&o).map_err(|e2| format!("{e}; then {e2}"))?;
-            eprintln!(
-                "mission: port {} is taken (another run?); monitors connect to tcp/127.0.0.1:{port}",
-                mission_bus::DEFAULT_PORT
-            );
-            Ok(n)
+            use_free_port(&mut o)?;
+            Net::open(&o).map_err(|e| e.to_string())
         }
         Err(e) => Err(e.to_string()),
     }

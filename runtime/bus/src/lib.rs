@@ -41,7 +41,9 @@ pub enum BusError {
     #[error("endpoint `{0}`: {1}")]
     Endpoint(String, String),
     /// The session could not be opened (port taken, peer unreachable).
-    #[error("could not open the zenoh session ({endpoints}): {message}")]
+    #[error(
+        "could not open the zenoh session ({endpoints}): {message}; is the peer running and listening there, and the port free?"
+    )]
     Open {
         /// The listen and connect endpoints tried.
         endpoints: String,
@@ -54,7 +56,24 @@ pub enum BusError {
 }
 
 fn zerr(e: impl std::fmt::Display) -> BusError {
-    BusError::Zenoh(e.to_string())
+    BusError::Zenoh(clean(&e.to_string()))
+}
+
+/// zenoh's messages end with the Rust source location they were raised at
+/// (` at /path/file.rs:123.`): useless to a user, so cut.
+fn clean(m: &str) -> String {
+    let mut out = m.to_string();
+    while let Some(i) = out.find(" at /") {
+        let rest = &out[i..];
+        let Some(rs) = rest.find(".rs:") else { break };
+        let digits = rest[rs + 4..].chars().take_while(char::is_ascii_digit).count();
+        let mut end = i + rs + 4 + digits;
+        if out[end..].starts_with('.') {
+            end += 1;
+        }
+        out.replace_range(i..end, "");
+    }
+    out
 }
 
 /// How to open a session.
@@ -190,7 +209,7 @@ impl Bus {
         let endpoints = describe_endpoints(&config);
         let session = zenoh::open(config).wait().map_err(|e| BusError::Open {
             endpoints: endpoints.clone(),
-            message: e.to_string(),
+            message: clean(&e.to_string()),
         })?;
         Ok(Self { session, endpoints })
     }
@@ -523,5 +542,19 @@ impl BadMessages {
     /// Messages that did not parse so far.
     pub fn count(&self) -> u64 {
         self.inner.lock().unwrap_or_else(|p| p.into_inner()).0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn source_locations_are_cut_from_zenoh_messages() {
+        let m = "Can not create a new TCP listener bound to tcp/127.0.0.1:1: [127.0.0.1:1: Address already in use (os error 98) at /root/.cargo/registry/src/x/zenoh-link-commons-1.10.2/src/tcp.rs:61.]";
+        assert_eq!(
+            super::clean(m),
+            "Can not create a new TCP listener bound to tcp/127.0.0.1:1: [127.0.0.1:1: Address already in use (os error 98)]"
+        );
+        assert_eq!(super::clean("Timeout! at /a/b/orchestrator.rs:388."), "Timeout!");
+        assert_eq!(super::clean("plain"), "plain");
     }
 }
