@@ -1,0 +1,18 @@
+//! # namo
+//!
+//! The algorithms of *Navigation Among Movable Obstacles with Learned
+//! Dynamic Constraints* (Scholz et al.), free of the runtime:
+//!
+//! - [`model`]: the belief world: a rigid object resisted by anisotropic
+//!   friction joints `J_w` (Section V-A), rolled out under applied wrenches.
+//! - [`control`]: the whole-body controller of Section IV-A: the body
+//!   Jacobian (eq. 1), its pseudo-inverse (eq. 2) and the three-step
+//!   steering scheme that keeps the grippers in their workspace.
+//! - [`learn`]: identification of an object's hidden constraint from a
+//!   recorded manipulation (Section III-A), and its class (Section V-B).
+
+#![warn(missing_docs)]
+
+pub mod control;
+pub mod learn;
+pub mod model;
