@@ -46,7 +46,13 @@ pub struct Options {
 
 impl Default for Options {
     fn default() -> Self {
-        Self { mass: (15.0, 70.0), mu_max: 4.0, refine: 6, iterations: 400, near: 1.5 }
+        Self {
+            mass: (15.0, 70.0),
+            mu_max: 4.0,
+            refine: 6,
+            iterations: 400,
+            near: 1.5,
+        }
     }
 }
 
@@ -70,8 +76,18 @@ pub struct Estimate {
     pub evaluations: u64,
 }
 
-/// Below this much motion (m, rotation weighted as below) the object did not move.
-const STILL: f64 = 0.005;
+/// Below this much motion (m, rotation weighted as below; smoothed poses)
+/// the object did not move.
+const STILL: f64 = 0.008;
+/// RMS travel (m, smoothed poses) under which the best still point of a
+/// turning object counts as a pivot.
+const PIVOT_RMS: f64 = 0.006;
+/// A joint point that travelled less than this (m, smoothed poses) along
+/// an axis was held along it.
+const STUCK: f64 = 0.01;
+
+/// Replay window (periods) of the multiple-shooting loss.
+const WINDOW: usize = 25;
 
 /// Rotation is weighted as this many metres of position error per radian.
 const THETA_WEIGHT: f64 = 0.3;
@@ -99,7 +115,13 @@ impl Problem<'_> {
         let mu = |v: f64| self.opts.mu_max * sigmoid(v);
         (
             lo + (hi - lo) * sigmoid(z[0]),
-            Joint { wx: hx * z[1].tanh(), wy: hy * z[2].tanh(), mu_x: mu(z[3]), mu_y: mu(z[4]), mu_theta: mu(z[5]) },
+            Joint {
+                wx: hx * z[1].tanh(),
+                wy: hy * z[2].tanh(),
+                mu_x: mu(z[3]),
+                mu_y: mu(z[4]),
+                mu_theta: mu(z[5]),
+            },
         )
     }
 
@@ -117,19 +139,49 @@ impl Problem<'_> {
         ]
     }
 
+    /// Mean squared integrated trajectory error. The replay restarts from
+    /// the recorded state every [`WINDOW`] periods (multiple shooting): an
+    /// open-loop replay of measured forces into a stick-slip system drifts
+    /// without bound over seconds, which would swamp the information in
+    /// the data with the chaos of the replay.
     fn loss(&self, mass: f64, joint: Joint) -> f64 {
         self.evals.set(self.evals.get() + 1);
-        let body = Body { half: self.rec.half, mass };
-        let sim = rollout(&body, &[Support { joint, load: 1.0 }], self.start, &self.rec.wrenches, self.rec.dt);
-        let n = sim.len().max(1) as f64;
-        sim.iter()
-            .zip(&self.rec.poses[1..])
-            .map(|(s, p)| {
+        let body = Body {
+            half: self.rec.half,
+            mass,
+        };
+        let sup = [Support { joint, load: 1.0 }];
+        let (mut sum, mut n) = (0.0, 0usize);
+        let w = &self.rec.wrenches;
+        let mut i = 0;
+        while i < w.len() {
+            let end = (i + WINDOW).min(w.len());
+            let start = if i == 0 { self.start } else { self.state_at(i) };
+            let sim = rollout(&body, &sup, start, &w[i..end], self.rec.dt);
+            for (s, p) in sim.iter().zip(&self.rec.poses[i + 1..=end]) {
                 let dt = THETA_WEIGHT * (s.theta - p.2);
-                (s.x - p.0).powi(2) + (s.y - p.1).powi(2) + dt * dt
-            })
-            .sum::<f64>()
-            / n
+                sum += (s.x - p.0).powi(2) + (s.y - p.1).powi(2) + dt * dt;
+                n += 1;
+            }
+            i = end;
+        }
+        sum / n.max(1) as f64
+    }
+
+    /// The recorded state at sample `i`: its pose, and a velocity from a
+    /// central difference over +-5 samples.
+    fn state_at(&self, i: usize) -> State {
+        let p = &self.rec.poses;
+        let (a, b) = (i.saturating_sub(5), (i + 5).min(p.len() - 1));
+        let dt = (b - a) as f64 * self.rec.dt;
+        State {
+            x: p[i].0,
+            y: p[i].1,
+            theta: p[i].2,
+            vx: (p[b].0 - p[a].0) / dt,
+            vy: (p[b].1 - p[a].1) / dt,
+            w: (p[b].2 - p[a].2) / dt,
+        }
     }
 }
 
@@ -141,6 +193,27 @@ impl CostFunction for Problem<'_> {
         let (m, j) = self.decode(z);
         Ok(self.loss(m, j))
     }
+}
+
+/// The loss of candidate `<mass, joint>` on `rec`: the mean squared error
+/// of the belief world's replay of the recorded wrenches (m^2, rotation
+/// weighted 0.3 m/rad). What [`identify`] minimises.
+pub fn trajectory_loss(rec: &Recording, mass: f64, joint: Joint) -> f64 {
+    let p0 = rec.poses[0];
+    let opts = Options::default();
+    let start = State {
+        x: p0.0,
+        y: p0.1,
+        theta: p0.2,
+        ..State::default()
+    };
+    Problem {
+        rec,
+        opts: &opts,
+        start,
+        evals: std::cell::Cell::new(0),
+    }
+    .loss(mass, joint)
 }
 
 /// Learns `<mass, J_w>` and the class from `rec`.
@@ -159,58 +232,136 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
     // An object that did not move under the applied wrenches is static for
     // the robot (Section V-B: "no manipulation possible"); the data only
     // bound its coefficients from below, so report those bounds.
-    let moved = rec
-        .poses
+    let smooth = smoothed(&rec.poses);
+    let s0 = smooth[0];
+    let moved = smooth
         .iter()
-        .map(|p| (p.0 - p0.0).hypot(p.1 - p0.1) + THETA_WEIGHT * (p.2 - p0.2).abs())
+        .map(|p| (p.0 - s0.0).hypot(p.1 - s0.1) + THETA_WEIGHT * (p.2 - s0.2).abs())
         .fold(0.0, f64::max);
     if moved < STILL {
         let mass = 0.5 * (opts.mass.0 + opts.mass.1);
         let (mut f, mut tau) = (0.0f64, 0.0f64);
         for ws in &rec.wrenches {
-            let (fx, fy, t) = ws.iter().fold((0.0, 0.0, 0.0), |(a, b, c), w| (a + w.fx, b + w.fy, c + w.px * w.fy - w.py * w.fx));
+            let (fx, fy, t) = ws.iter().fold((0.0, 0.0, 0.0), |(a, b, c), w| {
+                (a + w.fx, b + w.fy, c + w.px * w.fy - w.py * w.fx)
+            });
             f = f.max(fx.hypot(fy));
             tau = tau.max(t.abs());
         }
         let weight = opts.mass.0 * crate::model::G;
         let floor = 1.5 * crate::model::THRESHOLD;
         let mu = (f / weight).max(floor);
-        let joint = Joint { wx: 0.0, wy: 0.0, mu_x: mu, mu_y: mu, mu_theta: (tau / (weight * crate::model::ROT_RADIUS)).max(floor) };
-        return Ok(Estimate { mass, joint, class: Class::Static, loss: 0.0, spread: [f64::NAN; 6], evaluations: 0 });
+        let joint = Joint {
+            wx: 0.0,
+            wy: 0.0,
+            mu_x: mu,
+            mu_y: mu,
+            mu_theta: (tau / (weight * crate::model::ROT_RADIUS)).max(floor),
+        };
+        return Ok(Estimate {
+            mass,
+            joint,
+            class: Class::Static,
+            loss: 0.0,
+            spread: [f64::NAN; 6],
+            evaluations: 0,
+        });
     }
     // The manipulation starts from rest (the robot has just grasped).
-    let start = State { x: p0.0, y: p0.1, theta: p0.2, ..State::default() };
-    let problem = Problem { rec, opts, start, evals: std::cell::Cell::new(0) };
+    let start = State {
+        x: p0.0,
+        y: p0.1,
+        theta: p0.2,
+        ..State::default()
+    };
+    let problem = Problem {
+        rec,
+        opts,
+        start,
+        evals: std::cell::Cell::new(0),
+    };
     let (hx, hy) = rec.half;
     let (small, large) = (0.05, 1.5);
     let mid_mass = 0.5 * (opts.mass.0 + opts.mass.1);
     // Starts: every class hypothesis at the centre, the corners and the
     // edge midpoints.
     let mut starts: Vec<(f64, Vec<f64>)> = Vec::new();
-    for (fx, fy) in [(0.0, 0.0), (1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
-        for (a, b, c) in [(small, small, small), (large, large, small), (small, large, small), (large, small, small), (large, large, large)] {
-            let j = Joint { wx: 0.9 * fx * hx, wy: 0.9 * fy * hy, mu_x: a, mu_y: b, mu_theta: c };
+    for (fx, fy) in [
+        (0.0, 0.0),
+        (1.0, 1.0),
+        (1.0, -1.0),
+        (-1.0, 1.0),
+        (-1.0, -1.0),
+        (1.0, 0.0),
+        (-1.0, 0.0),
+        (0.0, 1.0),
+        (0.0, -1.0),
+    ] {
+        for (a, b, c) in [
+            (small, small, small),
+            (large, large, small),
+            (small, large, small),
+            (large, small, small),
+            (large, large, large),
+        ] {
+            let j = Joint {
+                wx: 0.9 * fx * hx,
+                wy: 0.9 * fy * hy,
+                mu_x: a,
+                mu_y: b,
+                mu_theta: c,
+            };
             starts.push((problem.loss(mid_mass, j), problem.encode(mid_mass, &j)));
         }
     }
     starts.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut solutions: Vec<(f64, Vec<f64>)> = Vec::new();
-    for (_, z) in starts.into_iter().take(opts.refine.max(1)) {
+    starts.truncate(opts.refine.max(1));
+    // Starts read off the motion itself: the point that stayed still (a
+    // fixed point) and the lever of a wheel's axle.
+    for j in kinematic_guesses(rec) {
+        starts.push((problem.loss(mid_mass, j), problem.encode(mid_mass, &j)));
+    }
+    let nm = |z: Vec<f64>, step: f64, iters: u64| -> Result<(f64, Vec<f64>), String> {
         let mut simplex = vec![z.clone()];
         for i in 0..z.len() {
             let mut v = z.clone();
-            v[i] += 0.6;
+            v[i] += step;
             simplex.push(v);
         }
-        let solver = NelderMead::new(simplex).with_sd_tolerance(1e-12).map_err(|e| e.to_string())?;
-        let p = Problem { rec, opts, start, evals: std::cell::Cell::new(0) };
+        let solver = NelderMead::new(simplex)
+            .with_sd_tolerance(1e-12)
+            .map_err(|e| e.to_string())?;
+        let p = Problem {
+            rec,
+            opts,
+            start,
+            evals: std::cell::Cell::new(0),
+        };
         let res = Executor::new(p, solver)
-            .configure(|s| s.max_iters(opts.iterations))
+            .configure(|s| s.max_iters(iters))
             .run()
             .map_err(|e| e.to_string())?;
-        problem.evals.set(problem.evals.get() + res.problem.problem.as_ref().map_or(0, |p| p.evals.get()));
+        problem
+            .evals
+            .set(problem.evals.get() + res.problem.problem.as_ref().map_or(0, |p| p.evals.get()));
         let best = res.state().get_best_param().cloned().unwrap_or(z);
-        solutions.push((res.state().get_best_cost(), best));
+        Ok((res.state().get_best_cost(), best))
+    };
+    // Stage 1: a wide simplex from every start.
+    let mut solutions = starts
+        .into_iter()
+        .map(|(_, z)| nm(z, 0.6, opts.iterations))
+        .collect::<Result<Vec<_>, _>>()?;
+    solutions.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Stage 2: restart the best few with fresh, smaller simplices (Nelder-Mead
+    // stalls on kinks; a restart gets it moving again).
+    for i in 0..solutions.len().min(3) {
+        for step in [0.3, 0.1] {
+            let r = nm(solutions[i].1.clone(), step, opts.iterations / 2)?;
+            if r.0 < solutions[i].0 {
+                solutions[i] = r;
+            }
+        }
     }
     solutions.sort_by(|a, b| a.0.total_cmp(&b.0));
     let (best_loss, best_z) = solutions[0].clone();
@@ -228,7 +379,173 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
         let mean = near.iter().map(|v| v[k]).sum::<f64>() / near.len() as f64;
         *s = (near.iter().map(|v| (v[k] - mean).powi(2)).sum::<f64>() / near.len() as f64).sqrt();
     }
-    Ok(Estimate { mass, joint, class: Class::of(&joint), loss: best_loss, spread, evaluations: problem.evals.get() })
+    let mut joint = stuck_axes(rec, &smooth, mass, joint);
+    // The motion itself shows a fixed point: the object turned about a body
+    // point that stayed put. That point is the joint, held in both axes.
+    let turned = smooth.iter().map(|q| (q.2 - s0.2).abs()).fold(0.0, f64::max);
+    if turned > 0.1
+        && let Some((wx, wy, rms)) = still_point(&smooth)
+        && rms < PIVOT_RMS
+        && wx.abs() <= rec.half.0
+        && wy.abs() <= rec.half.1
+    {
+        let floor = 1.5 * crate::model::THRESHOLD;
+        joint = Joint {
+            wx,
+            wy,
+            mu_x: joint.mu_x.max(floor),
+            mu_y: joint.mu_y.max(floor),
+            ..joint
+        };
+    }
+    Ok(Estimate {
+        mass,
+        joint,
+        class: Class::of(&joint),
+        loss: best_loss,
+        spread,
+        evaluations: problem.evals.get(),
+    })
+}
+
+/// Poses averaged over a centred window of 11 samples (pose noise down by
+/// about 3x), for the kinematic decisions.
+fn smoothed(p: &[(f64, f64, f64)]) -> Vec<(f64, f64, f64)> {
+    (0..p.len())
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(5), (i + 5).min(p.len() - 1));
+            let n = (b - a + 1) as f64;
+            let s = p[a..=b]
+                .iter()
+                .fold((0.0, 0.0, 0.0), |acc, q| (acc.0 + q.0, acc.1 + q.1, acc.2 + q.2));
+            (s.0 / n, s.1 / n, s.2 / n)
+        })
+        .collect()
+}
+
+/// An axis of the fitted joint along which the joint point never moved
+/// although the robot pushed along it harder than a free axis resists: the
+/// data bound its coefficient only from below, and a fit may leave it just
+/// under the threshold (trading it against mass). Such an axis is
+/// constrained for the robot, so its coefficient is raised to at least
+/// 1.5x the threshold (a lower bound, as for a static object).
+fn stuck_axes(rec: &Recording, smooth: &[(f64, f64, f64)], mass: f64, mut j: Joint) -> Joint {
+    // The largest force the robot applied along each of the object's axes.
+    let (mut fx_max, mut fy_max) = (0.0f64, 0.0f64);
+    for (ws, q) in rec.wrenches.iter().zip(smooth) {
+        let (fx, fy) = ws.iter().fold((0.0, 0.0), |a, w| (a.0 + w.fx, a.1 + w.fy));
+        let (c, s) = (q.2.cos(), q.2.sin());
+        fx_max = fx_max.max((c * fx + s * fy).abs());
+        fy_max = fy_max.max((-s * fx + c * fy).abs());
+    }
+    // Enough to move an axis whose coefficient is under the threshold.
+    let enough = crate::model::THRESHOLD * mass * crate::model::G;
+    let (mut tx, mut ty) = (0.0f64, 0.0f64);
+    let a = smooth[0];
+    let (ax, ay) = (
+        a.0 + a.2.cos() * j.wx - a.2.sin() * j.wy,
+        a.1 + a.2.sin() * j.wx + a.2.cos() * j.wy,
+    );
+    for q in smooth {
+        let (c, s) = (q.2.cos(), q.2.sin());
+        let (px, py) = (q.0 + c * j.wx - s * j.wy, q.1 + s * j.wx + c * j.wy);
+        // Displacement of the joint point, in the object's axes now.
+        let (dx, dy) = (px - ax, py - ay);
+        tx = tx.max((c * dx + s * dy).abs());
+        ty = ty.max((-s * dx + c * dy).abs());
+    }
+    let floor = 1.5 * crate::model::THRESHOLD;
+    if tx < STUCK && fx_max > enough {
+        j.mu_x = j.mu_x.max(floor);
+    }
+    if ty < STUCK && fy_max > enough {
+        j.mu_y = j.mu_y.max(floor);
+    }
+    j
+}
+
+/// The body point that moved least (on poses as recorded): `min sum |R_t a + t_t - b|^2` over a
+/// body point `a` and a world point `b` (linear least squares). Returns
+/// `a` and the RMS distance the point moved from `b`.
+pub fn still_point(p: &[(f64, f64, f64)]) -> Option<(f64, f64, f64)> {
+    let mut ata = nalgebra::Matrix4::<f64>::zeros();
+    let mut atb = nalgebra::Vector4::<f64>::zeros();
+    for q in p {
+        let (c, s) = (q.2.cos(), q.2.sin());
+        for (row, t) in [([c, -s, -1.0, 0.0], q.0), ([s, c, 0.0, -1.0], q.1)] {
+            let r = nalgebra::Vector4::from(row);
+            ata += r * r.transpose();
+            atb -= r * t;
+        }
+    }
+    let x = ata.try_inverse()? * atb;
+    let ms = p
+        .iter()
+        .map(|q| {
+            let (c, s) = (q.2.cos(), q.2.sin());
+            (q.0 + c * x[0] - s * x[1] - x[2]).powi(2) + (q.1 + s * x[0] + c * x[1] - x[3]).powi(2)
+        })
+        .sum::<f64>()
+        / p.len() as f64;
+    Some((x[0], x[1], ms.sqrt()))
+}
+
+/// Joint hypotheses read off the recorded motion (no dynamics): the body
+/// point that stayed still, and the lever `w` of a wheel that resists one
+/// body axis (`v_y + omega w_x = 0` or `v_x - omega w_y = 0`).
+fn kinematic_guesses(rec: &Recording) -> Vec<Joint> {
+    let (hx, hy) = rec.half;
+    let clamp = |v: f64, h: f64| v.clamp(-0.95 * h, 0.95 * h);
+    let p = &rec.poses;
+    let turned = p.iter().map(|q| (q.2 - p[0].2).abs()).fold(0.0, f64::max);
+    if turned < 0.03 {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    if let Some((wx, wy, _)) = still_point(p) {
+        let (wx, wy) = (clamp(wx, hx), clamp(wy, hy));
+        for mt in [0.02, 1.0] {
+            out.push(Joint {
+                wx,
+                wy,
+                mu_x: 1.5,
+                mu_y: 1.5,
+                mu_theta: mt,
+            });
+        }
+    }
+    // Wheels, from body-frame velocities (central differences over 5 samples).
+    let k = 5;
+    let (mut syw, mut sxw, mut sww) = (0.0, 0.0, 0.0);
+    for i in k..p.len().saturating_sub(k) {
+        let (a, b) = (p[i - k], p[i + k]);
+        let dt = 2.0 * k as f64 * rec.dt;
+        let (vx, vy, w) = ((b.0 - a.0) / dt, (b.1 - a.1) / dt, (b.2 - a.2) / dt);
+        let th = p[i].2;
+        let (bx, by) = (th.cos() * vx + th.sin() * vy, -th.sin() * vx + th.cos() * vy);
+        syw += by * w;
+        sxw += bx * w;
+        sww += w * w;
+    }
+    if sww > 1e-9 {
+        let wx = clamp(-syw / sww, hx);
+        let wy = clamp(sxw / sww, hy);
+        out.push(Joint {
+            wx,
+            wy: 0.0,
+            mu_x: 0.05,
+            mu_y: 1.5,
+            mu_theta: 0.05,
+        });
+        out.push(Joint {
+            wx: 0.0,
+            wy,
+            mu_x: 1.5,
+            mu_y: 0.05,
+            mu_theta: 0.05,
+        });
+    }
+    out
 }
 
 #[cfg(test)]
@@ -249,21 +566,52 @@ mod tests {
             let (c, sn) = (s.theta.cos(), s.theta.sin());
             let f = 60.0;
             let w = vec![
-                Wrench { px: -body.half.0, py: 0.2, fx: c * f + sn * 10.0 * turn, fy: sn * f - c * 10.0 * turn },
-                Wrench { px: -body.half.0, py: -0.2, fx: c * f * (1.0 - 0.5 * turn), fy: sn * f * (1.0 - 0.5 * turn) },
+                Wrench {
+                    px: -body.half.0,
+                    py: 0.2,
+                    fx: c * f + sn * 10.0 * turn,
+                    fy: sn * f - c * 10.0 * turn,
+                },
+                Wrench {
+                    px: -body.half.0,
+                    py: -0.2,
+                    fx: c * f * (1.0 - 0.5 * turn),
+                    fy: sn * f * (1.0 - 0.5 * turn),
+                },
             ];
             step(body, truth, &mut s, &w, dt);
             poses.push((s.x, s.y, s.theta));
             wrenches.push(w);
         }
-        Recording { half: body.half, dt, poses, wrenches }
+        Recording {
+            half: body.half,
+            dt,
+            poses,
+            wrenches,
+        }
     }
 
     #[test]
     fn learns_a_locked_caster_its_class_and_place() {
-        let body = Body { half: (0.6, 0.4), mass: 38.0 };
-        let truth = Joint { wx: 0.5, wy: -0.3, mu_x: 1.2, mu_y: 1.2, mu_theta: 0.02 };
-        let rec = record(&body, &[Support { joint: truth, load: 1.0 }], 3.0);
+        let body = Body {
+            half: (0.6, 0.4),
+            mass: 38.0,
+        };
+        let truth = Joint {
+            wx: 0.5,
+            wy: -0.3,
+            mu_x: 1.2,
+            mu_y: 1.2,
+            mu_theta: 0.02,
+        };
+        let rec = record(
+            &body,
+            &[Support {
+                joint: truth,
+                load: 1.0,
+            }],
+            3.0,
+        );
         let e = identify(&rec, &Options::default()).unwrap();
         assert_eq!(e.class, Class::FixedPoint, "{e:?}");
         let d = (e.joint.wx - truth.wx).hypot(e.joint.wy - truth.wy);
@@ -272,9 +620,25 @@ mod tests {
 
     #[test]
     fn learns_a_free_object_and_its_mass() {
-        let body = Body { half: (0.4, 0.4), mass: 33.0 };
-        let truth = Joint { wx: 0.0, wy: 0.0, mu_x: 0.05, mu_y: 0.05, mu_theta: 0.05 };
-        let rec = record(&body, &[Support { joint: truth, load: 1.0 }], 3.0);
+        let body = Body {
+            half: (0.4, 0.4),
+            mass: 33.0,
+        };
+        let truth = Joint {
+            wx: 0.0,
+            wy: 0.0,
+            mu_x: 0.05,
+            mu_y: 0.05,
+            mu_theta: 0.05,
+        };
+        let rec = record(
+            &body,
+            &[Support {
+                joint: truth,
+                load: 1.0,
+            }],
+            3.0,
+        );
         let e = identify(&rec, &Options::default()).unwrap();
         assert_eq!(e.class, Class::Unconstrained, "{e:?}");
         assert!((e.mass - 33.0).abs() < 3.0, "{e:?}");
@@ -282,16 +646,37 @@ mod tests {
 
     #[test]
     fn a_static_object_is_static() {
-        let body = Body { half: (0.4, 0.4), mass: 33.0 };
-        let truth = Joint { wx: 0.0, wy: 0.0, mu_x: 2.0, mu_y: 2.0, mu_theta: 2.0 };
-        let rec = record(&body, &[Support { joint: truth, load: 1.0 }], 2.0);
+        let body = Body {
+            half: (0.4, 0.4),
+            mass: 33.0,
+        };
+        let truth = Joint {
+            wx: 0.0,
+            wy: 0.0,
+            mu_x: 2.0,
+            mu_y: 2.0,
+            mu_theta: 2.0,
+        };
+        let rec = record(
+            &body,
+            &[Support {
+                joint: truth,
+                load: 1.0,
+            }],
+            2.0,
+        );
         let e = identify(&rec, &Options::default()).unwrap();
         assert_eq!(e.class, Class::Static, "{e:?}");
     }
 
     #[test]
     fn bad_recordings_are_refused() {
-        let rec = Recording { half: (0.4, 0.4), dt: 0.01, poses: vec![(0.0, 0.0, 0.0)], wrenches: vec![] };
+        let rec = Recording {
+            half: (0.4, 0.4),
+            dt: 0.01,
+            poses: vec![(0.0, 0.0, 0.0)],
+            wrenches: vec![],
+        };
         assert!(identify(&rec, &Options::default()).is_err());
     }
 }

@@ -143,11 +143,17 @@ pub struct Support {
     pub load: f64,
 }
 
-/// Solver iterations per step.
-const ITERATIONS: usize = 12;
+/// Friction solver iterations per step of [`step`].
+pub const ITERATIONS: usize = 12;
 
 /// Advances `s` by `dt` under `wrenches`, resisted by `supports`.
 pub fn step(body: &Body, supports: &[Support], s: &mut State, wrenches: &[Wrench], dt: f64) {
+    step_with(body, supports, s, wrenches, dt, ITERATIONS);
+}
+
+/// [`step`] with a given number of friction solver iterations (one joint
+/// converges in a few; several coupled joints need more).
+pub fn step_with(body: &Body, supports: &[Support], s: &mut State, wrenches: &[Wrench], dt: f64, iterations: usize) {
     let m = body.mass;
     let inertia = body.inertia();
     // Applied forces.
@@ -165,7 +171,7 @@ pub fn step(body: &Body, supports: &[Support], s: &mut State, wrenches: &[Wrench
     // Friction: accumulated, clamped impulses per joint axis.
     let (c, sn) = (s.theta.cos(), s.theta.sin());
     let mut acc = vec![[0.0f64; 3]; supports.len()];
-    for _ in 0..ITERATIONS {
+    for _ in 0..iterations {
         for (k, sup) in supports.iter().enumerate() {
             let j = &sup.joint;
             let n = sup.load * m * G;
@@ -213,11 +219,12 @@ pub fn step(body: &Body, supports: &[Support], s: &mut State, wrenches: &[Wrench
 /// Integrates from `start` under one wrench set per step; returns the
 /// states after each step.
 pub fn rollout(body: &Body, supports: &[Support], start: State, wrenches: &[Vec<Wrench>], dt: f64) -> Vec<State> {
+    let iterations = if supports.len() == 1 { 4 } else { ITERATIONS };
     let mut s = start;
     wrenches
         .iter()
         .map(|w| {
-            step(body, supports, &mut s, w, dt);
+            step_with(body, supports, &mut s, w, dt, iterations);
             s
         })
         .collect()
@@ -228,12 +235,26 @@ mod tests {
     use super::*;
 
     fn push(n: usize, f: f64) -> Vec<Vec<Wrench>> {
-        vec![vec![Wrench { px: -0.5, py: 0.0, fx: f, fy: 0.0 }]; n]
+        vec![
+            vec![Wrench {
+                px: -0.5,
+                py: 0.0,
+                fx: f,
+                fy: 0.0
+            }];
+            n
+        ]
     }
 
     #[test]
     fn classes_follow_section_v_b() {
-        let j = |x, y, t| Joint { wx: 0.0, wy: 0.0, mu_x: x, mu_y: y, mu_theta: t };
+        let j = |x, y, t| Joint {
+            wx: 0.0,
+            wy: 0.0,
+            mu_x: x,
+            mu_y: y,
+            mu_theta: t,
+        };
         assert_eq!(Class::of(&j(1.0, 1.0, 1.0)), Class::Static);
         assert_eq!(Class::of(&j(1.0, 1.0, 0.0)), Class::FixedPoint);
         assert_eq!(Class::of(&j(0.0, 1.0, 0.0)), Class::Anisotropic);
@@ -242,36 +263,97 @@ mod tests {
 
     #[test]
     fn a_free_object_accelerates_as_newton_says_and_a_locked_one_stays() {
-        let body = Body { half: (0.5, 0.4), mass: 30.0 };
-        let free = [Support { joint: Joint { wx: 0.0, wy: 0.0, mu_x: 0.0, mu_y: 0.0, mu_theta: 0.0 }, load: 1.0 }];
+        let body = Body {
+            half: (0.5, 0.4),
+            mass: 30.0,
+        };
+        let free = [Support {
+            joint: Joint {
+                wx: 0.0,
+                wy: 0.0,
+                mu_x: 0.0,
+                mu_y: 0.0,
+                mu_theta: 0.0,
+            },
+            load: 1.0,
+        }];
         let out = rollout(&body, &free, State::default(), &push(100, 30.0), 0.01);
         // a = 1 m/s^2 for 1 s: v = 1, x = 0.5 (semi-implicit Euler: x is half a step ahead).
         assert!((out[99].vx - 1.0).abs() < 1e-9);
         assert!((out[99].x - 0.505).abs() < 1e-6, "{}", out[99].x);
-        let locked = [Support { joint: Joint { wx: 0.0, wy: 0.0, mu_x: 2.0, mu_y: 2.0, mu_theta: 2.0 }, load: 1.0 }];
+        let locked = [Support {
+            joint: Joint {
+                wx: 0.0,
+                wy: 0.0,
+                mu_x: 2.0,
+                mu_y: 2.0,
+                mu_theta: 2.0,
+            },
+            load: 1.0,
+        }];
         let out = rollout(&body, &locked, State::default(), &push(100, 300.0), 0.01);
         assert!(out[99].x.abs() < 1e-9 && out[99].w.abs() < 1e-9, "{:?}", out[99]);
     }
 
     #[test]
     fn a_fixed_point_object_rotates_about_its_joint() {
-        let body = Body { half: (0.6, 0.4), mass: 38.0 };
-        let j = Joint { wx: -0.6, wy: 0.4, mu_x: 2.0, mu_y: 2.0, mu_theta: 0.0 };
+        let body = Body {
+            half: (0.6, 0.4),
+            mass: 38.0,
+        };
+        let j = Joint {
+            wx: -0.6,
+            wy: 0.4,
+            mu_x: 2.0,
+            mu_y: 2.0,
+            mu_theta: 0.0,
+        };
         let sup = [Support { joint: j, load: 1.0 }];
         // Pull the far corner sideways.
-        let w = vec![vec![Wrench { px: 0.6, py: -0.4, fx: 0.0, fy: -80.0 }]; 200];
+        let w = vec![
+            vec![Wrench {
+                px: 0.6,
+                py: -0.4,
+                fx: 0.0,
+                fy: -80.0
+            }];
+            200
+        ];
         let out = rollout(&body, &sup, State::default(), &w, 0.01);
         let end = out.last().unwrap();
         assert!(end.theta < -0.1, "it turned: {end:?}");
         let (jx, jy) = end.to_world(j.wx, j.wy);
-        assert!((jx + 0.6).abs() < 1e-3 && (jy - 0.4).abs() < 1e-3, "the joint stayed put: {jx} {jy}");
+        assert!(
+            (jx + 0.6).abs() < 1e-3 && (jy - 0.4).abs() < 1e-3,
+            "the joint stayed put: {jx} {jy}"
+        );
     }
 
     #[test]
     fn a_wheeled_object_slides_along_its_free_axis_only() {
-        let body = Body { half: (0.5, 0.3), mass: 25.0 };
-        let sup = [Support { joint: Joint { wx: 0.0, wy: 0.0, mu_x: 0.02, mu_y: 1.5, mu_theta: 0.02 }, load: 1.0 }];
-        let w = vec![vec![Wrench { px: 0.0, py: 0.0, fx: 40.0, fy: 40.0 }]; 100];
+        let body = Body {
+            half: (0.5, 0.3),
+            mass: 25.0,
+        };
+        let sup = [Support {
+            joint: Joint {
+                wx: 0.0,
+                wy: 0.0,
+                mu_x: 0.02,
+                mu_y: 1.5,
+                mu_theta: 0.02,
+            },
+            load: 1.0,
+        }];
+        let w = vec![
+            vec![Wrench {
+                px: 0.0,
+                py: 0.0,
+                fx: 40.0,
+                fy: 40.0
+            }];
+            100
+        ];
         let end = *rollout(&body, &sup, State::default(), &w, 0.01).last().unwrap();
         assert!(end.x > 0.5 && end.y.abs() < 1e-6, "{end:?}");
     }

@@ -1,0 +1,280 @@
+//! Identification benchmark: 50 randomly drawn hidden constraints (class,
+//! joint position on the table, coefficients, mass 20-60 kg), each learned
+//! from 3 s of push or pull data, printed as a table; then criterion times
+//! one estimate.
+//!
+//! The data come from a richer world than the robot's belief: the hidden
+//! joint carries 80% of the weight and each of the four corner casters 5%
+//! with its own rolling resistance, integrated at 1 ms; the grippers are
+//! impedance controlled (force-limited at 250 N each) and track a push or
+//! pull with a turn; poses (2 mm, 3 mrad) and forces (3 N) are noisy and
+//! sampled at 100 Hz.
+//!
+//! Run: `cargo bench -p namo --bench identify`.
+
+use std::time::Instant;
+
+use criterion::Criterion;
+use namo::learn::{Options, Recording, identify};
+use namo::model::{Body, Class, Joint, State, Support, Wrench, step};
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+
+struct Case {
+    body: Body,
+    joint: Joint,
+    class: Class,
+    push: bool,
+}
+
+fn draw(rng: &mut ChaCha8Rng, i: usize) -> Case {
+    let half = if rng.random_bool(0.5) { (0.4, 0.4) } else { (0.6, 0.4) };
+    let mass = rng.random_range(20.0..60.0);
+    let class = [
+        Class::Static,
+        Class::Unconstrained,
+        Class::Anisotropic,
+        Class::FixedPoint,
+    ][i % 4];
+    let mut big = || rng.random_range(0.6..2.5);
+    let (a, b, c) = (big(), big(), big());
+    let mut small = || rng.random_range(0.0..0.1);
+    let (d, e, f) = (small(), small(), small());
+    let (mu_x, mu_y, mu_theta) = match class {
+        Class::Static => (a, b, c),
+        Class::Unconstrained => (d, e, f),
+        Class::Anisotropic if rng.random_bool(0.5) => (a, e, f),
+        Class::Anisotropic => (d, b, f),
+        Class::FixedPoint => (a, b, f),
+    };
+    let wx = rng.random_range(-0.9..0.9) * half.0;
+    let wy = rng.random_range(-0.9..0.9) * half.1;
+    Case {
+        body: Body { half, mass },
+        joint: Joint {
+            wx,
+            wy,
+            mu_x,
+            mu_y,
+            mu_theta,
+        },
+        class,
+        push: rng.random_bool(0.5),
+    }
+}
+
+fn gauss(rng: &mut ChaCha8Rng) -> f64 {
+    // Box-Muller.
+    let u: f64 = rng.random_range(1e-12..1.0);
+    let v: f64 = rng.random_range(0.0..1.0);
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+}
+
+/// 3 s of a push (from the -x face) or a pull (from the +x face, towards
+/// -x), 35 degrees off the face normal, with a turn in the second half.
+fn record(case: &Case, rng: &mut ChaCha8Rng) -> Recording {
+    let body = case.body;
+    let (hx, hy) = body.half;
+    let mut supports = vec![Support {
+        joint: case.joint,
+        load: 0.8,
+    }];
+    for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+        let r = rng.random_range(0.01..0.04);
+        supports.push(Support {
+            joint: Joint {
+                wx: sx * 0.9 * hx,
+                wy: sy * 0.9 * hy,
+                mu_x: r,
+                mu_y: r,
+                mu_theta: 0.0,
+            },
+            load: 0.05,
+        });
+    }
+    let (face, dir) = if case.push { (-hx, 1.0) } else { (hx, -1.0) };
+    let grips = [(face, 0.5 * hy), (face, -0.5 * hy)];
+    let (fine, every) = (0.001, 10);
+    let mut s = State::default();
+    // Desired pose of the object frame, as the rigidly grasping robot
+    // would move it.
+    let mut target = State::default();
+    let (k, d, fmax) = (2500.0, 400.0, 250.0);
+    let mut poses = vec![(0.0, 0.0, 0.0)];
+    let mut wrenches = Vec::new();
+    let mut acc: Vec<Wrench> = grips
+        .iter()
+        .map(|g| Wrench {
+            px: g.0,
+            py: g.1,
+            fx: 0.0,
+            fy: 0.0,
+        })
+        .collect();
+    for i in 0..3000 {
+        let t = i as f64 * fine;
+        // Along the face normal and 35 degrees to the side, turning in the
+        // second half: every axis is asked to move, so a blocked one shows.
+        let (v, w) = (0.25, if t > 1.5 { 0.3 } else { 0.0 });
+        let a = target.theta + if dir > 0.0 { 0.6 } else { std::f64::consts::PI + 0.6 };
+        let (c, sn) = (a.cos(), a.sin());
+        target.vx = v * c;
+        target.vy = v * sn;
+        target.w = w;
+        target.x += fine * target.vx;
+        target.y += fine * target.vy;
+        target.theta += fine * w;
+        let ws: Vec<Wrench> = grips
+            .iter()
+            .map(|&(px, py)| {
+                let (gx, gy) = s.to_world(px, py);
+                let (tx, ty) = target.to_world(px, py);
+                let (vx, vy) = s.point_velocity(px, py);
+                let (tvx, tvy) = target.point_velocity(px, py);
+                let (mut fx, mut fy) = (k * (tx - gx) + d * (tvx - vx), k * (ty - gy) + d * (tvy - vy));
+                let n = fx.hypot(fy);
+                if n > fmax {
+                    fx *= fmax / n;
+                    fy *= fmax / n;
+                }
+                Wrench { px, py, fx, fy }
+            })
+            .collect();
+        step(&body, &supports, &mut s, &ws, fine);
+        for (a, w) in acc.iter_mut().zip(&ws) {
+            a.fx += w.fx / f64::from(every);
+            a.fy += w.fy / f64::from(every);
+        }
+        if (i + 1) % every == 0 {
+            let noisy: Vec<Wrench> = acc
+                .iter()
+                .map(|a| Wrench {
+                    fx: a.fx + 3.0 * gauss(rng),
+                    fy: a.fy + 3.0 * gauss(rng),
+                    ..*a
+                })
+                .collect();
+            wrenches.push(noisy);
+            poses.push((
+                s.x + 0.002 * gauss(rng),
+                s.y + 0.002 * gauss(rng),
+                s.theta + 0.003 * gauss(rng),
+            ));
+            for a in &mut acc {
+                a.fx = 0.0;
+                a.fy = 0.0;
+            }
+        }
+    }
+    poses[0] = (0.002 * gauss(rng), 0.002 * gauss(rng), 0.003 * gauss(rng));
+    Recording {
+        half: body.half,
+        dt: fine * f64::from(every),
+        poses,
+        wrenches,
+    }
+}
+
+/// Error of the joint position that the data can determine: both
+/// coordinates for a fixed point; for a wheel, the coordinate that sets the
+/// lever of its constrained axis (a wheel resisting y fixes `wx`, and a
+/// wheel resisting x fixes `wy`).
+fn position_error(truth: &Joint, est: &Joint, class: Class) -> Option<f64> {
+    match class {
+        Class::FixedPoint => Some((est.wx - truth.wx).hypot(est.wy - truth.wy)),
+        Class::Anisotropic if truth.mu_y > truth.mu_x => Some((est.wx - truth.wx).abs()),
+        Class::Anisotropic => Some((est.wy - truth.wy).abs()),
+        _ => None,
+    }
+}
+
+fn main() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2024);
+    let opts = Options::default();
+    println!(
+        "  # | class (true)  | class (learned) | data | mass true/est | joint true (x,y)  | joint est (x,y)   | mu true (x,y,th) | mu est (x,y,th)  | pos err | time"
+    );
+    let (mut right, mut pos_ok, mut pos_n, mut worst_t, mut total_t) = (0, 0, 0, 0.0f64, 0.0);
+    let mut example = None;
+    for i in 0..50 {
+        let case = draw(&mut rng, i);
+        let rec = record(&case, &mut rng);
+        let t0 = Instant::now();
+        let e = identify(&rec, &opts).expect("identify");
+        let t = t0.elapsed().as_secs_f64();
+        total_t += t;
+        worst_t = worst_t.max(t);
+        if e.class == case.class {
+            right += 1;
+        }
+        let perr = position_error(&case.joint, &e.joint, case.class);
+        if let Some(p) = perr {
+            pos_n += 1;
+            if p < 0.05 {
+                pos_ok += 1;
+            }
+        }
+        let j = &case.joint;
+        println!(
+            "{:>3} | {:<13} | {:<15} | {:<4} | {:>5.1} / {:>5.1} | ({:>6.3},{:>6.3}) | ({:>6.3},{:>6.3}) | ({:.2},{:.2},{:.2}) | ({:.2},{:.2},{:.2}) | {:>7} | {:.2} s{}",
+            i + 1,
+            case.class.name(),
+            e.class.name(),
+            if case.push { "push" } else { "pull" },
+            case.body.mass,
+            e.mass,
+            j.wx,
+            j.wy,
+            e.joint.wx,
+            e.joint.wy,
+            j.mu_x,
+            j.mu_y,
+            j.mu_theta,
+            e.joint.mu_x,
+            e.joint.mu_y,
+            e.joint.mu_theta,
+            perr.map_or("-".to_string(), |p| format!("{:.1} cm", p * 100.0)),
+            t,
+            if e.class == case.class { "" } else { "  <- wrong class" }
+        );
+        if std::env::var_os("IDENTIFY_DEBUG").is_some()
+            && (e.class != case.class || case.class == Class::FixedPoint || case.class == Class::Anisotropic)
+        {
+            let p0 = rec.poses[0];
+            let moved = rec
+                .poses
+                .iter()
+                .map(|p| (p.0 - p0.0).hypot(p.1 - p0.1))
+                .fold(0.0, f64::max);
+            let turned = rec.poses.iter().map(|p| (p.2 - p0.2).abs()).fold(0.0, f64::max);
+            let j = case.joint;
+            let eq = Joint {
+                mu_x: 0.8 * j.mu_x + 0.005,
+                mu_y: 0.8 * j.mu_y + 0.005,
+                mu_theta: 0.8 * j.mu_theta + 0.02,
+                ..j
+            };
+            let at_truth = namo::learn::trajectory_loss(&rec, case.body.mass, eq);
+            println!("      still point {:?}", namo::learn::still_point(&rec.poses));
+            println!(
+                "      moved {moved:.3} m, turned {turned:.3} rad, loss {:.2e} (at the truth {at_truth:.2e}), spread {:?}",
+                e.loss, e.spread
+            );
+        }
+        if case.class == Class::FixedPoint && example.is_none() {
+            example = Some(rec);
+        }
+    }
+    println!(
+        "\nclass right: {right}/50 (target >= 48); joint position within 5 cm: {pos_ok}/{pos_n} fixed-point and anisotropic cases; time per estimate: mean {:.2} s, worst {:.2} s (target < 1 s, one core)",
+        total_t / 50.0,
+        worst_t
+    );
+    let rec = example.expect("a fixed-point case");
+    let mut c = Criterion::default().sample_size(10).configure_from_args();
+    c.bench_function("identify/fixed_point_3s", |b| {
+        b.iter(|| identify(&rec, &opts).expect("identify"))
+    });
+    c.final_summary();
+}
