@@ -6,11 +6,13 @@
 //!
 //! - [`physics`]: the rigid-body world with a differential-drive robot.
 //! - [`worlds`]: the built-in worlds, by name.
+//! - [`scenario`]: scenario files (the NAMO offices), YAML.
 //! - [`serve`]: the zenoh server, lockstep or real time.
 //! - [`render`]: the world (and paths over it) as SVG.
 
 pub mod physics;
 pub mod render;
+pub mod scenario;
 pub mod serve;
 pub mod worlds;
 

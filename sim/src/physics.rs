@@ -35,6 +35,9 @@ pub struct BoxObject {
     pub mass: f64,
     /// Floor friction as velocity damping (1/s), linear and angular.
     pub damping: (f64, f64),
+    /// Casters (anisotropic friction joints) carrying the object's weight;
+    /// empty: damping only.
+    pub casters: Vec<namo::model::Support>,
 }
 
 /// Everything needed to build a [`Sim`].
@@ -77,6 +80,11 @@ pub struct Sim {
     robot: RigidBodyHandle,
     robot_collider: ColliderHandle,
     objects: Vec<(String, RigidBodyHandle)>,
+    /// Per object: its belief-world body and casters (ground truth).
+    casters: Vec<(namo::model::Body, Vec<namo::model::Support>)>,
+    /// Forces held on objects during the next [`Sim::step`]: object index
+    /// and wrench (point in the object frame, force in the world frame).
+    forces: Vec<(usize, namo::model::Wrench)>,
     names: HashMap<ColliderHandle, String>,
     cmd: Twist,
     cmd_time: f64,
@@ -119,7 +127,15 @@ impl Sim {
             names.insert(h, format!("wall{i}"));
         }
         let mut objects = Vec::new();
+        let mut casters = Vec::new();
         for b in &spec.boxes {
+            casters.push((
+                namo::model::Body {
+                    half: b.half,
+                    mass: b.mass,
+                },
+                b.casters.clone(),
+            ));
             let area = (4.0 * b.half.0 * b.half.1) as f32;
             let body = RigidBodyBuilder::dynamic()
                 .translation(Vector::new(b.pose.x as f32, b.pose.y as f32))
@@ -170,6 +186,8 @@ impl Sim {
             robot,
             robot_collider,
             objects,
+            casters,
+            forces: Vec::new(),
             names,
             cmd: Twist::default(),
             cmd_time: f64::NEG_INFINITY,
@@ -231,6 +249,42 @@ impl Sim {
             let v = self.applied.v as f32;
             body.set_linvel(Vector::new(v * th.cos(), v * th.sin()), true);
             body.set_angvel(self.applied.w as f32, true);
+            let sub = f64::from(self.params.dt);
+            for (k, w) in &self.forces {
+                let (h, model) = (self.objects[*k].1, self.casters[*k].0);
+                let b = &mut self.bodies[h];
+                let th = f64::from(b.rotation().angle());
+                let (rx, ry) = (th.cos() * w.px - th.sin() * w.py, th.sin() * w.px + th.cos() * w.py);
+                let tau = rx * w.fy - ry * w.fx;
+                let v = b.linvel();
+                b.set_linvel(
+                    Vector::new(
+                        v.x + (sub * w.fx / model.mass) as f32,
+                        v.y + (sub * w.fy / model.mass) as f32,
+                    ),
+                    true,
+                );
+                b.set_angvel(b.angvel() + (sub * tau / model.inertia()) as f32, true);
+            }
+            for ((_, h), (model, supports)) in self.objects.iter().zip(&self.casters) {
+                if supports.is_empty() {
+                    continue;
+                }
+                let b = &mut self.bodies[*h];
+                let p = b.translation();
+                let v = b.linvel();
+                let mut st = namo::model::State {
+                    x: f64::from(p.x),
+                    y: f64::from(p.y),
+                    theta: f64::from(b.rotation().angle()),
+                    vx: f64::from(v.x),
+                    vy: f64::from(v.y),
+                    w: f64::from(b.angvel()),
+                };
+                namo::model::resist(model, supports, &mut st, sub, namo::model::ITERATIONS);
+                b.set_linvel(Vector::new(st.vx as f32, st.vy as f32), true);
+                b.set_angvel(st.w as f32, true);
+            }
             self.pipeline.step(
                 Vector::ZERO,
                 &self.params,
@@ -247,8 +301,21 @@ impl Sim {
                 &(),
             );
         }
+        self.forces.clear();
         self.t += self.spec.period;
         self.seq += 1;
+    }
+
+    /// Holds a force on object `name` during the next [`Sim::step`]: at
+    /// `(px, py)` in the object's frame, `(fx, fy)` in the world frame (N).
+    pub fn apply_force(&mut self, name: &str, px: f64, py: f64, fx: f64, fy: f64) -> Result<(), String> {
+        let k = self
+            .objects
+            .iter()
+            .position(|(n, _)| n == name)
+            .ok_or_else(|| format!("no object named `{name}`"))?;
+        self.forces.push((k, namo::model::Wrench { px, py, fx, fy }));
+        Ok(())
     }
 
     /// The robot's state now.

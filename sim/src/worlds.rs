@@ -8,14 +8,31 @@ use robot_interface::{BaseInfo, Pose};
 use crate::physics::{BoxObject, Wall, WorldSpec};
 
 /// Names and one-line descriptions of the built-in worlds.
-pub const WORLDS: &[(&str, &str)] = &[(
-    "room",
-    "a 4 m x 3 m walled room, a differential-drive robot on the west side and a free 0.4 m box (8 kg) east of it",
-)];
+pub const WORLDS: &[(&str, &str)] = &[
+    (
+        "room",
+        "a 4 m x 3 m walled room, a differential-drive robot on the west side and a free 0.4 m box (8 kg) east of it",
+    ),
+    (
+        "namo-exp1",
+        "NAMO office, Exp. 1: square table static (two locked casters), rectangular one with a locked wheel on its left",
+    ),
+    ("namo-exp2", "NAMO office, Exp. 2: both tables free"),
+    (
+        "namo-exp3",
+        "NAMO office, Exp. 3: square table static, rectangular one free",
+    ),
+];
 
 /// Builds world `name`; `seed` jitters initial poses by up to 1 cm so runs
 /// differ between seeds and repeat for one.
 pub fn build(name: &str, seed: u64) -> Result<WorldSpec, String> {
+    if let Some((_, text)) = crate::scenario::SHIPPED.iter().find(|(n, _)| *n == name) {
+        return crate::scenario::parse(&format!("sim/scenarios/{name}.yaml"), text).map(|s| s.spec);
+    }
+    if name.ends_with(".yaml") || name.ends_with(".yml") {
+        return crate::scenario::load(std::path::Path::new(name)).map(|s| s.spec);
+    }
     match name {
         "room" => Ok(room(seed)),
         other => {
@@ -73,6 +90,7 @@ fn room(seed: u64) -> WorldSpec {
             half: (0.2, 0.2),
             mass: 8.0,
             damping: (3.0, 3.0),
+            casters: Vec::new(),
         }],
         start: Pose {
             x: -1.2,

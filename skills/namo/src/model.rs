@@ -168,7 +168,34 @@ pub fn step_with(body: &Body, supports: &[Support], s: &mut State, wrenches: &[W
     s.vx += dt * fx / m;
     s.vy += dt * fy / m;
     s.w += dt * tau / inertia;
-    // Friction: accumulated, clamped impulses per joint axis.
+    resist(body, supports, s, dt, iterations);
+    // Exact motion under a constant twist: a rotation about the
+    // instantaneous centre, so a point held still by friction stays still.
+    let a = s.w * dt;
+    if a.abs() < 1e-12 {
+        s.x += dt * s.vx;
+        s.y += dt * s.vy;
+    } else {
+        let (cx, cy) = (s.x - s.vy / s.w, s.y + s.vx / s.w);
+        let (ca, sa) = (a.cos(), a.sin());
+        let (dx, dy) = (s.x - cx, s.y - cy);
+        s.x = cx + ca * dx - sa * dy;
+        s.y = cy + sa * dx + ca * dy;
+        // The velocity rotates with the body.
+        let (vx, vy) = (s.vx, s.vy);
+        s.vx = ca * vx - sa * vy;
+        s.vy = sa * vx + ca * vy;
+    }
+    s.theta += a;
+}
+
+/// Friction alone: changes the velocity of `s` by the impulses the
+/// `supports` exert over `dt` (accumulated and clamped per joint axis, as a
+/// contact solver does), leaving the pose. For engines that integrate the
+/// pose themselves (the simulator's tables on rapier).
+pub fn resist(body: &Body, supports: &[Support], s: &mut State, dt: f64, iterations: usize) {
+    let m = body.mass;
+    let inertia = body.inertia();
     let (c, sn) = (s.theta.cos(), s.theta.sin());
     let mut acc = vec![[0.0f64; 3]; supports.len()];
     for _ in 0..iterations {
@@ -196,24 +223,6 @@ pub fn step_with(body: &Body, supports: &[Support], s: &mut State, wrenches: &[W
             acc[k][2] = new;
         }
     }
-    // Exact motion under a constant twist: a rotation about the
-    // instantaneous centre, so a point held still by friction stays still.
-    let a = s.w * dt;
-    if a.abs() < 1e-12 {
-        s.x += dt * s.vx;
-        s.y += dt * s.vy;
-    } else {
-        let (cx, cy) = (s.x - s.vy / s.w, s.y + s.vx / s.w);
-        let (ca, sa) = (a.cos(), a.sin());
-        let (dx, dy) = (s.x - cx, s.y - cy);
-        s.x = cx + ca * dx - sa * dy;
-        s.y = cy + sa * dx + ca * dy;
-        // The velocity rotates with the body.
-        let (vx, vy) = (s.vx, s.vy);
-        s.vx = ca * vx - sa * vy;
-        s.vy = sa * vx + ca * vy;
-    }
-    s.theta += a;
 }
 
 /// Integrates from `start` under one wrench set per step; returns the

@@ -1,0 +1,326 @@
+//! Scenario files: a NAMO office (or any planar room) as YAML.
+//!
+//! ```yaml
+//! name: namo-exp1
+//! description: free text
+//! room: {width: 8.0, height: 5.0}        # outer walls around the origin (m)
+//! walls:                                 # more walls: centre and full size (m)
+//!   - {at: [0.0, 1.75], size: [0.1, 1.5]}
+//! robot: {start: [-3.0, 0.0, 0.0]}       # x, y (m), heading (rad)
+//! goal: [3.0, 0.0]
+//! tables:
+//!   - name: square
+//!     size: [0.9, 0.9]                   # along the table's x and y (m)
+//!     mass: 33                           # kg
+//!     pose: [0.0, 0.55, 0.0]
+//!     casters: [locked, locked, free, free]   # corners +x+y, +x-y, -x+y, -x-y
+//! ```
+//!
+//! Each caster carries a quarter of the table's weight. A `free` caster
+//! swivels and rolls (rolling resistance 0.03 in every direction); a
+//! `locked` one neither swivels nor rolls (braked rubber, 2.5 in both
+//! directions, 0.2 against turning on the spot): two of them hold a 33 kg
+//! table against 400 N, more than the robot's arms give (2 x 150 N). This is the simulator's
+//! ground truth; the robot's belief is one joint per table (the `namo`
+//! crate), and it is never told the casters.
+
+use std::path::Path;
+
+use namo::model::{Joint, Support};
+use robot_interface::{BaseInfo, Pose};
+use serde::Deserialize;
+use serde_saphyr::Spanned;
+
+use crate::physics::{BoxObject, Wall, WorldSpec};
+
+/// A caster's state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Caster {
+    /// Swivels and rolls.
+    Free,
+    /// Braked: neither swivels nor rolls.
+    Locked,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Room {
+    width: Spanned<f64>,
+    height: Spanned<f64>,
+    #[serde(default = "thickness")]
+    thickness: f64,
+}
+
+fn thickness() -> f64 {
+    0.1
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawWall {
+    at: [f64; 2],
+    size: Spanned<[f64; 2]>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRobot {
+    start: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTable {
+    name: Spanned<String>,
+    size: Spanned<[f64; 2]>,
+    mass: Spanned<f64>,
+    pose: [f64; 3],
+    casters: Spanned<Vec<Caster>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    name: Spanned<String>,
+    #[serde(default)]
+    #[allow(dead_code)]
+    description: Option<String>,
+    room: Room,
+    #[serde(default)]
+    walls: Vec<RawWall>,
+    robot: RawRobot,
+    goal: [f64; 2],
+    #[serde(default)]
+    tables: Vec<RawTable>,
+}
+
+/// A scenario, ready to simulate.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// The world to build.
+    pub spec: WorldSpec,
+    /// Where the robot must go.
+    pub goal: (f64, f64),
+    /// The casters of each table, in file order (ground truth).
+    pub casters: Vec<(String, Vec<Caster>)>,
+}
+
+/// Load weight and coefficients of one caster at corner `(x, y)`.
+pub fn caster_support(c: Caster, x: f64, y: f64) -> Support {
+    let (mu, mt) = match c {
+        Caster::Free => (0.03, 0.0),
+        Caster::Locked => (2.5, 0.2),
+    };
+    Support {
+        joint: Joint {
+            wx: x,
+            wy: y,
+            mu_x: mu,
+            mu_y: mu,
+            mu_theta: mt,
+        },
+        load: 0.25,
+    }
+}
+
+fn located(file: &str, l: &serde_saphyr::Location, msg: impl std::fmt::Display, help: &str) -> String {
+    format!(
+        "{file}:{}:{}: error: {msg}\n  help: {help}",
+        l.line(),
+        l.column().max(1)
+    )
+}
+
+/// Parses scenario `text`; `file` names it in errors, which read
+/// `FILE:LINE:COL: error: ...` with a help line.
+pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
+    let options = serde_saphyr::options! { with_snippet: false, strict_booleans: true };
+    let raw: RawScenario = serde_saphyr::from_str_with_options(text, options).map_err(|e| {
+        let mut msg = e.without_snippet().to_string();
+        if let Some(i) = msg.rfind(" at line ") {
+            msg.truncate(i);
+        }
+        let (line, col) = e.location().map_or((1, 1), |l| (l.line().max(1), l.column().max(1)));
+        // Name the key on that line, when the message does not.
+        let key = text
+            .lines()
+            .nth(line.saturating_sub(1) as usize)
+            .and_then(|l| l.split(':').next())
+            .map(|k| k.trim().trim_start_matches("- ").trim_start_matches('{').trim())
+            .filter(|k| !k.is_empty() && !msg.contains(k));
+        let msg = match key {
+            Some(k) => format!("`{k}`: {msg}"),
+            None => msg,
+        };
+        format!(
+            "{file}:{line}:{col}: error: {msg}\n  help: see the scenario format in sim/src/scenario.rs or the README"
+        )
+    })?;
+    let positive = |v: &Spanned<f64>, what: &str| {
+        if v.value.is_finite() && v.value > 0.0 {
+            Ok(v.value)
+        } else {
+            Err(located(
+                file,
+                &v.referenced,
+                format!("{what} must be a positive number, got {}", v.value),
+                "use metres and kilograms",
+            ))
+        }
+    };
+    let (w, h) = (
+        positive(&raw.room.width, "room width")?,
+        positive(&raw.room.height, "room height")?,
+    );
+    let t = raw.room.thickness.max(0.01) / 2.0;
+    let mut walls = vec![
+        Wall {
+            x: 0.0,
+            y: h / 2.0 + t,
+            hx: w / 2.0 + 2.0 * t,
+            hy: t,
+        },
+        Wall {
+            x: 0.0,
+            y: -h / 2.0 - t,
+            hx: w / 2.0 + 2.0 * t,
+            hy: t,
+        },
+        Wall {
+            x: w / 2.0 + t,
+            y: 0.0,
+            hx: t,
+            hy: h / 2.0,
+        },
+        Wall {
+            x: -w / 2.0 - t,
+            y: 0.0,
+            hx: t,
+            hy: h / 2.0,
+        },
+    ];
+    for wall in &raw.walls {
+        let [sx, sy] = wall.size.value;
+        if !(sx > 0.0 && sy > 0.0) {
+            return Err(located(
+                file,
+                &wall.size.referenced,
+                "a wall's size must be positive",
+                "size: [width, height] in metres",
+            ));
+        }
+        walls.push(Wall {
+            x: wall.at[0],
+            y: wall.at[1],
+            hx: sx / 2.0,
+            hy: sy / 2.0,
+        });
+    }
+    let inside = |x: f64, y: f64| x.abs() < w / 2.0 && y.abs() < h / 2.0;
+    let mut boxes = Vec::new();
+    let mut casters = Vec::new();
+    for tb in &raw.tables {
+        let name = tb.name.value.clone();
+        if boxes.iter().any(|b: &BoxObject| b.name == name) {
+            return Err(located(
+                file,
+                &tb.name.referenced,
+                format!("two tables are named `{name}`"),
+                "give each table its own name",
+            ));
+        }
+        let [sx, sy] = tb.size.value;
+        if !(sx > 0.0 && sy > 0.0) {
+            return Err(located(
+                file,
+                &tb.size.referenced,
+                "a table's size must be positive",
+                "size: [length, width] in metres",
+            ));
+        }
+        let mass = positive(&tb.mass, "mass")?;
+        if tb.casters.value.len() != 4 {
+            return Err(located(
+                file,
+                &tb.casters.referenced,
+                format!("a table has 4 casters, this one lists {}", tb.casters.value.len()),
+                "list them as [+x+y, +x-y, -x+y, -x-y], each `free` or `locked`",
+            ));
+        }
+        let [x, y, th] = tb.pose;
+        if !inside(x, y) {
+            return Err(located(
+                file,
+                &tb.name.referenced,
+                format!("table `{name}` is outside the room"),
+                "its pose must be within the room",
+            ));
+        }
+        let (hx, hy) = (sx / 2.0, sy / 2.0);
+        let corners = [(hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy)];
+        let supports = tb
+            .casters
+            .value
+            .iter()
+            .zip(corners)
+            .map(|(c, (cx, cy))| caster_support(*c, 0.9 * cx, 0.9 * cy))
+            .collect();
+        boxes.push(BoxObject {
+            name: name.clone(),
+            pose: Pose { x, y, theta: th },
+            half: (hx, hy),
+            mass,
+            damping: (0.0, 0.0),
+            casters: supports,
+        });
+        casters.push((name, tb.casters.value.clone()));
+    }
+    let [rx, ry, rth] = raw.robot.start;
+    if !inside(rx, ry) || !inside(raw.goal[0], raw.goal[1]) {
+        return Err(located(
+            file,
+            &raw.name.referenced,
+            "the robot's start and the goal must be inside the room",
+            "check robot.start and goal",
+        ));
+    }
+    let spec = WorldSpec {
+        name: raw.name.value.clone(),
+        walls,
+        boxes,
+        start: Pose {
+            x: rx,
+            y: ry,
+            theta: rth,
+        },
+        base: BaseInfo {
+            radius: 0.3,
+            max_v: 0.6,
+            max_w: 1.5,
+        },
+        robot_mass: 120.0,
+        period: 0.02,
+        substeps: 4,
+        cmd_timeout: 0.5,
+    };
+    Ok(Scenario {
+        spec,
+        goal: (raw.goal[0], raw.goal[1]),
+        casters,
+    })
+}
+
+/// Reads and parses a scenario file.
+pub fn load(path: &Path) -> Result<Scenario, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    parse(&path.display().to_string(), &text)
+}
+
+/// The shipped scenarios, by name (embedded, so they work from any
+/// directory).
+pub const SHIPPED: &[(&str, &str)] = &[
+    ("namo-exp1", include_str!("../scenarios/namo-exp1.yaml")),
+    ("namo-exp2", include_str!("../scenarios/namo-exp2.yaml")),
+    ("namo-exp3", include_str!("../scenarios/namo-exp3.yaml")),
+];

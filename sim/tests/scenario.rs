@@ -1,0 +1,123 @@
+//! Scenario files: the shipped NAMO offices load, mistakes are located, and
+//! the hidden casters behave as Section VI describes.
+
+use sim::Sim;
+use sim::scenario::{Caster, SHIPPED, parse};
+
+fn world(name: &str) -> Sim {
+    Sim::new(sim::worlds::build(name, 0).unwrap())
+}
+
+fn pose(s: &Sim, name: &str) -> (f64, f64, f64) {
+    let o = s.objects().objects.into_iter().find(|o| o.name == name).unwrap();
+    (o.pose.x, o.pose.y, o.pose.theta)
+}
+
+/// Pushes `name` at `(px, py)` (object frame) with a world force for `secs`.
+fn push(s: &mut Sim, name: &str, p: (f64, f64), f: (f64, f64), secs: f64) {
+    for _ in 0..(secs / 0.02) as usize {
+        s.apply_force(name, p.0, p.1, f.0, f.1).unwrap();
+        s.step();
+    }
+}
+
+#[test]
+fn shipped_scenarios_load_with_their_casters() {
+    for (name, text) in SHIPPED {
+        let sc = parse(name, text).unwrap();
+        assert_eq!(sc.spec.name, *name);
+        assert_eq!(sc.goal, (3.0, 0.0));
+        assert_eq!(sc.spec.boxes.len(), 2);
+        let masses: Vec<f64> = sc.spec.boxes.iter().map(|b| b.mass).collect();
+        assert_eq!(masses, [33.0, 38.0], "square 33 kg, rectangular 38 kg");
+    }
+    let exp1 = parse("x", SHIPPED[0].1).unwrap();
+    assert_eq!(exp1.casters[0].1.iter().filter(|c| **c == Caster::Locked).count(), 2);
+    assert_eq!(exp1.casters[1].1.iter().filter(|c| **c == Caster::Locked).count(), 1);
+    let exp2 = parse("x", SHIPPED[1].1).unwrap();
+    assert!(exp2.casters.iter().all(|(_, c)| c.iter().all(|c| *c == Caster::Free)));
+}
+
+#[test]
+fn mistakes_are_reported_with_file_line_and_column() {
+    let base = SHIPPED[0].1;
+    // (the file, what the message says, what the line named contains)
+    let cases = [
+        (base.replace("mass: 33", "mass: heavy"), "mass", "mass: heavy"),
+        (
+            base.replace("casters: [locked, locked, free, free]", "casters: [locked, free]"),
+            "4 casters",
+            "casters:",
+        ),
+        (
+            base.replace(
+                "casters: [locked, locked, free, free]",
+                "casters: [locked, broken, free, free]",
+            ),
+            "broken",
+            "broken",
+        ),
+        (
+            base.replace("goal: [3.0, 0.0]", "goal: [3.0, 0.0]\nspeed: 3"),
+            "speed",
+            "speed: 3",
+        ),
+        (base.replace("mass: 33", "mass: -33"), "positive", "mass: -33"),
+    ];
+    for (text, needle, on_line) in &cases {
+        let e = parse("office.yaml", text).unwrap_err();
+        let first = e.lines().next().unwrap();
+        let mut parts = first.splitn(4, ':');
+        assert_eq!(parts.next(), Some("office.yaml"), "{e}");
+        let line: usize = parts
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap_or_else(|_| panic!("no line in {e}"));
+        let col: usize = parts
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap_or_else(|_| panic!("no column in {e}"));
+        assert!(line > 1 && col >= 1, "{e}");
+        assert!(e.contains(needle), "`{needle}` not in: {e}");
+        assert!(e.contains("help:"), "{e}");
+        // The line named is the one with the mistake.
+        let bad_line = text.lines().nth(line - 1).unwrap_or("");
+        assert!(bad_line.contains(on_line), "line {line} is `{bad_line}` for {e}");
+    }
+}
+
+#[test]
+fn a_table_on_two_locked_casters_does_not_move_and_a_free_one_does() {
+    let mut s = world("namo-exp1");
+    let before = pose(&s, "square");
+    push(&mut s, "square", (-0.45, 0.0), (300.0, 0.0), 2.0);
+    let after = pose(&s, "square");
+    assert!(
+        (after.0 - before.0).abs() < 0.01 && (after.2 - before.2).abs() < 0.01,
+        "{before:?} -> {after:?}"
+    );
+    let mut s = world("namo-exp2");
+    let before = pose(&s, "square");
+    push(&mut s, "square", (-0.45, 0.0), (100.0, 0.0), 1.0);
+    let after = pose(&s, "square");
+    assert!(after.0 - before.0 > 0.2, "a free table moves: {before:?} -> {after:?}");
+}
+
+#[test]
+fn a_table_with_one_locked_wheel_turns_about_it() {
+    let mut s = world("namo-exp1");
+    // Pull the rectangular table's far right corner along -y.
+    push(&mut s, "rectangular", (0.7, -0.35), (0.0, -150.0), 1.5);
+    let (x, y, th) = pose(&s, "rectangular");
+    assert!(th.abs() > 0.1, "it turned: {th}");
+    // The locked caster (-x, +y corner, at 0.9 of the half extents) stayed.
+    let (cx, cy) = (-0.63, 0.315);
+    let (wx, wy) = (x + th.cos() * cx - th.sin() * cy, y + th.sin() * cx + th.cos() * cy);
+    let (wx0, wy0) = (cx, -0.55 + cy);
+    assert!(
+        (wx - wx0).hypot(wy - wy0) < 0.02,
+        "the locked corner moved to ({wx}, {wy}) from ({wx0}, {wy0})"
+    );
+}
