@@ -61,6 +61,24 @@ pub struct WorldSpec {
     pub substeps: u32,
     /// Twist commands are held this long (s).
     pub cmd_timeout: f64,
+    /// The robot's two planar arms, if it has them.
+    pub arms: Option<robot_interface::ArmsInfo>,
+    /// Standard deviation of the wrist force readings (N).
+    pub wrist_noise: f64,
+}
+
+/// Stiffness (N/m) and damping (N s/m) of a grasp: the grippers are
+/// impedance controlled, and their force is capped at the arms' maximum.
+const GRASP_K: f64 = 3000.0;
+const GRASP_D: f64 = 300.0;
+
+#[derive(Debug, Clone)]
+struct Held {
+    object: usize,
+    /// Grasp points, object frame.
+    points: [(f64, f64); 2],
+    /// Gripper target points (world) one substep ago.
+    last: Option<[(f64, f64); 2]>,
 }
 
 /// A running world.
@@ -88,6 +106,12 @@ pub struct Sim {
     names: HashMap<ColliderHandle, String>,
     cmd: Twist,
     cmd_time: f64,
+    grippers: [Pose; 2],
+    gripper_cmd: robot_interface::GripperTwists,
+    gripper_cmd_time: f64,
+    held: Option<Held>,
+    wrist: [robot_interface::Wrist; 2],
+    noise: rand_chacha::ChaCha8Rng,
     estop_until: Option<f64>,
     applied: Twist,
     t: f64,
@@ -195,6 +219,23 @@ impl Sim {
             applied: Twist::default(),
             t: 0.0,
             seq: 0,
+            grippers: [
+                Pose {
+                    x: 0.55,
+                    y: 0.3,
+                    theta: 0.0,
+                },
+                Pose {
+                    x: 0.55,
+                    y: -0.3,
+                    theta: 0.0,
+                },
+            ],
+            gripper_cmd: robot_interface::GripperTwists::default(),
+            gripper_cmd_time: f64::NEG_INFINITY,
+            held: None,
+            wrist: [robot_interface::Wrist::default(); 2],
+            noise: rand_chacha::rand_core::SeedableRng::seed_from_u64(7),
         }
     }
 
@@ -243,6 +284,9 @@ impl Sim {
         } else {
             self.cmd
         };
+        let arms_on = !(watchdog_g(self) || self.estop_until.is_some_and(|u| self.t < u));
+        self.wrist = [robot_interface::Wrist::default(); 2];
+        let held_before = self.forces.len();
         for _ in 0..self.spec.substeps.max(1) {
             let body = &mut self.bodies[self.robot];
             let th = body.rotation().angle();
@@ -250,6 +294,18 @@ impl Sim {
             body.set_linvel(Vector::new(v * th.cos(), v * th.sin()), true);
             body.set_angvel(self.applied.w as f32, true);
             let sub = f64::from(self.params.dt);
+            self.move_grippers(sub, arms_on);
+            let grasp_forces = self.grasp_forces(sub);
+            for (i, (k, w)) in grasp_forces.iter().enumerate() {
+                self.forces.push((*k, *w));
+                // Wrist readings: the mean over the period, object frame.
+                let th = self.object_pose(*k).theta;
+                let (c, s) = (th.cos(), th.sin());
+                let r = &mut self.wrist[i];
+                let n = f64::from(self.spec.substeps.max(1));
+                r.fx += (c * w.fx + s * w.fy) / n;
+                r.fy += (-s * w.fx + c * w.fy) / n;
+            }
             for (k, w) in &self.forces {
                 let (h, model) = (self.objects[*k].1, self.casters[*k].0);
                 let b = &mut self.bodies[h];
@@ -266,6 +322,7 @@ impl Sim {
                 );
                 b.set_angvel(b.angvel() + (sub * tau / model.inertia()) as f32, true);
             }
+            self.forces.truncate(held_before);
             for ((_, h), (model, supports)) in self.objects.iter().zip(&self.casters) {
                 if supports.is_empty() {
                     continue;
@@ -302,8 +359,151 @@ impl Sim {
             );
         }
         self.forces.clear();
+        if self.held.is_some() && self.spec.wrist_noise > 0.0 {
+            for r in &mut self.wrist {
+                r.fx += self.spec.wrist_noise * gauss(&mut self.noise);
+                r.fy += self.spec.wrist_noise * gauss(&mut self.noise);
+            }
+        }
         self.t += self.spec.period;
         self.seq += 1;
+    }
+
+    /// Sets the gripper twists to hold (base frame), like [`Sim::set_twist`].
+    pub fn set_grippers(&mut self, g: robot_interface::GripperTwists) {
+        if self.estop_until.is_some_and(|u| self.t < u) {
+            return;
+        }
+        let ok = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
+        self.gripper_cmd = if ok(&g.left) && ok(&g.right) {
+            g
+        } else {
+            robot_interface::GripperTwists::default()
+        };
+        self.gripper_cmd_time = self.t;
+    }
+
+    fn object_pose(&self, k: usize) -> Pose {
+        pose_of(&self.bodies[self.objects[k].1])
+    }
+
+    /// The grippers in the world frame.
+    fn grippers_world(&self) -> [(f64, f64); 2] {
+        let b = pose_of(&self.bodies[self.robot]);
+        let (c, s) = (b.theta.cos(), b.theta.sin());
+        self.grippers
+            .map(|g| (b.x + c * g.x - s * g.y, b.y + s * g.x + c * g.y))
+    }
+
+    /// Grasps object `name` with both grippers where they are; each must be
+    /// within the arms' grasp distance of the object's boundary.
+    pub fn grasp(&mut self, name: &str) -> Result<robot_interface::GraspReply, String> {
+        let arms = self.spec.arms.clone().ok_or("this robot has no arms")?;
+        let k = self
+            .objects
+            .iter()
+            .position(|(n, _)| n == name)
+            .ok_or_else(|| format!("no object named `{name}`"))?;
+        let o = self.object_pose(k);
+        let (hx, hy) = self.spec.boxes[k].half;
+        let (c, s) = (o.theta.cos(), o.theta.sin());
+        let mut points = [(0.0, 0.0); 2];
+        for (i, (gx, gy)) in self.grippers_world().into_iter().enumerate() {
+            let (dx, dy) = (gx - o.x, gy - o.y);
+            let (px, py) = (c * dx + s * dy, -s * dx + c * dy);
+            // Nearest boundary point.
+            let (cx, cy) = (px.clamp(-hx, hx), py.clamp(-hy, hy));
+            let (bx, by) = if cx.abs() < hx && cy.abs() < hy {
+                if hx - cx.abs() < hy - cy.abs() {
+                    (hx * cx.signum(), cy)
+                } else {
+                    (cx, hy * cy.signum())
+                }
+            } else {
+                (cx, cy)
+            };
+            let d = (px - bx).hypot(py - by);
+            if d > arms.grasp_distance {
+                let side = if i == 0 { "left" } else { "right" };
+                return Err(format!(
+                    "the {side} gripper is {d:.2} m from `{name}`, more than the grasp distance {:.2} m",
+                    arms.grasp_distance
+                ));
+            }
+            points[i] = (bx, by);
+        }
+        self.held = Some(Held {
+            object: k,
+            points,
+            last: None,
+        });
+        Ok(robot_interface::GraspReply {
+            grasped: Some(name.to_string()),
+            points: points.to_vec(),
+        })
+    }
+
+    /// Lets go.
+    pub fn release(&mut self) -> robot_interface::GraspReply {
+        self.held = None;
+        robot_interface::GraspReply {
+            grasped: None,
+            points: Vec::new(),
+        }
+    }
+
+    fn move_grippers(&mut self, dt: f64, on: bool) {
+        let Some(arms) = &self.spec.arms else { return };
+        if !on {
+            return;
+        }
+        let cmds = [self.gripper_cmd.left, self.gripper_cmd.right];
+        for (i, (g, v)) in self.grippers.iter_mut().zip(cmds).enumerate() {
+            g.x = (g.x + v[0] * dt).clamp(arms.reach_x.0, arms.reach_x.1);
+            let (lo, hi) = if i == 0 {
+                arms.reach_y
+            } else {
+                (-arms.reach_y.1, -arms.reach_y.0)
+            };
+            g.y = (g.y + v[1] * dt).clamp(lo, hi);
+            g.theta += v[2] * dt;
+        }
+    }
+
+    /// The impedance forces of a grasp for this substep.
+    fn grasp_forces(&mut self, dt: f64) -> Vec<(usize, namo::model::Wrench)> {
+        let Some(max) = self.spec.arms.as_ref().map(|a| a.max_force) else {
+            return Vec::new();
+        };
+        let targets = self.grippers_world();
+        let Some(held) = &mut self.held else { return Vec::new() };
+        let b = &self.bodies[self.objects[held.object].1];
+        let o = pose_of(b);
+        let lv = b.linvel();
+        let (vx, vy, w) = (f64::from(lv.x), f64::from(lv.y), f64::from(b.angvel()));
+        let (c, s) = (o.theta.cos(), o.theta.sin());
+        let last = held.last.unwrap_or(targets);
+        let out = (0..2)
+            .map(|i| {
+                let (px, py) = held.points[i];
+                let (rx, ry) = (c * px - s * py, s * px + c * py);
+                let (ax, ay) = (o.x + rx, o.y + ry);
+                let (pvx, pvy) = (vx - w * ry, vy + w * rx);
+                let (tvx, tvy) = ((targets[i].0 - last[i].0) / dt, (targets[i].1 - last[i].1) / dt);
+                let (mut fx, mut fy) = (
+                    GRASP_K * (targets[i].0 - ax) + GRASP_D * (tvx - pvx),
+                    GRASP_K * (targets[i].1 - ay) + GRASP_D * (tvy - pvy),
+                );
+                let n = fx.hypot(fy);
+                if n > max {
+                    fx *= max / n;
+                    fy *= max / n;
+                }
+                (held.object, namo::model::Wrench { px, py, fx, fy })
+            })
+            .collect();
+        held.last = Some(targets);
+        out
     }
 
     /// Holds a force on object `name` during the next [`Sim::step`]: at
@@ -349,6 +549,17 @@ impl Sim {
             cmd: self.applied,
             contacts,
             estopped: self.estop_until.is_some_and(|u| self.t < u),
+            grippers: if self.spec.arms.is_some() {
+                self.grippers.to_vec()
+            } else {
+                Vec::new()
+            },
+            grasped: self.held.as_ref().map(|h| self.objects[h.object].0.clone()),
+            wrist: if self.held.is_some() {
+                self.wrist.to_vec()
+            } else {
+                Vec::new()
+            },
         }
     }
 
@@ -385,6 +596,19 @@ impl Sim {
             cmd_timeout: self.spec.cmd_timeout,
             base: self.spec.base.clone(),
             world: self.spec.name.clone(),
+            arms: self.spec.arms.clone(),
         }
     }
+}
+
+fn watchdog_g(s: &Sim) -> bool {
+    s.t - s.gripper_cmd_time > s.spec.cmd_timeout
+}
+
+/// A standard normal draw (Box-Muller).
+fn gauss(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
+    use rand::RngExt;
+    let u: f64 = rng.random_range(1e-12..1.0);
+    let v: f64 = rng.random_range(0.0..1.0);
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
 }

@@ -303,6 +303,13 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
         period: 0.02,
         substeps: 4,
         cmd_timeout: 0.5,
+        arms: Some(robot_interface::ArmsInfo {
+            reach_x: (0.3, 0.8),
+            reach_y: (0.05, 0.55),
+            max_force: 150.0,
+            grasp_distance: 0.08,
+        }),
+        wrist_noise: 2.0,
     };
     Ok(Scenario {
         spec,

@@ -79,6 +79,24 @@ impl Server {
                 Err(e) => b.record(&k, e),
             })?,
         );
+        let (s, b, k) = (sim.clone(), bad.clone(), key(ri::CMD_GRIPPERS));
+        subs.push(bus.subscribe_with(&k.clone(), move |m| {
+            match serde_json::from_slice::<ri::GripperTwists>(&m.payload) {
+                Ok(g) => lock(&s).set_grippers(g),
+                Err(e) => b.record(&k, e),
+            }
+        })?);
+        let s = sim.clone();
+        queryables.push(bus.queryable(&key(ri::GRASP), move |req| {
+            let g: ri::GraspRequest = serde_json::from_slice(&req.payload)
+                .map_err(|e| format!("a grasp request is {{\"object\": NAME}}: {e}"))?;
+            let reply = lock(&s).grasp(&g.object)?;
+            serde_json::to_vec(&reply).map_err(|e| e.to_string())
+        })?);
+        let s = sim.clone();
+        queryables.push(bus.queryable(&key(ri::RELEASE), move |_| {
+            serde_json::to_vec(&lock(&s).release()).map_err(|e| e.to_string())
+        })?);
         let (s, b, k, o) = (sim.clone(), bad.clone(), key(ri::CMD_ESTOP), out.clone());
         subs.push(bus.subscribe_with(&k.clone(), move |m| {
             let from = serde_json::from_slice::<Estop>(&m.payload).map(|e| e.from);

@@ -106,5 +106,7 @@ fn room(seed: u64) -> WorldSpec {
         period: 0.02,
         substeps: 2,
         cmd_timeout: 0.5,
+        arms: None,
+        wrist_noise: 0.0,
     }
 }

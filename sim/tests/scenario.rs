@@ -121,3 +121,67 @@ fn a_table_with_one_locked_wheel_turns_about_it() {
         "the locked corner moved to ({wx}, {wy}) from ({wx0}, {wy0})"
     );
 }
+
+/// A scenario with the robot standing just in front of a table.
+fn facing(name: &str, x: f64, y: f64) -> Sim {
+    let text = SHIPPED.iter().find(|(n, _)| *n == name).unwrap().1;
+    let text = text.replace(
+        "robot: {start: [-3.0, 0.0, 0.0]}",
+        &format!("robot: {{start: [{x}, {y}, 0.0]}}"),
+    );
+    Sim::new(parse(name, &text).unwrap().spec)
+}
+
+fn drive(s: &mut Sim, v: f64, secs: f64) {
+    for _ in 0..(secs / 0.02) as usize {
+        s.set_twist(robot_interface::Twist { v, w: 0.0 });
+        s.step();
+    }
+}
+
+#[test]
+fn grasping_and_pulling_a_free_table_moves_it_and_the_wrists_feel_it() {
+    // Exp. 2, both tables free: grippers on the rectangular table's -x face.
+    let mut s = facing("namo-exp2", -1.25, -0.55);
+    assert!(s.grasp("nothing").is_err());
+    let g = s.grasp("rectangular").unwrap();
+    assert_eq!(g.grasped.as_deref(), Some("rectangular"));
+    let before = pose(&s, "rectangular");
+    drive(&mut s, -0.2, 2.0);
+    let after = pose(&s, "rectangular");
+    assert!(
+        before.0 - after.0 > 0.3,
+        "the table follows the pull: {before:?} -> {after:?}"
+    );
+    let st = s.state();
+    assert_eq!(st.grasped.as_deref(), Some("rectangular"));
+    assert_eq!(st.wrist.len(), 2);
+    // Pulling towards -x: the grippers pull the table along its -x.
+    assert!(st.wrist.iter().all(|w| w.fx < 0.0 && w.fx > -150.0), "{:?}", st.wrist);
+    s.release();
+    assert!(s.state().wrist.is_empty() && s.state().grasped.is_none());
+}
+
+#[test]
+fn pushing_a_locked_table_saturates_the_wrists_and_it_stays() {
+    // Exp. 1: the square table's two locked casters hold.
+    let mut s = facing("namo-exp1", -1.0, 0.5);
+    s.grasp("square").unwrap();
+    let before = pose(&s, "square");
+    drive(&mut s, 0.2, 1.0);
+    let after = pose(&s, "square");
+    assert!((after.0 - before.0).abs() < 0.01, "{before:?} -> {after:?}");
+    let st = s.state();
+    assert!(
+        st.wrist.iter().all(|w| w.fx > 140.0),
+        "at the 150 N limit: {:?}",
+        st.wrist
+    );
+}
+
+#[test]
+fn robots_without_arms_refuse_to_grasp() {
+    let mut s = world("room");
+    let e = s.grasp("box").unwrap_err();
+    assert!(e.contains("no arms"), "{e}");
+}

@@ -37,6 +37,12 @@ pub const OBJECTS: &str = "objects";
 pub const CLOCK: &str = "clock";
 /// Queryable, lockstep robots only: [`Step`] in, [`RobotState`] out.
 pub const STEP: &str = "step";
+/// Put, client to robot: [`GripperTwists`], held like a base twist.
+pub const CMD_GRIPPERS: &str = "cmd/grippers";
+/// Queryable, client asks: [`GraspRequest`] in, [`GraspReply`] out.
+pub const GRASP: &str = "grasp";
+/// Queryable, client asks: any payload in, [`GraspReply`] out.
+pub const RELEASE: &str = "release";
 
 /// How a robot's time advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -78,6 +84,61 @@ pub struct RobotInfo {
     pub base: BaseInfo,
     /// Name of the world (simulator) or site (real robot).
     pub world: String,
+    /// The two planar arms, if the robot has them.
+    #[serde(default)]
+    pub arms: Option<ArmsInfo>,
+}
+
+/// Two planar grippers with a bounded reach.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmsInfo {
+    /// Reach forward of each gripper, base frame (m): min, max.
+    pub reach_x: (f64, f64),
+    /// Lateral offset of the left gripper, base frame (m): min, max; the
+    /// right one is mirrored.
+    pub reach_y: (f64, f64),
+    /// Largest force each gripper exerts on a grasped object (N).
+    pub max_force: f64,
+    /// How far from an object's boundary a gripper may be to grasp it (m).
+    pub grasp_distance: f64,
+}
+
+/// Gripper velocities, each `[vx, vy, w]` in the base frame (m/s, rad/s).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct GripperTwists {
+    /// Left gripper.
+    pub left: [f64; 3],
+    /// Right gripper.
+    pub right: [f64; 3],
+}
+
+/// Grasp `object` with both grippers where they are.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraspRequest {
+    /// The object's name (as in [`Objects`]).
+    pub object: String,
+}
+
+/// The answer to a grasp or release.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraspReply {
+    /// The object now held, if any.
+    pub grasped: Option<String>,
+    /// Grasp points in the object frame (m), left then right.
+    #[serde(default)]
+    pub points: Vec<(f64, f64)>,
+}
+
+/// What a wrist force/torque sensor reads: the wrench the gripper applies
+/// to the object, in the object frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Wrist {
+    /// Force along the object's x (N).
+    pub fx: f64,
+    /// Force along the object's y (N).
+    pub fy: f64,
+    /// Torque about the grasp point (N m); zero for a point grasp.
+    pub tau: f64,
 }
 
 /// A planar pose.
@@ -127,6 +188,15 @@ pub struct RobotState {
     /// True from an e-stop until the next twist command.
     #[serde(default)]
     pub estopped: bool,
+    /// Gripper poses in the base frame, left then right (robots with arms).
+    #[serde(default)]
+    pub grippers: Vec<Pose>,
+    /// The object held, if any.
+    #[serde(default)]
+    pub grasped: Option<String>,
+    /// Wrist readings while grasping, left then right.
+    #[serde(default)]
+    pub wrist: Vec<Wrist>,
 }
 
 /// A tracked object.

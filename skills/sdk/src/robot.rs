@@ -155,9 +155,47 @@ impl<'c> RobotLink<'c> {
         Ok(())
     }
 
-    /// Commands zero velocity.
+    /// Commands zero velocity (base and grippers).
     pub fn stop(&self) -> Result<(), LinkError> {
+        if self.info.arms.is_some() {
+            self.grippers([0.0; 3], [0.0; 3])?;
+        }
         self.twist(0.0, 0.0)
+    }
+
+    /// Commands the gripper twists (base frame), held like a base twist.
+    pub fn grippers(&self, left: [f64; 3], right: [f64; 3]) -> Result<(), LinkError> {
+        self.ctx.publish_json(
+            &msg::key(&self.name, msg::CMD_GRIPPERS),
+            &msg::GripperTwists { left, right },
+        )?;
+        Ok(())
+    }
+
+    fn grasp_call(&self, what: &str, body: &[u8]) -> Result<msg::GraspReply, LinkError> {
+        let replies = self
+            .ctx
+            .query(&msg::key(&self.name, what), body, Duration::from_secs(2))?;
+        match replies.into_iter().next() {
+            Some(r) if r.ok => parse("grasp reply", &r.payload),
+            Some(r) => Err(LinkError::Failed(String::from_utf8_lossy(&r.payload).into_owned())),
+            None => Err(LinkError::Lost(format!("robot `{}` did not answer {what}", self.name))),
+        }
+    }
+
+    /// Grasps `object` with both grippers where they are; the robot refuses
+    /// (with its reason) when a gripper is out of reach.
+    pub fn grasp(&self, object: &str) -> Result<msg::GraspReply, LinkError> {
+        let body = serde_json::to_vec(&msg::GraspRequest {
+            object: object.to_string(),
+        })
+        .unwrap_or_default();
+        self.grasp_call(msg::GRASP, &body)
+    }
+
+    /// Releases whatever is held.
+    pub fn release(&self) -> Result<msg::GraspReply, LinkError> {
+        self.grasp_call(msg::RELEASE, b"{}")
     }
 
     fn check_alive(&mut self) -> Result<(), LinkError> {
