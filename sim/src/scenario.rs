@@ -6,7 +6,7 @@
 //! room: {width: 8.0, height: 5.0}        # outer walls around the origin (m)
 //! walls:                                 # more walls: centre and full size (m)
 //!   - {at: [0.0, 1.75], size: [0.1, 1.5]}
-//! robot: {start: [-3.0, 0.0, 0.0]}       # x, y (m), heading (rad)
+//! robot: {start: [-3.0, 0.0, 0.0]}       # x, y (m), heading (rad); wrist_noise: N (default 2)
 //! goal: [3.0, 0.0]
 //! tables:
 //!   - name: square
@@ -67,6 +67,13 @@ struct RawWall {
 #[serde(deny_unknown_fields)]
 struct RawRobot {
     start: [f64; 3],
+    /// Standard deviation of the wrist force readings (N).
+    #[serde(default = "wrist_noise")]
+    wrist_noise: f64,
+}
+
+fn wrist_noise() -> f64 {
+    2.0
 }
 
 #[derive(Debug, Deserialize)]
@@ -309,7 +316,7 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
             max_force: 150.0,
             grasp_distance: 0.08,
         }),
-        wrist_noise: 2.0,
+        wrist_noise: raw.robot.wrist_noise.max(0.0),
     };
     Ok(Scenario {
         spec,

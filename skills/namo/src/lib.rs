@@ -10,9 +10,13 @@
 //!   steering scheme that keeps the grippers in their workspace.
 //! - [`learn`]: identification of an object's hidden constraint from a
 //!   recorded manipulation (Section III-A), and its class (Section V-B).
+//! - [`plan`]: a manipulation rolled out with the controller and the belief
+//!   physics, predicting the wrist forces (the efference copy); Monte Carlo
+//!   over beliefs.
 
 #![warn(missing_docs)]
 
 pub mod control;
 pub mod learn;
 pub mod model;
+pub mod plan;
