@@ -276,5 +276,28 @@ fn main() {
     c.bench_function("identify/fixed_point_3s", |b| {
         b.iter(|| identify(&rec, &opts).expect("identify"))
     });
+    // One belief-world rollout of a 3 s manipulation with the controller:
+    // the planner's inner loop.
+    let m = namo::plan::Manipulation {
+        body: Body {
+            half: (0.7, 0.35),
+            mass: 38.0,
+        },
+        joint: Joint {
+            wx: -0.6,
+            wy: 0.3,
+            mu_x: 2.5,
+            mu_y: 2.5,
+            mu_theta: 0.1,
+        },
+        object: namo::control::Pose::new(1.25, 0.0, 0.0),
+        base: namo::control::Pose::default(),
+        grasp: [(-0.7, 0.3), (-0.7, -0.3)],
+        plan: vec![[-0.2, 0.05, 0.1]; 150],
+        dt: 0.02,
+        max_force: 150.0,
+        config: namo::control::Config::default(),
+    };
+    c.bench_function("plan/rollout_3s", |b| b.iter(|| namo::plan::rollout(&m)));
     c.final_summary();
 }
