@@ -1,13 +1,14 @@
 //! Identification benchmark: 50 randomly drawn hidden constraints (class,
 //! joint position on the table, coefficients, mass 20-60 kg), each learned
-//! from 3 s of push or pull data, printed as a table; then criterion times
-//! one estimate.
+//! from 4 s of push or pull data, printed as a table; then criterion times
+//! one estimate and one planning rollout.
 //!
 //! The data come from a richer world than the robot's belief: the hidden
 //! joint carries 80% of the weight and each of the four corner casters 5%
 //! with its own rolling resistance, integrated at 1 ms; the grippers are
 //! impedance controlled (force-limited at 250 N each) and track a push or
-//! pull with a turn; poses (2 mm, 3 mrad) and forces (3 N) are noisy and
+//! pull 35 degrees off the face normal, straight for 1.3 s, then turning
+//! left, then right; poses (2 mm, 3 mrad) and forces (3 N) are noisy and
 //! sampled at 100 Hz.
 //!
 //! Run: `cargo bench -p namo --bench identify`.
@@ -71,8 +72,9 @@ fn gauss(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
 }
 
-/// 3 s of a push (from the -x face) or a pull (from the +x face, towards
-/// -x), 35 degrees off the face normal, with a turn in the second half.
+/// 4 s of a push (from the -x face) or a pull (from the +x face, towards
+/// -x), 35 degrees off the face normal: straight, then turning left, then
+/// right.
 fn record(case: &Case, rng: &mut ChaCha8Rng) -> Recording {
     let body = case.body;
     let (hx, hy) = body.half;
@@ -112,11 +114,20 @@ fn record(case: &Case, rng: &mut ChaCha8Rng) -> Recording {
             fy: 0.0,
         })
         .collect();
-    for i in 0..3000 {
+    for i in 0..4000 {
         let t = i as f64 * fine;
         // Along the face normal and 35 degrees to the side, turning in the
         // second half: every axis is asked to move, so a blocked one shows.
-        let (v, w) = (0.25, if t > 1.5 { 0.3 } else { 0.0 });
+        let (v, w) = (
+            0.25,
+            if t > 2.6 {
+                -0.3
+            } else if t > 1.3 {
+                0.3
+            } else {
+                0.0
+            },
+        );
         let a = target.theta + if dir > 0.0 { 0.6 } else { std::f64::consts::PI + 0.6 };
         let (c, sn) = (a.cos(), a.sin());
         target.vx = v * c;
@@ -273,7 +284,7 @@ fn main() {
     );
     let rec = example.expect("a fixed-point case");
     let mut c = Criterion::default().sample_size(10).configure_from_args();
-    c.bench_function("identify/fixed_point_3s", |b| {
+    c.bench_function("identify/fixed_point_4s", |b| {
         b.iter(|| identify(&rec, &opts).expect("identify"))
     });
     // One belief-world rollout of a 3 s manipulation with the controller:

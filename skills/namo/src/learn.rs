@@ -50,7 +50,7 @@ impl Default for Options {
             mass: (15.0, 70.0),
             mu_max: 4.0,
             refine: 6,
-            iterations: 400,
+            iterations: 300,
             near: 1.5,
         }
     }
