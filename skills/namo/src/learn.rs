@@ -364,6 +364,50 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
         }
     }
     solutions.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // A mass at the edge of the plausible range means the data did not
+    // determine it (a slow, friction-bound motion trades mass against the
+    // coefficients). Then also fit the joint with the mass held at the
+    // middle of the range, and keep that fit when the data cannot tell it
+    // from the free one (loss within 2x).
+    let (m, j) = problem.decode(&solutions[0].1);
+    let (lo, hi) = opts.mass;
+    if m < lo + 0.02 * (hi - lo) || m > hi - 0.02 * (hi - lo) {
+        let mid = 0.5 * (lo + hi);
+        let held = Options {
+            mass: (mid - 1e-3, mid + 1e-3),
+            ..opts.clone()
+        };
+        let p = Problem {
+            rec,
+            opts: &held,
+            start,
+            evals: std::cell::Cell::new(0),
+        };
+        let z0 = p.encode(mid, &j);
+        let mut simplex = vec![z0.clone()];
+        for i in 1..z0.len() {
+            let mut v = z0.clone();
+            v[i] += 0.3;
+            simplex.push(v);
+        }
+        let solver = NelderMead::new(simplex)
+            .with_sd_tolerance(1e-12)
+            .map_err(|e| e.to_string())?;
+        let res = Executor::new(p, solver)
+            .configure(|s| s.max_iters(opts.iterations))
+            .run()
+            .map_err(|e| e.to_string())?;
+        if let Some(p) = res.problem.problem.as_ref() {
+            problem.evals.set(problem.evals.get() + p.evals.get());
+            if let Some(z) = res.state().get_best_param() {
+                let loss = res.state().get_best_cost();
+                if loss < 2.0 * solutions[0].0 + 1e-9 {
+                    let (m2, j2) = p.decode(z);
+                    solutions.insert(0, (loss, problem.encode(m2, &j2)));
+                }
+            }
+        }
+    }
     let (best_loss, best_z) = solutions[0].clone();
     let (mass, joint) = problem.decode(&best_z);
     let near: Vec<[f64; 6]> = solutions
@@ -390,12 +434,23 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
         && wy.abs() <= rec.half.1
     {
         let floor = 1.5 * crate::model::THRESHOLD;
+        // When the mass ran to the edge of its range the fit traded it
+        // against the rotational friction, so that coefficient says
+        // nothing; the motion does: it turned under the robot's torque, so
+        // it is manipulable, not static (Section V-B).
+        let (lo, hi) = opts.mass;
+        let degenerate = mass < lo + 0.02 * (hi - lo) || mass > hi - 0.02 * (hi - lo);
+        let mu_theta = if degenerate {
+            joint.mu_theta.min(0.9 * crate::model::THRESHOLD)
+        } else {
+            joint.mu_theta
+        };
         joint = Joint {
             wx,
             wy,
             mu_x: joint.mu_x.max(floor),
             mu_y: joint.mu_y.max(floor),
-            ..joint
+            mu_theta,
         };
     }
     Ok(Estimate {
