@@ -13,6 +13,8 @@
 //! - [`plan`]: a manipulation rolled out with the controller and the belief
 //!   physics, predicting the wrist forces (the efference copy); Monte Carlo
 //!   over beliefs.
+//! - [`regions`]: free-space regions from a roadmap (Fig. 1), the
+//!   obstacles that separate them, and opening detection (A*).
 
 #![warn(missing_docs)]
 
@@ -20,3 +22,4 @@ pub mod control;
 pub mod learn;
 pub mod model;
 pub mod plan;
+pub mod regions;
