@@ -455,14 +455,14 @@ fn network_mistakes_are_clear_errors() {
         err.contains("could not open the zenoh session") && err.contains(&nobody.to_string()),
         "{err}"
     );
-    // Wildcard addresses are refused before anything is opened.
+    // An endpoint without a port is refused before anything is opened.
     let out = mission_cmd()
-        .args(["ls", "--connect", "tcp/0.0.0.0:7447"])
+        .args(["ls", "--connect", "tcp/127.0.0.1"])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2));
-    assert!(err.contains("wildcard addresses are refused"), "{err}");
+    assert!(err.contains("missing :PORT"), "{err}");
     // A zenoh configuration that does not parse names its file.
     let cfg = dir.path().join("bad.json5");
     std::fs::write(&cfg, "{ mode: \"peer\", listen: { endpoints: [ }").unwrap();

@@ -159,7 +159,12 @@ pub fn check_endpoint(e: &str) -> Result<(), BusError> {
     let (host, port) = addr.rsplit_once(':').ok_or_else(|| bad("missing :PORT"))?;
     port.parse::<u16>()
         .map_err(|_| bad("the port must be a number from 0 to 65535"))?;
-    if host == "0.0.0.0" || host == "[::]" {
+    let unspecified = host
+        .trim_start_matches('[')
+        .trim_end_matches(']')
+        .parse::<std::net::IpAddr>()
+        .is_ok_and(|ip| ip.is_unspecified());
+    if unspecified {
         return Err(bad(
             "wildcard addresses are refused; name the interface address (e.g. 127.0.0.1)",
         ));
