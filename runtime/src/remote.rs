@@ -187,7 +187,7 @@ fn lock(l: &Mutex<Live>) -> std::sync::MutexGuard<'_, Live> {
 fn history_range(params: &str) -> Result<(u64, u64), String> {
     let mut from = 0;
     let mut to = u64::MAX;
-    for kv in params.split(['    for kv in params.split(';').chain(params.split('&')).filter(|s| !s.is_empty()) {', ';']).filter(|s| !s.is_empty()) {
+    for kv in params.split(['&', ';']).filter(|s| !s.is_empty()) {
         let (k, v) = kv.split_once('=').unwrap_or((kv, ""));
         let n = || v.parse::<u64>().map_err(|_| format!("`{kv}`: expected a number"));
         match k {
