@@ -13,6 +13,8 @@
 //! - [`plan`]: a manipulation rolled out with the controller and the belief
 //!   physics, predicting the wrist forces (the efference copy); Monte Carlo
 //!   over beliefs.
+//! - [`mdp`]: the NAMO-MDP over regions: eq. (3) and value iteration
+//!   backwards from the goal.
 //! - [`regions`]: free-space regions from a roadmap (Fig. 1), the
 //!   obstacles that separate them, and opening detection (A*).
 
@@ -20,6 +22,7 @@
 
 pub mod control;
 pub mod learn;
+pub mod mdp;
 pub mod model;
 pub mod plan;
 pub mod regions;
