@@ -67,11 +67,6 @@ pub struct WorldSpec {
     pub wrist_noise: f64,
 }
 
-/// Stiffness (N/m) and damping (N s/m) of a grasp: the grippers are
-/// impedance controlled, and their force is capped at the arms' maximum.
-const GRASP_K: f64 = 3000.0;
-const GRASP_D: f64 = 300.0;
-
 #[derive(Debug, Clone)]
 struct Held {
     object: usize,
@@ -286,7 +281,6 @@ impl Sim {
         };
         let arms_on = !(watchdog_g(self) || self.estop_until.is_some_and(|u| self.t < u));
         self.wrist = [robot_interface::Wrist::default(); 2];
-        let held_before = self.forces.len();
         for _ in 0..self.spec.substeps.max(1) {
             let body = &mut self.bodies[self.robot];
             let th = body.rotation().angle();
@@ -296,49 +290,32 @@ impl Sim {
             let sub = f64::from(self.params.dt);
             self.move_grippers(sub, arms_on);
             let grasp_forces = self.grasp_forces(sub);
+            let n = f64::from(self.spec.substeps.max(1));
             for (i, (k, w)) in grasp_forces.iter().enumerate() {
-                self.forces.push((*k, *w));
                 // Wrist readings: the mean over the period, object frame.
                 let th = self.object_pose(*k).theta;
                 let (c, s) = (th.cos(), th.sin());
-                let r = &mut self.wrist[i];
-                let n = f64::from(self.spec.substeps.max(1));
-                r.fx += (c * w.fx + s * w.fy) / n;
-                r.fy += (-s * w.fx + c * w.fy) / n;
+                self.wrist[i].fx += (c * w.fx + s * w.fy) / n;
+                self.wrist[i].fy += (-s * w.fx + c * w.fy) / n;
             }
-            for (k, w) in &self.forces {
-                let (h, model) = (self.objects[*k].1, self.casters[*k].0);
-                let b = &mut self.bodies[h];
-                let th = f64::from(b.rotation().angle());
-                let (rx, ry) = (th.cos() * w.px - th.sin() * w.py, th.sin() * w.px + th.cos() * w.py);
-                let tau = rx * w.fy - ry * w.fx;
-                let v = b.linvel();
-                b.set_linvel(
-                    Vector::new(
-                        v.x + (sub * w.fx / model.mass) as f32,
-                        v.y + (sub * w.fy / model.mass) as f32,
-                    ),
-                    true,
-                );
-                b.set_angvel(b.angvel() + (sub * tau / model.inertia()) as f32, true);
-            }
-            self.forces.truncate(held_before);
-            for ((_, h), (model, supports)) in self.objects.iter().zip(&self.casters) {
-                if supports.is_empty() {
+            // Forces, then the casters' friction, at the velocity level;
+            // rapier integrates and handles contacts.
+            for k in 0..self.objects.len() {
+                let wrenches: Vec<namo::model::Wrench> = self
+                    .forces
+                    .iter()
+                    .chain(&grasp_forces)
+                    .filter(|(j, _)| *j == k)
+                    .map(|(_, w)| *w)
+                    .collect();
+                let (model, supports) = &self.casters[k];
+                if wrenches.is_empty() && supports.is_empty() {
                     continue;
                 }
-                let b = &mut self.bodies[*h];
-                let p = b.translation();
-                let v = b.linvel();
-                let mut st = namo::model::State {
-                    x: f64::from(p.x),
-                    y: f64::from(p.y),
-                    theta: f64::from(b.rotation().angle()),
-                    vx: f64::from(v.x),
-                    vy: f64::from(v.y),
-                    w: f64::from(b.angvel()),
-                };
+                let mut st = self.object_state(k);
+                namo::model::push(model, &mut st, &wrenches, sub);
                 namo::model::resist(model, supports, &mut st, sub, namo::model::ITERATIONS);
+                let b = &mut self.bodies[self.objects[k].1];
                 b.set_linvel(Vector::new(st.vx as f32, st.vy as f32), true);
                 b.set_angvel(st.w as f32, true);
             }
@@ -385,6 +362,20 @@ impl Sim {
 
     fn object_pose(&self, k: usize) -> Pose {
         pose_of(&self.bodies[self.objects[k].1])
+    }
+
+    /// Object `k` as the belief-world physics sees it.
+    fn object_state(&self, k: usize) -> namo::model::State {
+        let b = &self.bodies[self.objects[k].1];
+        let (p, v) = (pose_of(b), b.linvel());
+        namo::model::State {
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+            vx: f64::from(v.x),
+            vy: f64::from(v.y),
+            w: f64::from(b.angvel()),
+        }
     }
 
     /// The grippers in the world frame.
@@ -476,29 +467,17 @@ impl Sim {
             return Vec::new();
         };
         let targets = self.grippers_world();
+        let Some(object) = self.held.as_ref().map(|h| h.object) else {
+            return Vec::new();
+        };
+        let st = self.object_state(object);
         let Some(held) = &mut self.held else { return Vec::new() };
-        let b = &self.bodies[self.objects[held.object].1];
-        let o = pose_of(b);
-        let lv = b.linvel();
-        let (vx, vy, w) = (f64::from(lv.x), f64::from(lv.y), f64::from(b.angvel()));
-        let (c, s) = (o.theta.cos(), o.theta.sin());
         let last = held.last.unwrap_or(targets);
         let out = (0..2)
             .map(|i| {
                 let (px, py) = held.points[i];
-                let (rx, ry) = (c * px - s * py, s * px + c * py);
-                let (ax, ay) = (o.x + rx, o.y + ry);
-                let (pvx, pvy) = (vx - w * ry, vy + w * rx);
-                let (tvx, tvy) = ((targets[i].0 - last[i].0) / dt, (targets[i].1 - last[i].1) / dt);
-                let (mut fx, mut fy) = (
-                    GRASP_K * (targets[i].0 - ax) + GRASP_D * (tvx - pvx),
-                    GRASP_K * (targets[i].1 - ay) + GRASP_D * (tvy - pvy),
-                );
-                let n = fx.hypot(fy);
-                if n > max {
-                    fx *= max / n;
-                    fy *= max / n;
-                }
+                let vel = ((targets[i].0 - last[i].0) / dt, (targets[i].1 - last[i].1) / dt);
+                let (fx, fy) = namo::plan::grasp_force(targets[i], vel, &st, (px, py), max);
                 (held.object, namo::model::Wrench { px, py, fx, fy })
             })
             .collect();

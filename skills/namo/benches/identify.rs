@@ -6,7 +6,8 @@
 //! The data come from a richer world than the robot's belief: the hidden
 //! joint carries 80% of the weight and each of the four corner casters 5%
 //! with its own rolling resistance, integrated at 1 ms; the grippers are
-//! impedance controlled (force-limited at 250 N each) and track a push or
+//! impedance controlled (`namo::plan::grasp_force`, as the simulator's arms,
+//! capped at 250 N each) and track a push or
 //! pull 35 degrees off the face normal, straight for 1.3 s, then turning
 //! left, then right; poses (2 mm, 3 mrad) and forces (3 N) are noisy and
 //! sampled at 100 Hz.
@@ -18,6 +19,7 @@ use std::time::Instant;
 use criterion::Criterion;
 use namo::learn::{Options, Recording, identify};
 use namo::model::{Body, Class, Joint, State, Support, Wrench, step};
+use namo::plan::grasp_force;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
@@ -102,7 +104,7 @@ fn record(case: &Case, rng: &mut ChaCha8Rng) -> Recording {
     // Desired pose of the object frame, as the rigidly grasping robot
     // would move it.
     let mut target = State::default();
-    let (k, d, fmax) = (2500.0, 400.0, 250.0);
+    let fmax = 250.0;
     let mut poses = vec![(0.0, 0.0, 0.0)];
     let mut wrenches = Vec::new();
     let mut acc: Vec<Wrench> = grips
@@ -139,16 +141,13 @@ fn record(case: &Case, rng: &mut ChaCha8Rng) -> Recording {
         let ws: Vec<Wrench> = grips
             .iter()
             .map(|&(px, py)| {
-                let (gx, gy) = s.to_world(px, py);
-                let (tx, ty) = target.to_world(px, py);
-                let (vx, vy) = s.point_velocity(px, py);
-                let (tvx, tvy) = target.point_velocity(px, py);
-                let (mut fx, mut fy) = (k * (tx - gx) + d * (tvx - vx), k * (ty - gy) + d * (tvy - vy));
-                let n = fx.hypot(fy);
-                if n > fmax {
-                    fx *= fmax / n;
-                    fy *= fmax / n;
-                }
+                let (fx, fy) = grasp_force(
+                    target.to_world(px, py),
+                    target.point_velocity(px, py),
+                    &s,
+                    (px, py),
+                    fmax,
+                );
                 Wrench { px, py, fx, fy }
             })
             .collect();

@@ -154,20 +154,7 @@ pub fn step(body: &Body, supports: &[Support], s: &mut State, wrenches: &[Wrench
 /// [`step`] with a given number of friction solver iterations (one joint
 /// converges in a few; several coupled joints need more).
 pub fn step_with(body: &Body, supports: &[Support], s: &mut State, wrenches: &[Wrench], dt: f64, iterations: usize) {
-    let m = body.mass;
-    let inertia = body.inertia();
-    // Applied forces.
-    let (mut fx, mut fy, mut tau) = (0.0, 0.0, 0.0);
-    for w in wrenches {
-        let (c, sn) = (s.theta.cos(), s.theta.sin());
-        let (rx, ry) = (c * w.px - sn * w.py, sn * w.px + c * w.py);
-        fx += w.fx;
-        fy += w.fy;
-        tau += rx * w.fy - ry * w.fx;
-    }
-    s.vx += dt * fx / m;
-    s.vy += dt * fy / m;
-    s.w += dt * tau / inertia;
+    push(body, s, wrenches, dt);
     resist(body, supports, s, dt, iterations);
     // Exact motion under a constant twist: a rotation about the
     // instantaneous centre, so a point held still by friction stays still.
@@ -187,6 +174,22 @@ pub fn step_with(body: &Body, supports: &[Support], s: &mut State, wrenches: &[W
         s.vy = sa * vx + ca * vy;
     }
     s.theta += a;
+}
+
+/// Applied forces alone: changes the velocity of `s` by the impulse of
+/// `wrenches` over `dt`, leaving the pose.
+pub fn push(body: &Body, s: &mut State, wrenches: &[Wrench], dt: f64) {
+    let (c, sn) = (s.theta.cos(), s.theta.sin());
+    let (mut fx, mut fy, mut tau) = (0.0, 0.0, 0.0);
+    for w in wrenches {
+        let (rx, ry) = (c * w.px - sn * w.py, sn * w.px + c * w.py);
+        fx += w.fx;
+        fy += w.fy;
+        tau += rx * w.fy - ry * w.fx;
+    }
+    s.vx += dt * fx / body.mass;
+    s.vy += dt * fy / body.mass;
+    s.w += dt * tau / body.inertia();
 }
 
 /// Friction alone: changes the velocity of `s` by the impulses the

@@ -15,6 +15,26 @@ pub const GRASP_K: f64 = 3000.0;
 /// See [`GRASP_K`].
 pub const GRASP_D: f64 = 300.0;
 
+/// The force (world frame, N) an impedance-controlled gripper at `target`,
+/// moving at `target_vel`, exerts on grasp point `point` (object frame) of
+/// an object in state `s`: a spring-damper pulling the point towards the
+/// gripper, capped at `max`. The simulator's arms and the planner's
+/// rollouts both use it, so predicted and measured wrist forces agree.
+pub fn grasp_force(target: (f64, f64), target_vel: (f64, f64), s: &State, point: (f64, f64), max: f64) -> (f64, f64) {
+    let (ax, ay) = s.to_world(point.0, point.1);
+    let (vx, vy) = s.point_velocity(point.0, point.1);
+    let (mut fx, mut fy) = (
+        GRASP_K * (target.0 - ax) + GRASP_D * (target_vel.0 - vx),
+        GRASP_K * (target.1 - ay) + GRASP_D * (target_vel.1 - vy),
+    );
+    let n = fx.hypot(fy);
+    if n > max {
+        fx *= max / n;
+        fy *= max / n;
+    }
+    (fx, fy)
+}
+
 /// A manipulation to roll out.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Manipulation {
@@ -102,17 +122,7 @@ pub fn rollout(m: &Manipulation) -> Rollout {
                     );
                     let (tvx, tvy) = ((targets[i].0 - before[i].0) / m.dt, (targets[i].1 - before[i].1) / m.dt);
                     let (px, py) = m.grasp[i];
-                    let (ax, ay) = s.to_world(px, py);
-                    let (vx, vy) = s.point_velocity(px, py);
-                    let (mut fx, mut fy) = (
-                        GRASP_K * (tx - ax) + GRASP_D * (tvx - vx),
-                        GRASP_K * (ty - ay) + GRASP_D * (tvy - vy),
-                    );
-                    let n = fx.hypot(fy);
-                    if n > m.max_force {
-                        fx *= m.max_force / n;
-                        fy *= m.max_force / n;
-                    }
+                    let (fx, fy) = grasp_force((tx, ty), (tvx, tvy), &s, (px, py), m.max_force);
                     Wrench { px, py, fx, fy }
                 })
                 .collect();
