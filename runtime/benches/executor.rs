@@ -11,8 +11,11 @@
 //! `cargo bench -p mission-runtime --bench executor` (it loads the plugin
 //! from the release build output and says so if it is missing).
 
-use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+#[path = "common.rs"]
+mod common;
+
+use common::{chain, plugin};
+use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mission_runtime::events::{Bus, Journal, Sink};
@@ -21,35 +24,6 @@ use mission_runtime::mission::load_str;
 use mission_runtime::plugin::{Call, Registry, Search};
 
 const STATES: usize = 1000;
-
-fn plugin() -> PathBuf {
-    let exe = std::env::current_exe().expect("bench exe");
-    let dir = exe.parent().and_then(Path::parent).expect("target/release");
-    let name = format!(
-        "{}mission_plugin_example{}",
-        std::env::consts::DLL_PREFIX,
-        std::env::consts::DLL_SUFFIX
-    );
-    for p in [dir.join(&name), dir.join("deps").join(&name)] {
-        if p.is_file() {
-            return p;
-        }
-    }
-    panic!("build the example plugin first: cargo build --release -p mission-plugin-example");
-}
-
-fn chain() -> String {
-    let mut y = String::from("version: 1\nname: bench\noutcomes: [ok]\nsuccess: [ok]\ninitial: s0\nstates:\n");
-    for i in 0..STATES {
-        let next = if i + 1 == STATES {
-            "ok".to_owned()
-        } else {
-            format!("s{}", i + 1)
-        };
-        let _ = writeln!(y, "  s{i}: {{skill: Noop, transitions: {{done: {next}}}}}");
-    }
-    y
-}
 
 fn opts() -> RunOptions {
     RunOptions {
@@ -65,7 +39,7 @@ fn bench(c: &mut Criterion) {
         paths: vec![plugin()],
         workspace: false,
     });
-    let m = load_str(Path::new("bench.yaml"), &chain(), Some(&reg))
+    let m = load_str(Path::new("bench.yaml"), &chain("Noop", "{}", STATES), Some(&reg))
         .expect("valid")
         .mission;
     let mut g = c.benchmark_group("transitions");

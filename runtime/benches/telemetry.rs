@@ -12,8 +12,11 @@
 //! Run: `cargo build --release -p mission-plugin-example`, then
 //! `cargo bench -p mission-runtime --bench telemetry`.
 
-use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+#[path = "common.rs"]
+mod common;
+
+use common::{chain, plugin};
+use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -27,22 +30,6 @@ use mission_runtime::remote::Telemetry;
 
 const ECHO_ENV: &str = "TELEMETRY_BENCH_MONITOR";
 const RUN: &str = "bench-run";
-
-fn plugin() -> PathBuf {
-    let exe = std::env::current_exe().expect("bench exe");
-    let dir = exe.parent().and_then(Path::parent).expect("target/release");
-    let name = format!(
-        "{}mission_plugin_example{}",
-        std::env::consts::DLL_PREFIX,
-        std::env::consts::DLL_SUFFIX
-    );
-    for p in [dir.join(&name), dir.join("deps").join(&name)] {
-        if p.is_file() {
-            return p;
-        }
-    }
-    panic!("build the example plugin first: cargo build --release -p mission-plugin-example");
-}
 
 /// The monitor process: records, per event, the one-way latency; answers
 /// `bench/report` with what it saw since the last report.
@@ -145,22 +132,6 @@ static LAT: Mutex<Vec<f64>> = Mutex::new(Vec::new());
 fn pct(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     v[((v.len() as f64 - 1.0) * p).round() as usize]
-}
-
-fn chain(skill: &str, params: &str, n: usize) -> String {
-    let mut y = String::from("version: 1\nname: bench\noutcomes: [ok]\nsuccess: [ok]\ninitial: s0\nstates:\n");
-    for i in 0..n {
-        let next = if i + 1 == n {
-            "ok".to_owned()
-        } else {
-            format!("s{}", i + 1)
-        };
-        let _ = writeln!(
-            y,
-            "  s{i}: {{skill: {skill}, params: {params}, transitions: {{done: {next}}}}}"
-        );
-    }
-    y
 }
 
 fn main() {

@@ -181,32 +181,7 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
         positive(&raw.room.height, "room height")?,
     );
     let t = raw.room.thickness.max(0.01) / 2.0;
-    let mut walls = vec![
-        Wall {
-            x: 0.0,
-            y: h / 2.0 + t,
-            hx: w / 2.0 + 2.0 * t,
-            hy: t,
-        },
-        Wall {
-            x: 0.0,
-            y: -h / 2.0 - t,
-            hx: w / 2.0 + 2.0 * t,
-            hy: t,
-        },
-        Wall {
-            x: w / 2.0 + t,
-            y: 0.0,
-            hx: t,
-            hy: h / 2.0,
-        },
-        Wall {
-            x: -w / 2.0 - t,
-            y: 0.0,
-            hx: t,
-            hy: h / 2.0,
-        },
-    ];
+    let mut walls = crate::worlds::walls_around(w, h, t);
     for wall in &raw.walls {
         let [sx, sy] = wall.size.value;
         if !(sx > 0.0 && sy > 0.0) {

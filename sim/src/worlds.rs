@@ -45,7 +45,8 @@ pub fn build(name: &str, seed: u64) -> Result<WorldSpec, String> {
     }
 }
 
-fn walls_around(w: f64, h: f64, t: f64) -> Vec<Wall> {
+/// The four walls of a `w` x `h` room centred at the origin, `2 t` thick.
+pub(crate) fn walls_around(w: f64, h: f64, t: f64) -> Vec<Wall> {
     vec![
         Wall {
             x: 0.0,

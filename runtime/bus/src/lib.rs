@@ -254,29 +254,9 @@ impl Bus {
     /// the reader falls behind, new samples are dropped and counted
     /// ([`Subscription::dropped`]); the network is never held up.
     pub fn subscribe(&self, key: &str, capacity: usize) -> Result<Subscription, BusError> {
-        let (tx, rx) = flume::bounded(capacity.max(1));
-        let dropped = Arc::new(AtomicU64::new(0));
-        let d = dropped.clone();
-        let sub = self
-            .session
-            .declare_subscriber(key.to_string())
-            .callback(move |s: zenoh::sample::Sample| {
-                let sample = Sample {
-                    key: s.key_expr().as_str().to_string(),
-                    payload: s.payload().to_bytes().into_owned(),
-                    put: s.kind() == SampleKind::Put,
-                };
-                if tx.try_send(sample).is_err() {
-                    d.fetch_add(1, Ordering::Relaxed);
-                }
-            })
-            .wait()
-            .map_err(zerr)?;
-        Ok(Subscription {
-            rx,
-            dropped,
-            _keep: Keep::Subscriber(sub),
-        })
+        let (feed, parts) = Subscription::queue(capacity);
+        let keep = self.subscribe_with(key, feed)?;
+        Ok(parts.with(keep))
     }
 
     /// Calls `f` for every sample on `key`, on zenoh's own thread: `f` must
@@ -289,13 +269,7 @@ impl Bus {
         let sub = self
             .session
             .declare_subscriber(key.to_string())
-            .callback(move |s: zenoh::sample::Sample| {
-                f(Sample {
-                    key: s.key_expr().as_str().to_string(),
-                    payload: s.payload().to_bytes().into_owned(),
-                    put: s.kind() == SampleKind::Put,
-                })
-            })
+            .callback(move |s: zenoh::sample::Sample| f(sample(&s)))
             .wait()
             .map_err(zerr)?;
         Ok(CallbackSubscription { _sub: sub })
@@ -304,31 +278,16 @@ impl Bus {
     /// Watches liveliness tokens matching `key`: a `put` sample when one
     /// appears (including those alive now), a deletion when one goes away.
     pub fn watch_liveliness(&self, key: &str, capacity: usize) -> Result<Subscription, BusError> {
-        let (tx, rx) = flume::bounded(capacity.max(1));
-        let dropped = Arc::new(AtomicU64::new(0));
-        let d = dropped.clone();
+        let (feed, parts) = Subscription::queue(capacity);
         let sub = self
             .session
             .liveliness()
             .declare_subscriber(key.to_string())
             .history(true)
-            .callback(move |s: zenoh::sample::Sample| {
-                let sample = Sample {
-                    key: s.key_expr().as_str().to_string(),
-                    payload: Vec::new(),
-                    put: s.kind() == SampleKind::Put,
-                };
-                if tx.try_send(sample).is_err() {
-                    d.fetch_add(1, Ordering::Relaxed);
-                }
-            })
+            .callback(move |s: zenoh::sample::Sample| feed(sample(&s)))
             .wait()
             .map_err(zerr)?;
-        Ok(Subscription {
-            rx,
-            dropped,
-            _keep: Keep::Subscriber(sub),
-        })
+        Ok(parts.with(CallbackSubscription { _sub: sub }))
     }
 
     /// Declares a liveliness token on `key`, alive until dropped.
@@ -425,6 +384,14 @@ impl Bus {
     }
 }
 
+fn sample(s: &zenoh::sample::Sample) -> Sample {
+    Sample {
+        key: s.key_expr().as_str().to_string(),
+        payload: s.payload().to_bytes().into_owned(),
+        put: s.kind() == SampleKind::Put,
+    }
+}
+
 fn describe_endpoints(config: &Config) -> String {
     let get = |k: &str| config.get_json(k).unwrap_or_else(|_| "[]".into());
     format!(
@@ -458,15 +425,11 @@ impl Publisher {
     }
 }
 
-enum Keep {
-    Subscriber(#[allow(dead_code)] zenoh::pubsub::Subscriber<()>),
-}
-
 /// Samples of a subscription, queued for a reader.
 pub struct Subscription {
     rx: flume::Receiver<Sample>,
     dropped: Arc<AtomicU64>,
-    _keep: Keep,
+    _keep: CallbackSubscription,
 }
 
 impl std::fmt::Debug for Subscription {
@@ -476,6 +439,20 @@ impl std::fmt::Debug for Subscription {
 }
 
 impl Subscription {
+    /// A bounded queue: the function that feeds it (dropping and counting
+    /// when full) and the reading side, still without its declaration.
+    fn queue(capacity: usize) -> (impl Fn(Sample) + Send + Sync + 'static, QueueParts) {
+        let (tx, rx) = flume::bounded(capacity.max(1));
+        let dropped = Arc::new(AtomicU64::new(0));
+        let d = dropped.clone();
+        let feed = move |s: Sample| {
+            if tx.try_send(s).is_err() {
+                d.fetch_add(1, Ordering::Relaxed);
+            }
+        };
+        (feed, QueueParts { rx, dropped })
+    }
+
     /// Waits up to `timeout` for the next sample.
     pub fn recv_timeout(&self, timeout: Duration) -> Option<Sample> {
         self.rx.recv_timeout(timeout).ok()
@@ -489,6 +466,22 @@ impl Subscription {
     /// Samples dropped so far because the queue was full.
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+/// A queue not yet tied to its declaration.
+struct QueueParts {
+    rx: flume::Receiver<Sample>,
+    dropped: Arc<AtomicU64>,
+}
+
+impl QueueParts {
+    fn with(self, keep: CallbackSubscription) -> Subscription {
+        Subscription {
+            rx: self.rx,
+            dropped: self.dropped,
+            _keep: keep,
+        }
     }
 }
 
