@@ -299,44 +299,31 @@ pub mod scenarios {
     /// Fig. 2: pushing a cart (0.6 x 0.5 m) by its rear handle, driving
     /// forward while curving left then right.
     pub fn cart_push(steering: bool) -> (WholeBody, Vec<[f64; 3]>) {
-        let config = Config {
-            steering,
-            ..Config::default()
-        };
-        let ws = config.workspace;
-        let (cl, cr) = (ws.centre(true), ws.centre(false));
-        let base = Pose::default();
-        // The cart's rear face at the workspace centre, handles at the grippers.
-        let object = Pose::new(cl.0 + 0.3, 0.0, 0.0);
-        let grasp = [Pose::new(-0.3, cl.1, 0.0), Pose::new(-0.3, cr.1, 0.0)];
-        let plan = (0..400)
-            .map(|i| {
-                let t = i as f64 * 0.02;
-                [0.4, 0.08 * (t * 0.8).sin(), -0.25 * ((t - 4.0) / 0.5).tanh()]
-            })
-            .collect();
-        (WholeBody::new(base, object, grasp, config), plan)
+        held(steering, 0.3, |t| {
+            [0.4, 0.08 * (t * 0.8).sin(), -0.25 * ((t - 4.0) / 0.5).tanh()]
+        })
     }
 
     /// Fig. 3: pulling a table (1.2 x 0.8 m) by its near long face, backing
     /// up while sliding it sideways and turning it.
     pub fn table_pull(steering: bool) -> (WholeBody, Vec<[f64; 3]>) {
+        held(steering, 0.4, |t| {
+            [-0.25, 0.07, 0.025 - 0.125 * ((t - 4.0) / 0.5).tanh()]
+        })
+    }
+
+    /// An object `depth` deep (half, along x) grasped on its near face at the
+    /// middle of the grippers' workspace, and 8 s of `twist(t)` at 50 Hz.
+    fn held(steering: bool, depth: f64, twist: impl Fn(f64) -> [f64; 3]) -> (WholeBody, Vec<[f64; 3]>) {
         let config = Config {
             steering,
             ..Config::default()
         };
-        let ws = config.workspace;
-        let (cl, cr) = (ws.centre(true), ws.centre(false));
-        let base = Pose::default();
-        let object = Pose::new(cl.0 + 0.4, 0.0, 0.0);
-        let grasp = [Pose::new(-0.4, cl.1, 0.0), Pose::new(-0.4, cr.1, 0.0)];
-        let plan = (0..400)
-            .map(|i| {
-                let t = i as f64 * 0.02;
-                [-0.25, 0.07, 0.025 - 0.125 * ((t - 4.0) / 0.5).tanh()]
-            })
-            .collect();
-        (WholeBody::new(base, object, grasp, config), plan)
+        let (cl, cr) = (config.workspace.centre(true), config.workspace.centre(false));
+        let object = Pose::new(cl.0 + depth, 0.0, 0.0);
+        let grasp = [Pose::new(-depth, cl.1, 0.0), Pose::new(-depth, cr.1, 0.0)];
+        let plan = (0..400).map(|i| twist(i as f64 * 0.02)).collect();
+        (WholeBody::new(Pose::default(), object, grasp, config), plan)
     }
 
     /// Runs a plan; returns the gripper positions (base frame) per period.
