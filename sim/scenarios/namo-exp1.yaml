@@ -12,14 +12,16 @@ walls:
 robot: {start: [-3.0, 0.0, 0.0]}
 goal: [3.0, 0.0]
 tables:
+  # Both tables stand in the doorway's mouth on the robot's side, 2 cm
+  # apart: the square one in its north half, the rectangular one (long
+  # axis north-south, across the doorway) in its south half.
   - name: square
     size: [0.9, 0.9]
     mass: 33
-    pose: [0.0, 0.5, 0.0]
+    pose: [-0.55, 0.57, 0.0]
     casters: [locked, locked, free, free]
   - name: rectangular
-    # Long axis across the passage's length (x), 0.7 m wide.
-    size: [1.4, 0.7]
+    size: [0.7, 1.4]
     mass: 38
-    pose: [0.0, -0.55, 0.0]
+    pose: [-0.45, -0.6, 0.0]
     casters: [free, free, locked, free]

@@ -65,6 +65,8 @@ pub struct WorldSpec {
     pub arms: Option<robot_interface::ArmsInfo>,
     /// Standard deviation of the wrist force readings (N).
     pub wrist_noise: f64,
+    /// The task's goal point, if the world has one (served on the map).
+    pub goal: Option<(f64, f64)>,
 }
 
 #[derive(Debug, Clone)]
@@ -423,6 +425,15 @@ impl Sim {
             }
             points[i] = (bx, by);
         }
+        // The fingers close on the face: each gripper ends where it holds.
+        let b = pose_of(&self.bodies[self.robot]);
+        let (bc, bs) = (b.theta.cos(), b.theta.sin());
+        for (g, (px, py)) in self.grippers.iter_mut().zip(points) {
+            let (wx, wy) = (o.x + c * px - s * py, o.y + s * px + c * py);
+            let (dx, dy) = (wx - b.x, wy - b.y);
+            g.x = bc * dx + bs * dy;
+            g.y = -bs * dx + bc * dy;
+        }
         self.held = Some(Held {
             object: k,
             points,
@@ -495,6 +506,42 @@ impl Sim {
             .ok_or_else(|| format!("no object named `{name}`"))?;
         self.forces.push((k, namo::model::Wrench { px, py, fx, fy }));
         Ok(())
+    }
+
+    /// The map a map server would give: walls, the objects' footprints
+    /// and the goal.
+    pub fn map(&self) -> robot_interface::WorldMap {
+        let walls: Vec<robot_interface::MapRect> = self
+            .spec
+            .walls
+            .iter()
+            .map(|w| robot_interface::MapRect {
+                x: w.x,
+                y: w.y,
+                theta: 0.0,
+                hx: w.hx,
+                hy: w.hy,
+            })
+            .collect();
+        let bounds = walls.iter().fold(
+            (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
+            |b, w| (b.0.min(w.x - w.hx), b.1.max(w.x + w.hx), b.2.min(w.y - w.hy), b.3.max(w.y + w.hy)),
+        );
+        let bounds = if bounds.0.is_finite() { bounds } else { (-5.0, 5.0, -5.0, 5.0) };
+        robot_interface::WorldMap {
+            bounds,
+            walls,
+            objects: self
+                .spec
+                .boxes
+                .iter()
+                .map(|b| robot_interface::MapObject {
+                    name: b.name.clone(),
+                    half: b.half,
+                })
+                .collect(),
+            goal: self.spec.goal,
+        }
     }
 
     /// The robot's state now.

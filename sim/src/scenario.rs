@@ -292,6 +292,7 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
             grasp_distance: 0.08,
         }),
         wrist_noise: raw.robot.wrist_noise.max(0.0),
+        goal: Some((raw.goal[0], raw.goal[1])),
     };
     Ok(Scenario {
         spec,

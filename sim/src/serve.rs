@@ -113,6 +113,14 @@ impl Server {
         queryables.push(bus.queryable(&key(ri::STATE), move |_| {
             serde_json::to_vec(&lock(&s).state()).map_err(|e| e.to_string())
         })?);
+        let s = sim.clone();
+        queryables.push(bus.queryable(&key(ri::OBJECTS), move |_| {
+            serde_json::to_vec(&lock(&s).objects()).map_err(|e| e.to_string())
+        })?);
+        let map = lock(&sim).map();
+        queryables.push(bus.queryable(&key(ri::MAP), move |_| {
+            serde_json::to_vec(&map).map_err(|e| e.to_string())
+        })?);
         let info = lock(&sim).info(robot, clock);
         queryables.push(bus.queryable(&key(ri::INFO), move |_| {
             serde_json::to_vec(&info).map_err(|e| e.to_string())

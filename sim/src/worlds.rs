@@ -109,5 +109,6 @@ fn room(seed: u64) -> WorldSpec {
         cmd_timeout: 0.5,
         arms: None,
         wrist_noise: 0.0,
+        goal: None,
     }
 }

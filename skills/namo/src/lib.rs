@@ -13,8 +13,13 @@
 //! - [`plan`]: a manipulation rolled out with the controller and the belief
 //!   physics, predicting the wrist forces (the efference copy); Monte Carlo
 //!   over beliefs.
+//! - [`manip`]: the manipulation planner: grasp points from a grasp angle,
+//!   the model-dependent policy of Section V-B and the search over grasp,
+//!   twist and duration, Monte Carlo over the belief.
 //! - [`mdp`]: the NAMO-MDP over regions: eq. (3) and value iteration
 //!   backwards from the goal.
+//! - [`planner`]: the NAMO planner: regions, manipulation searches per
+//!   abstract action (with a cache), and the MDP's decision.
 //! - [`regions`]: free-space regions from a roadmap (Fig. 1), the
 //!   obstacles that separate them, and opening detection (A*).
 
@@ -22,7 +27,9 @@
 
 pub mod control;
 pub mod learn;
+pub mod manip;
 pub mod mdp;
 pub mod model;
 pub mod plan;
+pub mod planner;
 pub mod regions;

@@ -33,7 +33,7 @@ impl Default for RewardParams {
             eta: 5.0,
             terminal: 200.0,
             gamma: 1.0,
-            maxima: (6.0, 300.0, 60.0),
+            maxima: (0.45, 6.5, 4.0),
         }
     }
 }

@@ -74,6 +74,8 @@ pub struct Rollout {
     pub max_wrist: f64,
     /// True when the grippers stayed in their workspace throughout.
     pub in_workspace: bool,
+    /// The first period after which they were out of it, if any.
+    pub workspace_until: Option<usize>,
     /// Time, total force and total torque applied (s, N s, N m s): the
     /// quantities of eq. (3).
     pub totals: (f64, f64, f64),
@@ -145,6 +147,9 @@ pub fn rollout(m: &Manipulation) -> Rollout {
         out.totals.1 += f * m.dt;
         out.totals.2 += tau.abs() * m.dt;
         out.max_wrist = mean.iter().map(|w| w.0.hypot(w.1)).fold(out.max_wrist, f64::max);
+        if !wb.in_workspace() && out.workspace_until.is_none() {
+            out.workspace_until = Some(out.wrist.len());
+        }
         out.in_workspace &= wb.in_workspace();
         out.wrist.push(mean);
         out.object.push(actual);

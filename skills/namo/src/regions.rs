@@ -1,13 +1,21 @@
 //! Free-space regions (Fig. 1): a probabilistic roadmap in the robot's
 //! configuration space (a circular footprint, so positions suffice), its
 //! connected components as regions, and which movable obstacle separates
-//! which regions. Collision is parry2d's; graphs are petgraph's.
+//! which regions; opening detection is A* on the same roadmap. Collision
+//! is parry2d's (a ball for a node, a capsule for the footprint swept along
+//! an edge); graphs are petgraph's.
+//!
+//! The roadmap is built once against the fixed walls; movable obstacles are
+//! applied per query ([`Roadmap::free`]), so checking whether a moved table
+//! opened the way costs a few hundred microseconds rather than a new
+//! roadmap.
 
 use parry2d::math::{Pose as PPose, Vector};
 use parry2d::query::intersection_test;
-use parry2d::shape::{Ball, Cuboid};
+use parry2d::shape::{Capsule, Cuboid};
 use petgraph::graph::{NodeIndex, UnGraph};
 use petgraph::unionfind::UnionFind;
+use petgraph::visit::{EdgeFiltered, EdgeRef};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
@@ -28,6 +36,24 @@ pub struct Rect {
     pub hy: f64,
 }
 
+impl Rect {
+    /// Axis-aligned bounds `(x0, x1, y0, y1)`, grown by `margin`.
+    pub fn aabb(&self, margin: f64) -> (f64, f64, f64, f64) {
+        let (c, s) = (self.theta.cos().abs(), self.theta.sin().abs());
+        let (ex, ey) = (c * self.hx + s * self.hy + margin, s * self.hx + c * self.hy + margin);
+        (self.x - ex, self.x + ex, self.y - ey, self.y + ey)
+    }
+
+    /// Distance from `p` to the rectangle (0 inside).
+    pub fn distance(&self, p: (f64, f64)) -> f64 {
+        let (c, s) = (self.theta.cos(), self.theta.sin());
+        let (dx, dy) = (p.0 - self.x, p.1 - self.y);
+        let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
+        let (ox, oy) = ((lx.abs() - self.hx).max(0.0), (ly.abs() - self.hy).max(0.0));
+        ox.hypot(oy)
+    }
+}
+
 /// The world as the planner sees it.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Map {
@@ -39,6 +65,49 @@ pub struct Map {
     pub obstacles: Vec<(String, Rect)>,
     /// Radius of the robot's footprint (m).
     pub radius: f64,
+}
+
+impl Map {
+    /// The planner's map of a robot's world: the map server's walls and
+    /// footprints (robot interface `map`), placed where `objects` says they
+    /// are now; `radius` is the robot's footprint. Objects the map knows
+    /// but `objects` does not report are left out.
+    pub fn from_interface(map: &robot_interface::WorldMap, objects: &robot_interface::Objects, radius: f64) -> Self {
+        let rect = |r: &robot_interface::MapRect| Rect {
+            x: r.x,
+            y: r.y,
+            theta: r.theta,
+            hx: r.hx,
+            hy: r.hy,
+        };
+        Self {
+            bounds: map.bounds,
+            walls: map.walls.iter().map(rect).collect(),
+            obstacles: map
+                .objects
+                .iter()
+                .filter_map(|o| {
+                    let s = objects.objects.iter().find(|s| s.name == o.name)?;
+                    Some((
+                        o.name.clone(),
+                        Rect {
+                            x: s.pose.x,
+                            y: s.pose.y,
+                            theta: s.pose.theta,
+                            hx: o.half.0,
+                            hy: o.half.1,
+                        },
+                    ))
+                })
+                .collect(),
+            radius,
+        }
+    }
+
+    /// The movable obstacles' rectangles, in order.
+    pub fn rects(&self) -> Vec<Rect> {
+        self.obstacles.iter().map(|(_, r)| *r).collect()
+    }
 }
 
 /// Roadmap settings.
@@ -56,8 +125,267 @@ impl Default for Settings {
     fn default() -> Self {
         Self {
             samples: 1500,
-            connect: 0.6,
+            connect: 0.45,
             seed: 1,
+        }
+    }
+}
+
+fn shape(r: &Rect) -> (PPose, Cuboid) {
+    (
+        PPose::new(Vector::new(r.x as f32, r.y as f32), r.theta as f32),
+        Cuboid::new(Vector::new(r.hx as f32, r.hy as f32)),
+    )
+}
+
+fn ball_hits(p: (f64, f64), radius: f64, r: &Rect) -> bool {
+    r.distance(p) < radius
+}
+
+fn capsule_hits(a: (f64, f64), b: (f64, f64), radius: f64, r: &Rect) -> bool {
+    let cap = Capsule::new(
+        Vector::new(a.0 as f32, a.1 as f32),
+        Vector::new(b.0 as f32, b.1 as f32),
+        radius as f32,
+    );
+    let (pose, cub) = shape(r);
+    intersection_test(&PPose::IDENTITY, &cap, &pose, &cub).map_or(true, |i| i.intersecting)
+}
+
+fn overlaps(a: (f64, f64, f64, f64), b: (f64, f64, f64, f64)) -> bool {
+    a.0 <= b.1 && b.0 <= a.1 && a.2 <= b.3 && b.2 <= a.3
+}
+
+fn dist(a: (f64, f64), b: (f64, f64)) -> f64 {
+    (a.0 - b.0).hypot(a.1 - b.1)
+}
+
+/// A roadmap of the space the walls leave free for the footprint.
+#[derive(Debug, Clone)]
+pub struct Roadmap {
+    /// Node positions.
+    pub nodes: Vec<(f64, f64)>,
+    /// Node `i` is `NodeIndex(i)`, edge `k` is `EdgeIndex(k)`; weights are
+    /// lengths.
+    graph: UnGraph<(f64, f64), f64>,
+    /// Each edge's axis-aligned bounds.
+    edge_boxes: Vec<(f64, f64, f64, f64)>,
+    /// The walls, for attaching query points.
+    walls: Vec<Rect>,
+    /// Footprint radius (m).
+    pub radius: f64,
+}
+
+/// What movable obstacles block: per node and per edge, the obstacles
+/// (indices into the list given to [`Roadmap::blockers`]) in the way.
+#[derive(Debug, Clone)]
+pub struct Blockers {
+    nodes: Vec<Vec<usize>>,
+    edges: Vec<Vec<usize>>,
+    rects: Vec<Rect>,
+}
+
+/// The roadmap's free part with a set of obstacles in place.
+#[derive(Debug, Clone)]
+pub struct Free {
+    nodes: Vec<bool>,
+    edges: Vec<bool>,
+    rects: Vec<Rect>,
+}
+
+impl Roadmap {
+    /// Samples a roadmap of `map`'s free space, ignoring its movable
+    /// obstacles.
+    pub fn build(map: &Map, s: &Settings) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+        let (x0, x1, y0, y1) = map.bounds;
+        let r = map.radius;
+        let wall_free = |p: (f64, f64)| !map.walls.iter().any(|w| ball_hits(p, r, w));
+        // A jittered grid of the sample count spreads nodes evenly, so
+        // narrow passages are not missed by chance.
+        let cell = ((x1 - x0) * (y1 - y0) / s.samples.max(1) as f64).sqrt();
+        let (nx, ny) = (((x1 - x0) / cell).ceil() as usize, ((y1 - y0) / cell).ceil() as usize);
+        let mut graph = UnGraph::new_undirected();
+        let mut nodes = Vec::new();
+        // Nodes by grid cell, for neighbour search.
+        let mut grid: Vec<Vec<usize>> = vec![Vec::new(); nx * ny];
+        for i in 0..nx {
+            for j in 0..ny {
+                let p = (
+                    x0 + (i as f64 + rng.random_range(0.0..1.0)) * cell,
+                    y0 + (j as f64 + rng.random_range(0.0..1.0)) * cell,
+                );
+                if p.0 < x1 && p.1 < y1 && wall_free(p) {
+                    grid[i * ny + j].push(nodes.len());
+                    graph.add_node(p);
+                    nodes.push(p);
+                }
+            }
+        }
+        let reach = (s.connect / cell).ceil() as usize;
+        let mut edge_boxes = Vec::new();
+        for i in 0..nx {
+            for j in 0..ny {
+                for &a in &grid[i * ny + j] {
+                    for di in i.saturating_sub(reach)..(i + reach + 1).min(nx) {
+                        for dj in j.saturating_sub(reach)..(j + reach + 1).min(ny) {
+                            for &b in &grid[di * ny + dj] {
+                                if b <= a || dist(nodes[a], nodes[b]) > s.connect {
+                                    continue;
+                                }
+                                let (pa, pb) = (nodes[a], nodes[b]);
+                                let bx = (pa.0.min(pb.0) - r, pa.0.max(pb.0) + r, pa.1.min(pb.1) - r, pa.1.max(pb.1) + r);
+                                let wall = map
+                                    .walls
+                                    .iter()
+                                    .any(|w| overlaps(bx, w.aabb(0.0)) && capsule_hits(pa, pb, r, w));
+                                if !wall {
+                                    graph.add_edge(NodeIndex::new(a), NodeIndex::new(b), dist(pa, pb));
+                                    edge_boxes.push(bx);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        Self {
+            nodes,
+            graph,
+            edge_boxes,
+            walls: map.walls.clone(),
+            radius: r,
+        }
+    }
+
+    /// Number of edges.
+    pub fn edge_count(&self) -> usize {
+        self.edge_boxes.len()
+    }
+
+    /// Which of `rects` block which nodes and edges.
+    pub fn blockers(&self, rects: &[Rect]) -> Blockers {
+        let r = self.radius;
+        let mut nodes = vec![Vec::new(); self.nodes.len()];
+        let mut edges = vec![Vec::new(); self.edge_boxes.len()];
+        for (k, rect) in rects.iter().enumerate() {
+            let bx = rect.aabb(r);
+            for (i, p) in self.nodes.iter().enumerate() {
+                if p.0 >= bx.0 && p.0 <= bx.1 && p.1 >= bx.2 && p.1 <= bx.3 && ball_hits(*p, r, rect) {
+                    nodes[i].push(k);
+                }
+            }
+            let tight = rect.aabb(0.0);
+            for e in self.graph.edge_references() {
+                let i = e.id().index();
+                if overlaps(self.edge_boxes[i], tight) {
+                    let (a, b) = (self.nodes[e.source().index()], self.nodes[e.target().index()]);
+                    if capsule_hits(a, b, r, rect) {
+                        edges[i].push(k);
+                    }
+                }
+            }
+        }
+        Blockers {
+            nodes,
+            edges,
+            rects: rects.to_vec(),
+        }
+    }
+
+    /// The free roadmap with every obstacle in `rects` in place.
+    pub fn free(&self, rects: &[Rect]) -> Free {
+        self.blockers(rects).without(&[])
+    }
+
+    /// Whether the segment from `a` to `b` is clear of walls and of the
+    /// obstacles in `free`.
+    pub fn clear(&self, free: &Free, a: (f64, f64), b: (f64, f64)) -> bool {
+        let r = self.radius;
+        !self.walls.iter().chain(&free.rects).any(|w| capsule_hits(a, b, r, w))
+    }
+
+    /// The nearest free node that `p` reaches in a straight line.
+    fn attach(&self, free: &Free, p: (f64, f64)) -> Option<usize> {
+        let mut near: Vec<(usize, f64)> = (0..self.nodes.len())
+            .filter(|i| free.nodes[*i])
+            .map(|i| (i, dist(self.nodes[i], p)))
+            .filter(|(_, d)| *d < 1.0)
+            .collect();
+        near.sort_by(|a, b| a.1.total_cmp(&b.1));
+        near.into_iter().take(12).find(|(i, _)| self.clear(free, p, self.nodes[*i])).map(|(i, _)| i)
+    }
+
+    fn components(&self, free: &Free) -> UnionFind<usize> {
+        let mut uf = UnionFind::new(self.nodes.len());
+        for e in self.graph.edge_references() {
+            if free.edges[e.id().index()] {
+                uf.union(e.source().index(), e.target().index());
+            }
+        }
+        uf
+    }
+
+    /// Whether the footprint can go from `a` to `b` with `free`'s
+    /// obstacles in place (the opening test of `Clear`).
+    pub fn connected(&self, free: &Free, a: (f64, f64), b: (f64, f64)) -> bool {
+        match (self.attach(free, a), self.attach(free, b)) {
+            (Some(x), Some(y)) => self.components(free).equiv(x, y),
+            _ => false,
+        }
+    }
+
+    /// A collision-free path from `a` to `b` (A*), its ends included.
+    pub fn route(&self, free: &Free, a: (f64, f64), b: (f64, f64)) -> Option<Vec<(f64, f64)>> {
+        if self.clear(free, a, b) {
+            return Some(vec![a, b]);
+        }
+        let (s0, g0) = (self.attach(free, a)?, self.attach(free, b)?);
+        let goal = self.nodes[g0];
+        let g = EdgeFiltered::from_fn(&self.graph, |e| free.edges[e.id().index()]);
+        let (_, nodes) = petgraph::algo::astar(
+            &g,
+            NodeIndex::new(s0),
+            |n| n.index() == g0,
+            |e| *e.weight(),
+            |n| dist(self.nodes[n.index()], goal),
+        )?;
+        let mut out = vec![a];
+        out.extend(nodes.into_iter().map(|n| self.nodes[n.index()]));
+        out.push(b);
+        Some(shortcut(&out, |p, q| self.clear(free, p, q)))
+    }
+}
+
+/// Drops the waypoints a straight line can skip.
+fn shortcut(path: &[(f64, f64)], clear: impl Fn((f64, f64), (f64, f64)) -> bool) -> Vec<(f64, f64)> {
+    let mut out = vec![path[0]];
+    let mut i = 0;
+    while i + 1 < path.len() {
+        let mut j = path.len() - 1;
+        while j > i + 1 && !clear(path[i], path[j]) {
+            j -= 1;
+        }
+        out.push(path[j]);
+        i = j;
+    }
+    out
+}
+
+impl Blockers {
+    /// The free roadmap when the obstacles in `absent` are taken away.
+    pub fn without(&self, absent: &[usize]) -> Free {
+        let ok = |bl: &Vec<usize>| bl.iter().all(|o| absent.contains(o));
+        Free {
+            nodes: self.nodes.iter().map(ok).collect(),
+            edges: self.edges.iter().map(ok).collect(),
+            rects: self
+                .rects
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| !absent.contains(k))
+                .map(|(_, r)| *r)
+                .collect(),
         }
     }
 }
@@ -83,15 +411,13 @@ pub struct Separator {
     pub b: usize,
 }
 
-/// The roadmap with what blocks each node and edge.
+/// The regions of a map and what separates them.
 #[derive(Debug, Clone)]
 pub struct Regions {
-    /// Node positions.
-    pub nodes: Vec<(f64, f64)>,
-    /// Movable obstacles each node collides with.
-    node_blockers: Vec<Vec<usize>>,
-    /// Edges and the movable obstacles each collides with.
-    edges: Vec<(usize, usize, Vec<usize>)>,
+    /// The roadmap (walls only).
+    pub roadmap: Roadmap,
+    /// What the map's movable obstacles block.
+    pub blockers: Blockers,
     /// Region of each node (free nodes only).
     pub region_of: Vec<Option<usize>>,
     /// The regions.
@@ -100,182 +426,66 @@ pub struct Regions {
     pub separators: Vec<Separator>,
 }
 
-struct Collider {
-    ball: Ball,
-    walls: Vec<(PPose, Cuboid)>,
-    obstacles: Vec<(PPose, Cuboid)>,
-}
-
-fn shape(r: &Rect) -> (PPose, Cuboid) {
-    (
-        PPose::new(Vector::new(r.x as f32, r.y as f32), r.theta as f32),
-        Cuboid::new(Vector::new(r.hx as f32, r.hy as f32)),
-    )
-}
-
-impl Collider {
-    fn new(map: &Map) -> Self {
-        Self {
-            ball: Ball::new(map.radius as f32),
-            walls: map.walls.iter().map(shape).collect(),
-            obstacles: map.obstacles.iter().map(|(_, r)| shape(r)).collect(),
-        }
-    }
-
-    fn hits(&self, p: (f64, f64), what: &(PPose, Cuboid)) -> bool {
-        let at = PPose::translation(p.0 as f32, p.1 as f32);
-        intersection_test(&at, &self.ball, &what.0, &what.1).is_ok_and(|i| i.intersecting)
-    }
-
-    fn wall_free(&self, p: (f64, f64)) -> bool {
-        !self.walls.iter().any(|w| self.hits(p, w))
-    }
-
-    fn blockers(&self, p: (f64, f64)) -> Vec<usize> {
-        (0..self.obstacles.len())
-            .filter(|&k| self.hits(p, &self.obstacles[k]))
-            .collect()
-    }
-
-    /// Points along a segment, a quarter radius apart.
-    fn along(&self, a: (f64, f64), b: (f64, f64)) -> impl Iterator<Item = (f64, f64)> {
-        let d = (b.0 - a.0).hypot(b.1 - a.1);
-        let n = (d / (0.25 * f64::from(self.ball.radius))).ceil().max(1.0) as usize;
-        (0..=n).map(move |i| {
-            let t = i as f64 / n as f64;
-            (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1))
-        })
-    }
-}
-
-fn merge(a: &mut Vec<usize>, b: &[usize]) {
-    for x in b {
-        if !a.contains(x) {
-            a.push(*x);
-        }
-    }
-}
-
 impl Regions {
     /// Samples the roadmap of `map` and finds its regions and separators.
     pub fn build(map: &Map, s: &Settings) -> Self {
-        let col = Collider::new(map);
-        let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
-        let (x0, x1, y0, y1) = map.bounds;
-        let mut nodes = Vec::new();
-        let mut node_blockers = Vec::new();
-        // A jittered grid of the sample count spreads nodes evenly, so
-        // narrow passages are not missed by chance.
-        let cell = ((x1 - x0) * (y1 - y0) / s.samples.max(1) as f64).sqrt();
-        let (nx, ny) = (((x1 - x0) / cell).ceil() as usize, ((y1 - y0) / cell).ceil() as usize);
-        for i in 0..nx {
-            for j in 0..ny {
-                let p = (
-                    x0 + (i as f64 + rng.random_range(0.0..1.0)) * cell,
-                    y0 + (j as f64 + rng.random_range(0.0..1.0)) * cell,
-                );
-                if p.0 < x1 && p.1 < y1 && col.wall_free(p) {
-                    node_blockers.push(col.blockers(p));
-                    nodes.push(p);
-                }
-            }
-        }
-        let mut edges = Vec::new();
-        for a in 0..nodes.len() {
-            for b in a + 1..nodes.len() {
-                let (pa, pb) = (nodes[a], nodes[b]);
-                if (pa.0 - pb.0).hypot(pa.1 - pb.1) > s.connect {
-                    continue;
-                }
-                let mut blocked = Vec::new();
-                let mut wall = false;
-                for p in col.along(pa, pb) {
-                    if !col.wall_free(p) {
-                        wall = true;
-                        break;
-                    }
-                    merge(&mut blocked, &col.blockers(p));
-                }
-                if !wall {
-                    edges.push((a, b, blocked));
-                }
-            }
-        }
-        let mut r = Self {
-            nodes,
-            node_blockers,
-            edges,
-            region_of: Vec::new(),
-            regions: Vec::new(),
-            separators: Vec::new(),
-        };
-        r.label(map.obstacles.len());
-        r
+        Self::on(Roadmap::build(map, s), &map.rects())
     }
 
-    /// Components of the roadmap where the obstacles in `allowed` are
-    /// treated as absent.
-    fn components(&self, allowed: &[usize]) -> UnionFind<usize> {
-        let ok = |bl: &[usize]| bl.iter().all(|o| allowed.contains(o));
-        let mut uf = UnionFind::new(self.nodes.len());
-        for (a, b, bl) in &self.edges {
-            if ok(bl) && ok(&self.node_blockers[*a]) && ok(&self.node_blockers[*b]) {
-                uf.union(*a, *b);
-            }
-        }
-        uf
-    }
-
-    fn label(&mut self, obstacles: usize) {
-        let free = self.components(&[]);
+    /// The regions of `roadmap` with the obstacles `rects` in place.
+    pub fn on(roadmap: Roadmap, rects: &[Rect]) -> Self {
+        let blockers = roadmap.blockers(rects);
+        let free = blockers.without(&[]);
+        let uf = roadmap.components(&free);
         let mut index = std::collections::HashMap::new();
-        self.region_of = vec![None; self.nodes.len()];
-        for n in 0..self.nodes.len() {
-            if !self.node_blockers[n].is_empty() {
+        let mut regions: Vec<Region> = Vec::new();
+        let mut region_of = vec![None; roadmap.nodes.len()];
+        for (n, slot) in region_of.iter_mut().enumerate() {
+            if !free.nodes[n] {
                 continue;
             }
-            let root = free.find(n);
-            let k = *index.entry(root).or_insert_with(|| {
-                self.regions.push(Region {
+            let k = *index.entry(uf.find(n)).or_insert_with(|| {
+                regions.push(Region {
                     nodes: Vec::new(),
                     centroid: (0.0, 0.0),
                 });
-                self.regions.len() - 1
+                regions.len() - 1
             });
-            self.regions[k].nodes.push(n);
-            self.region_of[n] = Some(k);
+            regions[k].nodes.push(n);
+            *slot = Some(k);
         }
-        for reg in &mut self.regions {
+        for reg in &mut regions {
             let n = reg.nodes.len() as f64;
-            let (sx, sy) = reg
-                .nodes
-                .iter()
-                .fold((0.0, 0.0), |a, &i| (a.0 + self.nodes[i].0, a.1 + self.nodes[i].1));
+            let (sx, sy) = reg.nodes.iter().fold((0.0, 0.0), |a, &i| {
+                (a.0 + roadmap.nodes[i].0, a.1 + roadmap.nodes[i].1)
+            });
             reg.centroid = (sx / n, sy / n);
         }
-        for o in 0..obstacles {
-            let with = self.components(&[o]);
-            for a in 0..self.regions.len() {
-                for b in a + 1..self.regions.len() {
-                    if with.equiv(self.regions[a].nodes[0], self.regions[b].nodes[0]) {
-                        self.separators.push(Separator { obstacle: o, a, b });
+        let mut separators = Vec::new();
+        for o in 0..rects.len() {
+            let with = roadmap.components(&blockers.without(&[o]));
+            for a in 0..regions.len() {
+                for b in a + 1..regions.len() {
+                    if with.equiv(regions[a].nodes[0], regions[b].nodes[0]) {
+                        separators.push(Separator { obstacle: o, a, b });
                     }
                 }
             }
         }
+        Self {
+            roadmap,
+            blockers,
+            region_of,
+            regions,
+            separators,
+        }
     }
 
-    /// The region of the free node nearest to `p` (within the connection
-    /// radius of twice the footprint), if any.
+    /// The region of `p`: that of the nearest free node it reaches in a
+    /// straight line.
     pub fn region_at(&self, p: (f64, f64)) -> Option<usize> {
-        self.nodes
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| self.region_of[*i].is_some())
-            .map(|(i, q)| (i, (q.0 - p.0).hypot(q.1 - p.1)))
-            .filter(|(_, d)| *d < 0.8)
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .and_then(|(i, _)| self.region_of[i])
+        let free = self.blockers.without(&[]);
+        self.roadmap.attach(&free, p).and_then(|i| self.region_of[i])
     }
 
     /// The obstacles that separate regions `a` and `b`.
@@ -288,50 +498,12 @@ impl Regions {
     }
 }
 
-/// Opening detection: is there a collision-free path for the circular
-/// footprint from `from` to `to` in `map` as it is now? A* over a roadmap
-/// of the current map.
+/// Opening detection on a fresh roadmap: a collision-free path for the
+/// circular footprint from `from` to `to` in `map` as it is now (A*).
 pub fn path(map: &Map, from: (f64, f64), to: (f64, f64), s: &Settings) -> Option<Vec<(f64, f64)>> {
-    let r = Regions::build(map, s);
-    let col = Collider::new(map);
-    let mut g: UnGraph<(f64, f64), f64> = UnGraph::new_undirected();
-    let free: Vec<Option<NodeIndex>> = (0..r.nodes.len())
-        .map(|i| r.region_of[i].map(|_| g.add_node(r.nodes[i])))
-        .collect();
-    for (a, b, bl) in &r.edges {
-        if let (Some(na), Some(nb), true) = (free[*a], free[*b], bl.is_empty()) {
-            let (pa, pb) = (r.nodes[*a], r.nodes[*b]);
-            g.add_edge(na, nb, (pa.0 - pb.0).hypot(pa.1 - pb.1));
-        }
-    }
-    let clear = |p: (f64, f64), q: (f64, f64)| col.along(p, q).all(|x| col.wall_free(x) && col.blockers(x).is_empty());
-    let attach = |p: (f64, f64)| {
-        let mut near: Vec<(usize, f64)> = (0..r.nodes.len())
-            .filter(|i| free[*i].is_some())
-            .map(|i| (i, (r.nodes[i].0 - p.0).hypot(r.nodes[i].1 - p.1)))
-            .collect();
-        near.sort_by(|a, b| a.1.total_cmp(&b.1));
-        near.into_iter()
-            .take(8)
-            .find(|(i, _)| clear(p, r.nodes[*i]))
-            .and_then(|(i, _)| free[i])
-    };
-    let (s0, g0) = (attach(from)?, attach(to)?);
-    let goal = g[g0];
-    let (_, route) = petgraph::algo::astar(
-        &g,
-        s0,
-        |n| n == g0,
-        |e| *e.weight(),
-        |n| {
-            let p = g[n];
-            (p.0 - goal.0).hypot(p.1 - goal.1)
-        },
-    )?;
-    let mut out = vec![from];
-    out.extend(route.into_iter().map(|n| g[n]));
-    out.push(to);
-    Some(out)
+    let rm = Roadmap::build(map, s);
+    let free = rm.free(&map.rects());
+    rm.route(&free, from, to)
 }
 
 #[cfg(test)]

@@ -32,6 +32,7 @@ pub const CMD_ESTOP: &str = "cmd/estop";
 /// queryable answering the latest state (how a client starts).
 pub const STATE: &str = "state";
 /// Put, robot (or motion capture) to clients, every period: [`Objects`].
+/// Also a queryable answering the latest poses, where the robot has one.
 pub const OBJECTS: &str = "objects";
 /// Put, robot to clients, every period: [`Clock`].
 pub const CLOCK: &str = "clock";
@@ -43,6 +44,10 @@ pub const CMD_GRIPPERS: &str = "cmd/grippers";
 pub const GRASP: &str = "grasp";
 /// Queryable, client asks: any payload in, [`GraspReply`] out.
 pub const RELEASE: &str = "release";
+/// Queryable: answers [`WorldMap`], the static map (walls), the movable
+/// objects' footprints and the task's goal. A robot without a map does not
+/// declare it.
+pub const MAP: &str = "map";
 
 /// How a robot's time advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -265,4 +270,43 @@ mod tests {
         assert_eq!(c, ClockMode::Lockstep);
         assert_eq!(key("r1", CMD_TWIST), "robots/r1/cmd/twist");
     }
+}
+
+/// An oriented rectangle on the map (m, rad).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MapRect {
+    /// Centre x.
+    pub x: f64,
+    /// Centre y.
+    pub y: f64,
+    /// Heading.
+    pub theta: f64,
+    /// Half extent along the rectangle's x.
+    pub hx: f64,
+    /// Half extent along its y.
+    pub hy: f64,
+}
+
+/// The footprint of a movable object; its pose comes from [`Objects`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapObject {
+    /// The name used in [`Objects`].
+    pub name: String,
+    /// Half extents along the object's x and y (m).
+    pub half: (f64, f64),
+}
+
+/// Reply of [`MAP`]: what a map server (or a simulator) knows about the
+/// world beyond the robot itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorldMap {
+    /// The mapped area: x min, x max, y min, y max (m).
+    pub bounds: (f64, f64, f64, f64),
+    /// Fixed obstacles.
+    pub walls: Vec<MapRect>,
+    /// Movable objects.
+    pub objects: Vec<MapObject>,
+    /// The task's goal point, when the world defines one.
+    #[serde(default)]
+    pub goal: Option<(f64, f64)>,
 }

@@ -128,6 +128,16 @@ impl<'c> RobotLink<'c> {
                 )));
             }
         }
+        // Objects are published every period; a robot that also answers
+        // them as a queryable gives a lockstep client their poses before
+        // its first step.
+        if let Some(r) = ctx
+            .query(&key(msg::OBJECTS), &[], Duration::from_millis(500))?
+            .iter()
+            .find(|r| r.ok)
+        {
+            link.latest_objects = parse("objects", &r.payload)?;
+        }
         link.refresh()?;
         Ok(link)
     }

@@ -1,0 +1,281 @@
+//! `Clear`: executes a planned manipulation with the whole-body controller,
+//! watching the wrists against the plan's efference copy and the roadmap
+//! for an opening (Section V-C).
+
+use std::collections::VecDeque;
+
+use mission_sdk::robot::{LINK_LOST, LinkError};
+use mission_sdk::{Context, Outcome, Skill, SkillError};
+use namo::control::{Config, Pose, WholeBody};
+use namo::learn::Recording;
+use namo::manip::Plan;
+use namo::mdp::{RewardParams, manipulation_reward};
+use namo::model::Wrench;
+use namo::regions::{Roadmap, Settings};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::{
+    base_pose, connect, current_map, default_robot, hold_while_paused, object_pose, on_link_error, parse_param, r3,
+    world_map,
+};
+
+/// How long the grippers hold still after an unexpected force (s).
+const PAUSE: f64 = 0.4;
+
+/// Clears an obstacle out of the way to a region.
+#[derive(Debug)]
+pub struct Clear;
+
+fn default_threshold() -> f64 {
+    1.5
+}
+fn default_floor() -> f64 {
+    12.0
+}
+fn default_check() -> f64 {
+    0.5
+}
+fn default_stall() -> f64 {
+    2.0
+}
+fn default_filter() -> f64 {
+    0.1
+}
+
+/// Parameters of [`Clear`].
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ClearParams {
+    /// The robot's name.
+    #[serde(default = "default_robot")]
+    pub robot: String,
+    /// The free-space region to open (`NamoPlan`'s `region`).
+    pub region: usize,
+    /// The planned action (`NamoPlan`'s `action`).
+    pub action: serde_json::Value,
+    /// The grasp made (`Grasp`'s `points`, object frame).
+    pub grasp: Vec<(f64, f64)>,
+    /// A wrist force above this multiple of the largest expected one is
+    /// unexpected (the paper: 150%).
+    #[serde(default = "default_threshold")]
+    pub threshold: f64,
+    /// Expected maxima below this (N) are raised to it: sensor noise is not
+    /// a surprise.
+    #[serde(default = "default_floor")]
+    pub force_floor: f64,
+    /// Opening checks every this long (s, robot time).
+    #[serde(default = "default_check")]
+    pub check_every: f64,
+    /// `stalled` when the object moved less than 1 cm in this long (s)
+    /// while the plan moved it more than 5 cm.
+    #[serde(default = "default_stall")]
+    pub stall_after: f64,
+    /// Wrist forces are averaged over this window before comparing (s).
+    #[serde(default = "default_filter")]
+    pub filter: f64,
+}
+
+/// What happened.
+#[derive(Debug, Default, Serialize, JsonSchema)]
+pub struct ClearResult {
+    /// The manipulation as recorded: object poses and the wrenches at the
+    /// grasp points (world frame), `UpdateModel`'s data.
+    pub recording: serde_json::Value,
+    /// Observed reward: eq. (3) on the measured totals, plus the region's
+    /// value when it opened.
+    pub observed_reward: f64,
+    /// Measured time (s), total force (N s), total torque (N m s).
+    pub totals: (f64, f64, f64),
+    /// Largest filtered wrist force (N).
+    pub max_force: f64,
+    /// The plan's largest expected force (N).
+    pub expected_max_force: f64,
+    /// The object manipulated.
+    pub object: String,
+    /// Push, pull, slide or rotate.
+    pub kind: String,
+    /// Robot time at the end (s).
+    pub t: f64,
+}
+
+impl Skill for Clear {
+    const NAME: &'static str = "Clear";
+    const DESCRIPTION: &'static str = "Runs a planned manipulation, comparing wrist forces with the expected ones and checking for an opening";
+    const OUTCOMES: &'static [&'static str] = &["opened", "unexpected_force", "stalled", "timeout", LINK_LOST];
+    type Params = ClearParams;
+    type Results = ClearResult;
+
+    fn run(p: ClearParams, ctx: &mut Context) -> Result<Outcome<ClearResult>, SkillError> {
+        let plan: Plan = parse_param("action", &p.action)?;
+        if p.grasp.len() != 2 {
+            return Err(SkillError::msg("`grasp` holds the two grasp points"));
+        }
+        if !(p.threshold > 1.0 && p.check_every > 0.0 && p.stall_after > 0.0) {
+            return Err(SkillError::msg("threshold must exceed 1, check_every and stall_after be positive"));
+        }
+        let mut link = match connect(ctx, &p.robot) {
+            Ok(l) => l,
+            Err(e) => return on_link_error(e, None),
+        };
+        let r = (|| -> Result<Outcome<ClearResult>, LinkError> {
+            if link.state().grasped.as_deref() != Some(plan.object.as_str()) {
+                return Err(LinkError::Failed(format!(
+                    "Clear needs `{}` grasped; the robot holds {:?}",
+                    plan.object,
+                    link.state().grasped
+                )));
+            }
+            let wm = world_map(ctx, &p.robot)?;
+            let half = wm
+                .objects
+                .iter()
+                .find(|o| o.name == plan.object)
+                .map(|o| o.half)
+                .ok_or_else(|| LinkError::Failed(format!("`{}` is not on the robot's map", plan.object)))?;
+            let map0 = current_map(&link, &wm);
+            let rm = Roadmap::build(&map0, &Settings::default());
+            let Some(start) = object_pose(&link, &plan.object) else {
+                return Err(LinkError::Failed(format!("the robot does not see `{}`", plan.object)));
+            };
+            let points = [p.grasp[0], p.grasp[1]];
+            let info = link.info().clone();
+            let dt = info.period;
+            let cfg = Config {
+                max_v: info.base.max_v,
+                max_w: info.base.max_w,
+                ..Config::default()
+            };
+            let mut wb = WholeBody::new(base_pose(&link), start, points.map(|(x, y)| Pose::new(x, y, 0.0)), cfg);
+            let expected = plan.max_force.max(p.force_floor);
+            let limit = p.threshold * expected;
+            let window = ((p.filter / dt).round() as usize).max(1);
+            let mut recent: [VecDeque<(f64, f64)>; 2] = [VecDeque::new(), VecDeque::new()];
+            let mut poses = vec![(start.x, start.y, start.theta)];
+            let mut wrenches: Vec<Vec<Wrench>> = Vec::new();
+            let mut totals = (0.0, 0.0, 0.0);
+            let mut max_force: f64 = 0.0;
+            let every = ((p.check_every / dt).round() as usize).max(1);
+            let stall_n = ((p.stall_after / dt).round() as usize).max(1);
+            let mut commanded = vec![start];
+            let mut k = 0usize;
+            // After an unexpected force the subtask pauses: the grippers
+            // hold still for `PAUSE` while the recording goes on, so the
+            // learner sees how the object answers the force.
+            let mut paused_at: Option<usize> = None;
+            let pause_n = ((PAUSE / dt).round() as usize).max(1);
+            let outcome = loop {
+                hold_while_paused(ctx, &mut link)?;
+                let t = k as f64 * dt;
+                if let Some(at) = paused_at {
+                    if k >= at + pause_n {
+                        break "unexpected_force";
+                    }
+                } else if t > plan.duration {
+                    break "timeout";
+                }
+                let ov = if paused_at.is_some() { [0.0; 3] } else { plan.twist_at(t + dt) };
+                let cmd = wb.step(ov, dt);
+                link.twist(cmd.v, cmd.w)?;
+                link.grippers(cmd.left, cmd.right)?;
+                link.tick()?;
+                k += 1;
+                wb.base = base_pose(&link);
+                commanded.push(wb.object);
+                let Some(o) = object_pose(&link, &plan.object) else {
+                    return Err(LinkError::Failed(format!("lost sight of `{}`", plan.object)));
+                };
+                poses.push((o.x, o.y, o.theta));
+                let st = link.state();
+                let (c, s) = (o.theta.cos(), o.theta.sin());
+                let mut w = Vec::new();
+                let (mut f_sum, mut tau) = (0.0, 0.0);
+                for (i, r) in st.wrist.iter().take(2).enumerate() {
+                    let (px, py) = points[i];
+                    w.push(Wrench {
+                        px,
+                        py,
+                        fx: c * r.fx - s * r.fy,
+                        fy: s * r.fx + c * r.fy,
+                    });
+                    f_sum += r.fx.hypot(r.fy);
+                    tau += px * r.fy - py * r.fx;
+                    recent[i].push_back((r.fx, r.fy));
+                    if recent[i].len() > window {
+                        recent[i].pop_front();
+                    }
+                    let n = recent[i].len() as f64;
+                    let (mx, my) = recent[i].iter().fold((0.0, 0.0), |a, f| (a.0 + f.0 / n, a.1 + f.1 / n));
+                    max_force = max_force.max(mx.hypot(my));
+                }
+                totals.0 += dt;
+                totals.1 += f_sum * dt;
+                totals.2 += tau.abs() * dt;
+                wrenches.push(w);
+                if paused_at.is_some() {
+                    continue;
+                }
+                if max_force > limit {
+                    paused_at = Some(k);
+                    continue;
+                }
+                if k % every == 0 {
+                    let map = current_map(&link, &wm);
+                    let free = rm.free(&map.rects());
+                    let b = base_pose(&link);
+                    if rm.connected(&free, (b.x, b.y), plan.target) {
+                        break "opened";
+                    }
+                    ctx.feedback(&serde_json::json!({
+                        "t": r3(t), "object": [r3(o.x), r3(o.y), r3(o.theta)], "max_force": r3(max_force), "limit": r3(limit)
+                    }));
+                }
+                if k > stall_n {
+                    let (a, b) = (poses[k - stall_n], poses[k]);
+                    let moved = (b.0 - a.0).hypot(b.1 - a.1) + 0.5 * (b.2 - a.2).abs();
+                    let (ca, cb) = (commanded[k - stall_n], commanded[k]);
+                    let asked = (cb.x - ca.x).hypot(cb.y - ca.y) + 0.5 * (cb.theta - ca.theta).abs();
+                    if moved < 0.01 && asked > 0.05 {
+                        break "stalled";
+                    }
+                }
+            };
+            link.stop()?;
+            link.grippers([0.0; 3], [0.0; 3])?;
+            link.tick()?;
+            let params = RewardParams::default();
+            let opened = outcome == "opened";
+            let observed = manipulation_reward(&params, totals) + if opened { params.gamma * plan.value } else { 0.0 };
+            let recording = Recording {
+                half,
+                dt,
+                poses,
+                wrenches,
+            };
+            let msg = format!(
+                "{} {} for {:.2} s: largest force {:.1} N (expected {:.1}, limit {:.1}); observed reward {:.2} (expected {:.2})",
+                plan.kind.name(),
+                plan.object,
+                totals.0,
+                max_force,
+                plan.max_force,
+                limit,
+                observed,
+                plan.q
+            );
+            Ok(Outcome::new(outcome)
+                .with_results(ClearResult {
+                    recording: serde_json::to_value(&recording).unwrap_or_default(),
+                    observed_reward: (observed * 100.0).round() / 100.0,
+                    totals: (r3(totals.0), r3(totals.1), r3(totals.2)),
+                    max_force: r3(max_force),
+                    expected_max_force: r3(plan.max_force),
+                    object: plan.object.clone(),
+                    kind: plan.kind.name().to_string(),
+                    t: r3(link.state().t),
+                })
+                .with_message(msg))
+        })();
+        r.or_else(|e| on_link_error(e, Some(&link)))
+    }
+}

@@ -1,0 +1,339 @@
+//! `NavToPt`, `Grasp` and `Release`: moving the base among the obstacles,
+//! closing the grippers on a face, letting go.
+
+use mission_sdk::robot::{LINK_LOST, LinkError, RobotLink};
+use mission_sdk::{Context, Outcome, Skill, SkillError};
+use namo::regions::{Roadmap, Settings};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::{
+    base_pose, connect, current_map, default_robot, hold_while_paused, object_pose, on_link_error, r3, world_map, wrap,
+};
+
+/// Drives the base to a point along a collision-free path.
+#[derive(Debug)]
+pub struct NavToPt;
+
+fn default_tolerance() -> f64 {
+    0.03
+}
+fn default_speed() -> f64 {
+    0.4
+}
+fn default_stall() -> f64 {
+    4.0
+}
+fn default_margin() -> f64 {
+    0.03
+}
+
+/// Parameters of [`NavToPt`].
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct NavToPtParams {
+    /// The robot's name.
+    #[serde(default = "default_robot")]
+    pub robot: String,
+    /// Goal x (m, world).
+    pub x: f64,
+    /// Goal y (m, world).
+    pub y: f64,
+    /// Heading to turn to at the goal (rad); absent: any.
+    #[serde(default)]
+    pub theta: Option<f64>,
+    /// Distance that counts as reached (m).
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+    /// Cruise speed (m/s).
+    #[serde(default = "default_speed")]
+    pub speed: f64,
+    /// Clearance kept from obstacles beyond the footprint (m).
+    #[serde(default = "default_margin")]
+    pub margin: f64,
+    /// End with `blocked` after this long (s, robot time) without getting
+    /// 1 cm closer.
+    #[serde(default = "default_stall")]
+    pub stall_after: f64,
+}
+
+/// Where the base ended.
+#[derive(Debug, Serialize, JsonSchema)]
+pub struct NavResult {
+    /// x (m).
+    pub x: f64,
+    /// y (m).
+    pub y: f64,
+    /// Heading (rad).
+    pub theta: f64,
+    /// Length of the planned path (m).
+    pub path_length: f64,
+    /// Robot time (s).
+    pub t: f64,
+}
+
+fn nav_result(link: &RobotLink<'_>, len: f64) -> NavResult {
+    let s = link.state();
+    NavResult {
+        x: r3(s.pose.x),
+        y: r3(s.pose.y),
+        theta: r3(s.pose.theta),
+        path_length: r3(len),
+        t: r3(s.t),
+    }
+}
+
+/// Turns in place towards `heading` until within `tol`.
+fn turn_to(ctx: &Context, link: &mut RobotLink<'_>, heading: f64, tol: f64, max_w: f64) -> Result<bool, LinkError> {
+    let t0 = link.state().t;
+    loop {
+        hold_while_paused(ctx, link)?;
+        let err = wrap(heading - link.state().pose.theta);
+        if err.abs() < tol {
+            link.stop()?;
+            return Ok(true);
+        }
+        if link.state().t - t0 > 10.0 {
+            return Ok(false);
+        }
+        link.twist(0.0, (2.5 * err).clamp(-max_w, max_w))?;
+        link.tick()?;
+    }
+}
+
+impl Skill for NavToPt {
+    const NAME: &'static str = "NavToPt";
+    const DESCRIPTION: &'static str =
+        "Drives to (x, y) along a collision-free roadmap path around the movable obstacles, then turns to theta";
+    const OUTCOMES: &'static [&'static str] = &["reached", "no_path", "blocked", LINK_LOST];
+    type Params = NavToPtParams;
+    type Results = NavResult;
+
+    fn run(p: NavToPtParams, ctx: &mut Context) -> Result<Outcome<NavResult>, SkillError> {
+        if !(p.x.is_finite() && p.y.is_finite() && p.tolerance > 0.0 && p.speed > 0.0 && p.margin >= 0.0) {
+            return Err(SkillError::msg("x and y must be finite, tolerance and speed positive"));
+        }
+        let mut link = match connect(ctx, &p.robot) {
+            Ok(l) => l,
+            Err(e) => return on_link_error(e, None),
+        };
+        let r = (|| -> Result<Outcome<NavResult>, LinkError> {
+            let wm = world_map(ctx, &p.robot)?;
+            let mut map = current_map(&link, &wm);
+            map.radius += p.margin;
+            let rm = Roadmap::build(&map, &Settings::default());
+            let free = rm.free(&map.rects());
+            let here = base_pose(&link);
+            let Some(path) = rm.route(&free, (here.x, here.y), (p.x, p.y)) else {
+                return Ok(Outcome::new("no_path")
+                    .with_results(nav_result(&link, 0.0))
+                    .with_message(format!("no collision-free path to ({:.2}, {:.2})", p.x, p.y)));
+            };
+            let len: f64 = path.windows(2).map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1)).sum();
+            ctx.feedback(&serde_json::json!({"path": path.iter().map(|q| [r3(q.0), r3(q.1)]).collect::<Vec<_>>()}));
+            let max_w = link.info().base.max_w;
+            let speed = p.speed.min(link.info().base.max_v);
+            let (mut best, mut best_t) = (f64::INFINITY, link.state().t);
+            let mut seg = 1;
+            loop {
+                hold_while_paused(ctx, &mut link)?;
+                let b = base_pose(&link);
+                let goal_d = (p.x - b.x).hypot(p.y - b.y);
+                if goal_d <= p.tolerance {
+                    break;
+                }
+                if goal_d < best - 0.01 {
+                    best = goal_d;
+                    best_t = link.state().t;
+                } else if link.state().t - best_t > p.stall_after {
+                    link.stop()?;
+                    return Ok(Outcome::new("blocked")
+                        .with_results(nav_result(&link, len))
+                        .with_message(format!("no progress for {:.1} s, {goal_d:.2} m from the goal", p.stall_after)));
+                }
+                // Pure pursuit on the path: the carrot is the first
+                // waypoint farther than the look-ahead.
+                while seg + 1 < path.len() && (path[seg].0 - b.x).hypot(path[seg].1 - b.y) < 0.25 {
+                    seg += 1;
+                }
+                let c = path[seg];
+                let err = wrap((c.1 - b.y).atan2(c.0 - b.x) - b.theta);
+                let last = seg + 1 == path.len();
+                let v = if err.abs() > 0.5 {
+                    0.0
+                } else {
+                    let slow = if last { (goal_d / 0.4).clamp(0.15, 1.0) } else { 1.0 };
+                    speed * err.cos() * slow
+                };
+                link.twist(v, (3.0 * err).clamp(-max_w, max_w))?;
+                link.tick()?;
+            }
+            link.stop()?;
+            if let Some(th) = p.theta
+                && !turn_to(ctx, &mut link, th, 0.01, max_w)?
+            {
+                return Ok(Outcome::new("blocked")
+                    .with_results(nav_result(&link, len))
+                    .with_message("could not turn to the heading"));
+            }
+            link.stop()?;
+            link.tick()?;
+            Ok(Outcome::new("reached").with_results(nav_result(&link, len)))
+        })();
+        r.or_else(|e| on_link_error(e, Some(&link)))
+    }
+}
+
+/// Closes both grippers on an object.
+#[derive(Debug)]
+pub struct Grasp;
+
+/// Parameters of [`Grasp`].
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct GraspParams {
+    /// The robot's name.
+    #[serde(default = "default_robot")]
+    pub robot: String,
+    /// The object.
+    pub object: String,
+}
+
+/// The grasp made.
+#[derive(Debug, Serialize, JsonSchema)]
+pub struct GraspResult {
+    /// The object held.
+    pub object: String,
+    /// Grasp points of the left and right gripper (object frame, m).
+    pub points: Vec<(f64, f64)>,
+}
+
+impl Skill for Grasp {
+    const NAME: &'static str = "Grasp";
+    const DESCRIPTION: &'static str = "Moves both grippers onto the nearest face points of an object and grasps it";
+    const OUTCOMES: &'static [&'static str] = &["grasped", "out_of_reach", LINK_LOST];
+    type Params = GraspParams;
+    type Results = GraspResult;
+
+    fn run(p: GraspParams, ctx: &mut Context) -> Result<Outcome<GraspResult>, SkillError> {
+        let mut link = match connect(ctx, &p.robot) {
+            Ok(l) => l,
+            Err(e) => return on_link_error(e, None),
+        };
+        let r = (|| -> Result<Outcome<GraspResult>, LinkError> {
+            let wm = world_map(ctx, &p.robot)?;
+            let Some(half) = wm.objects.iter().find(|o| o.name == p.object).map(|o| o.half) else {
+                return Err(LinkError::Failed(format!("`{}` is not on the robot's map", p.object)));
+            };
+            let t0 = link.state().t;
+            // Close in: each gripper towards the nearest point of the face
+            // in front of it, for at most 1.5 s.
+            loop {
+                hold_while_paused(ctx, &mut link)?;
+                let Some(o) = object_pose(&link, &p.object) else {
+                    return Err(LinkError::Failed(format!("the robot does not see `{}`", p.object)));
+                };
+                let b = base_pose(&link);
+                let g = link.state().grippers.clone();
+                if g.len() != 2 {
+                    return Err(LinkError::Failed("the robot reports no grippers".into()));
+                }
+                let inv_o = o.inverse();
+                let mut twist = [[0.0; 3]; 2];
+                let mut worst: f64 = 0.0;
+                for (i, gp) in g.iter().enumerate() {
+                    let w = b.compose(&namo::control::Pose::new(gp.x, gp.y, 0.0));
+                    let l = inv_o.compose(&w);
+                    let (cx, cy) = (l.x.clamp(-half.0, half.0), l.y.clamp(-half.1, half.1));
+                    let d = (l.x - cx).hypot(l.y - cy);
+                    worst = worst.max(d);
+                    // The target in the base frame.
+                    let tw = b.inverse().compose(&o.compose(&namo::control::Pose::new(cx, cy, 0.0)));
+                    let k = 4.0;
+                    twist[i] = [
+                        (k * (tw.x - gp.x)).clamp(-0.3, 0.3),
+                        (k * (tw.y - gp.y)).clamp(-0.3, 0.3),
+                        0.0,
+                    ];
+                }
+                if worst < 0.01 || link.state().t - t0 > 1.5 {
+                    break;
+                }
+                link.grippers(twist[0], twist[1])?;
+                link.tick()?;
+            }
+            link.grippers([0.0; 3], [0.0; 3])?;
+            link.tick()?;
+            match link.grasp(&p.object) {
+                Ok(reply) => Ok(Outcome::new("grasped").with_results(GraspResult {
+                    object: p.object.clone(),
+                    points: reply.points.iter().map(|q| (r3(q.0), r3(q.1))).collect(),
+                })),
+                Err(LinkError::Failed(m)) => Ok(Outcome::new("out_of_reach").with_message(m)),
+                Err(e) => Err(e),
+            }
+        })();
+        r.or_else(|e| on_link_error(e, Some(&link)))
+    }
+}
+
+/// Lets go of the object and backs away from it.
+#[derive(Debug)]
+pub struct Release;
+
+fn default_back_off() -> f64 {
+    0.15
+}
+
+/// Parameters of [`Release`].
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ReleaseParams {
+    /// The robot's name.
+    #[serde(default = "default_robot")]
+    pub robot: String,
+    /// The object held.
+    pub object: String,
+    /// How far the base backs away after letting go (m).
+    #[serde(default = "default_back_off")]
+    pub back_off: f64,
+}
+
+impl Skill for Release {
+    const NAME: &'static str = "Release";
+    const DESCRIPTION: &'static str = "Opens the grippers and backs the base away";
+    const OUTCOMES: &'static [&'static str] = &["released", LINK_LOST];
+    type Params = ReleaseParams;
+    type Results = mission_sdk::NoResults;
+
+    fn run(p: ReleaseParams, ctx: &mut Context) -> Result<Outcome<mission_sdk::NoResults>, SkillError> {
+        let mut link = match connect(ctx, &p.robot) {
+            Ok(l) => l,
+            Err(e) => return on_link_error(e, None),
+        };
+        let r = (|| -> Result<Outcome<mission_sdk::NoResults>, LinkError> {
+            if let Some(held) = &link.state().grasped
+                && held != &p.object
+            {
+                return Err(LinkError::Failed(format!("the robot holds `{held}`, not `{}`", p.object)));
+            }
+            link.grippers([0.0; 3], [0.0; 3])?;
+            link.release()?;
+            let start = base_pose(&link);
+            let t0 = link.state().t;
+            while p.back_off > 0.0 {
+                hold_while_paused(ctx, &mut link)?;
+                let b = base_pose(&link);
+                if (b.x - start.x).hypot(b.y - start.y) >= p.back_off || link.state().t - t0 > 5.0 {
+                    break;
+                }
+                link.twist(-0.2, 0.0)?;
+                link.tick()?;
+            }
+            link.stop()?;
+            link.tick()?;
+            Ok(Outcome::new("released"))
+        })();
+        r.or_else(|e| on_link_error(e, Some(&link)))
+    }
+}

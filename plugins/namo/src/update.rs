@@ -1,0 +1,102 @@
+//! `UpdateModel`: identifies the object's constraint from what `Clear`
+//! recorded (Section III-A, [`namo::learn`]) and writes the new belief into
+//! the store.
+
+use mission_sdk::{Context, Outcome, Skill, SkillError};
+use namo::learn::{Options, Recording, identify};
+use namo::manip::Belief;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::{Store, parse_param, r3};
+
+/// Updates the belief about an object from recorded data.
+#[derive(Debug)]
+pub struct UpdateModel;
+
+/// Parameters of [`UpdateModel`].
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct UpdateModelParams {
+    /// The data gathered during `Clear` (its `recording`).
+    pub data: serde_json::Value,
+    /// The belief store.
+    pub store: serde_json::Value,
+    /// The object the data is about.
+    pub object: String,
+}
+
+/// The learned model.
+#[derive(Debug, Serialize, JsonSchema)]
+pub struct UpdateModelResults {
+    /// The store with the new belief.
+    pub store: serde_json::Value,
+    /// The object.
+    pub object: String,
+    /// Its class: static, unconstrained, anisotropic or fixed_point.
+    pub class: String,
+    /// Mass (kg).
+    pub mass: f64,
+    /// The joint `<wx, wy, mu_x, mu_y, mu_theta>`.
+    pub joint: [f64; 5],
+    /// Mean squared trajectory error of the fit (m^2).
+    pub loss: f64,
+    /// Rollouts the identification spent.
+    pub evaluations: u64,
+}
+
+impl Skill for UpdateModel {
+    const NAME: &'static str = "UpdateModel";
+    const DESCRIPTION: &'static str =
+        "Identifies an object's mass and friction joint from a recorded manipulation and updates the belief";
+    const OUTCOMES: &'static [&'static str] = &["static", "fixed_point", "anisotropic", "unconstrained"];
+    type Params = UpdateModelParams;
+    type Results = UpdateModelResults;
+
+    fn run(p: UpdateModelParams, ctx: &mut Context) -> Result<Outcome<UpdateModelResults>, SkillError> {
+        let rec: Recording = parse_param("data", &p.data)?;
+        let mut store = Store::from_value(&p.store)?;
+        let e = identify(&rec, &Options::default()).map_err(SkillError::msg)?;
+        ctx.check()?;
+        let spread = e.spread.map(|s| if s.is_finite() { s } else { 0.0 });
+        let updated = |b: &mut Belief| {
+            b.mass = e.mass;
+            b.joint = e.joint;
+            b.spread = spread;
+            b.updates += 1;
+        };
+        match store.beliefs.iter_mut().find(|b| b.name == p.object) {
+            Some(b) => updated(b),
+            None => {
+                let mut b = Belief::prior(&p.object, rec.half);
+                updated(&mut b);
+                store.beliefs.push(b);
+            }
+        }
+        store.updates += 1;
+        let j = e.joint;
+        let msg = format!(
+            "{}: {} (mass {:.1} kg, joint at ({:.2}, {:.2}), mu {:.2}/{:.2}/{:.2}, loss {:.2e})",
+            p.object,
+            e.class.name(),
+            e.mass,
+            j.wx,
+            j.wy,
+            j.mu_x,
+            j.mu_y,
+            j.mu_theta,
+            e.loss
+        );
+        Ok(Outcome::new(e.class.name())
+            .with_results(UpdateModelResults {
+                store: serde_json::to_value(&store).map_err(SkillError::msg)?,
+                object: p.object,
+                class: e.class.name().to_string(),
+                mass: r3(e.mass),
+                joint: [j.wx, j.wy, j.mu_x, j.mu_y, j.mu_theta].map(r3),
+                loss: e.loss,
+                evaluations: e.evaluations,
+            })
+            .with_message(msg))
+    }
+}

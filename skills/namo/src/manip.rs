@@ -1,0 +1,734 @@
+//! The manipulation planner of Sections IV-B and V-B: grasp points from a
+//! grasp angle at the centre of mass (Fig. 4), the model-dependent
+//! manipulation policy (eq. 4) that proposes object twists per model class,
+//! and a search over grasp, twist and duration that rolls each candidate
+//! out with the whole-body controller in the belief world ([`crate::plan`])
+//! and keeps the one with the best expected reward, Monte Carlo over the
+//! belief.
+//!
+//! A candidate's duration is not a free parameter to sample: the rollout
+//! is checked for an opening every [`Search::check_every`] seconds with the
+//! roadmap ([`crate::regions::Roadmap::connected`]), and it ends at the
+//! first one, as `Clear` does on the robot (any state that opens the way
+//! terminates the action, Section V-C).
+
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use crate::control::{Config, Pose};
+use crate::mdp::{RewardParams, manipulation_reward};
+use crate::model::{Body, Class, Joint};
+use crate::plan::{Manipulation, Rollout, rollout};
+use crate::regions::{Free, Rect, Roadmap};
+
+/// What the robot believes about one movable object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Belief {
+    /// The object's name.
+    pub name: String,
+    /// Half extents of its footprint (m).
+    pub half: (f64, f64),
+    /// Mass (kg).
+    pub mass: f64,
+    /// The constraint `J_w`.
+    pub joint: Joint,
+    /// Standard deviation of `(mass, wx, wy, mu_x, mu_y, mu_theta)`; the
+    /// Monte Carlo samples are drawn from it.
+    pub spread: [f64; 6],
+    /// How many model updates it has had (0: the prior).
+    pub updates: u32,
+}
+
+impl Belief {
+    /// The prior of an unknown table: unconstrained (rolling casters at
+    /// the centre), mass 35 +- 8 kg.
+    pub fn prior(name: &str, half: (f64, f64)) -> Self {
+        Self {
+            name: name.to_string(),
+            half,
+            mass: 35.0,
+            joint: Joint {
+                wx: 0.0,
+                wy: 0.0,
+                mu_x: 0.03,
+                mu_y: 0.03,
+                mu_theta: 0.0,
+            },
+            spread: [8.0, 0.05, 0.05, 0.01, 0.01, 0.0],
+            updates: 0,
+        }
+    }
+
+    /// Its model class.
+    pub fn class(&self) -> Class {
+        Class::of(&self.joint)
+    }
+
+    /// `n` model samples: the mean first, then draws from the spread
+    /// (clipped to physical values).
+    pub fn samples(&self, n: usize, rng: &mut ChaCha8Rng) -> Vec<(f64, Joint)> {
+        let mut out = vec![(self.mass, self.joint)];
+        let mut g = || {
+            // Box-Muller.
+            let (u, v): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random_range(0.0..1.0));
+            (-2.0 * u.ln()).sqrt() * (TAU * v).cos()
+        };
+        let sd = |x: f64| if x.is_finite() { x } else { 0.0 };
+        while out.len() < n {
+            let s = self.spread.map(sd);
+            let j = self.joint;
+            out.push((
+                (self.mass + s[0] * g()).clamp(5.0, 150.0),
+                Joint {
+                    wx: (j.wx + s[1] * g()).clamp(-self.half.0, self.half.0),
+                    wy: (j.wy + s[2] * g()).clamp(-self.half.1, self.half.1),
+                    mu_x: (j.mu_x + s[3] * g()).max(0.0),
+                    mu_y: (j.mu_y + s[4] * g()).max(0.0),
+                    mu_theta: (j.mu_theta + s[5] * g()).max(0.0),
+                },
+            ));
+        }
+        out.truncate(n);
+        out
+    }
+}
+
+/// The kind of a manipulation, as a person would name it: relative to the
+/// face the robot holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    /// The held face moves into the object's side: away from the robot.
+    Push,
+    /// The held face comes towards the robot.
+    Pull,
+    /// Sideways along the held face.
+    Slide,
+    /// A rotation (about the centre or the constraint).
+    Rotate,
+}
+
+impl Kind {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Push => "push",
+            Self::Pull => "pull",
+            Self::Slide => "slide",
+            Self::Rotate => "rotate",
+        }
+    }
+}
+
+/// A grasp: both grippers on one face, the base facing it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Grasp {
+    /// The grasp angle at the centre of mass (object frame, rad).
+    pub angle: f64,
+    /// Outward normal of the held face (object frame).
+    pub normal: (f64, f64),
+    /// Grasp points of the left and right gripper (object frame).
+    pub points: [(f64, f64); 2],
+    /// Where the base stands to grasp (world).
+    pub base: Pose,
+}
+
+/// Robot geometry the planner needs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Robot {
+    /// Footprint radius (m).
+    pub radius: f64,
+    /// Forward offset of the grippers at rest (m).
+    pub reach: f64,
+    /// Lateral offset of each gripper at rest (m).
+    pub spread: f64,
+    /// Grasp stand-off: how far in front of the face the base's grippers
+    /// rest before they close (m).
+    pub standoff: f64,
+    /// Force cap of each gripper (N).
+    pub max_force: f64,
+    /// Controller settings.
+    pub config: Config,
+}
+
+impl Default for Robot {
+    fn default() -> Self {
+        let config = Config::default();
+        let c = config.workspace.centre(true);
+        Self {
+            radius: 0.3,
+            reach: c.0,
+            spread: c.1,
+            standoff: 0.02,
+            max_force: 150.0,
+            config,
+        }
+    }
+}
+
+/// Boundary point of a `half`-sized rectangle at `angle` from its centre,
+/// and the outward normal of the face it lies on.
+pub fn boundary(half: (f64, f64), angle: f64) -> ((f64, f64), (f64, f64)) {
+    let (c, s) = (angle.cos(), angle.sin());
+    let tx = if c.abs() > 1e-12 { half.0 / c.abs() } else { f64::INFINITY };
+    let ty = if s.abs() > 1e-12 { half.1 / s.abs() } else { f64::INFINITY };
+    if tx <= ty {
+        ((half.0 * c.signum(), tx * s), (c.signum(), 0.0))
+    } else {
+        ((ty * c, half.1 * s.signum()), (0.0, s.signum()))
+    }
+}
+
+/// The grasp at `angle` on an object of `half` at `pose`: the boundary
+/// point, moved along its face so both grippers fit on it, with the base
+/// standing off the face. `None` when the face is too short for the
+/// grippers.
+pub fn grasp_at(half: (f64, f64), pose: &Pose, angle: f64, robot: &Robot) -> Option<Grasp> {
+    let ((bx, by), n) = boundary(half, angle);
+    // Along the face: its tangent t (left of the robot, who faces -n).
+    let t = (n.1, -n.0);
+    let face_half = if n.0 != 0.0 { half.1 } else { half.0 };
+    let room = face_half - robot.spread;
+    if room < -0.02 {
+        return None;
+    }
+    let along = bx * t.0 + by * t.1;
+    let s = along.clamp(-room.max(0.0), room.max(0.0));
+    let (cx, cy) = (bx - along * t.0 + s * t.0, by - along * t.1 + s * t.1);
+    // The robot faces -n; its left is t, where the left gripper holds.
+    let points = [
+        (cx + robot.spread * t.0, cy + robot.spread * t.1),
+        (cx - robot.spread * t.0, cy - robot.spread * t.1),
+    ];
+    let d = robot.reach + robot.standoff;
+    let base_o = Pose::new(cx + d * n.0, cy + d * n.1, (-n.1).atan2(-n.0));
+    Some(Grasp {
+        angle,
+        normal: n,
+        points,
+        base: pose.compose(&base_o),
+    })
+}
+
+/// A candidate manipulation: a grasp and a constant object twist.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Proposal {
+    /// The grasp.
+    pub grasp: Grasp,
+    /// Desired object twist `(vx, vy, w)` at the centre, object frame.
+    pub twist: [f64; 3],
+    /// What it is.
+    pub kind: Kind,
+}
+
+/// The model-dependent manipulation policy of Section V-B: the grasp
+/// angles and object twists worth trying for a belief.
+///
+/// - static: none;
+/// - unconstrained: the six axis directions `+-vx, +-vy, +-w`, with grasps
+///   on every face;
+/// - anisotropic: along the free axis and rotation about the joint, grasps
+///   on every face;
+/// - fixed point: rotation about the anchor only, with the grasp angles of
+///   footnote 6 (`+-atan2(sqrt(3)/2, w / 2h)` about the long axis, at the
+///   end away from the anchor).
+pub fn policy(b: &Belief, speeds: &[f64]) -> (Vec<f64>, Vec<[f64; 3]>) {
+    let j = b.joint;
+    let r_max = |wx: f64, wy: f64| {
+        // Farthest corner from the rotation point.
+        [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
+            .iter()
+            .map(|(sx, sy)| (sx * b.half.0 - wx).hypot(sy * b.half.1 - wy))
+            .fold(0.0, f64::max)
+    };
+    let about = |wx: f64, wy: f64, w: f64| [w * wy, -w * wx, w];
+    let all_faces: Vec<f64> = (0..16).map(|k| f64::from(k) * TAU / 16.0).collect();
+    let mut twists = Vec::new();
+    let angles;
+    match b.class() {
+        Class::Static => return (Vec::new(), Vec::new()),
+        Class::Unconstrained => {
+            angles = all_faces;
+            for &v in speeds {
+                let w = v / r_max(0.0, 0.0);
+                for t in [[v, 0.0, 0.0], [-v, 0.0, 0.0], [0.0, v, 0.0], [0.0, -v, 0.0], [0.0, 0.0, w], [0.0, 0.0, -w]] {
+                    twists.push(t);
+                }
+            }
+        }
+        Class::Anisotropic => {
+            angles = all_faces;
+            let free_x = j.mu_x <= j.mu_y;
+            for &v in speeds {
+                let w = v / r_max(j.wx, j.wy);
+                if free_x {
+                    twists.extend([[v, 0.0, 0.0], [-v, 0.0, 0.0]]);
+                } else {
+                    twists.extend([[0.0, v, 0.0], [0.0, -v, 0.0]]);
+                }
+                twists.extend([about(j.wx, j.wy, w), about(j.wx, j.wy, -w)]);
+            }
+        }
+        Class::FixedPoint => {
+            // Footnote 6: w, h the long and short extents; the long axis
+            // pointing away from the anchor.
+            let (long_x, (w, h)) = if b.half.0 >= b.half.1 {
+                (true, (2.0 * b.half.0, 2.0 * b.half.1))
+            } else {
+                (false, (2.0 * b.half.1, 2.0 * b.half.0))
+            };
+            let a = (3.0_f64.sqrt() / 2.0).atan2(w / (2.0 * h));
+            let away = if long_x {
+                if j.wx > 0.0 { PI } else { 0.0 }
+            } else if j.wy > 0.0 {
+                -FRAC_PI_2
+            } else {
+                FRAC_PI_2
+            };
+            angles = vec![away + a, away - a];
+            for &v in speeds {
+                let w = v / r_max(j.wx, j.wy);
+                twists.extend([about(j.wx, j.wy, w), about(j.wx, j.wy, -w)]);
+            }
+        }
+    }
+    (angles, twists)
+}
+
+/// Kind of twist `t` for a grasp whose face has outward normal `n`.
+pub fn kind_of(t: [f64; 3], n: (f64, f64), at: (f64, f64)) -> Kind {
+    if t[2].abs() > 1e-9 {
+        return Kind::Rotate;
+    }
+    // Velocity of the grasp point.
+    let (vx, vy) = (t[0] - t[2] * at.1, t[1] + t[2] * at.0);
+    let along_n = vx * n.0 + vy * n.1;
+    let across = (vx * n.1 - vy * n.0).abs();
+    if across > along_n.abs() {
+        Kind::Slide
+    } else if along_n > 0.0 {
+        Kind::Pull
+    } else {
+        Kind::Push
+    }
+}
+
+/// Search settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Search {
+    /// Object speeds tried (m/s, of the farthest point for rotations).
+    pub speeds: [f64; 2],
+    /// Longest manipulation considered (s).
+    pub max_duration: f64,
+    /// Rollout period (s).
+    pub dt: f64,
+    /// Opening checks along a rollout, every this long (s).
+    pub check_every: f64,
+    /// Model samples per candidate (the mean belief is the first).
+    pub samples: usize,
+    /// Candidates (best under the mean belief) given the Monte Carlo
+    /// evaluation.
+    pub finalists: usize,
+    /// The twist ramps up from rest over this long (s): a smooth start, so
+    /// the expected forces are those of moving the object, not of a jerk.
+    pub ramp: f64,
+    /// Extra time added to a plan past its predicted opening (s), so the
+    /// robot can finish a motion that lags the prediction.
+    pub slack: f64,
+    /// Seed of the model sampler.
+    pub seed: u64,
+}
+
+impl Default for Search {
+    fn default() -> Self {
+        Self {
+            speeds: [0.2, 0.3],
+            max_duration: 9.0,
+            dt: 0.04,
+            check_every: 0.25,
+            samples: 4,
+            finalists: 3,
+            ramp: 0.6,
+            slack: 1.5,
+            seed: 7,
+        }
+    }
+}
+
+/// The world as one search sees it.
+#[derive(Debug, Clone)]
+pub struct Scene<'a> {
+    /// Roadmap of the walls.
+    pub roadmap: &'a Roadmap,
+    /// Every movable obstacle now.
+    pub rects: &'a [Rect],
+    /// Fixed obstacles.
+    pub walls: &'a [Rect],
+    /// Where the robot is.
+    pub robot_at: (f64, f64),
+    /// A point of the region to open.
+    pub target: (f64, f64),
+    /// Value of that region.
+    pub value: f64,
+}
+
+/// A planned manipulation: what `GetGraspPoint`, `Grasp` and `Clear`
+/// execute, with its predicted outcome.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Plan {
+    /// The object.
+    pub object: String,
+    /// Index of the obstacle in the planner's list.
+    pub obstacle: usize,
+    /// Push, pull, slide or rotate.
+    pub kind: Kind,
+    /// The belief's class it was planned for.
+    pub class: Class,
+    /// The grasp.
+    pub grasp: Grasp,
+    /// Object pose at the start (world).
+    pub start: Pose,
+    /// Desired object twist (object frame), held for `duration`.
+    pub twist: [f64; 3],
+    /// How long to manipulate (s), the slack included.
+    pub duration: f64,
+    /// Predicted time of the opening (s).
+    pub opens_at: f64,
+    /// Ramp-up time of the twist (s).
+    pub ramp: f64,
+    /// Period of the predicted trajectories (s).
+    pub dt: f64,
+    /// Predicted time, force and torque totals up to the opening (eq. 3).
+    pub totals: (f64, f64, f64),
+    /// Predicted object poses, one per period (mean belief).
+    pub object_path: Vec<Pose>,
+    /// Predicted base poses.
+    pub base_path: Vec<Pose>,
+    /// Expected wrist forces per period, object frame (the efference copy).
+    pub wrist: Vec<[(f64, f64); 2]>,
+    /// Largest expected force on one wrist (N).
+    pub max_force: f64,
+    /// Expected manipulation reward (eq. 3 without `V_s`), Monte Carlo mean.
+    pub reward: f64,
+    /// Expected Q-value: the reward plus the reached region's value, times
+    /// the fraction of samples that opened it.
+    pub q: f64,
+    /// Fraction of model samples whose rollout opened the way.
+    pub success: f64,
+    /// Value of the region it opens.
+    pub value: f64,
+    /// A point of that region: `Clear` stops when it can be reached.
+    pub target: (f64, f64),
+    /// Rollouts spent finding it.
+    pub rollouts: usize,
+}
+
+/// Twist `t` at time `at` of a manipulation that ramps up over `ramp`.
+pub fn ramped(t: [f64; 3], at: f64, ramp: f64) -> [f64; 3] {
+    let k = if ramp > 0.0 { (at / ramp).clamp(0.0, 1.0) } else { 1.0 };
+    t.map(|x| x * k)
+}
+
+impl Plan {
+    /// The desired object twist at time `t` of the manipulation.
+    pub fn twist_at(&self, t: f64) -> [f64; 3] {
+        if t > self.duration {
+            [0.0; 3]
+        } else {
+            ramped(self.twist, t, self.ramp)
+        }
+    }
+}
+
+/// The outcome of one rollout against the scene.
+struct Scored {
+    /// Periods until the opening (None: never opened).
+    opens: Option<usize>,
+    /// Periods until the rollout became invalid (collision, workspace).
+    valid_until: usize,
+    rollout: Rollout,
+}
+
+fn rect_at(half: (f64, f64), p: &Pose) -> Rect {
+    Rect {
+        x: p.x,
+        y: p.y,
+        theta: p.theta,
+        hx: half.0,
+        hy: half.1,
+    }
+}
+
+fn rects_overlap(a: &Rect, b: &Rect) -> bool {
+    use parry2d::math::{Pose as PPose, Vector};
+    use parry2d::query::intersection_test;
+    use parry2d::shape::Cuboid;
+    let s = |r: &Rect| {
+        (
+            PPose::new(Vector::new(r.x as f32, r.y as f32), r.theta as f32),
+            Cuboid::new(Vector::new(r.hx as f32, r.hy as f32)),
+        )
+    };
+    let ((pa, ca), (pb, cb)) = (s(a), s(b));
+    intersection_test(&pa, &ca, &pb, &cb).map_or(true, |i| i.intersecting)
+}
+
+fn score(scene: &Scene<'_>, obstacle: usize, half: (f64, f64), r: Rollout, s: &Search) -> Scored {
+    let every = ((s.check_every / s.dt).round() as usize).max(1);
+    let mut rects = scene.rects.to_vec();
+    let periods = r.wrist.len();
+    let mut valid_until = periods;
+    let mut opens = None;
+    let others: Vec<Rect> = scene
+        .rects
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| *k != obstacle)
+        .map(|(_, r)| *r)
+        .collect();
+    let mut k = every;
+    while k <= periods {
+        let o = rect_at(half, &r.object[k]);
+        let b = r.base[k];
+        let hits = scene.walls.iter().chain(&others).any(|w| rects_overlap(&o, w))
+            || scene
+                .walls
+                .iter()
+                .chain(&others)
+                .any(|w| w.distance((b.x, b.y)) < scene.roadmap.radius);
+        if hits || r.workspace_until.is_some_and(|u| u < k) {
+            valid_until = k.saturating_sub(every);
+            break;
+        }
+        rects[obstacle] = o;
+        let free: Free = scene.roadmap.free(&rects);
+        if scene.roadmap.connected(&free, (b.x, b.y), scene.target) {
+            opens = Some(k);
+            break;
+        }
+        k += every;
+    }
+    Scored {
+        opens,
+        valid_until,
+        rollout: r,
+    }
+}
+
+/// The totals of eq. (3) over the first `n` periods of a rollout.
+fn totals_until(r: &Rollout, grasp: &[(f64, f64); 2], n: usize, dt: f64) -> (f64, f64, f64) {
+    r.wrist.iter().take(n).fold((0.0, 0.0, 0.0), |acc, w| {
+        let f = w[0].0.hypot(w[0].1) + w[1].0.hypot(w[1].1);
+        let tau: f64 = w.iter().zip(grasp).map(|(w, p)| p.0 * w.1 - p.1 * w.0).sum();
+        (acc.0 + dt, acc.1 + f * dt, acc.2 + tau.abs() * dt)
+    })
+}
+
+/// Searches manipulations of obstacle `obstacle` (believed `b`, now at
+/// `pose`) that open the way to `scene.target`, and returns the best, or
+/// `None` when nothing the policy proposes opens it.
+pub fn search(
+    scene: &Scene<'_>,
+    obstacle: usize,
+    b: &Belief,
+    pose: &Pose,
+    robot: &Robot,
+    p: &RewardParams,
+    s: &Search,
+) -> Option<Plan> {
+    let (angles, twists) = policy(b, &s.speeds);
+    if twists.is_empty() {
+        return None;
+    }
+    let here = scene.roadmap.free(scene.rects);
+    // Reachable grasps (deduplicated: clamping maps several angles to one).
+    let mut grasps: Vec<Grasp> = Vec::new();
+    for a in angles {
+        let Some(g) = grasp_at(b.half, pose, a, robot) else { continue };
+        if grasps
+            .iter()
+            .any(|h| (h.base.x - g.base.x).hypot(h.base.y - g.base.y) < 0.05 && (h.base.theta - g.base.theta).abs() < 0.05)
+        {
+            continue;
+        }
+        let at = (g.base.x, g.base.y);
+        let clear = scene.walls.iter().chain(scene.rects).all(|w| w.distance(at) >= robot.radius);
+        if clear && scene.roadmap.route(&here, scene.robot_at, at).is_some() {
+            grasps.push(g);
+        }
+    }
+    let body = Body {
+        half: b.half,
+        mass: b.mass,
+    };
+    let periods = (s.max_duration / s.dt).round() as usize;
+    let make = |g: &Grasp, twist: [f64; 3], mass: f64, joint: Joint, n: usize| Manipulation {
+        body: Body { mass, ..body },
+        joint,
+        object: *pose,
+        base: g.base,
+        grasp: g.points,
+        plan: (0..n).map(|i| ramped(twist, (i + 1) as f64 * s.dt, s.ramp)).collect(),
+        dt: s.dt,
+        max_force: robot.max_force,
+        config: robot.config,
+    };
+    let mut rollouts = 0;
+    // Stage 1: every proposal under the mean belief.
+    let mut ranked: Vec<(f64, Proposal, usize)> = Vec::new();
+    for g in &grasps {
+        for &t in &twists {
+            let r = rollout(&make(g, t, b.mass, b.joint, periods));
+            rollouts += 1;
+            let sc = score(scene, obstacle, b.half, r, s);
+            let Some(n) = sc.opens else { continue };
+            let reward = manipulation_reward(p, totals_until(&sc.rollout, &g.points, n, s.dt));
+            let mid = (0.5 * (g.points[0].0 + g.points[1].0), 0.5 * (g.points[0].1 + g.points[1].1));
+            ranked.push((
+                reward,
+                Proposal {
+                    grasp: *g,
+                    twist: t,
+                    kind: kind_of(t, g.normal, mid),
+                },
+                n,
+            ));
+        }
+    }
+    ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
+    ranked.truncate(s.finalists.max(1));
+    // Stage 2: Monte Carlo over the belief for the finalists.
+    let mut rng = ChaCha8Rng::seed_from_u64(s.seed ^ (obstacle as u64).wrapping_mul(0x9e37_79b9));
+    let models = b.samples(s.samples.max(1), &mut rng);
+    let slack = (s.slack / s.dt).round() as usize;
+    let mut best: Option<Plan> = None;
+    for (_, prop, n_mean) in ranked {
+        let n_plan = (n_mean + slack).min(periods);
+        let (mut reward_sum, mut opened, mut mean_rollout) = (0.0, 0usize, None);
+        for (i, &(mass, joint)) in models.iter().enumerate() {
+            let r = rollout(&make(&prop.grasp, prop.twist, mass, joint, n_plan));
+            rollouts += 1;
+            let sc = score(scene, obstacle, b.half, r, s);
+            let n = sc.opens.unwrap_or(sc.valid_until.min(n_plan));
+            reward_sum += manipulation_reward(p, totals_until(&sc.rollout, &prop.grasp.points, n, s.dt));
+            if sc.opens.is_some() {
+                opened += 1;
+            }
+            if i == 0 {
+                mean_rollout = Some(sc.rollout);
+            }
+        }
+        let m = models.len() as f64;
+        let reward = reward_sum / m;
+        let success = opened as f64 / m;
+        let q = reward + p.gamma * scene.value * success;
+        if best.as_ref().is_some_and(|b| b.q >= q) {
+            continue;
+        }
+        let r = mean_rollout.unwrap_or_default();
+        best = Some(Plan {
+            object: b.name.clone(),
+            obstacle,
+            kind: prop.kind,
+            class: b.class(),
+            grasp: prop.grasp,
+            start: *pose,
+            twist: prop.twist,
+            duration: n_plan as f64 * s.dt,
+            opens_at: n_mean as f64 * s.dt,
+            ramp: s.ramp,
+            dt: s.dt,
+            totals: totals_until(&r, &prop.grasp.points, n_mean, s.dt),
+            max_force: r.max_wrist,
+            object_path: r.object,
+            base_path: r.base,
+            wrist: r.wrist,
+            reward,
+            q,
+            success,
+            value: scene.value,
+            target: scene.target,
+            rollouts: 0,
+        });
+    }
+    best.map(|mut b| {
+        b.rollouts = rollouts;
+        b
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn boundary_points_lie_on_the_face_the_angle_hits() {
+        let half = (0.35, 0.7);
+        let (p, n) = boundary(half, 0.0);
+        assert_eq!((p, n), ((0.35, 0.0), (1.0, 0.0)));
+        let (p, n) = boundary(half, FRAC_PI_2);
+        assert!((p.0).abs() < 1e-9 && (p.1 - 0.7).abs() < 1e-9 && n == (0.0, 1.0));
+        // Footnote 6 for a 1.4 x 0.7 table lying along x: 40.9 degrees
+        // reaches the long face at 0.404 m from the centre.
+        let a = (3.0_f64.sqrt() / 2.0).atan2(1.4 / 1.4);
+        let (p, n) = boundary((0.7, 0.35), a);
+        assert!((p.0 - 0.404).abs() < 1e-3 && n == (0.0, 1.0), "{p:?}");
+    }
+
+    #[test]
+    fn a_grasp_puts_both_grippers_on_the_face_and_the_base_in_front() {
+        let r = Robot::default();
+        let g = grasp_at((0.45, 0.45), &Pose::new(1.0, 0.0, 0.0), PI, &r).unwrap();
+        // The west face, the base west of it facing east.
+        assert!((g.base.x - (1.0 - 0.45 - r.reach - r.standoff)).abs() < 1e-9);
+        assert!(g.base.theta.abs() < 1e-9);
+        // Left gripper (y > 0 for a robot facing east) at +spread.
+        assert!((g.points[0].1 - r.spread).abs() < 1e-9 && (g.points[1].1 + r.spread).abs() < 1e-9);
+        assert!(g.points.iter().all(|p| (p.0 + 0.45).abs() < 1e-9));
+        // A face shorter than the grippers' spread cannot be held.
+        assert!(grasp_at((0.45, 0.2), &Pose::default(), PI, &r).is_none());
+    }
+
+    #[test]
+    fn the_policy_follows_the_model_class() {
+        let mut b = Belief::prior("t", (0.35, 0.7));
+        let (a, t) = policy(&b, &[0.2]);
+        assert_eq!((a.len(), t.len()), (16, 6));
+        b.joint = Joint {
+            wx: -0.315,
+            wy: 0.63,
+            mu_x: 2.5,
+            mu_y: 2.5,
+            mu_theta: 0.2,
+        };
+        let (a, t) = policy(&b, &[0.2]);
+        assert_eq!((a.len(), t.len()), (2, 2));
+        // Rotation about the anchor: the anchor's velocity is zero.
+        for tw in t {
+            let (vx, vy) = (tw[0] - tw[2] * 0.63, tw[1] + tw[2] * -0.315);
+            assert!(vx.abs() < 1e-12 && vy.abs() < 1e-12);
+        }
+        // Footnote 6 angles about -y (away from the anchor at +y): both on
+        // the long faces near the south end.
+        for ang in a {
+            let (p, n) = boundary(b.half, ang);
+            assert!(n.1 == 0.0 && (p.1 + 0.404).abs() < 1e-3, "{p:?} {n:?}");
+        }
+        b.joint.mu_theta = 2.5;
+        assert!(policy(&b, &[0.2]).1.is_empty(), "static: no manipulation");
+    }
+
+    #[test]
+    fn kinds_are_named_from_the_held_face() {
+        let n = (-1.0, 0.0); // west face held
+        assert_eq!(kind_of([0.2, 0.0, 0.0], n, (-0.45, 0.0)), Kind::Push);
+        assert_eq!(kind_of([-0.2, 0.0, 0.0], n, (-0.45, 0.0)), Kind::Pull);
+        assert_eq!(kind_of([0.0, 0.2, 0.0], n, (-0.45, 0.0)), Kind::Slide);
+        assert_eq!(kind_of([0.0, 0.0, 0.3], n, (-0.45, 0.0)), Kind::Rotate);
+        assert_eq!(kind_of([0.126, 0.063, -0.2], n, (-0.35, -0.4)), Kind::Rotate);
+    }
+}
