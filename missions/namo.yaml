@@ -49,7 +49,7 @@ states:
           transitions: {reached: grasp, no_path: failed, blocked: failed, link_lost: lost, timeout: failed}
         grasp:
           skill: Grasp
-          params: {object: $object}
+          params: {object: $object, points: $action.grasp.points}
           results: {points: grasp_points}
           transitions: {grasped: clear, out_of_reach: failed, link_lost: lost}
         clear:

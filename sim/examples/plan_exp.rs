@@ -10,7 +10,7 @@ fn main() {
     let text = SHIPPED.iter().find(|(n, _)| *n == name).unwrap().1;
     let sc = parse(&name, text).unwrap();
     let s = Sim::new(sc.spec.clone());
-    let map = Map::from_interface(&s.map(), &s.objects(), 0.3);
+    let map = Map::from_interface(&s.map(), &s.objects(), 0.33);
     let beliefs: Vec<Belief> = map.obstacles.iter().map(|(n, r)| Belief::prior(n, (r.hx, r.hy))).collect();
     let st = s.state();
     let t = std::time::Instant::now();

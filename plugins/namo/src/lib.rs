@@ -132,9 +132,15 @@ pub(crate) fn world_map(ctx: &Context, robot: &str) -> Result<WorldMap, LinkErro
     serde_json::from_slice(&r.payload).map_err(|e| LinkError::Failed(format!("the map on {key} does not parse: {e}")))
 }
 
-/// The planner's map of the world as the robot sees it now.
+/// Clearance every skill keeps between the base's footprint and the
+/// obstacles when planning (m): what the planner calls open, `Clear` and
+/// `NavToPt` agree on.
+pub const CLEARANCE: f64 = 0.03;
+
+/// The planner's map of the world as the robot sees it now, for a
+/// footprint grown by [`CLEARANCE`].
 pub(crate) fn current_map(link: &RobotLink<'_>, map: &WorldMap) -> Map {
-    Map::from_interface(map, link.objects(), link.info().base.radius)
+    Map::from_interface(map, link.objects(), link.info().base.radius + CLEARANCE)
 }
 
 /// An object's pose now.

@@ -24,9 +24,6 @@ fn default_speed() -> f64 {
 fn default_stall() -> f64 {
     4.0
 }
-fn default_margin() -> f64 {
-    0.03
-}
 
 /// Parameters of [`NavToPt`].
 #[derive(Debug, Deserialize, JsonSchema)]
@@ -48,8 +45,9 @@ pub struct NavToPtParams {
     /// Cruise speed (m/s).
     #[serde(default = "default_speed")]
     pub speed: f64,
-    /// Clearance kept from obstacles beyond the footprint (m).
-    #[serde(default = "default_margin")]
+    /// Clearance kept from obstacles beyond the footprint and the
+    /// standard [`crate::CLEARANCE`] (m).
+    #[serde(default)]
     pub margin: f64,
     /// End with `blocked` after this long (s, robot time) without getting
     /// 1 cm closer.
@@ -142,19 +140,26 @@ impl Skill for NavToPt {
                 if goal_d <= p.tolerance {
                     break;
                 }
-                if goal_d < best - 0.01 {
-                    best = goal_d;
+                // Pure pursuit on the path: the carrot is the first
+                // waypoint farther than the look-ahead.
+                while seg + 1 < path.len() && (path[seg].0 - b.x).hypot(path[seg].1 - b.y) < 0.25 {
+                    seg += 1;
+                }
+                // Progress is measured along the path, which may lead away
+                // from the goal first.
+                let left = (path[seg].0 - b.x).hypot(path[seg].1 - b.y)
+                    + path[seg..]
+                        .windows(2)
+                        .map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1))
+                        .sum::<f64>();
+                if left < best - 0.01 {
+                    best = left;
                     best_t = link.state().t;
                 } else if link.state().t - best_t > p.stall_after {
                     link.stop()?;
                     return Ok(Outcome::new("blocked")
                         .with_results(nav_result(&link, len))
-                        .with_message(format!("no progress for {:.1} s, {goal_d:.2} m from the goal", p.stall_after)));
-                }
-                // Pure pursuit on the path: the carrot is the first
-                // waypoint farther than the look-ahead.
-                while seg + 1 < path.len() && (path[seg].0 - b.x).hypot(path[seg].1 - b.y) < 0.25 {
-                    seg += 1;
+                        .with_message(format!("no progress for {:.1} s, {left:.2} m of path left", p.stall_after)));
                 }
                 let c = path[seg];
                 let err = wrap((c.1 - b.y).atan2(c.0 - b.x) - b.theta);
@@ -197,6 +202,11 @@ pub struct GraspParams {
     pub robot: String,
     /// The object.
     pub object: String,
+    /// Where to hold it: the left and right grasp points (object frame),
+    /// e.g. the planned action's `grasp.points`; absent: the face points
+    /// nearest to the grippers.
+    #[serde(default)]
+    pub points: Option<Vec<(f64, f64)>>,
 }
 
 /// The grasp made.
@@ -225,6 +235,9 @@ impl Skill for Grasp {
             let Some(half) = wm.objects.iter().find(|o| o.name == p.object).map(|o| o.half) else {
                 return Err(LinkError::Failed(format!("`{}` is not on the robot's map", p.object)));
             };
+            if p.points.as_ref().is_some_and(|v| v.len() != 2) {
+                return Err(LinkError::Failed("`points` holds the left and the right grasp point".into()));
+            }
             let t0 = link.state().t;
             // Close in: each gripper towards the nearest point of the face
             // in front of it, for at most 1.5 s.
@@ -244,7 +257,10 @@ impl Skill for Grasp {
                 for (i, gp) in g.iter().enumerate() {
                     let w = b.compose(&namo::control::Pose::new(gp.x, gp.y, 0.0));
                     let l = inv_o.compose(&w);
-                    let (cx, cy) = (l.x.clamp(-half.0, half.0), l.y.clamp(-half.1, half.1));
+                    let (cx, cy) = match &p.points {
+                        Some(pts) => pts[i],
+                        None => (l.x.clamp(-half.0, half.0), l.y.clamp(-half.1, half.1)),
+                    };
                     let d = (l.x - cx).hypot(l.y - cy);
                     worst = worst.max(d);
                     // The target in the base frame.

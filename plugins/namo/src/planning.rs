@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use mission_sdk::{Context, Outcome, Skill, SkillError};
-use namo::manip::{Plan, Robot, grasp_at};
+use namo::manip::{Plan, Robot, grasp_yawed};
 use namo::planner::{Config, plan};
 use namo::regions::{Roadmap, Settings};
 use rand::RngExt;
@@ -107,7 +107,7 @@ impl Skill for NamoPlan {
         cfg.search.samples = p.samples.max(1);
         cfg.search.seed = seed;
         cfg.robot = Robot {
-            radius: link.info().base.radius,
+            radius: map.radius,
             max_force: link.info().arms.as_ref().map_or(cfg.robot.max_force, |a| a.max_force),
             ..cfg.robot
         };
@@ -244,10 +244,10 @@ impl Skill for GetGraspPoint {
         let pose = object_pose(&link, &p.object)
             .ok_or_else(|| SkillError::msg(format!("the robot does not see `{}`", p.object)))?;
         let robot = Robot {
-            radius: link.info().base.radius,
+            radius: link.info().base.radius + crate::CLEARANCE,
             ..Robot::default()
         };
-        let Some(g) = grasp_at(half, &pose, plan.grasp.angle, &robot) else {
+        let Some(g) = grasp_yawed(half, &pose, plan.grasp.angle, &robot, plan.grasp.yaw) else {
             return Ok(Outcome::new("unreachable").with_message("the face is too short for both grippers"));
         };
         let map = current_map(&link, &wm);

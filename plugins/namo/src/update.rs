@@ -58,11 +58,22 @@ impl Skill for UpdateModel {
         let mut store = Store::from_value(&p.store)?;
         let e = identify(&rec, &Options::default()).map_err(SkillError::msg)?;
         ctx.check()?;
+        let opts = Options::default();
         let spread = e.spread.map(|s| if s.is_finite() { s } else { 0.0 });
+        // A mass at the edge of the searched range (or of a static object,
+        // which did not move) is one the data did not determine: the
+        // belief keeps its mass and that uncertainty.
+        let (lo, hi) = opts.mass;
+        let undetermined = e.class == namo::model::Class::Static
+            || e.mass < lo + 0.02 * (hi - lo)
+            || e.mass > hi - 0.02 * (hi - lo);
         let updated = |b: &mut Belief| {
-            b.mass = e.mass;
+            if !undetermined {
+                b.mass = e.mass;
+                b.spread[0] = spread[0];
+            }
             b.joint = e.joint;
-            b.spread = spread;
+            b.spread[1..].copy_from_slice(&spread[1..]);
             b.updates += 1;
         };
         match store.beliefs.iter_mut().find(|b| b.name == p.object) {

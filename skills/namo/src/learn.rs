@@ -82,6 +82,9 @@ const STILL: f64 = 0.008;
 /// RMS travel (m, smoothed poses) under which the best still point of a
 /// turning object counts as a pivot.
 const PIVOT_RMS: f64 = 0.006;
+/// Arc (m) a point one diagonal from the pivot must sweep before the point
+/// it turned about is trusted as a pivot.
+const TURN_ARC: f64 = 0.02;
 /// A joint point that travelled less than this (m, smoothed poses) along
 /// an axis was held along it.
 const STUCK: f64 = 0.01;
@@ -426,8 +429,10 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
     let mut joint = stuck_axes(rec, &smooth, mass, joint);
     // The motion itself shows a fixed point: the object turned about a body
     // point that stayed put. That point is the joint, held in both axes.
+    // It must have turned enough for a point a diagonal away to sweep an
+    // arc well above the tracking noise (2 cm).
     let turned = smooth.iter().map(|q| (q.2 - s0.2).abs()).fold(0.0, f64::max);
-    if turned > 0.1
+    if turned * 2.0 * rec.half.0.hypot(rec.half.1) > TURN_ARC
         && let Some((wx, wy, rms)) = still_point(&smooth)
         && rms < PIVOT_RMS
         && wx.abs() <= rec.half.0

@@ -129,6 +129,9 @@ impl Kind {
 pub struct Grasp {
     /// The grasp angle at the centre of mass (object frame, rad).
     pub angle: f64,
+    /// The base's turn from facing the face square on (rad).
+    #[serde(default)]
+    pub yaw: f64,
     /// Outward normal of the held face (object frame).
     pub normal: (f64, f64),
     /// Grasp points of the left and right gripper (object frame).
@@ -188,8 +191,14 @@ pub fn boundary(half: (f64, f64), angle: f64) -> ((f64, f64), (f64, f64)) {
 /// standing off the face. `None` when the face is too short for the
 /// grippers.
 pub fn grasp_at(half: (f64, f64), pose: &Pose, angle: f64, robot: &Robot) -> Option<Grasp> {
+    grasp_yawed(half, pose, angle, robot, 0.0)
+}
+
+/// As [`grasp_at`], the base turned by `yaw` from facing the face square
+/// on (the grasp midpoint still at the middle of the grippers' reach).
+pub fn grasp_yawed(half: (f64, f64), pose: &Pose, angle: f64, robot: &Robot, yaw: f64) -> Option<Grasp> {
     let ((bx, by), n) = boundary(half, angle);
-    // Along the face: its tangent t (left of the robot, who faces -n).
+    // Along the face: its tangent t, the left of a robot facing -n.
     let t = (n.1, -n.0);
     let face_half = if n.0 != 0.0 { half.1 } else { half.0 };
     let room = face_half - robot.spread;
@@ -199,19 +208,52 @@ pub fn grasp_at(half: (f64, f64), pose: &Pose, angle: f64, robot: &Robot) -> Opt
     let along = bx * t.0 + by * t.1;
     let s = along.clamp(-room.max(0.0), room.max(0.0));
     let (cx, cy) = (bx - along * t.0 + s * t.0, by - along * t.1 + s * t.1);
-    // The robot faces -n; its left is t, where the left gripper holds.
     let points = [
         (cx + robot.spread * t.0, cy + robot.spread * t.1),
         (cx - robot.spread * t.0, cy - robot.spread * t.1),
     ];
+    let heading = (-n.1).atan2(-n.0) + yaw;
     let d = robot.reach + robot.standoff;
-    let base_o = Pose::new(cx + d * n.0, cy + d * n.1, (-n.1).atan2(-n.0));
+    let base_o = Pose::new(cx - d * heading.cos(), cy - d * heading.sin(), heading);
     Some(Grasp {
         angle,
+        yaw,
         normal: n,
         points,
         base: pose.compose(&base_o),
     })
+}
+
+/// The base yaw for turning an object about `anchor` (object frame) from
+/// grasp `g`: the base heading perpendicular to the line from the anchor
+/// to its axle, so the robot and the object can turn about the anchor as
+/// one rigid body (a door opener's stance; a differential drive cannot
+/// move sideways). Limited to +-50 degrees, where both grippers stay in
+/// reach; 0 when the anchor is too close.
+pub fn door_yaw(g: &Grasp, anchor: (f64, f64), robot: &Robot) -> f64 {
+    let c = (
+        0.5 * (g.points[0].0 + g.points[1].0),
+        0.5 * (g.points[0].1 + g.points[1].1),
+    );
+    let r = (c.0 - anchor.0, c.1 - anchor.1);
+    let big_r = r.0.hypot(r.1);
+    let d = robot.reach + robot.standoff;
+    if big_r <= d {
+        return 0.0;
+    }
+    let alpha = (d / big_r).acos();
+    let m = (-g.normal.1).atan2(-g.normal.0);
+    let ra = r.1.atan2(r.0);
+    let yaw = [ra + alpha, ra - alpha]
+        .map(|h| wrap(h - m))
+        .into_iter()
+        .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+        .unwrap_or(0.0);
+    yaw.clamp(-50f64.to_radians(), 50f64.to_radians())
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + PI).rem_euclid(TAU) - PI
 }
 
 /// A candidate manipulation: a grasp and a constant object twist.
@@ -346,13 +388,13 @@ pub struct Search {
 impl Default for Search {
     fn default() -> Self {
         Self {
-            speeds: [0.2, 0.3],
+            speeds: [0.3, 0.4],
             max_duration: 9.0,
             dt: 0.04,
             check_every: 0.25,
             samples: 4,
             finalists: 3,
-            ramp: 0.6,
+            ramp: 0.4,
             slack: 1.5,
             seed: 7,
         }
@@ -548,7 +590,11 @@ pub fn search(
     // Reachable grasps (deduplicated: clamping maps several angles to one).
     let mut grasps: Vec<Grasp> = Vec::new();
     for a in angles {
-        let Some(g) = grasp_at(b.half, pose, a, robot) else { continue };
+        let Some(mut g) = grasp_at(b.half, pose, a, robot) else { continue };
+        if b.class() == Class::FixedPoint {
+            let yaw = door_yaw(&g, (b.joint.wx, b.joint.wy), robot);
+            g = grasp_yawed(b.half, pose, a, robot, yaw).unwrap_or(g);
+        }
         if grasps
             .iter()
             .any(|h| (h.base.x - g.base.x).hypot(h.base.y - g.base.y) < 0.05 && (h.base.theta - g.base.theta).abs() < 0.05)

@@ -33,7 +33,7 @@ impl Default for RewardParams {
             eta: 5.0,
             terminal: 200.0,
             gamma: 1.0,
-            maxima: (0.45, 6.5, 4.0),
+            maxima: (0.355, 6.2, 4.0),
         }
     }
 }
