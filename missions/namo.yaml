@@ -6,7 +6,8 @@
 #   cargo run -- run missions/namo.yaml --sim namo-exp2    # both tables free
 #   cargo run -- run missions/namo.yaml --sim namo-exp3    # square static, long table free
 #
-# plan -> namo_action (the six subtasks of Fig. 5) -> go_to_goal. Inside a
+# plan -> namo_action (the six subtasks of Fig. 5) -> plan ... -> go_to_goal
+# once the goal's region is reachable. Inside a
 # NAMO action, an unexpected force (or a stall, or a timeout) leads to
 # UpdateModel, then Release, then a new plan: the whole NAMO-MDP when the
 # object turned out static, only this object's manipulation otherwise (the
@@ -28,7 +29,16 @@ states:
     description: NAMO-MDP on the current beliefs (Section IV-B)
     skill: NamoPlan
     params: {store: $namo}
-    results: &planned {store: namo, action: action, object: object, region: region, goal: goal}
+    results: &planned
+      store: namo
+      action: action
+      object: object
+      kind: kind
+      region: region
+      goal: goal
+      expected: expected
+      searched: plan_searched
+      planning_time: planning_time
     transitions: {planned: namo_action, open: go_to_goal, no_plan: no_solution, link_lost: robot_lost}
 
   namo_action:
@@ -90,10 +100,13 @@ states:
           skill: Release
           params: {object: $object}
           transitions: {released: opened, link_lost: lost}
-    transitions: {opened: go_to_goal, replan: plan, lost: robot_lost, failed: failed}
+    # An opening to the target region: plan again; the planner answers
+    # `open` once the goal itself is reachable.
+    transitions: {opened: plan, replan: plan, lost: robot_lost, failed: failed}
 
   go_to_goal:
     skill: NavToPt
     params: {x: $goal.x, y: $goal.y}
+    results: {t: robot_time}
     timeout: 120
     transitions: {reached: reached, no_path: failed, blocked: failed, link_lost: robot_lost, timeout: failed}

@@ -1,6 +1,9 @@
 //! Helpers shared by the end-to-end tests: where the binary and the
 //! plugins are, and how to run missions in-process.
 
+#[path = "namo_report.rs"]
+pub mod namo;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -100,11 +103,12 @@ pub fn run(reg: &Registry, m: &Mission, seed: u64) -> (RunSummary, Vec<Event>) {
 /// missions use).
 pub fn full_registry() -> Registry {
     let reg = Registry::load(&Search {
-        paths: vec![example_plugin(), cdylib("mission_plugin_base")],
+        paths: vec![example_plugin(), cdylib("mission_plugin_base"), cdylib("mission_plugin_namo")],
         workspace: false,
     });
     assert!(reg.problems.is_empty(), "{:?}", reg.problems);
     assert!(reg.skills.contains_key("DriveTo"), "base plugin not loaded");
+    assert!(reg.skills.contains_key("Clear"), "NAMO plugin not loaded");
     reg
 }
 

@@ -89,7 +89,7 @@ fn pull(s: &mut Sim, table: &str) -> Recording {
 
 #[test]
 fn a_free_table_is_learned_as_unconstrained() {
-    let mut s = facing("namo-exp2", -1.25, -0.55);
+    let mut s = facing("namo-exp2", -1.35, -0.6);
     let rec = pull(&mut s, "rectangular");
     let moved = (rec.poses.last().unwrap().0 - rec.poses[0].0).abs();
     assert!(moved > 0.4, "the controller pulled the table: {moved} m");
@@ -101,7 +101,7 @@ fn a_free_table_is_learned_as_unconstrained() {
 #[test]
 fn a_table_with_a_locked_wheel_is_learned_as_a_fixed_point_at_that_wheel() {
     // Exp. 1: the rectangular table's locked wheel is at its -x, +y corner.
-    let mut s = facing("namo-exp1", -1.25, -0.55);
+    let mut s = facing("namo-exp1", -1.35, -0.6);
     let rec = pull(&mut s, "rectangular");
     let turned = (rec.poses.last().unwrap().2 - rec.poses[0].2).abs();
     assert!(turned > 0.05, "the table turned about its wheel: {turned} rad");
@@ -112,7 +112,7 @@ fn a_table_with_a_locked_wheel_is_learned_as_a_fixed_point_at_that_wheel() {
         "{e:?}; still point {:?}",
         namo::learn::still_point(&rec.poses)
     );
-    let (wx, wy) = (-0.63, 0.315);
+    let (wx, wy) = (-0.315, 0.63);
     let d = (e.joint.wx - wx).hypot(e.joint.wy - wy);
     assert!(
         d < 0.1,

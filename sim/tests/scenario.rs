@@ -108,14 +108,14 @@ fn a_table_on_two_locked_casters_does_not_move_and_a_free_one_does() {
 #[test]
 fn a_table_with_one_locked_wheel_turns_about_it() {
     let mut s = world("namo-exp1");
-    // Pull the rectangular table's far right corner along -y.
-    push(&mut s, "rectangular", (0.7, -0.35), (0.0, -150.0), 1.5);
+    // Pull the rectangular table's south-west corner west.
+    push(&mut s, "rectangular", (-0.35, -0.7), (-30.0, 0.0), 1.5);
     let (x, y, th) = pose(&s, "rectangular");
-    assert!(th.abs() > 0.1, "it turned: {th}");
+    assert!(th < -0.1, "it turned clockwise, its south end swinging west: {th}");
     // The locked caster (-x, +y corner, at 0.9 of the half extents) stayed.
-    let (cx, cy) = (-0.63, 0.315);
+    let (cx, cy) = (-0.315, 0.63);
     let (wx, wy) = (x + th.cos() * cx - th.sin() * cy, y + th.sin() * cx + th.cos() * cy);
-    let (wx0, wy0) = (cx, -0.55 + cy);
+    let (wx0, wy0) = (-0.45 + cx, -0.6 + cy);
     assert!(
         (wx - wx0).hypot(wy - wy0) < 0.02,
         "the locked corner moved to ({wx}, {wy}) from ({wx0}, {wy0})"
@@ -142,7 +142,7 @@ fn drive(s: &mut Sim, v: f64, secs: f64) {
 #[test]
 fn grasping_and_pulling_a_free_table_moves_it_and_the_wrists_feel_it() {
     // Exp. 2, both tables free: grippers on the rectangular table's -x face.
-    let mut s = facing("namo-exp2", -1.25, -0.55);
+    let mut s = facing("namo-exp2", -1.35, -0.6);
     assert!(s.grasp("nothing").is_err());
     let g = s.grasp("rectangular").unwrap();
     assert_eq!(g.grasped.as_deref(), Some("rectangular"));
@@ -165,7 +165,7 @@ fn grasping_and_pulling_a_free_table_moves_it_and_the_wrists_feel_it() {
 #[test]
 fn pushing_a_locked_table_saturates_the_wrists_and_it_stays() {
     // Exp. 1: the square table's two locked casters hold.
-    let mut s = facing("namo-exp1", -1.0, 0.5);
+    let mut s = facing("namo-exp1", -1.55, 0.57);
     s.grasp("square").unwrap();
     let before = pose(&s, "square");
     drive(&mut s, 0.2, 1.0);

@@ -227,7 +227,11 @@ impl Skill for Clear {
                         break "opened";
                     }
                     ctx.feedback(&serde_json::json!({
-                        "t": r3(t), "object": [r3(o.x), r3(o.y), r3(o.theta)], "max_force": r3(max_force), "limit": r3(limit)
+                        "t": r3(t),
+                        "base": [r3(b.x), r3(b.y), r3(b.theta)],
+                        "object": [r3(o.x), r3(o.y), r3(o.theta)],
+                        "max_force": r3(max_force),
+                        "limit": r3(limit)
                     }));
                 }
                 if k > stall_n {

@@ -133,6 +133,7 @@ impl Skill for NavToPt {
             let speed = p.speed.min(link.info().base.max_v);
             let (mut best, mut best_t) = (f64::INFINITY, link.state().t);
             let mut seg = 1;
+            let mut ticks = 0u64;
             loop {
                 hold_while_paused(ctx, &mut link)?;
                 let b = base_pose(&link);
@@ -172,6 +173,10 @@ impl Skill for NavToPt {
                 };
                 link.twist(v, (3.0 * err).clamp(-max_w, max_w))?;
                 link.tick()?;
+                ticks += 1;
+                if ticks % 12 == 0 {
+                    ctx.feedback(&serde_json::json!({"base": [r3(b.x), r3(b.y), r3(b.theta)]}));
+                }
             }
             link.stop()?;
             if let Some(th) = p.theta
