@@ -176,17 +176,26 @@ fn list(v: impl Iterator<Item = f64>) -> String {
 pub fn fig7_table(runs: &[(String, NamoRun)]) -> String {
     let mut out = String::new();
     for (i, (name, r)) in runs.iter().enumerate() {
-        let paper = PAPER.get(i);
+        // The paper's column for the three experiments as shipped.
+        let paper = ["namo-exp1", "namo-exp2", "namo-exp3"]
+            .iter()
+            .position(|n| n == name)
+            .and_then(|k| PAPER.get(k));
         let row = |out: &mut String, what: &str, ours: String, theirs: &str| {
             out.push_str(&format!("  {what:<28} {ours:<46} {theirs}\n"));
         };
         out.push_str(&format!(
-            "Experiment {} ({name})  {:<16} {:<46} paper\n",
-            i + 1,
-            "",
-            "this simulator"
+            "{:<30} {:<46} {}\n",
+            format!("{}. {name}", i + 1),
+            "this simulator",
+            if paper.is_some() { "paper" } else { "" }
         ));
-        row(&mut out, "goal reached", if r.success { "yes".into() } else { format!("no ({})", r.outcome) }, "yes");
+        row(
+            &mut out,
+            "goal reached",
+            if r.success { "yes".into() } else { format!("no ({})", r.outcome) },
+            if paper.is_some() { "yes" } else { "" },
+        );
         row(
             &mut out,
             "overall runtime",

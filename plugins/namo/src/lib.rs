@@ -135,7 +135,7 @@ pub(crate) fn world_map(ctx: &Context, robot: &str) -> Result<WorldMap, LinkErro
 /// Clearance every skill keeps between the base's footprint and the
 /// obstacles when planning (m): what the planner calls open, `Clear` and
 /// `NavToPt` agree on.
-pub const CLEARANCE: f64 = 0.03;
+pub const CLEARANCE: f64 = 0.05;
 
 /// The planner's map of the world as the robot sees it now, for a
 /// footprint grown by [`CLEARANCE`].

@@ -11,6 +11,9 @@ use crate::{
     base_pose, connect, current_map, default_robot, hold_while_paused, object_pose, on_link_error, r3, world_map, wrap,
 };
 
+/// New paths `NavToPt` plans after touching an obstacle before it gives up.
+const MAX_REPLANS: u32 = 3;
+
 /// Drives the base to a point along a collision-free path.
 #[derive(Debug)]
 pub struct NavToPt;
@@ -120,22 +123,52 @@ impl Skill for NavToPt {
             let mut map = current_map(&link, &wm);
             map.radius += p.margin;
             let rm = Roadmap::build(&map, &Settings::default());
-            let free = rm.free(&map.rects());
-            let here = base_pose(&link);
-            let Some(path) = rm.route(&free, (here.x, here.y), (p.x, p.y)) else {
-                return Ok(Outcome::new("no_path")
-                    .with_results(nav_result(&link, 0.0))
-                    .with_message(format!("no collision-free path to ({:.2}, {:.2})", p.x, p.y)));
-            };
-            let len: f64 = path.windows(2).map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1)).sum();
-            ctx.feedback(&serde_json::json!({"path": path.iter().map(|q| [r3(q.0), r3(q.1)]).collect::<Vec<_>>()}));
             let max_w = link.info().base.max_w;
             let speed = p.speed.min(link.info().base.max_v);
+            let mut replans = 0;
+            let mut len = 0.0;
+            let mut path: Vec<(f64, f64)> = Vec::new();
             let (mut best, mut best_t) = (f64::INFINITY, link.state().t);
             let mut seg = 1;
             let mut ticks = 0u64;
             loop {
                 hold_while_paused(ctx, &mut link)?;
+                // (Re)plan around the obstacles where they are now: at the
+                // start, and after touching one (the base stops rather than
+                // shove it along).
+                let touching = !link.state().contacts.is_empty();
+                if path.is_empty() || touching {
+                    if touching {
+                        link.stop()?;
+                        replans += 1;
+                        if replans > MAX_REPLANS {
+                            return Ok(Outcome::new("blocked").with_results(nav_result(&link, len)).with_message(
+                                format!("still touching {:?} after {MAX_REPLANS} new paths", link.state().contacts),
+                            ));
+                        }
+                        // Step back from what it touched.
+                        for _ in 0..10 {
+                            link.twist(-0.15, 0.0)?;
+                            link.tick()?;
+                        }
+                        link.stop()?;
+                        link.tick()?;
+                    }
+                    let mut now = current_map(&link, &wm);
+                    now.radius += p.margin;
+                    let free = rm.free(&now.rects());
+                    let here = base_pose(&link);
+                    let Some(route) = rm.route(&free, (here.x, here.y), (p.x, p.y)) else {
+                        return Ok(Outcome::new("no_path")
+                            .with_results(nav_result(&link, len))
+                            .with_message(format!("no collision-free path to ({:.2}, {:.2})", p.x, p.y)));
+                    };
+                    path = route;
+                    len = path.windows(2).map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1)).sum();
+                    ctx.feedback(&serde_json::json!({"path": path.iter().map(|q| [r3(q.0), r3(q.1)]).collect::<Vec<_>>()}));
+                    seg = 1;
+                    best = f64::INFINITY;
+                }
                 let b = base_pose(&link);
                 let goal_d = (p.x - b.x).hypot(p.y - b.y);
                 if goal_d <= p.tolerance {
@@ -143,7 +176,7 @@ impl Skill for NavToPt {
                 }
                 // Pure pursuit on the path: the carrot is the first
                 // waypoint farther than the look-ahead.
-                while seg + 1 < path.len() && (path[seg].0 - b.x).hypot(path[seg].1 - b.y) < 0.25 {
+                while seg + 1 < path.len() && (path[seg].0 - b.x).hypot(path[seg].1 - b.y) < 0.12 {
                     seg += 1;
                 }
                 // Progress is measured along the path, which may lead away
@@ -160,7 +193,11 @@ impl Skill for NavToPt {
                     link.stop()?;
                     return Ok(Outcome::new("blocked")
                         .with_results(nav_result(&link, len))
-                        .with_message(format!("no progress for {:.1} s, {left:.2} m of path left", p.stall_after)));
+                        .with_message(format!(
+                            "no progress for {:.1} s, {left:.2} m of path left; in contact with {:?}",
+                            p.stall_after,
+                            link.state().contacts
+                        )));
                 }
                 let c = path[seg];
                 let err = wrap((c.1 - b.y).atan2(c.0 - b.x) - b.theta);

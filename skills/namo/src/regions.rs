@@ -305,6 +305,18 @@ impl Roadmap {
         !self.walls.iter().chain(&free.rects).any(|w| capsule_hits(a, b, r, w))
     }
 
+    /// Whether the footprint can go straight from `a` to `b`: clear of
+    /// everything, except that an obstacle the footprint at `a` already
+    /// touches (a robot standing within the clearance margin, or just
+    /// bumped) only has to be left behind: `b` farther from it and clear.
+    pub fn leaves(&self, free: &Free, a: (f64, f64), b: (f64, f64)) -> bool {
+        let r = self.radius;
+        self.walls.iter().chain(&free.rects).all(|w| {
+            let (da, db) = (w.distance(a), w.distance(b));
+            if da < r { db > da && db >= r } else { !capsule_hits(a, b, r, w) }
+        })
+    }
+
     /// The nearest free node that `p` reaches in a straight line.
     fn attach(&self, free: &Free, p: (f64, f64)) -> Option<usize> {
         let mut near: Vec<(usize, f64)> = (0..self.nodes.len())
@@ -313,7 +325,7 @@ impl Roadmap {
             .filter(|(_, d)| *d < 1.0)
             .collect();
         near.sort_by(|a, b| a.1.total_cmp(&b.1));
-        near.into_iter().take(12).find(|(i, _)| self.clear(free, p, self.nodes[*i])).map(|(i, _)| i)
+        near.into_iter().take(12).find(|(i, _)| self.leaves(free, p, self.nodes[*i])).map(|(i, _)| i)
     }
 
     fn components(&self, free: &Free) -> UnionFind<usize> {

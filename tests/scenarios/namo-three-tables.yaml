@@ -1,0 +1,39 @@
+# Exp. 1 behind a second wall whose door a third table (a cart) blocks: the
+# robot must open two doorways in a row, the second one's value propagating
+# back to the first (the NAMO-MDP over three regions).
+# NAMO experiment 1 after Section VI of the seed: an office split by a wall
+# with one wide passage, blocked by two tables; the goal is on the far side.
+# Exp. 1: the square table is effectively static (two locked casters), the rectangular one has one locked wheel on its left side.
+# The robot is not told the casters' states.
+name: namo-three-tables
+description: "Exp. 1: the square table is effectively static (two locked casters), the rectangular one has one locked wheel on its left side."
+room: {width: 8.0, height: 5.0}
+walls:
+  # The dividing wall at x = 0, with a 2 m passage between y = -1 and y = 1.
+  - {at: [0.0, 1.75], size: [0.1, 1.5]}
+  - {at: [0.0, -1.75], size: [0.1, 1.5]}
+  # A second wall at x = 2.4 with a 1 m door between y = -0.5 and y = 0.5.
+  - {at: [2.4, 1.5], size: [0.1, 2.0]}
+  - {at: [2.4, -1.5], size: [0.1, 2.0]}
+robot: {start: [-3.0, 0.0, 0.0]}
+goal: [3.3, 0.0]
+tables:
+  # Both tables stand in the doorway's mouth on the robot's side, 2 cm
+  # apart: the square one in its north half, the rectangular one (long
+  # axis north-south, across the doorway) in its south half.
+  - name: square
+    size: [0.9, 0.9]
+    mass: 33
+    pose: [-0.55, 0.57, 0.0]
+    casters: [locked, locked, free, free]
+  - name: rectangular
+    size: [0.7, 1.4]
+    mass: 38
+    pose: [-0.45, -0.6, 0.0]
+    casters: [free, free, locked, free]
+  # A light cart standing in the second door, on free casters.
+  - name: cart
+    size: [0.5, 1.2]
+    mass: 20
+    pose: [2.07, 0.0, 0.0]
+    casters: [free, free, free, free]
