@@ -66,6 +66,8 @@ pub struct RobotLink<'c> {
     objects: Subscriber<'c>,
     state: RobotState,
     latest_objects: Objects,
+    /// The robot answers `objects` queries.
+    objects_queryable: bool,
 }
 
 fn parse<T: serde::de::DeserializeOwned>(what: &str, bytes: &[u8]) -> Result<T, LinkError> {
@@ -117,6 +119,7 @@ impl<'c> RobotLink<'c> {
             objects,
             state: RobotState::default(),
             latest_objects: Objects::default(),
+            objects_queryable: false,
         };
         link.check_alive()?;
         let replies = ctx.query(&key(msg::STATE), &[], Duration::from_secs(2))?;
@@ -137,6 +140,7 @@ impl<'c> RobotLink<'c> {
             .find(|r| r.ok)
         {
             link.latest_objects = parse("objects", &r.payload)?;
+            link.objects_queryable = true;
         }
         link.refresh()?;
         Ok(link)
@@ -262,10 +266,19 @@ impl<'c> RobotLink<'c> {
                         )));
                     }
                 }
-                // Objects published during the step are queued by now or
-                // arrive shortly; take what is there.
+                // Objects published during the step may still be on their
+                // way; a robot that answers them as a queryable gives the
+                // poses after this very step, so a lockstep run sees the
+                // same poses every time (reproducible). Otherwise take what
+                // has arrived.
                 while let Some(s) = self.objects.try_recv()? {
                     self.latest_objects = parse("objects", &s.payload)?;
+                }
+                if self.objects_queryable {
+                    let key = msg::key(&self.name, msg::OBJECTS);
+                    if let Some(r) = self.ctx.query(&key, &[], silent)?.into_iter().find(|r| r.ok) {
+                        self.latest_objects = parse("objects", &r.payload)?;
+                    }
                 }
                 while self.states.try_recv()?.is_some() {}
             }

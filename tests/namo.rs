@@ -1,0 +1,149 @@
+//! The NAMO mission end to end (Fig. 7 of the paper): `missions/namo.yaml`
+//! run by the `mission` binary on the embedded simulator (lockstep), its
+//! journal read back. Each experiment reaches the goal with the planner
+//! calls, model updates and actions the paper reports (the one difference,
+//! the square table's pull, is explained in the README); the planner works
+//! from the scenario alone, so mirrored and shifted offices and a third
+//! table work too; a seed reproduces a run.
+
+use std::path::Path;
+
+use mission_e2e::namo::{NamoRun, analyse, read_journal};
+use mission_e2e::{cdylib, free_port, mission_cmd, root};
+
+/// Runs the NAMO mission on `world` and returns what the journal says.
+fn run(world: &str, seed: u64) -> (NamoRun, Vec<serde_json::Value>) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let journal = dir.path().join("namo.jsonl");
+    let world = if world.ends_with(".yaml") {
+        root().join(world).to_string_lossy().into_owned()
+    } else {
+        world.to_string()
+    };
+    let out = mission_cmd()
+        .args(["--no-workspace-plugins", "--plugins"])
+        .arg(cdylib("mission_plugin_namo"))
+        .args(["run", "missions/namo.yaml", "-q", "--sim", &world, "--seed", &seed.to_string()])
+        .args(["--listen", &format!("tcp/127.0.0.1:{}", free_port())])
+        .arg("--journal")
+        .arg(&journal)
+        .output()
+        .expect("mission runs");
+    let events = read_journal(Path::new(&journal)).expect("a journal");
+    let r = analyse(&events);
+    assert!(
+        r.success,
+        "{world}: {} (exit {:?}): {}",
+        r.outcome,
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(out.status.code(), Some(0));
+    (r, events)
+}
+
+fn classes(r: &NamoRun) -> Vec<String> {
+    r.updates.iter().map(|(o, c)| format!("{o} {c}")).collect()
+}
+
+/// Exp. 1: the square table is static, the long one turns about a locked
+/// wheel. The square pull meets unexpected force and the model update
+/// says static; the planner's cached plan for the long table is next; its
+/// pull turns it about the wheel, the update finds the fixed point, and a
+/// rotation about it (a replan of that manipulation only) opens the way.
+fn assert_exp1(r: &NamoRun) {
+    assert_eq!(r.planner_calls, 2, "{r:?}");
+    assert_eq!(classes(r), ["square static", "rectangular fixed_point"]);
+    assert_eq!(
+        r.action_names(),
+        ["square pull", "rectangular pull", "rectangular rotate"]
+    );
+    let outcomes: Vec<&str> = r.actions.iter().map(|a| a.outcome.as_str()).collect();
+    assert_eq!(outcomes, ["unexpected_force", "unexpected_force", "opened"]);
+    // A failed action earns no goal bonus; the successful one does, less
+    // its cost (at most alpha = 25).
+    assert!(r.actions[..2].iter().all(|a| a.observed <= 0.0 && a.observed >= -25.0));
+    assert!(r.actions[2].observed >= 175.0 && r.actions[2].observed <= 200.0);
+    // Expected Q-values weigh the goal bonus by the Monte Carlo success.
+    assert!(r.actions.iter().all(|a| a.expected > 0.0 && a.expected <= 200.0));
+}
+
+/// Exp. 2: both tables free: one planner call, no model update, the
+/// square table's pull opens the way.
+fn assert_exp2(r: &NamoRun) {
+    assert_eq!(r.planner_calls, 1, "{r:?}");
+    assert!(r.updates.is_empty(), "{r:?}");
+    assert_eq!(r.action_names(), ["square pull"]);
+    assert!((r.actions[0].observed - r.actions[0].expected).abs() < 10.0, "{r:?}");
+}
+
+/// Exp. 3: the square table static, the long one free: one planner call
+/// (the replan after the update reuses the long table's searched plan),
+/// one model update.
+fn assert_exp3(r: &NamoRun) {
+    assert_eq!(r.planner_calls, 1, "{r:?}");
+    assert_eq!(classes(r), ["square static"]);
+    assert_eq!(r.action_names(), ["square pull", "rectangular pull"]);
+    assert_eq!(r.actions[1].outcome, "opened");
+}
+
+#[test]
+fn experiment_1_learns_both_constraints_and_rotates_the_long_table() {
+    let (r, _) = run("namo-exp1", 0);
+    assert_exp1(&r);
+}
+
+#[test]
+fn experiment_2_pulls_the_free_square_table() {
+    assert_exp2(&run("namo-exp2", 0).0);
+}
+
+#[test]
+fn experiment_3_learns_the_square_is_static_and_pulls_the_long_table() {
+    assert_exp3(&run("namo-exp3", 0).0);
+}
+
+#[test]
+fn mirrored_offices_give_the_same_runs() {
+    assert_exp1(&run("tests/scenarios/namo-exp1-mirrored.yaml", 0).0);
+    assert_exp2(&run("tests/scenarios/namo-exp2-mirrored.yaml", 0).0);
+    assert_exp3(&run("tests/scenarios/namo-exp3-mirrored.yaml", 0).0);
+}
+
+#[test]
+fn shifted_offices_give_the_same_runs() {
+    assert_exp1(&run("tests/scenarios/namo-exp1-shifted.yaml", 0).0);
+    assert_exp2(&run("tests/scenarios/namo-exp2-shifted.yaml", 0).0);
+    assert_exp3(&run("tests/scenarios/namo-exp3-shifted.yaml", 0).0);
+}
+
+#[test]
+fn a_third_table_behind_a_second_door_is_cleared_after_the_first() {
+    let (r, _) = run("tests/scenarios/namo-three-tables.yaml", 0);
+    let names = r.action_names();
+    assert_eq!(names.last().map(String::as_str), Some("cart pull"), "{r:?}");
+    // The first door's actions are valued through the second door: the
+    // chain's expected reward is below a single door's.
+    let first = r.actions[0].expected;
+    let last = r.actions.last().map_or(0.0, |a| a.expected);
+    assert!(first < last, "values propagate back from the goal: {first} vs {last}");
+    assert!(first > 100.0);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_journal_outcomes() {
+    let outcomes = |events: &[serde_json::Value]| -> Vec<(String, String)> {
+        events
+            .iter()
+            .filter(|e| e["event"] == "state_exited")
+            .map(|e| (e["state"].to_string(), e["outcome"].to_string()))
+            .collect()
+    };
+    let (a, ea) = run("namo-exp1", 7);
+    let (b, eb) = run("namo-exp1", 7);
+    assert_eq!(outcomes(&ea), outcomes(&eb));
+    assert_eq!(a.action_names(), b.action_names());
+    for (x, y) in a.actions.iter().zip(&b.actions) {
+        assert_eq!(x.expected, y.expected);
+    }
+}
