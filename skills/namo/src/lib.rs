@@ -33,3 +33,36 @@ pub mod model;
 pub mod plan;
 pub mod planner;
 pub mod regions;
+
+/// Shared test worlds.
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use crate::regions::{Map, Rect};
+
+    fn rect(x: f64, y: f64, hx: f64, hy: f64) -> Rect {
+        Rect { x, y, theta: 0.0, hx, hy }
+    }
+
+    /// The office of the NAMO experiments (`sim/scenarios/namo-exp*.yaml`):
+    /// 8 x 5 m, a wall at x = 0 with a 2 m doorway, blocked on the robot's
+    /// side by a square table (north) and a long one (south); the footprint
+    /// of the robot plus its 5 cm clearance.
+    pub(crate) fn office() -> Map {
+        Map {
+            bounds: (-4.1, 4.1, -2.6, 2.6),
+            walls: vec![
+                rect(0.0, 2.55, 4.1, 0.05),
+                rect(0.0, -2.55, 4.1, 0.05),
+                rect(4.05, 0.0, 0.05, 2.5),
+                rect(-4.05, 0.0, 0.05, 2.5),
+                rect(0.0, 1.75, 0.05, 0.75),
+                rect(0.0, -1.75, 0.05, 0.75),
+            ],
+            obstacles: vec![
+                ("square".into(), rect(-0.55, 0.57, 0.45, 0.45)),
+                ("rectangular".into(), rect(-0.45, -0.6, 0.35, 0.7)),
+            ],
+            radius: 0.35,
+        }
+    }
+}

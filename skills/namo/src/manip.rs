@@ -571,8 +571,9 @@ fn totals_until(r: &Rollout, grasp: &[(f64, f64); 2], n: usize, dt: f64) -> (f64
 }
 
 /// Searches manipulations of obstacle `obstacle` (believed `b`, now at
-/// `pose`) that open the way to `scene.target`, and returns the best, or
-/// `None` when nothing the policy proposes opens it.
+/// `pose`) that open the way to `scene.target`, and returns the best
+/// (`None` when nothing the policy proposes opens it) and the rollouts
+/// spent.
 pub fn search(
     scene: &Scene<'_>,
     obstacle: usize,
@@ -581,10 +582,10 @@ pub fn search(
     robot: &Robot,
     p: &RewardParams,
     s: &Search,
-) -> Option<Plan> {
+) -> (Option<Plan>, usize) {
     let (angles, twists) = policy(b, &s.speeds);
     if twists.is_empty() {
-        return None;
+        return (None, 0);
     }
     let here = scene.roadmap.free(scene.rects);
     // Reachable grasps (deduplicated: clamping maps several angles to one).
@@ -701,10 +702,13 @@ pub fn search(
             rollouts: 0,
         });
     }
-    best.map(|mut b| {
-        b.rollouts = rollouts;
-        b
-    })
+    (
+        best.map(|mut b| {
+            b.rollouts = rollouts;
+            b
+        }),
+        rollouts,
+    )
 }
 
 #[cfg(test)]

@@ -232,9 +232,9 @@ pub fn plan(
                         target,
                         value: values[to],
                     };
-                    let found = search(&scene, o, b, &pose, &cfg.robot, &cfg.reward, &cfg.search);
+                    let (found, rollouts) = search(&scene, o, b, &pose, &cfg.robot, &cfg.reward, &cfg.search);
                     d.searched += 1;
-                    d.rollouts += found.as_ref().map_or(0, |p| p.rollouts);
+                    d.rollouts += rollouts;
                     (found, true)
                 }
             };
@@ -285,4 +285,109 @@ pub fn plan(
     d.chosen = sol.policy[r0].and_then(|k| plans[k].clone().flatten());
     d.regions = info(&sol.values);
     Ok(d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fixtures::office;
+    use crate::manip::Kind;
+    use crate::model::Joint;
+
+    fn priors(map: &Map) -> Vec<Belief> {
+        map.obstacles
+            .iter()
+            .map(|(n, r)| Belief::prior(n, (r.hx, r.hy)))
+            .collect()
+    }
+
+    fn cfg() -> Config {
+        let mut c = Config::default();
+        c.robot.radius = 0.35;
+        c
+    }
+
+    #[test]
+    fn with_priors_the_lighter_table_is_cleared_and_the_searches_are_cached() {
+        let map = office();
+        let beliefs = priors(&map);
+        let d = plan(&map, &beliefs, (-3.0, 0.0), (3.0, 0.0), &cfg(), None, &[]).unwrap();
+        assert!(!d.open);
+        assert_eq!(d.regions.len(), 2);
+        assert_eq!(d.searched, 2, "one search per separating table");
+        assert!(d.actions.iter().all(|a| a.q.is_some()), "{:?}", d.actions);
+        let c = d.chosen.clone().expect("a plan");
+        assert_eq!(c.object, "square", "33 vs 38 kg: the square table is cheaper");
+        assert!(c.q > 150.0 && c.q <= 200.0, "{}", c.q);
+        assert_eq!(c.target, (3.0, 0.0));
+        assert!(c.max_force > 0.0 && c.max_force < 150.0 && !c.wrist.is_empty());
+        // The same world again: all from the cache.
+        let again = plan(&map, &beliefs, (-3.0, 0.0), (3.0, 0.0), &cfg(), None, &d.cache).unwrap();
+        assert_eq!(again.searched, 0);
+        assert_eq!(again.chosen.map(|p| (p.object, p.q)), Some((c.object, c.q)));
+    }
+
+    #[test]
+    fn a_static_table_drops_out_and_the_other_tables_cached_plan_is_next() {
+        let map = office();
+        let mut beliefs = priors(&map);
+        let d = plan(&map, &beliefs, (-3.0, 0.0), (3.0, 0.0), &cfg(), None, &[]).unwrap();
+        beliefs[0].joint = Joint {
+            wx: 0.0,
+            wy: 0.0,
+            mu_x: 0.9,
+            mu_y: 0.9,
+            mu_theta: 0.45,
+        };
+        beliefs[0].updates = 1;
+        let d2 = plan(&map, &beliefs, (-1.7, 0.57), (3.0, 0.0), &cfg(), None, &d.cache).unwrap();
+        assert_eq!(d2.searched, 0, "a static object needs no search, the other is cached");
+        assert_eq!(d2.chosen.map(|p| p.object).as_deref(), Some("rectangular"));
+        // Both static: no plan.
+        beliefs[1].joint = beliefs[0].joint;
+        beliefs[1].updates = 1;
+        let d3 = plan(&map, &beliefs, (-1.7, 0.57), (3.0, 0.0), &cfg(), None, &d2.cache).unwrap();
+        assert!(d3.chosen.is_none() && d3.actions.iter().all(|a| a.q.is_none()));
+    }
+
+    #[test]
+    fn a_table_on_a_locked_wheel_is_turned_about_it_from_a_door_opening_stance() {
+        let map = office();
+        let mut beliefs = priors(&map);
+        beliefs[1].joint = Joint {
+            wx: -0.315,
+            wy: 0.63,
+            mu_x: 0.5,
+            mu_y: 2.8,
+            mu_theta: 0.27,
+        };
+        beliefs[1].updates = 1;
+        let d = plan(&map, &beliefs, (-1.5, -0.6), (3.0, 0.0), &cfg(), Some("rectangular"), &[]).unwrap();
+        assert_eq!(d.searched, 1);
+        assert!(d.actions.iter().all(|a| a.object == "rectangular"));
+        let p = d.chosen.expect("a rotation opens the doorway");
+        assert_eq!(p.kind, Kind::Rotate);
+        // About the anchor: its velocity is zero.
+        let (vx, vy) = (p.twist[0] - p.twist[2] * 0.63, p.twist[1] + p.twist[2] * -0.315);
+        assert!(vx.abs() < 1e-9 && vy.abs() < 1e-9, "{:?}", p.twist);
+        // Clockwise: the south end swings west, out of the doorway.
+        assert!(p.twist[2] < 0.0);
+        assert!(p.grasp.yaw.abs() > 0.2, "the base stands at an angle to the face");
+        assert!(p.success > 0.0);
+    }
+
+    #[test]
+    fn an_open_way_needs_no_action_and_bad_positions_are_errors() {
+        let mut map = office();
+        map.obstacles[0].1.x = -2.0;
+        map.obstacles[0].1.y = 1.6;
+        let d = plan(&map, &priors(&map), (-3.0, 0.0), (3.0, 0.0), &cfg(), None, &[]).unwrap();
+        assert!(d.open && d.chosen.is_none() && d.searched == 0);
+        let e = plan(&map, &priors(&map), (0.0, 2.0), (3.0, 0.0), &cfg(), None, &[]).unwrap_err();
+        assert!(e.contains("no free region"), "{e}");
+        let e = plan(&map, &priors(&map)[..1], (-3.0, 0.0), (3.0, 0.0), &cfg(), None, &[]).unwrap_err();
+        assert!(e.contains("beliefs"), "{e}");
+        let e = plan(&map, &priors(&map), (-3.0, 0.0), (3.0, 0.0), &cfg(), Some("sofa"), &[]).unwrap_err();
+        assert!(e.contains("sofa"), "{e}");
+    }
 }

@@ -307,13 +307,18 @@ impl Roadmap {
 
     /// Whether the footprint can go straight from `a` to `b`: clear of
     /// everything, except that an obstacle the footprint at `a` already
-    /// touches (a robot standing within the clearance margin, or just
-    /// bumped) only has to be left behind: `b` farther from it and clear.
+    /// overlaps (a robot standing within the clearance margin, or just
+    /// bumped; its centre outside the obstacle) only has to be left
+    /// behind: `b` farther from it and clear.
     pub fn leaves(&self, free: &Free, a: (f64, f64), b: (f64, f64)) -> bool {
         let r = self.radius;
         self.walls.iter().chain(&free.rects).all(|w| {
             let (da, db) = (w.distance(a), w.distance(b));
-            if da < r { db > da && db >= r } else { !capsule_hits(a, b, r, w) }
+            if da > 0.0 && da < r {
+                db > da && db >= r
+            } else {
+                !capsule_hits(a, b, r, w)
+            }
         })
     }
 
@@ -521,59 +526,14 @@ pub fn path(map: &Map, from: (f64, f64), to: (f64, f64), s: &Settings) -> Option
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The office of the NAMO experiments: a wall at x = 0 with a 2 m
-    /// passage, blocked by two tables.
-    fn office() -> Map {
-        let wall = |x: f64, y: f64, hx: f64, hy: f64| Rect {
-            x,
-            y,
-            theta: 0.0,
-            hx,
-            hy,
-        };
-        Map {
-            bounds: (-4.0, 4.0, -2.5, 2.5),
-            walls: vec![
-                wall(0.0, 2.55, 4.1, 0.05),
-                wall(0.0, -2.55, 4.1, 0.05),
-                wall(4.05, 0.0, 0.05, 2.5),
-                wall(-4.05, 0.0, 0.05, 2.5),
-                wall(0.0, 1.75, 0.05, 0.75),
-                wall(0.0, -1.75, 0.05, 0.75),
-            ],
-            obstacles: vec![
-                (
-                    "square".into(),
-                    Rect {
-                        x: 0.0,
-                        y: 0.5,
-                        theta: 0.0,
-                        hx: 0.45,
-                        hy: 0.45,
-                    },
-                ),
-                (
-                    "rectangular".into(),
-                    Rect {
-                        x: 0.0,
-                        y: -0.55,
-                        theta: 0.0,
-                        hx: 0.7,
-                        hy: 0.35,
-                    },
-                ),
-            ],
-            radius: 0.3,
-        }
-    }
+    use crate::fixtures::office;
 
     #[test]
     fn the_office_has_two_regions_separated_by_each_table() {
         let map = office();
         let r = Regions::build(&map, &Settings::default());
         let (west, east) = (r.region_at((-3.0, 0.0)).unwrap(), r.region_at((3.0, 0.0)).unwrap());
-        assert_ne!(west, east, "the tables block the passage");
+        assert_ne!(west, east, "the tables block the doorway");
         let mut sep = r.separating(west, east);
         sep.sort();
         assert_eq!(sep, [0, 1], "either table, moved alone, opens the way");
@@ -581,14 +541,32 @@ mod tests {
     }
 
     #[test]
-    fn moving_a_table_out_of_the_way_opens_a_path() {
+    fn moving_a_table_out_of_the_way_opens_a_path_around_it() {
         let mut map = office();
         map.obstacles[0].1.x = -2.0;
         map.obstacles[0].1.y = 1.5;
         let p =
             path(&map, (-3.0, 0.0), (3.0, 0.0), &Settings::default()).expect("a path once the square table is moved");
         assert!(p.len() > 2);
+        let rm = Roadmap::build(&map, &Settings::default());
+        let free = rm.free(&map.rects());
+        // Every leg of the path keeps the footprint clear.
+        assert!(p.windows(2).all(|w| rm.clear(&free, w[0], w[1])));
+        assert!(rm.connected(&free, (-3.0, 0.0), (3.0, 0.0)));
         let r = Regions::build(&map, &Settings::default());
         assert_eq!(r.region_at((-3.0, 0.0)), r.region_at((3.0, 0.0)));
+    }
+
+    #[test]
+    fn a_robot_inside_the_clearance_margin_may_still_leave() {
+        let map = office();
+        let rm = Roadmap::build(&map, &Settings::default());
+        let free = rm.free(&map.rects());
+        // 0.2 m from the square table's west face: within the footprint.
+        let at = (-1.2, 0.57);
+        assert!(!rm.clear(&free, at, (-2.0, 0.57)));
+        assert!(rm.leaves(&free, at, (-2.0, 0.57)), "moving away is allowed");
+        assert!(!rm.leaves(&free, at, (-1.1, 0.57)), "moving closer is not");
+        assert!(rm.route(&free, at, (-3.0, -1.5)).is_some());
     }
 }
