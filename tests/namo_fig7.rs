@@ -2,7 +2,8 @@
 //! on `namo-exp1`, `namo-exp2` and `namo-exp3` (embedded simulator,
 //! lockstep), prints the planning and execution statistics next to the
 //! paper's, and with `--frames DIR` writes the key frames of each run in
-//! the manner of Fig. 6 (one SVG per frame and one composed figure).
+//! the manner of Fig. 6: `DIR/WORLD/frame-NN.svg`, one per key frame, and
+//! `DIR/WORLD.svg`, all of them composed.
 //!
 //!     cargo run --release -p mission-e2e --bin namo-fig7 -- --frames docs/figures
 
@@ -85,10 +86,13 @@ fn main() -> ExitCode {
                 .collect();
             let write = |name: String, body: &str| {
                 let p = dir.join(name);
-                std::fs::create_dir_all(dir).and_then(|()| std::fs::write(&p, body)).map(|()| p)
+                p.parent()
+                    .map_or(Ok(()), std::fs::create_dir_all)
+                    .and_then(|()| std::fs::write(&p, body))
+                    .map(|()| p)
             };
             for (k, s) in svgs.iter().enumerate() {
-                if let Err(e) = write(format!("{stem}-frame-{k:02}.svg"), s) {
+                if let Err(e) = write(format!("{stem}/frame-{k:02}.svg"), s) {
                     eprintln!("namo-fig7: {e}");
                     return ExitCode::from(2);
                 }

@@ -2,21 +2,22 @@
 # Casters swap with the mirror: +x+y <-> +x-y, -x+y <-> -x-y.
 # NAMO experiment 1 after Section VI of the seed: an office split by a wall
 # with one wide passage, blocked by two tables; the goal is on the far side.
-# Exp. 1: the square table is effectively static (two locked casters), the rectangular one has one locked wheel on its left side.
+# Exp. 1: the square table is effectively static (two locked casters), the rectangular one has one locked wheel on its right side (mirrored).
 # The robot is not told the casters' states.
 name: namo-exp1-mirrored
-description: "Exp. 1: the square table is effectively static (two locked casters), the rectangular one has one locked wheel on its left side."
+description: "Exp. 1: the square table is effectively static (two locked casters), the rectangular one has one locked wheel on its right side (mirrored)."
 room: {width: 8.0, height: 5.0}
 walls:
-  # The dividing wall at x = 0, with a 2 m passage between y = -1 and y = 1.
+  # The dividing wall at x = 0, with a 2 m passage between y = -1 and y = 1
+  # (the same as before the mirror).
   - {at: [0.0, -1.75], size: [0.1, 1.5]}
   - {at: [0.0, 1.75], size: [0.1, 1.5]}
 robot: {start: [-3.0, 0.0, 0.0]}
 goal: [3.0, 0.0]
 tables:
   # Both tables stand in the doorway's mouth on the robot's side, 2 cm
-  # apart: the square one in its north half, the rectangular one (long
-  # axis north-south, across the doorway) in its south half.
+  # apart: the square one in its south half, the rectangular one (long
+  # axis north-south, across the doorway) in its north half.
   - name: square
     size: [0.9, 0.9]
     mass: 33

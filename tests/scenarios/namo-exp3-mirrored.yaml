@@ -8,15 +8,16 @@ name: namo-exp3-mirrored
 description: "Exp. 3: the square table static, the rectangular one free."
 room: {width: 8.0, height: 5.0}
 walls:
-  # The dividing wall at x = 0, with a 2 m passage between y = -1 and y = 1.
+  # The dividing wall at x = 0, with a 2 m passage between y = -1 and y = 1
+  # (the same as before the mirror).
   - {at: [0.0, -1.75], size: [0.1, 1.5]}
   - {at: [0.0, 1.75], size: [0.1, 1.5]}
 robot: {start: [-3.0, 0.0, 0.0]}
 goal: [3.0, 0.0]
 tables:
   # Both tables stand in the doorway's mouth on the robot's side, 2 cm
-  # apart: the square one in its north half, the rectangular one (long
-  # axis north-south, across the doorway) in its south half.
+  # apart: the square one in its south half, the rectangular one (long
+  # axis north-south, across the doorway) in its north half.
   - name: square
     size: [0.9, 0.9]
     mass: 33
