@@ -8,8 +8,10 @@
 //! - `mission/*`: `missions/namo.yaml` end to end on the embedded
 //!   simulator in lockstep (skills loaded from the release plugin).
 //!
-//!     cargo build --release -p mission-plugin-namo
-//!     cargo bench -p mission-e2e --bench namo
+//! ```sh
+//! cargo build --release -p mission-plugin-namo
+//! cargo bench -p mission-e2e --bench namo
+//! ```
 
 use std::time::Duration;
 
@@ -35,13 +37,21 @@ fn planner(c: &mut Criterion) {
     cfg.robot.radius = 0.35;
     for w in ["namo-exp1", "namo-exp2", "namo-exp3"] {
         let (map, goal) = office(w);
-        let beliefs: Vec<Belief> = map.obstacles.iter().map(|(n, r)| Belief::prior(n, (r.hx, r.hy))).collect();
+        let beliefs: Vec<Belief> = map
+            .obstacles
+            .iter()
+            .map(|(n, r)| Belief::prior(n, (r.hx, r.hy)))
+            .collect();
         g.bench_function(format!("{w}-initial"), |b| {
             b.iter(|| plan(&map, &beliefs, (-3.0, 0.0), goal, &cfg, None, &[]).expect("a decision"))
         });
     }
     let (map, goal) = office("namo-exp1");
-    let mut beliefs: Vec<Belief> = map.obstacles.iter().map(|(n, r)| Belief::prior(n, (r.hx, r.hy))).collect();
+    let mut beliefs: Vec<Belief> = map
+        .obstacles
+        .iter()
+        .map(|(n, r)| Belief::prior(n, (r.hx, r.hy)))
+        .collect();
     beliefs[1].joint = Joint {
         wx: -0.315,
         wy: 0.63,

@@ -23,7 +23,15 @@ fn run(world: &str, seed: u64) -> (NamoRun, Vec<serde_json::Value>) {
     let out = mission_cmd()
         .args(["--no-workspace-plugins", "--plugins"])
         .arg(cdylib("mission_plugin_namo"))
-        .args(["run", "missions/namo.yaml", "-q", "--sim", &world, "--seed", &seed.to_string()])
+        .args([
+            "run",
+            "missions/namo.yaml",
+            "-q",
+            "--sim",
+            &world,
+            "--seed",
+            &seed.to_string(),
+        ])
         .args(["--listen", &format!("tcp/127.0.0.1:{}", free_port())])
         .arg("--journal")
         .arg(&journal)

@@ -5,7 +5,9 @@
 //! the manner of Fig. 6: `DIR/WORLD/frame-NN.svg`, one per key frame, and
 //! `DIR/WORLD.svg`, all of them composed.
 //!
-//!     cargo run --release -p mission-e2e --bin namo-fig7 -- --frames docs/figures
+//! ```sh
+//! cargo run --release -p mission-e2e --bin namo-fig7 -- --frames docs/figures
+//! ```
 
 use std::path::PathBuf;
 use std::process::ExitCode;

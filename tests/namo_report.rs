@@ -51,7 +51,10 @@ pub struct NamoRun {
 impl NamoRun {
     /// Actions as `object kind` strings.
     pub fn action_names(&self) -> Vec<String> {
-        self.actions.iter().map(|a| format!("{} {}", a.object, a.kind)).collect()
+        self.actions
+            .iter()
+            .map(|a| format!("{} {}", a.object, a.kind))
+            .collect()
     }
 }
 
@@ -193,13 +196,21 @@ pub fn fig7_table(runs: &[(String, NamoRun)]) -> String {
         row(
             &mut out,
             "goal reached",
-            if r.success { "yes".into() } else { format!("no ({})", r.outcome) },
+            if r.success {
+                "yes".into()
+            } else {
+                format!("no ({})", r.outcome)
+            },
             if paper.is_some() { "yes" } else { "" },
         );
         row(
             &mut out,
             "overall runtime",
-            format!("{} robot time, {:.1} s wall (lockstep)", minutes(r.robot_time), r.wall_time),
+            format!(
+                "{} robot time, {:.1} s wall (lockstep)",
+                minutes(r.robot_time),
+                r.wall_time
+            ),
             paper.map_or("", |p| p.runtime),
         );
         row(
@@ -211,7 +222,10 @@ pub fn fig7_table(runs: &[(String, NamoRun)]) -> String {
         row(
             &mut out,
             "calls to NAMO planner",
-            format!("{} ({} runs, cached decisions included)", r.planner_calls, r.planner_runs),
+            format!(
+                "{} ({} runs, cached decisions included)",
+                r.planner_calls, r.planner_runs
+            ),
             &paper.map_or(String::new(), |p| p.calls.to_string()),
         );
         row(
@@ -225,13 +239,22 @@ pub fn fig7_table(runs: &[(String, NamoRun)]) -> String {
                 } else {
                     format!(
                         "({})",
-                        r.updates.iter().map(|(o, c)| format!("{o}: {c}")).collect::<Vec<_>>().join(", ")
+                        r.updates
+                            .iter()
+                            .map(|(o, c)| format!("{o}: {c}"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     )
                 }
             ),
             &paper.map_or(String::new(), |p| p.updates.to_string()),
         );
-        row(&mut out, "actions", r.action_names().join(", "), paper.map_or("", |p| p.actions));
+        row(
+            &mut out,
+            "actions",
+            r.action_names().join(", "),
+            paper.map_or("", |p| p.actions),
+        );
         row(
             &mut out,
             "expected action rewards",
@@ -261,7 +284,14 @@ fn pose3(v: &Value) -> Option<Pose> {
 fn regions_of(spec: &WorldSpec, tables: &[(String, Pose, (f64, f64))]) -> Vec<Vec<(f64, f64)>> {
     let bounds = spec.walls.iter().fold(
         (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
-        |b, w| (b.0.min(w.x - w.hx), b.1.max(w.x + w.hx), b.2.min(w.y - w.hy), b.3.max(w.y + w.hy)),
+        |b, w| {
+            (
+                b.0.min(w.x - w.hx),
+                b.1.max(w.x + w.hx),
+                b.2.min(w.y - w.hy),
+                b.3.max(w.y + w.hy),
+            )
+        },
     );
     let rect = |x: f64, y: f64, theta: f64, hx: f64, hy: f64| Rect { x, y, theta, hx, hy };
     let map = Map {
@@ -343,7 +373,11 @@ pub fn frames(spec: &WorldSpec, events: &[Value]) -> Vec<NamoFrame> {
                                 .collect(),
                             base: a["base_path"]
                                 .as_array()
-                                .map(|b| b.iter().filter_map(|p| Some((p["x"].as_f64()?, p["y"].as_f64()?))).collect())
+                                .map(|b| {
+                                    b.iter()
+                                        .filter_map(|p| Some((p["x"].as_f64()?, p["y"].as_f64()?)))
+                                        .collect()
+                                })
                                 .unwrap_or_default(),
                         });
                         out.push(NamoFrame {

@@ -103,7 +103,11 @@ pub fn run(reg: &Registry, m: &Mission, seed: u64) -> (RunSummary, Vec<Event>) {
 /// missions use).
 pub fn full_registry() -> Registry {
     let reg = Registry::load(&Search {
-        paths: vec![example_plugin(), cdylib("mission_plugin_base"), cdylib("mission_plugin_namo")],
+        paths: vec![
+            example_plugin(),
+            cdylib("mission_plugin_base"),
+            cdylib("mission_plugin_namo"),
+        ],
         workspace: false,
     });
     assert!(reg.problems.is_empty(), "{:?}", reg.problems);

@@ -525,9 +525,20 @@ impl Sim {
             .collect();
         let bounds = walls.iter().fold(
             (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
-            |b, w| (b.0.min(w.x - w.hx), b.1.max(w.x + w.hx), b.2.min(w.y - w.hy), b.3.max(w.y + w.hy)),
+            |b, w| {
+                (
+                    b.0.min(w.x - w.hx),
+                    b.1.max(w.x + w.hx),
+                    b.2.min(w.y - w.hy),
+                    b.3.max(w.y + w.hy),
+                )
+            },
         );
-        let bounds = if bounds.0.is_finite() { bounds } else { (-5.0, 5.0, -5.0, 5.0) };
+        let bounds = if bounds.0.is_finite() {
+            bounds
+        } else {
+            (-5.0, 5.0, -5.0, 5.0)
+        };
         robot_interface::WorldMap {
             bounds,
             walls,

@@ -38,7 +38,11 @@ fn bounds(spec: &WorldSpec) -> (f64, f64, f64, f64) {
         y0 = y0.min(w.y - w.hy);
         y1 = y1.max(w.y + w.hy);
     }
-    if x0 > x1 { (-2.0, -2.0, 2.0, 2.0) } else { (x0, y0, x1, y1) }
+    if x0 > x1 {
+        (-2.0, -2.0, 2.0, 2.0)
+    } else {
+        (x0, y0, x1, y1)
+    }
 }
 
 const MARGIN: f64 = 0.2;
@@ -141,7 +145,10 @@ fn robot(doc: Document, p: Pose, r: f64) -> Document {
 }
 
 fn polyline(doc: Document, points: &[(f64, f64)], colour: &str, dash: bool) -> Document {
-    let pts: Vec<String> = points.iter().map(|(x, y)| format!("{:.1},{:.1}", x * PX, -y * PX)).collect();
+    let pts: Vec<String> = points
+        .iter()
+        .map(|(x, y)| format!("{:.1},{:.1}", x * PX, -y * PX))
+        .collect();
     let mut l = Polyline::new()
         .set("points", pts.join(" "))
         .set("fill", "none")
@@ -168,7 +175,9 @@ fn legend(mut doc: Document, spec: &WorldSpec, entries: &[(String, String, bool)
         if *dash {
             l = l.set("stroke-dasharray", "10 6");
         }
-        doc = doc.add(l).add(Text::new(label.clone()).set("x", x0 * PX + 50.0).set("y", ly));
+        doc = doc
+            .add(l)
+            .add(Text::new(label.clone()).set("x", x0 * PX + 50.0).set("y", ly));
     }
     let ly = -(y0 - MARGIN) * PX + 25.0 + 30.0 * entries.len() as f64;
     doc.add(Text::new(footer).set("x", x0 * PX).set("y", ly))
@@ -178,13 +187,23 @@ fn legend(mut doc: Document, spec: &WorldSpec, entries: &[(String, String, bool)
 pub fn scene_svg(spec: &WorldSpec, tracks: &[Track]) -> String {
     let mut doc = base_doc(spec, 0.3 * tracks.len() as f64 + 0.4);
     for b in &spec.boxes {
-        doc = table(doc, &format!("{} ({} kg)", b.name, b.mass), b.pose, b.half, "#e8c07d", true);
+        doc = table(
+            doc,
+            &format!("{} ({} kg)", b.name, b.mass),
+            b.pose,
+            b.half,
+            "#e8c07d",
+            true,
+        );
     }
     doc = robot(doc, spec.start, spec.base.radius);
     for t in tracks {
         doc = polyline(doc, &t.points, &t.colour, false);
     }
-    let entries: Vec<(String, String, bool)> = tracks.iter().map(|t| (t.label.clone(), t.colour.clone(), false)).collect();
+    let entries: Vec<(String, String, bool)> = tracks
+        .iter()
+        .map(|t| (t.label.clone(), t.colour.clone(), false))
+        .collect();
     legend(doc, spec, &entries, &format!("world `{}`  (grid 1 m)", spec.name)).to_string()
 }
 
@@ -315,9 +334,9 @@ pub fn compose_svg(frames: &[String], cols: usize) -> String {
             .unwrap_or(800.0)
     };
     let cols = cols.max(1);
-    let (w, h) = frames
-        .iter()
-        .fold((0.0f64, 0.0f64), |(w, h), f| (w.max(size(f, "width")), h.max(size(f, "height"))));
+    let (w, h) = frames.iter().fold((0.0f64, 0.0f64), |(w, h), f| {
+        (w.max(size(f, "width")), h.max(size(f, "height")))
+    });
     let rows = frames.len().div_ceil(cols);
     let mut out = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" viewBox=\"0 0 {} {}\">",

@@ -101,7 +101,8 @@ pub struct ClearResult {
 
 impl Skill for Clear {
     const NAME: &'static str = "Clear";
-    const DESCRIPTION: &'static str = "Runs a planned manipulation, comparing wrist forces with the expected ones and checking for an opening";
+    const DESCRIPTION: &'static str =
+        "Runs a planned manipulation, comparing wrist forces with the expected ones and checking for an opening";
     const OUTCOMES: &'static [&'static str] = &["opened", "unexpected_force", "stalled", "timeout", LINK_LOST];
     type Params = ClearParams;
     type Results = ClearResult;
@@ -112,7 +113,9 @@ impl Skill for Clear {
             return Err(SkillError::msg("`grasp` holds the two grasp points"));
         }
         if !(p.threshold > 1.0 && p.check_every > 0.0 && p.stall_after > 0.0) {
-            return Err(SkillError::msg("threshold must exceed 1, check_every and stall_after be positive"));
+            return Err(SkillError::msg(
+                "threshold must exceed 1, check_every and stall_after be positive",
+            ));
         }
         let mut link = match connect(ctx, &p.robot) {
             Ok(l) => l,
@@ -174,7 +177,11 @@ impl Skill for Clear {
                 } else if t > plan.duration {
                     break "timeout";
                 }
-                let ov = if paused_at.is_some() { [0.0; 3] } else { plan.twist_at(t + dt) };
+                let ov = if paused_at.is_some() {
+                    [0.0; 3]
+                } else {
+                    plan.twist_at(t + dt)
+                };
                 let cmd = wb.step(ov, dt);
                 link.twist(cmd.v, cmd.w)?;
                 link.grippers(cmd.left, cmd.right)?;
@@ -219,7 +226,7 @@ impl Skill for Clear {
                     paused_at = Some(k);
                     continue;
                 }
-                if k % every == 0 {
+                if k.is_multiple_of(every) {
                     let map = current_map(&link, &wm);
                     let free = rm.free(&map.rects());
                     let b = base_pose(&link);

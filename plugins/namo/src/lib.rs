@@ -173,7 +173,8 @@ pub(crate) fn hold_while_paused(ctx: &Context, link: &mut RobotLink<'_>) -> Resu
 
 /// Reads a JSON parameter as `T`, naming it in the error.
 pub(crate) fn parse_param<T: serde::de::DeserializeOwned>(what: &str, v: &serde_json::Value) -> Result<T, SkillError> {
-    serde_json::from_value(v.clone()).map_err(|e| SkillError::msg(format!("`{what}` is not what this skill expects: {e}")))
+    serde_json::from_value(v.clone())
+        .map_err(|e| SkillError::msg(format!("`{what}` is not what this skill expects: {e}")))
 }
 
 pub(crate) fn wrap(a: f64) -> f64 {

@@ -142,9 +142,12 @@ impl Skill for NavToPt {
                         link.stop()?;
                         replans += 1;
                         if replans > MAX_REPLANS {
-                            return Ok(Outcome::new("blocked").with_results(nav_result(&link, len)).with_message(
-                                format!("still touching {:?} after {MAX_REPLANS} new paths", link.state().contacts),
-                            ));
+                            return Ok(Outcome::new("blocked")
+                                .with_results(nav_result(&link, len))
+                                .with_message(format!(
+                                    "still touching {:?} after {MAX_REPLANS} new paths",
+                                    link.state().contacts
+                                )));
                         }
                         // Step back from what it touched.
                         for _ in 0..10 {
@@ -165,7 +168,9 @@ impl Skill for NavToPt {
                     };
                     path = route;
                     len = path.windows(2).map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1)).sum();
-                    ctx.feedback(&serde_json::json!({"path": path.iter().map(|q| [r3(q.0), r3(q.1)]).collect::<Vec<_>>()}));
+                    ctx.feedback(
+                        &serde_json::json!({"path": path.iter().map(|q| [r3(q.0), r3(q.1)]).collect::<Vec<_>>()}),
+                    );
                     seg = 1;
                     best = f64::INFINITY;
                 }
@@ -211,7 +216,7 @@ impl Skill for NavToPt {
                 link.twist(v, (3.0 * err).clamp(-max_w, max_w))?;
                 link.tick()?;
                 ticks += 1;
-                if ticks % 12 == 0 {
+                if ticks.is_multiple_of(12) {
                     ctx.feedback(&serde_json::json!({"base": [r3(b.x), r3(b.y), r3(b.theta)]}));
                 }
             }
@@ -278,7 +283,9 @@ impl Skill for Grasp {
                 return Err(LinkError::Failed(format!("`{}` is not on the robot's map", p.object)));
             };
             if p.points.as_ref().is_some_and(|v| v.len() != 2) {
-                return Err(LinkError::Failed("`points` holds the left and the right grasp point".into()));
+                return Err(LinkError::Failed(
+                    "`points` holds the left and the right grasp point".into(),
+                ));
             }
             let t0 = link.state().t;
             // Close in: each gripper towards the nearest point of the face
@@ -373,13 +380,16 @@ impl Skill for Release {
             if let Some(held) = &link.state().grasped
                 && held != &p.object
             {
-                return Err(LinkError::Failed(format!("the robot holds `{held}`, not `{}`", p.object)));
+                return Err(LinkError::Failed(format!(
+                    "the robot holds `{held}`, not `{}`",
+                    p.object
+                )));
             }
             link.grippers([0.0; 3], [0.0; 3])?;
             link.release()?;
             let start = base_pose(&link);
             let t0 = link.state().t;
-            while p.back_off > 0.0 {
+            loop {
                 hold_while_paused(ctx, &mut link)?;
                 let b = base_pose(&link);
                 if (b.x - start.x).hypot(b.y - start.y) >= p.back_off || link.state().t - t0 > 5.0 {

@@ -80,8 +80,7 @@ pub struct NamoPlanResults {
 
 impl Skill for NamoPlan {
     const NAME: &'static str = "NamoPlan";
-    const DESCRIPTION: &'static str =
-        "Plans the next NAMO action: free-space regions, manipulation searches on the current beliefs, and the MDP's choice";
+    const DESCRIPTION: &'static str = "Plans the next NAMO action: free-space regions, manipulation searches on the current beliefs, and the MDP's choice";
     const OUTCOMES: &'static [&'static str] = &["planned", "open", "no_plan", mission_sdk::robot::LINK_LOST];
     type Params = NamoPlanParams;
     type Results = NamoPlanResults;

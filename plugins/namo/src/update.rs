@@ -64,9 +64,8 @@ impl Skill for UpdateModel {
         // which did not move) is one the data did not determine: the
         // belief keeps its mass and that uncertainty.
         let (lo, hi) = opts.mass;
-        let undetermined = e.class == namo::model::Class::Static
-            || e.mass < lo + 0.02 * (hi - lo)
-            || e.mass > hi - 0.02 * (hi - lo);
+        let undetermined =
+            e.class == namo::model::Class::Static || e.mass < lo + 0.02 * (hi - lo) || e.mass > hi - 0.02 * (hi - lo);
         let updated = |b: &mut Belief| {
             if !undetermined {
                 b.mass = e.mass;

@@ -40,7 +40,13 @@ pub(crate) mod fixtures {
     use crate::regions::{Map, Rect};
 
     fn rect(x: f64, y: f64, hx: f64, hy: f64) -> Rect {
-        Rect { x, y, theta: 0.0, hx, hy }
+        Rect {
+            x,
+            y,
+            theta: 0.0,
+            hx,
+            hy,
+        }
     }
 
     /// The office of the NAMO experiments (`sim/scenarios/namo-exp*.yaml`):

@@ -177,8 +177,16 @@ impl Default for Robot {
 /// and the outward normal of the face it lies on.
 pub fn boundary(half: (f64, f64), angle: f64) -> ((f64, f64), (f64, f64)) {
     let (c, s) = (angle.cos(), angle.sin());
-    let tx = if c.abs() > 1e-12 { half.0 / c.abs() } else { f64::INFINITY };
-    let ty = if s.abs() > 1e-12 { half.1 / s.abs() } else { f64::INFINITY };
+    let tx = if c.abs() > 1e-12 {
+        half.0 / c.abs()
+    } else {
+        f64::INFINITY
+    };
+    let ty = if s.abs() > 1e-12 {
+        half.1 / s.abs()
+    } else {
+        f64::INFINITY
+    };
     if tx <= ty {
         ((half.0 * c.signum(), tx * s), (c.signum(), 0.0))
     } else {
@@ -297,7 +305,14 @@ pub fn policy(b: &Belief, speeds: &[f64]) -> (Vec<f64>, Vec<[f64; 3]>) {
             angles = all_faces;
             for &v in speeds {
                 let w = v / r_max(0.0, 0.0);
-                for t in [[v, 0.0, 0.0], [-v, 0.0, 0.0], [0.0, v, 0.0], [0.0, -v, 0.0], [0.0, 0.0, w], [0.0, 0.0, -w]] {
+                for t in [
+                    [v, 0.0, 0.0],
+                    [-v, 0.0, 0.0],
+                    [0.0, v, 0.0],
+                    [0.0, -v, 0.0],
+                    [0.0, 0.0, w],
+                    [0.0, 0.0, -w],
+                ] {
                     twists.push(t);
                 }
             }
@@ -591,19 +606,24 @@ pub fn search(
     // Reachable grasps (deduplicated: clamping maps several angles to one).
     let mut grasps: Vec<Grasp> = Vec::new();
     for a in angles {
-        let Some(mut g) = grasp_at(b.half, pose, a, robot) else { continue };
+        let Some(mut g) = grasp_at(b.half, pose, a, robot) else {
+            continue;
+        };
         if b.class() == Class::FixedPoint {
             let yaw = door_yaw(&g, (b.joint.wx, b.joint.wy), robot);
             g = grasp_yawed(b.half, pose, a, robot, yaw).unwrap_or(g);
         }
-        if grasps
-            .iter()
-            .any(|h| (h.base.x - g.base.x).hypot(h.base.y - g.base.y) < 0.05 && (h.base.theta - g.base.theta).abs() < 0.05)
-        {
+        if grasps.iter().any(|h| {
+            (h.base.x - g.base.x).hypot(h.base.y - g.base.y) < 0.05 && (h.base.theta - g.base.theta).abs() < 0.05
+        }) {
             continue;
         }
         let at = (g.base.x, g.base.y);
-        let clear = scene.walls.iter().chain(scene.rects).all(|w| w.distance(at) >= robot.radius);
+        let clear = scene
+            .walls
+            .iter()
+            .chain(scene.rects)
+            .all(|w| w.distance(at) >= robot.radius);
         if clear && scene.roadmap.route(&here, scene.robot_at, at).is_some() {
             grasps.push(g);
         }
@@ -634,7 +654,10 @@ pub fn search(
             let sc = score(scene, obstacle, b.half, r, s);
             let Some(n) = sc.opens else { continue };
             let reward = manipulation_reward(p, totals_until(&sc.rollout, &g.points, n, s.dt));
-            let mid = (0.5 * (g.points[0].0 + g.points[1].0), 0.5 * (g.points[0].1 + g.points[1].1));
+            let mid = (
+                0.5 * (g.points[0].0 + g.points[1].0),
+                0.5 * (g.points[0].1 + g.points[1].1),
+            );
             ranked.push((
                 reward,
                 Proposal {

@@ -88,7 +88,7 @@ pub struct Decision {
 }
 
 /// Planner settings.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct Config {
     /// Roadmap.
     pub roadmap: Settings,
@@ -98,17 +98,6 @@ pub struct Config {
     pub reward: RewardParams,
     /// The robot.
     pub robot: Robot,
-}
-
-impl Default for Config {
-    fn default() -> Self {
-        Self {
-            roadmap: Settings::default(),
-            search: Search::default(),
-            reward: RewardParams::default(),
-            robot: Robot::default(),
-        }
-    }
 }
 
 fn same_pose(a: &Pose, b: &Pose) -> bool {
@@ -362,7 +351,16 @@ mod tests {
             mu_theta: 0.27,
         };
         beliefs[1].updates = 1;
-        let d = plan(&map, &beliefs, (-1.5, -0.6), (3.0, 0.0), &cfg(), Some("rectangular"), &[]).unwrap();
+        let d = plan(
+            &map,
+            &beliefs,
+            (-1.5, -0.6),
+            (3.0, 0.0),
+            &cfg(),
+            Some("rectangular"),
+            &[],
+        )
+        .unwrap();
         assert_eq!(d.searched, 1);
         assert!(d.actions.iter().all(|a| a.object == "rectangular"));
         let p = d.chosen.expect("a rotation opens the doorway");

@@ -234,7 +234,12 @@ impl Roadmap {
                                     continue;
                                 }
                                 let (pa, pb) = (nodes[a], nodes[b]);
-                                let bx = (pa.0.min(pb.0) - r, pa.0.max(pb.0) + r, pa.1.min(pb.1) - r, pa.1.max(pb.1) + r);
+                                let bx = (
+                                    pa.0.min(pb.0) - r,
+                                    pa.0.max(pb.0) + r,
+                                    pa.1.min(pb.1) - r,
+                                    pa.1.max(pb.1) + r,
+                                );
                                 let wall = map
                                     .walls
                                     .iter()
@@ -330,7 +335,10 @@ impl Roadmap {
             .filter(|(_, d)| *d < 1.0)
             .collect();
         near.sort_by(|a, b| a.1.total_cmp(&b.1));
-        near.into_iter().take(12).find(|(i, _)| self.leaves(free, p, self.nodes[*i])).map(|(i, _)| i)
+        near.into_iter()
+            .take(12)
+            .find(|(i, _)| self.leaves(free, p, self.nodes[*i]))
+            .map(|(i, _)| i)
     }
 
     fn components(&self, free: &Free) -> UnionFind<usize> {
@@ -473,9 +481,10 @@ impl Regions {
         }
         for reg in &mut regions {
             let n = reg.nodes.len() as f64;
-            let (sx, sy) = reg.nodes.iter().fold((0.0, 0.0), |a, &i| {
-                (a.0 + roadmap.nodes[i].0, a.1 + roadmap.nodes[i].1)
-            });
+            let (sx, sy) = reg
+                .nodes
+                .iter()
+                .fold((0.0, 0.0), |a, &i| (a.0 + roadmap.nodes[i].0, a.1 + roadmap.nodes[i].1));
             reg.centroid = (sx / n, sy / n);
         }
         let mut separators = Vec::new();
