@@ -185,3 +185,18 @@ fn robots_without_arms_refuse_to_grasp() {
     let e = s.grasp("box").unwrap_err();
     assert!(e.contains("no arms"), "{e}");
 }
+
+#[test]
+fn the_map_gives_walls_footprints_and_the_goal() {
+    let s = world("namo-exp1");
+    let m = s.map();
+    assert_eq!(m.goal, Some((3.0, 0.0)));
+    // Four room walls and the two halves of the dividing wall.
+    assert_eq!(m.walls.len(), 6);
+    let names: Vec<(&str, (f64, f64))> = m.objects.iter().map(|o| (o.name.as_str(), o.half)).collect();
+    assert_eq!(names, [("square", (0.45, 0.45)), ("rectangular", (0.35, 0.7))]);
+    let (x0, x1, y0, y1) = m.bounds;
+    assert!(x0 <= -4.0 && x1 >= 4.0 && y0 <= -2.5 && y1 >= 2.5, "{:?}", m.bounds);
+    // Worlds without a task have no goal.
+    assert_eq!(world("room").map().goal, None);
+}
