@@ -155,3 +155,11 @@ fn the_same_seed_gives_the_same_journal_outcomes() {
         assert_eq!(x.expected, y.expected);
     }
 }
+
+#[test]
+fn experiment_1_holds_for_other_seeds() {
+    // The seed drives the planner's Monte Carlo samples and the wrist noise.
+    for seed in [2, 3] {
+        assert_exp1(&run("namo-exp1", seed).0);
+    }
+}

@@ -84,6 +84,44 @@ fn nav_result(link: &RobotLink<'_>, len: f64) -> NavResult {
     }
 }
 
+/// Moves the base off what it touches: forwards or backwards, whichever
+/// takes it away from the nearest touched obstacle, for at most 0.6 s.
+fn escape(ctx: &Context, link: &mut RobotLink<'_>, wm: &robot_interface::WorldMap) -> Result<(), LinkError> {
+    for _ in 0..30 {
+        hold_while_paused(ctx, link)?;
+        let touched = link.state().contacts.clone();
+        if touched.is_empty() {
+            break;
+        }
+        let map = current_map(link, wm);
+        let b = base_pose(link);
+        // The nearest point of a touched obstacle (walls have no name).
+        let away = map
+            .obstacles
+            .iter()
+            .filter(|(n, _)| touched.contains(n))
+            .map(|(_, r)| {
+                let (c, s) = (r.theta.cos(), r.theta.sin());
+                let (dx, dy) = (b.x - r.x, b.y - r.y);
+                let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
+                let (qx, qy) = (lx.clamp(-r.hx, r.hx), ly.clamp(-r.hy, r.hy));
+                let (px, py) = (r.x + c * qx - s * qy, r.y + s * qx + c * qy);
+                ((b.x - px, b.y - py), (b.x - px).hypot(b.y - py))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(d, _)| d);
+        let v = match away {
+            Some((ax, ay)) if ax * b.theta.cos() + ay * b.theta.sin() >= 0.0 => 0.15,
+            _ => -0.15,
+        };
+        link.twist(v, 0.0)?;
+        link.tick()?;
+    }
+    link.stop()?;
+    link.tick()?;
+    Ok(())
+}
+
 /// Turns in place towards `heading` until within `tol`.
 fn turn_to(ctx: &Context, link: &mut RobotLink<'_>, heading: f64, tol: f64, max_w: f64) -> Result<bool, LinkError> {
     let t0 = link.state().t;
@@ -149,13 +187,7 @@ impl Skill for NavToPt {
                                     link.state().contacts
                                 )));
                         }
-                        // Step back from what it touched.
-                        for _ in 0..10 {
-                            link.twist(-0.15, 0.0)?;
-                            link.tick()?;
-                        }
-                        link.stop()?;
-                        link.tick()?;
+                        escape(ctx, &mut link, &wm)?;
                     }
                     let mut now = current_map(&link, &wm);
                     now.radius += p.margin;
