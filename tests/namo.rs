@@ -163,3 +163,52 @@ fn experiment_1_holds_for_other_seeds() {
         assert_exp1(&run("namo-exp1", seed).0);
     }
 }
+
+/// Runs the one-action fixture with `--set` values; returns Clear's outcome.
+fn clear_once(world: &str, sets: &[&str]) -> String {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let journal = dir.path().join("clear.jsonl");
+    let mut c = mission_cmd();
+    c.args(["--no-workspace-plugins", "--plugins"])
+        .arg(cdylib("mission_plugin_namo"))
+        .args(["run", "tests/missions/valid-namo-clear.yaml", "-q", "--sim", world])
+        .args(["--listen", &format!("tcp/127.0.0.1:{}", free_port())])
+        .arg("--journal")
+        .arg(&journal);
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    let out = c.output().expect("mission runs");
+    let events = read_journal(&journal).expect("a journal");
+    let clear: Vec<&serde_json::Value> = events
+        .iter()
+        .filter(|e| e["event"] == "state_exited" && e["skill"] == "Clear")
+        .collect();
+    assert_eq!(
+        clear.len(),
+        1,
+        "exit {:?}: {}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Clear always leaves its recording for UpdateModel.
+    let data = events
+        .iter()
+        .rev()
+        .find(|e| e["event"] == "blackboard_set" && e["key"] == "data")
+        .expect("the recording is on the blackboard");
+    assert!(data["value"]["poses"].as_array().is_some_and(|p| p.len() > 10));
+    clear[0]["outcome"].as_str().unwrap_or_default().to_string()
+}
+
+#[test]
+fn clear_ends_with_each_of_its_outcomes() {
+    // The static square table: the force threshold trips.
+    assert_eq!(clear_once("namo-exp1", &[]), "unexpected_force");
+    // The same with a threshold it cannot reach: nothing moves, a stall.
+    assert_eq!(clear_once("namo-exp1", &["threshold=1000"]), "stalled");
+    // A free table, the opening seen.
+    assert_eq!(clear_once("namo-exp2", &[]), "opened");
+    // The same without opening checks: the plan runs out.
+    assert_eq!(clear_once("namo-exp2", &["check_every=1000"]), "timeout");
+}
