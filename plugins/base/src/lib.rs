@@ -14,7 +14,7 @@
 
 use std::time::Duration;
 
-use mission_sdk::robot::{LINK_LOST, LinkError, RobotLink};
+use mission_sdk::robot::{LINK_LOST, RobotLink, link_outcome};
 use mission_sdk::{Context, Outcome, Skill, SkillError, export_plugin};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -53,33 +53,6 @@ fn pose_of(link: &RobotLink<'_>) -> PoseResult {
         theta: s.pose.theta,
         t: s.t,
     }
-}
-
-/// What a link error means for a skill: `link_lost` is an outcome, a halt
-/// is a halt, anything else fails the state.
-fn on_link_error<R>(e: LinkError, link: Option<&RobotLink<'_>>) -> Result<Outcome<R>, SkillError> {
-    match e {
-        LinkError::Lost(m) => Ok(Outcome::new(LINK_LOST).with_message(m)),
-        LinkError::Halted => {
-            if let Some(l) = link {
-                let _ = l.stop();
-            }
-            Err(SkillError::Halted)
-        }
-        LinkError::Failed(m) => Err(SkillError::Failed(m)),
-    }
-}
-
-/// Holds the robot still while the mission is paused (the clock goes on).
-fn hold_while_paused(ctx: &Context, link: &mut RobotLink<'_>) -> Result<(), LinkError> {
-    while ctx.is_paused() {
-        link.stop()?;
-        link.tick()?;
-        if ctx.is_cancelled() {
-            return Err(LinkError::Halted);
-        }
-    }
-    Ok(())
 }
 
 /// Millimetre (or milliradian, millisecond) precision for feedback.
@@ -132,14 +105,14 @@ impl Skill for DriveTo {
         }
         let mut link = match RobotLink::connect(ctx, &p.robot, Duration::from_secs(5)) {
             Ok(l) => l,
-            Err(e) => return on_link_error(e, None),
+            Err(e) => return link_outcome(e, None),
         };
         let mut best = f64::INFINITY;
         let mut best_t = link.state().t;
         let mut n = 0u64;
         loop {
-            if let Err(e) = hold_while_paused(ctx, &mut link) {
-                return on_link_error(e, Some(&link));
+            if let Err(e) = link.hold_while_paused() {
+                return link_outcome(e, Some(&link));
             }
             let s = link.state().clone();
             let (dx, dy) = (p.x - s.pose.x, p.y - s.pose.y);
@@ -170,7 +143,7 @@ impl Skill for DriveTo {
             };
             let sent = link.twist(v, w).and_then(|()| link.tick().map(drop));
             if let Err(e) = sent {
-                return on_link_error(e, Some(&link));
+                return link_outcome(e, Some(&link));
             }
             n += 1;
             if n.is_multiple_of(25) {
@@ -216,18 +189,18 @@ impl Skill for Drive {
         }
         let mut link = match RobotLink::connect(ctx, &p.robot, Duration::from_secs(5)) {
             Ok(l) => l,
-            Err(e) => return on_link_error(e, None),
+            Err(e) => return link_outcome(e, None),
         };
         let mut elapsed = 0.0;
         let mut n = 0u64;
         while elapsed < p.duration {
-            if let Err(e) = hold_while_paused(ctx, &mut link) {
-                return on_link_error(e, Some(&link));
+            if let Err(e) = link.hold_while_paused() {
+                return link_outcome(e, Some(&link));
             }
             let t0 = link.state().t;
             let sent = link.twist(p.v, p.w).and_then(|()| link.tick().map(drop));
             if let Err(e) = sent {
-                return on_link_error(e, Some(&link));
+                return link_outcome(e, Some(&link));
             }
             elapsed += (link.state().t - t0).max(0.0);
             n += 1;

@@ -4,7 +4,7 @@
 
 use std::collections::VecDeque;
 
-use mission_sdk::robot::{LINK_LOST, LinkError};
+use mission_sdk::robot::{LINK_LOST, LinkError, link_outcome};
 use mission_sdk::{Context, Outcome, Skill, SkillError};
 use namo::control::{Config, Pose, WholeBody};
 use namo::learn::Recording;
@@ -15,10 +15,7 @@ use namo::regions::{Roadmap, Settings};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{
-    base_pose, connect, current_map, default_robot, hold_while_paused, object_pose, on_link_error, parse_param, r3,
-    world_map,
-};
+use crate::{base_pose, connect, current_map, default_robot, object_pose, parse_param, r3, world_map};
 
 /// How long the grippers hold still after an unexpected force (s).
 const PAUSE: f64 = 0.4;
@@ -119,7 +116,7 @@ impl Skill for Clear {
         }
         let mut link = match connect(ctx, &p.robot) {
             Ok(l) => l,
-            Err(e) => return on_link_error(e, None),
+            Err(e) => return link_outcome(e, None),
         };
         let r = (|| -> Result<Outcome<ClearResult>, LinkError> {
             if link.state().grasped.as_deref() != Some(plan.object.as_str()) {
@@ -168,7 +165,7 @@ impl Skill for Clear {
             let mut paused_at: Option<usize> = None;
             let pause_n = ((PAUSE / dt).round() as usize).max(1);
             let outcome = loop {
-                hold_while_paused(ctx, &mut link)?;
+                link.hold_while_paused()?;
                 let t = k as f64 * dt;
                 if let Some(at) = paused_at {
                     if k >= at + pause_n {
@@ -287,6 +284,6 @@ impl Skill for Clear {
                 })
                 .with_message(msg))
         })();
-        r.or_else(|e| on_link_error(e, Some(&link)))
+        r.or_else(|e| link_outcome(e, Some(&link)))
     }
 }

@@ -22,8 +22,8 @@
 
 use std::time::Duration;
 
-use mission_sdk::robot::{LINK_LOST, LinkError, RobotLink};
-use mission_sdk::{Context, Outcome, SkillError, export_plugin};
+use mission_sdk::robot::{LinkError, RobotLink};
+use mission_sdk::{Context, SkillError, export_plugin};
 use namo::control::Pose;
 use namo::manip::Belief;
 use namo::planner::Cached;
@@ -105,19 +105,11 @@ pub(crate) fn connect<'c>(ctx: &'c Context, robot: &str) -> Result<RobotLink<'c>
     RobotLink::connect(ctx, robot, Duration::from_secs(5))
 }
 
-/// What a link error means for a skill: `link_lost` is an outcome, a halt
-/// is a halt, anything else fails the state.
-pub(crate) fn on_link_error<R>(e: LinkError, link: Option<&RobotLink<'_>>) -> Result<Outcome<R>, SkillError> {
-    match e {
-        LinkError::Lost(m) => Ok(Outcome::new(LINK_LOST).with_message(m)),
-        LinkError::Halted => {
-            if let Some(l) = link {
-                let _ = l.stop();
-            }
-            Err(SkillError::Halted)
-        }
-        LinkError::Failed(m) => Err(SkillError::Failed(m)),
-    }
+/// Connects to the robot and fetches its map.
+pub(crate) fn connect_with_map<'c>(ctx: &'c Context, robot: &str) -> Result<(RobotLink<'c>, WorldMap), LinkError> {
+    let link = connect(ctx, robot)?;
+    let map = world_map(ctx, robot)?;
+    Ok((link, map))
 }
 
 /// The robot's map (walls, footprints, goal) from its `map` queryable.
@@ -156,19 +148,6 @@ pub(crate) fn object_pose(link: &RobotLink<'_>, name: &str) -> Option<Pose> {
 pub(crate) fn base_pose(link: &RobotLink<'_>) -> Pose {
     let p = &link.state().pose;
     Pose::new(p.x, p.y, p.theta)
-}
-
-/// Holds the robot still while the mission is paused (the clock goes on).
-pub(crate) fn hold_while_paused(ctx: &Context, link: &mut RobotLink<'_>) -> Result<(), LinkError> {
-    while ctx.is_paused() {
-        link.stop()?;
-        link.grippers([0.0; 3], [0.0; 3])?;
-        link.tick()?;
-        if ctx.is_cancelled() {
-            return Err(LinkError::Halted);
-        }
-    }
-    Ok(())
 }
 
 /// Reads a JSON parameter as `T`, naming it in the error.

@@ -1,15 +1,13 @@
 //! `NavToPt`, `Grasp` and `Release`: moving the base among the obstacles,
 //! closing the grippers on a face, letting go.
 
-use mission_sdk::robot::{LINK_LOST, LinkError, RobotLink};
+use mission_sdk::robot::{LINK_LOST, LinkError, RobotLink, link_outcome};
 use mission_sdk::{Context, Outcome, Skill, SkillError};
 use namo::regions::{Roadmap, Settings};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{
-    base_pose, connect, current_map, default_robot, hold_while_paused, object_pose, on_link_error, r3, world_map, wrap,
-};
+use crate::{base_pose, connect, current_map, default_robot, object_pose, r3, world_map, wrap};
 
 /// New paths `NavToPt` plans after touching an obstacle before it gives up.
 const MAX_REPLANS: u32 = 3;
@@ -86,9 +84,9 @@ fn nav_result(link: &RobotLink<'_>, len: f64) -> NavResult {
 
 /// Moves the base off what it touches: forwards or backwards, whichever
 /// takes it away from the nearest touched obstacle, for at most 0.6 s.
-fn escape(ctx: &Context, link: &mut RobotLink<'_>, wm: &robot_interface::WorldMap) -> Result<(), LinkError> {
+fn escape(link: &mut RobotLink<'_>, wm: &robot_interface::WorldMap) -> Result<(), LinkError> {
     for _ in 0..30 {
-        hold_while_paused(ctx, link)?;
+        link.hold_while_paused()?;
         let touched = link.state().contacts.clone();
         if touched.is_empty() {
             break;
@@ -123,10 +121,10 @@ fn escape(ctx: &Context, link: &mut RobotLink<'_>, wm: &robot_interface::WorldMa
 }
 
 /// Turns in place towards `heading` until within `tol`.
-fn turn_to(ctx: &Context, link: &mut RobotLink<'_>, heading: f64, tol: f64, max_w: f64) -> Result<bool, LinkError> {
+fn turn_to(link: &mut RobotLink<'_>, heading: f64, tol: f64, max_w: f64) -> Result<bool, LinkError> {
     let t0 = link.state().t;
     loop {
-        hold_while_paused(ctx, link)?;
+        link.hold_while_paused()?;
         let err = wrap(heading - link.state().pose.theta);
         if err.abs() < tol {
             link.stop()?;
@@ -154,7 +152,7 @@ impl Skill for NavToPt {
         }
         let mut link = match connect(ctx, &p.robot) {
             Ok(l) => l,
-            Err(e) => return on_link_error(e, None),
+            Err(e) => return link_outcome(e, None),
         };
         let r = (|| -> Result<Outcome<NavResult>, LinkError> {
             let wm = world_map(ctx, &p.robot)?;
@@ -170,7 +168,7 @@ impl Skill for NavToPt {
             let mut seg = 1;
             let mut ticks = 0u64;
             loop {
-                hold_while_paused(ctx, &mut link)?;
+                link.hold_while_paused()?;
                 // (Re)plan around the obstacles where they are now: at the
                 // start, and after touching one (the base stops rather than
                 // shove it along).
@@ -187,7 +185,7 @@ impl Skill for NavToPt {
                                     link.state().contacts
                                 )));
                         }
-                        escape(ctx, &mut link, &wm)?;
+                        escape(&mut link, &wm)?;
                     }
                     let mut now = current_map(&link, &wm);
                     now.radius += p.margin;
@@ -254,7 +252,7 @@ impl Skill for NavToPt {
             }
             link.stop()?;
             if let Some(th) = p.theta
-                && !turn_to(ctx, &mut link, th, 0.01, max_w)?
+                && !turn_to(&mut link, th, 0.01, max_w)?
             {
                 return Ok(Outcome::new("blocked")
                     .with_results(nav_result(&link, len))
@@ -264,7 +262,7 @@ impl Skill for NavToPt {
             link.tick()?;
             Ok(Outcome::new("reached").with_results(nav_result(&link, len)))
         })();
-        r.or_else(|e| on_link_error(e, Some(&link)))
+        r.or_else(|e| link_outcome(e, Some(&link)))
     }
 }
 
@@ -307,7 +305,7 @@ impl Skill for Grasp {
     fn run(p: GraspParams, ctx: &mut Context) -> Result<Outcome<GraspResult>, SkillError> {
         let mut link = match connect(ctx, &p.robot) {
             Ok(l) => l,
-            Err(e) => return on_link_error(e, None),
+            Err(e) => return link_outcome(e, None),
         };
         let r = (|| -> Result<Outcome<GraspResult>, LinkError> {
             let wm = world_map(ctx, &p.robot)?;
@@ -323,7 +321,7 @@ impl Skill for Grasp {
             // Close in: each gripper towards the nearest point of the face
             // in front of it, for at most 1.5 s.
             loop {
-                hold_while_paused(ctx, &mut link)?;
+                link.hold_while_paused()?;
                 let Some(o) = object_pose(&link, &p.object) else {
                     return Err(LinkError::Failed(format!("the robot does not see `{}`", p.object)));
                 };
@@ -370,7 +368,7 @@ impl Skill for Grasp {
                 Err(e) => Err(e),
             }
         })();
-        r.or_else(|e| on_link_error(e, Some(&link)))
+        r.or_else(|e| link_outcome(e, Some(&link)))
     }
 }
 
@@ -406,7 +404,7 @@ impl Skill for Release {
     fn run(p: ReleaseParams, ctx: &mut Context) -> Result<Outcome<mission_sdk::NoResults>, SkillError> {
         let mut link = match connect(ctx, &p.robot) {
             Ok(l) => l,
-            Err(e) => return on_link_error(e, None),
+            Err(e) => return link_outcome(e, None),
         };
         let r = (|| -> Result<Outcome<mission_sdk::NoResults>, LinkError> {
             if let Some(held) = &link.state().grasped
@@ -422,7 +420,7 @@ impl Skill for Release {
             let start = base_pose(&link);
             let t0 = link.state().t;
             loop {
-                hold_while_paused(ctx, &mut link)?;
+                link.hold_while_paused()?;
                 let b = base_pose(&link);
                 if (b.x - start.x).hypot(b.y - start.y) >= p.back_off || link.state().t - t0 > 5.0 {
                     break;
@@ -434,6 +432,6 @@ impl Skill for Release {
             link.tick()?;
             Ok(Outcome::new("released"))
         })();
-        r.or_else(|e| on_link_error(e, Some(&link)))
+        r.or_else(|e| link_outcome(e, Some(&link)))
     }
 }

@@ -2,6 +2,7 @@
 
 use std::time::Instant;
 
+use mission_sdk::robot::link_outcome;
 use mission_sdk::{Context, Outcome, Skill, SkillError};
 use namo::manip::{Plan, Robot, grasp_yawed};
 use namo::planner::{Config, plan};
@@ -10,9 +11,7 @@ use rand::RngExt;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{
-    Store, base_pose, connect, current_map, default_robot, object_pose, on_link_error, parse_param, r3, world_map,
-};
+use crate::{Store, base_pose, connect_with_map, current_map, default_robot, object_pose, parse_param, r3};
 
 /// Runs the NAMO planner.
 #[derive(Debug)]
@@ -88,13 +87,9 @@ impl Skill for NamoPlan {
     fn run(p: NamoPlanParams, ctx: &mut Context) -> Result<Outcome<NamoPlanResults>, SkillError> {
         let mut store = Store::from_value(&p.store)?;
         let seed: u64 = ctx.rng().random();
-        let link = match connect(ctx, &p.robot) {
-            Ok(l) => l,
-            Err(e) => return on_link_error(e, None),
-        };
-        let wm = match world_map(ctx, &p.robot) {
-            Ok(m) => m,
-            Err(e) => return on_link_error(e, Some(&link)),
+        let (link, wm) = match connect_with_map(ctx, &p.robot) {
+            Ok(x) => x,
+            Err(e) => return link_outcome(e, None),
         };
         let goal = wm
             .goal
@@ -226,13 +221,9 @@ impl Skill for GetGraspPoint {
                 plan.object, p.object
             )));
         }
-        let link = match connect(ctx, &p.robot) {
-            Ok(l) => l,
-            Err(e) => return on_link_error(e, None),
-        };
-        let wm = match world_map(ctx, &p.robot) {
-            Ok(m) => m,
-            Err(e) => return on_link_error(e, Some(&link)),
+        let (link, wm) = match connect_with_map(ctx, &p.robot) {
+            Ok(x) => x,
+            Err(e) => return link_outcome(e, None),
         };
         let half = wm
             .objects

@@ -12,7 +12,7 @@ pub use robot_interface as msg;
 use robot_interface::{ClockMode, Objects, RobotInfo, RobotState, Twist};
 
 use crate::net::{BusError, Subscriber};
-use crate::skill::{Context, SkillError};
+use crate::skill::{Context, Outcome, SkillError};
 
 /// The outcome a skill should end with when its robot disappears.
 pub const LINK_LOST: &str = "link_lost";
@@ -52,6 +52,22 @@ impl From<LinkError> for SkillError {
             LinkError::Halted => SkillError::Halted,
             other => SkillError::Failed(other.to_string()),
         }
+    }
+}
+
+/// What a link error means for a skill: `Lost` ends it with [`LINK_LOST`]
+/// (the robot went away: the mission decides), `Halted` is a halt (the
+/// robot is stopped first, grippers too), anything else fails the state.
+pub fn link_outcome<R>(e: LinkError, link: Option<&RobotLink<'_>>) -> Result<Outcome<R>, SkillError> {
+    match e {
+        LinkError::Lost(m) => Ok(Outcome::new(LINK_LOST).with_message(m)),
+        LinkError::Halted => {
+            if let Some(l) = link {
+                let _ = l.stop();
+            }
+            Err(SkillError::Halted)
+        }
+        LinkError::Failed(m) => Err(SkillError::Failed(m)),
     }
 }
 
@@ -175,6 +191,20 @@ impl<'c> RobotLink<'c> {
             self.grippers([0.0; 3], [0.0; 3])?;
         }
         self.twist(0.0, 0.0)
+    }
+
+    /// Holds the robot still while the mission is paused ([`Self::stop`]
+    /// every period, the clock still going); `Err(Halted)` when the skill is
+    /// halted meanwhile. Returns at once when not paused.
+    pub fn hold_while_paused(&mut self) -> Result<(), LinkError> {
+        while self.ctx.is_paused() {
+            self.stop()?;
+            self.tick()?;
+            if self.ctx.is_cancelled() {
+                return Err(LinkError::Halted);
+            }
+        }
+        Ok(())
     }
 
     /// Commands the gripper twists (base frame), held like a base twist.
