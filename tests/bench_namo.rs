@@ -22,21 +22,27 @@ use mission_runtime::cli::{Cli, run_cli};
 use namo::manip::Belief;
 use namo::model::Joint;
 use namo::planner::{Config, plan};
-use namo::regions::Map;
+use namo::regions::{CLEARANCE, Map};
 
 fn office(world: &str) -> (Map, (f64, f64)) {
     let s = sim::Sim::new(sim::worlds::build(world, 0).expect("a shipped world"));
-    let map = Map::from_interface(&s.map(), &s.objects(), 0.35);
+    let map = Map::from_interface(&s.map(), &s.objects(), s.spec().base.radius + CLEARANCE);
     (map, s.map().goal.expect("a goal"))
+}
+
+/// The planner's settings as `NamoPlan` makes them: the map's footprint.
+fn config(map: &Map) -> Config {
+    let mut cfg = Config::default();
+    cfg.robot.radius = map.radius;
+    cfg
 }
 
 fn planner(c: &mut Criterion) {
     let mut g = c.benchmark_group("planner");
     g.sample_size(20);
-    let mut cfg = Config::default();
-    cfg.robot.radius = 0.35;
     for w in ["namo-exp1", "namo-exp2", "namo-exp3"] {
         let (map, goal) = office(w);
+        let cfg = config(&map);
         let beliefs: Vec<Belief> = map
             .obstacles
             .iter()
@@ -47,6 +53,7 @@ fn planner(c: &mut Criterion) {
         });
     }
     let (map, goal) = office("namo-exp1");
+    let cfg = config(&map);
     let mut beliefs: Vec<Belief> = map
         .obstacles
         .iter()

@@ -3,7 +3,7 @@
 
 use std::collections::HashMap;
 
-use namo::regions::{Map, Rect, Regions, Settings};
+use namo::regions::{CLEARANCE, Map, Regions, Settings};
 use robot_interface::Pose;
 use serde_json::Value;
 use sim::physics::WorldSpec;
@@ -282,27 +282,21 @@ fn pose3(v: &Value) -> Option<Pose> {
 }
 
 fn regions_of(spec: &WorldSpec, tables: &[(String, Pose, (f64, f64))]) -> Vec<Vec<(f64, f64)>> {
-    let bounds = spec.walls.iter().fold(
-        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
-        |b, w| {
-            (
-                b.0.min(w.x - w.hx),
-                b.1.max(w.x + w.hx),
-                b.2.min(w.y - w.hy),
-                b.3.max(w.y + w.hy),
-            )
-        },
-    );
-    let rect = |x: f64, y: f64, theta: f64, hx: f64, hy: f64| Rect { x, y, theta, hx, hy };
-    let map = Map {
-        bounds,
-        walls: spec.walls.iter().map(|w| rect(w.x, w.y, 0.0, w.hx, w.hy)).collect(),
-        obstacles: tables
+    // The map the skills plan on, with the tables where they are now.
+    let objects = robot_interface::Objects {
+        t: 0.0,
+        objects: tables
             .iter()
-            .map(|(n, p, h)| (n.clone(), rect(p.x, p.y, p.theta, h.0, h.1)))
+            .map(|(name, pose, _)| robot_interface::ObjectState {
+                name: name.clone(),
+                pose: *pose,
+                vx: 0.0,
+                vy: 0.0,
+                w: 0.0,
+            })
             .collect(),
-        radius: spec.base.radius + 0.03,
     };
+    let map = Map::from_interface(&spec.map(), &objects, spec.base.radius + CLEARANCE);
     let r = Regions::build(&map, &Settings::default());
     r.regions
         .iter()

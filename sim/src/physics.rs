@@ -69,6 +69,53 @@ pub struct WorldSpec {
     pub goal: Option<(f64, f64)>,
 }
 
+impl WorldSpec {
+    /// The map a map server would give: walls, the objects' footprints
+    /// and the goal.
+    pub fn map(&self) -> robot_interface::WorldMap {
+        let walls: Vec<robot_interface::MapRect> = self
+            .walls
+            .iter()
+            .map(|w| robot_interface::MapRect {
+                x: w.x,
+                y: w.y,
+                theta: 0.0,
+                hx: w.hx,
+                hy: w.hy,
+            })
+            .collect();
+        let bounds = walls.iter().fold(
+            (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
+            |b, w| {
+                (
+                    b.0.min(w.x - w.hx),
+                    b.1.max(w.x + w.hx),
+                    b.2.min(w.y - w.hy),
+                    b.3.max(w.y + w.hy),
+                )
+            },
+        );
+        let bounds = if bounds.0.is_finite() {
+            bounds
+        } else {
+            (-5.0, 5.0, -5.0, 5.0)
+        };
+        robot_interface::WorldMap {
+            bounds,
+            walls,
+            objects: self
+                .boxes
+                .iter()
+                .map(|b| robot_interface::MapObject {
+                    name: b.name.clone(),
+                    half: b.half,
+                })
+                .collect(),
+            goal: self.goal,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 struct Held {
     object: usize,
@@ -509,50 +556,9 @@ impl Sim {
     }
 
     /// The map a map server would give: walls, the objects' footprints
-    /// and the goal.
+    /// and the goal ([`WorldSpec::map`]).
     pub fn map(&self) -> robot_interface::WorldMap {
-        let walls: Vec<robot_interface::MapRect> = self
-            .spec
-            .walls
-            .iter()
-            .map(|w| robot_interface::MapRect {
-                x: w.x,
-                y: w.y,
-                theta: 0.0,
-                hx: w.hx,
-                hy: w.hy,
-            })
-            .collect();
-        let bounds = walls.iter().fold(
-            (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
-            |b, w| {
-                (
-                    b.0.min(w.x - w.hx),
-                    b.1.max(w.x + w.hx),
-                    b.2.min(w.y - w.hy),
-                    b.3.max(w.y + w.hy),
-                )
-            },
-        );
-        let bounds = if bounds.0.is_finite() {
-            bounds
-        } else {
-            (-5.0, 5.0, -5.0, 5.0)
-        };
-        robot_interface::WorldMap {
-            bounds,
-            walls,
-            objects: self
-                .spec
-                .boxes
-                .iter()
-                .map(|b| robot_interface::MapObject {
-                    name: b.name.clone(),
-                    half: b.half,
-                })
-                .collect(),
-            goal: self.spec.goal,
-        }
+        self.spec.map()
     }
 
     /// The robot's state now.

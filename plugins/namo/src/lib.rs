@@ -124,10 +124,7 @@ pub(crate) fn world_map(ctx: &Context, robot: &str) -> Result<WorldMap, LinkErro
     serde_json::from_slice(&r.payload).map_err(|e| LinkError::Failed(format!("the map on {key} does not parse: {e}")))
 }
 
-/// Clearance every skill keeps between the base's footprint and the
-/// obstacles when planning (m): what the planner calls open, `Clear` and
-/// `NavToPt` agree on.
-pub const CLEARANCE: f64 = 0.05;
+pub use namo::regions::CLEARANCE;
 
 /// The planner's map of the world as the robot sees it now, for a
 /// footprint grown by [`CLEARANCE`].

@@ -68,7 +68,7 @@ pub(crate) mod fixtures {
                 ("square".into(), rect(-0.55, 0.57, 0.45, 0.45)),
                 ("rectangular".into(), rect(-0.45, -0.6, 0.35, 0.7)),
             ],
-            radius: 0.35,
+            radius: 0.3 + crate::regions::CLEARANCE,
         }
     }
 }

@@ -292,7 +292,7 @@ mod tests {
 
     fn cfg() -> Config {
         let mut c = Config::default();
-        c.robot.radius = 0.35;
+        c.robot.radius = office().radius;
         c
     }
 

@@ -21,6 +21,12 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
 
+/// Clearance the NAMO skills keep between the robot's footprint and the
+/// obstacles (m): the roadmap's radius is the footprint plus this, so what
+/// the planner calls open, `Clear` and `NavToPt` agree on, with room for
+/// tracking error.
+pub const CLEARANCE: f64 = 0.05;
+
 /// An oriented rectangle: centre, heading, half extents (m).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Rect {
