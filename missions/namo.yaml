@@ -18,7 +18,7 @@ description: Clear a way through the doorway to the goal, learning the tables' c
 simulator: namo-exp1
 
 blackboard:
-  namo: {}            # the belief store: beliefs, the planner's cache, counters
+  namo: {}            # the belief store: beliefs and the planner's cache
 
 outcomes: [reached, no_solution, failed, robot_lost]
 success: [reached]

@@ -304,36 +304,83 @@ fn regions_of(spec: &WorldSpec, tables: &[(String, Pose, (f64, f64))]) -> Vec<Ve
         .collect()
 }
 
+/// What the run looks like so far, for key frames.
+struct Now<'a> {
+    spec: &'a WorldSpec,
+    tables: Vec<(String, Pose, (f64, f64))>,
+    joints: Vec<(String, (f64, f64), String)>,
+    robot: Pose,
+    robot_track: Vec<(f64, f64)>,
+    object_tracks: Vec<Track>,
+    frames: Vec<NamoFrame>,
+}
+
+impl Now<'_> {
+    /// Adds a frame of the present, lettered as in Fig. 6.
+    fn snap(&mut self, caption: String, plan: Option<PlanSketch>) {
+        let letter = char::from(b'a' + (self.frames.len() % 26) as u8);
+        let mut tracks = vec![Track {
+            label: "robot (executed)".into(),
+            points: self.robot_track.clone(),
+            colour: "#08519c".into(),
+        }];
+        tracks.extend(self.object_tracks.iter().cloned());
+        self.frames.push(NamoFrame {
+            title: format!("({letter}) {caption}"),
+            tables: self.tables.clone(),
+            joints: self.joints.clone(),
+            robot: self.robot,
+            regions: regions_of(self.spec, &self.tables),
+            plan,
+            tracks,
+            goal: self.spec.goal,
+        });
+    }
+}
+
+/// The planned manipulation of action `a` (NamoPlan's result), to sketch.
+fn sketch(a: &Value, tables: &[(String, Pose, (f64, f64))]) -> Option<PlanSketch> {
+    let path = a["object_path"].as_array()?;
+    Some(PlanSketch {
+        half: tables
+            .iter()
+            .find(|t| t.0 == text(a.get("object")))
+            .map_or((0.1, 0.1), |t| t.2),
+        object: path
+            .iter()
+            .filter_map(|p| {
+                Some(Pose {
+                    x: p["x"].as_f64()?,
+                    y: p["y"].as_f64()?,
+                    theta: p["theta"].as_f64()?,
+                })
+            })
+            .collect(),
+        base: a["base_path"]
+            .as_array()
+            .map(|b| {
+                b.iter()
+                    .filter_map(|p| Some((p["x"].as_f64()?, p["y"].as_f64()?)))
+                    .collect()
+            })
+            .unwrap_or_default(),
+    })
+}
+
 /// The key frames of a run (Fig. 6): the start, each plan, the end of each
 /// manipulation, each model update, and the end.
 pub fn frames(spec: &WorldSpec, events: &[Value]) -> Vec<NamoFrame> {
-    let mut tables: Vec<(String, Pose, (f64, f64))> =
-        spec.boxes.iter().map(|b| (b.name.clone(), b.pose, b.half)).collect();
-    let mut robot = spec.start;
-    let mut robot_track = vec![(robot.x, robot.y)];
-    let mut object_tracks: Vec<Track> = Vec::new();
-    let mut joints: Vec<(String, (f64, f64), String)> = Vec::new();
-    let mut bb: HashMap<String, Value> = HashMap::new();
-    let mut out = Vec::new();
-    let goal = spec.goal;
-    let tracks = |robot_track: &Vec<(f64, f64)>, object_tracks: &Vec<Track>| {
-        let mut t = vec![Track {
-            label: "robot (executed)".into(),
-            points: robot_track.clone(),
-            colour: "#08519c".into(),
-        }];
-        t.extend(object_tracks.iter().cloned());
-        t
+    let mut now = Now {
+        spec,
+        tables: spec.boxes.iter().map(|b| (b.name.clone(), b.pose, b.half)).collect(),
+        joints: Vec::new(),
+        robot: spec.start,
+        robot_track: vec![(spec.start.x, spec.start.y)],
+        object_tracks: Vec::new(),
+        frames: Vec::new(),
     };
-    let letter = |n: usize| char::from(b'a' + (n % 26) as u8);
-    out.push(NamoFrame {
-        title: format!("({}) start", letter(0)),
-        tables: tables.clone(),
-        robot,
-        regions: regions_of(spec, &tables),
-        goal,
-        ..NamoFrame::default()
-    });
+    let mut bb: HashMap<String, Value> = HashMap::new();
+    now.snap("start".into(), None);
     for e in events {
         match e["event"].as_str() {
             Some("blackboard_set") => {
@@ -341,136 +388,73 @@ pub fn frames(spec: &WorldSpec, events: &[Value]) -> Vec<NamoFrame> {
             }
             Some("skill_feedback") => {
                 if let Some(p) = pose3(&e["data"]["base"]) {
-                    robot = p;
-                    robot_track.push((p.x, p.y));
+                    now.robot = p;
+                    now.robot_track.push((p.x, p.y));
                 }
             }
-            Some("state_exited") => {
-                let n = out.len();
-                match e["skill"].as_str() {
-                    Some("NamoPlan") if e["outcome"] == "planned" => {
-                        let a = &bb["action"];
-                        let plan = a["object_path"].as_array().map(|path| PlanSketch {
-                            half: tables
-                                .iter()
-                                .find(|t| t.0 == text(a.get("object")))
-                                .map_or((0.1, 0.1), |t| t.2),
-                            object: path
-                                .iter()
-                                .filter_map(|p| {
-                                    Some(Pose {
-                                        x: p["x"].as_f64()?,
-                                        y: p["y"].as_f64()?,
-                                        theta: p["theta"].as_f64()?,
-                                    })
-                                })
-                                .collect(),
-                            base: a["base_path"]
-                                .as_array()
-                                .map(|b| {
-                                    b.iter()
-                                        .filter_map(|p| Some((p["x"].as_f64()?, p["y"].as_f64()?)))
-                                        .collect()
-                                })
-                                .unwrap_or_default(),
-                        });
-                        out.push(NamoFrame {
-                            title: format!(
-                                "({}) NAMO-MDP: {} {}, expected Q {:.2}",
-                                letter(n),
-                                text(bb.get("kind")),
-                                text(bb.get("object")),
-                                num(bb.get("expected"))
-                            ),
-                            tables: tables.clone(),
-                            joints: joints.clone(),
-                            robot,
-                            regions: regions_of(spec, &tables),
-                            plan,
-                            tracks: tracks(&robot_track, &object_tracks),
-                            goal,
-                        });
-                    }
-                    Some("Clear") => {
-                        let object = text(bb.get("object"));
-                        if let Some(poses) = bb.get("data").and_then(|d| d["poses"].as_array()) {
-                            let pts: Vec<(f64, f64)> = poses
+            Some("state_exited") => match e["skill"].as_str() {
+                Some("NamoPlan") if e["outcome"] == "planned" => {
+                    let plan = sketch(&bb["action"], &now.tables);
+                    now.snap(
+                        format!(
+                            "NAMO-MDP: {} {}, expected Q {:.2}",
+                            text(bb.get("kind")),
+                            text(bb.get("object")),
+                            num(bb.get("expected"))
+                        ),
+                        plan,
+                    );
+                }
+                Some("Clear") => {
+                    let object = text(bb.get("object"));
+                    if let Some(poses) = bb.get("data").and_then(|d| d["poses"].as_array()) {
+                        if let Some(last) = poses.last().and_then(pose3)
+                            && let Some(t) = now.tables.iter_mut().find(|t| t.0 == object)
+                        {
+                            t.1 = last;
+                        }
+                        now.object_tracks.push(Track {
+                            label: "tables (executed)".into(),
+                            points: poses
                                 .iter()
                                 .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()?)))
-                                .collect();
-                            if let Some(last) = poses.last().and_then(pose3)
-                                && let Some(t) = tables.iter_mut().find(|t| t.0 == object)
-                            {
-                                t.1 = last;
-                            }
-                            object_tracks.push(Track {
-                                label: "tables (executed)".into(),
-                                points: pts,
-                                colour: "#ff7f0e".into(),
-                            });
-                        }
-                        out.push(NamoFrame {
-                            title: format!(
-                                "({}) {} {}: {} (observed reward {:.2})",
-                                letter(n),
-                                text(bb.get("kind")),
-                                object,
-                                text(e.get("outcome")).replace('_', " "),
-                                num(bb.get("observed_reward"))
-                            ),
-                            tables: tables.clone(),
-                            joints: joints.clone(),
-                            robot,
-                            regions: regions_of(spec, &tables),
-                            tracks: tracks(&robot_track, &object_tracks),
-                            goal,
-                            ..NamoFrame::default()
+                                .collect(),
+                            colour: "#ff7f0e".into(),
                         });
                     }
-                    Some("UpdateModel") => {
-                        let object = text(bb.get("object"));
-                        let class = text(e.get("outcome"));
-                        if let Some(b) = bb
-                            .get("namo")
-                            .and_then(|s| s["beliefs"].as_array())
-                            .and_then(|bs| bs.iter().find(|b| b["name"] == object.as_str()))
-                        {
-                            joints.retain(|j| j.0 != object);
-                            joints.push((
-                                object.clone(),
-                                (num(b["joint"].get("wx")), num(b["joint"].get("wy"))),
-                                class.replace('_', " "),
-                            ));
-                        }
-                        out.push(NamoFrame {
-                            title: format!("({}) learns: {object} is {}", letter(n), class.replace('_', " ")),
-                            tables: tables.clone(),
-                            joints: joints.clone(),
-                            robot,
-                            regions: regions_of(spec, &tables),
-                            tracks: tracks(&robot_track, &object_tracks),
-                            goal,
-                            ..NamoFrame::default()
-                        });
-                    }
-                    _ => {}
+                    now.snap(
+                        format!(
+                            "{} {}: {} (observed reward {:.2})",
+                            text(bb.get("kind")),
+                            object,
+                            text(e.get("outcome")).replace('_', " "),
+                            num(bb.get("observed_reward"))
+                        ),
+                        None,
+                    );
                 }
-            }
-            Some("mission_finished") => {
-                let n = out.len();
-                out.push(NamoFrame {
-                    title: format!("({}) {}", letter(n), text(e.get("outcome")).replace('_', " ")),
-                    tables: tables.clone(),
-                    joints: joints.clone(),
-                    robot,
-                    regions: regions_of(spec, &tables),
-                    tracks: tracks(&robot_track, &object_tracks),
-                    goal,
-                    ..NamoFrame::default()
-                });
-            }
+                Some("UpdateModel") => {
+                    let object = text(bb.get("object"));
+                    let class = text(e.get("outcome")).replace('_', " ");
+                    if let Some(b) = bb
+                        .get("namo")
+                        .and_then(|s| s["beliefs"].as_array())
+                        .and_then(|bs| bs.iter().find(|b| b["name"] == object.as_str()))
+                    {
+                        now.joints.retain(|j| j.0 != object);
+                        now.joints.push((
+                            object.clone(),
+                            (num(b["joint"].get("wx")), num(b["joint"].get("wy"))),
+                            class.clone(),
+                        ));
+                    }
+                    now.snap(format!("learns: {object} is {class}"), None);
+                }
+                _ => {}
+            },
+            Some("mission_finished") => now.snap(text(e.get("outcome")).replace('_', " "), None),
             _ => {}
         }
     }
-    out
+    now.frames
 }

@@ -106,6 +106,12 @@ impl Skill for Clear {
 
     fn run(p: ClearParams, ctx: &mut Context) -> Result<Outcome<ClearResult>, SkillError> {
         let plan: Plan = parse_param("action", &p.action)?;
+        if p.region != plan.region {
+            return Err(SkillError::msg(format!(
+                "the action opens region {}, not region {}: pass the planner's `region` with its `action`",
+                plan.region, p.region
+            )));
+        }
         if p.grasp.len() != 2 {
             return Err(SkillError::msg("`grasp` holds the two grasp points"));
         }

@@ -51,16 +51,6 @@ pub struct Store {
     /// Manipulation searches the planner may reuse.
     #[serde(default)]
     pub cache: Vec<Cached>,
-    /// Planner runs so far.
-    #[serde(default)]
-    pub planner_runs: u32,
-    /// Planner runs that searched manipulations (the NAMO planner calls of
-    /// Fig. 7).
-    #[serde(default)]
-    pub planner_calls: u32,
-    /// Model updates so far.
-    #[serde(default)]
-    pub updates: u32,
 }
 
 impl Store {

@@ -119,10 +119,6 @@ impl Skill for NamoPlan {
             }
         }
         store.cache = cache;
-        store.planner_runs += 1;
-        if d.searched > 0 {
-            store.planner_calls += 1;
-        }
         let actions = serde_json::to_value(&d.actions).unwrap_or_default();
         let mut results = NamoPlanResults {
             action: serde_json::Value::Null,
@@ -152,12 +148,7 @@ impl Skill for NamoPlan {
             results.object = c.object.clone();
             results.kind = c.kind.name().to_string();
             results.expected = c.q;
-            results.region = d
-                .regions
-                .iter()
-                .position(|r| r.point == c.target)
-                .or(d.goal_region)
-                .unwrap_or(0);
+            results.region = c.region;
             results.action = serde_json::to_value(c).map_err(SkillError::msg)?;
             "planned"
         } else {

@@ -56,9 +56,9 @@ impl Skill for UpdateModel {
     fn run(p: UpdateModelParams, ctx: &mut Context) -> Result<Outcome<UpdateModelResults>, SkillError> {
         let rec: Recording = parse_param("data", &p.data)?;
         let mut store = Store::from_value(&p.store)?;
-        let e = identify(&rec, &Options::default()).map_err(SkillError::msg)?;
-        ctx.check()?;
         let opts = Options::default();
+        let e = identify(&rec, &opts).map_err(SkillError::msg)?;
+        ctx.check()?;
         let spread = e.spread.map(|s| if s.is_finite() { s } else { 0.0 });
         // A mass at the edge of the searched range (or of a static object,
         // which did not move) is one the data did not determine: the
@@ -83,7 +83,6 @@ impl Skill for UpdateModel {
                 store.beliefs.push(b);
             }
         }
-        store.updates += 1;
         let j = e.joint;
         let msg = format!(
             "{}: {} (mass {:.1} kg, joint at ({:.2}, {:.2}), mu {:.2}/{:.2}/{:.2}, loss {:.2e})",

@@ -480,8 +480,9 @@ pub struct Plan {
     pub value: f64,
     /// A point of that region: `Clear` stops when it can be reached.
     pub target: (f64, f64),
-    /// Rollouts spent finding it.
-    pub rollouts: usize,
+    /// That region's id in the planner call that chose the plan.
+    #[serde(default)]
+    pub region: usize,
 }
 
 /// Twist `t` at time `at` of a manipulation that ramps up over `ramp`.
@@ -534,35 +535,30 @@ fn rects_overlap(a: &Rect, b: &Rect) -> bool {
     intersection_test(&pa, &ca, &pb, &cb).map_or(true, |i| i.intersecting)
 }
 
-fn score(scene: &Scene<'_>, obstacle: usize, half: (f64, f64), r: Rollout, s: &Search) -> Scored {
+/// Checks rollout `r` of a table of `half` against the scene every
+/// `check_every`: valid while the table clears the walls and `others` and
+/// the base clears them too; open once the base reaches the target with
+/// the table where it is (`fixed`: the roadmap with `others` in place).
+fn score(scene: &Scene<'_>, fixed: &Free, others: &[Rect], half: (f64, f64), r: Rollout, s: &Search) -> Scored {
     let every = ((s.check_every / s.dt).round() as usize).max(1);
-    let mut rects = scene.rects.to_vec();
     let periods = r.wrist.len();
     let mut valid_until = periods;
     let mut opens = None;
-    let others: Vec<Rect> = scene
-        .rects
-        .iter()
-        .enumerate()
-        .filter(|(k, _)| *k != obstacle)
-        .map(|(_, r)| *r)
-        .collect();
     let mut k = every;
     while k <= periods {
         let o = rect_at(half, &r.object[k]);
         let b = r.base[k];
-        let hits = scene.walls.iter().chain(&others).any(|w| rects_overlap(&o, w))
+        let hits = scene.walls.iter().chain(others).any(|w| rects_overlap(&o, w))
             || scene
                 .walls
                 .iter()
-                .chain(&others)
+                .chain(others)
                 .any(|w| w.distance((b.x, b.y)) < scene.roadmap.radius);
         if hits || r.workspace_until.is_some_and(|u| u < k) {
             valid_until = k.saturating_sub(every);
             break;
         }
-        rects[obstacle] = o;
-        let free: Free = scene.roadmap.free(&rects);
+        let free = scene.roadmap.free_with(fixed, &o);
         if scene.roadmap.connected(&free, (b.x, b.y), scene.target) {
             opens = Some(k);
             break;
@@ -603,6 +599,14 @@ pub fn search(
         return (None, 0);
     }
     let here = scene.roadmap.free(scene.rects);
+    let others: Vec<Rect> = scene
+        .rects
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| *k != obstacle)
+        .map(|(_, r)| *r)
+        .collect();
+    let fixed = scene.roadmap.free(&others);
     // Reachable grasps (deduplicated: clamping maps several angles to one).
     let mut grasps: Vec<Grasp> = Vec::new();
     for a in angles {
@@ -651,7 +655,7 @@ pub fn search(
         for &t in &twists {
             let r = rollout(&make(g, t, b.mass, b.joint, periods));
             rollouts += 1;
-            let sc = score(scene, obstacle, b.half, r, s);
+            let sc = score(scene, &fixed, &others, b.half, r, s);
             let Some(n) = sc.opens else { continue };
             let reward = manipulation_reward(p, totals_until(&sc.rollout, &g.points, n, s.dt));
             let mid = (
@@ -682,7 +686,7 @@ pub fn search(
         for (i, &(mass, joint)) in models.iter().enumerate() {
             let r = rollout(&make(&prop.grasp, prop.twist, mass, joint, n_plan));
             rollouts += 1;
-            let sc = score(scene, obstacle, b.half, r, s);
+            let sc = score(scene, &fixed, &others, b.half, r, s);
             let n = sc.opens.unwrap_or(sc.valid_until.min(n_plan));
             reward_sum += manipulation_reward(p, totals_until(&sc.rollout, &prop.grasp.points, n, s.dt));
             if sc.opens.is_some() {
@@ -722,16 +726,10 @@ pub fn search(
             success,
             value: scene.value,
             target: scene.target,
-            rollouts: 0,
+            region: 0,
         });
     }
-    (
-        best.map(|mut b| {
-            b.rollouts = rollouts;
-            b
-        }),
-        rollouts,
-    )
+    (best, rollouts)
 }
 
 #[cfg(test)]

@@ -72,13 +72,19 @@ pub struct Rollout {
     pub wrist: Vec<[(f64, f64); 2]>,
     /// Largest expected force on one wrist (N).
     pub max_wrist: f64,
-    /// True when the grippers stayed in their workspace throughout.
-    pub in_workspace: bool,
-    /// The first period after which they were out of it, if any.
+    /// The first period after which the grippers were out of their
+    /// workspace, if any.
     pub workspace_until: Option<usize>,
     /// Time, total force and total torque applied (s, N s, N m s): the
     /// quantities of eq. (3).
     pub totals: (f64, f64, f64),
+}
+
+impl Rollout {
+    /// True when the grippers stayed in their workspace throughout.
+    pub fn in_workspace(&self) -> bool {
+        self.workspace_until.is_none()
+    }
 }
 
 /// Rolls `m` out.
@@ -97,10 +103,7 @@ pub fn rollout(m: &Manipulation) -> Rollout {
     };
     let sub = 4;
     let h = m.dt / f64::from(sub);
-    let mut out = Rollout {
-        in_workspace: true,
-        ..Rollout::default()
-    };
+    let mut out = Rollout::default();
     out.object.push(m.object);
     out.base.push(m.base);
     out.grippers.push(wb.grippers());
@@ -150,7 +153,6 @@ pub fn rollout(m: &Manipulation) -> Rollout {
         if !wb.in_workspace() && out.workspace_until.is_none() {
             out.workspace_until = Some(out.wrist.len());
         }
-        out.in_workspace &= wb.in_workspace();
         out.wrist.push(mean);
         out.object.push(actual);
         out.base.push(wb.base);
@@ -209,7 +211,7 @@ mod tests {
         }));
         let end = r.object.last().unwrap();
         assert!((end.x - (1.25 - 0.6)).abs() < 0.05, "pulled 0.6 m: {end:?}");
-        assert!(r.in_workspace);
+        assert!(r.in_workspace());
         // Rolling resistance 0.03 * 38 kg * g = 11 N, shared by two wrists.
         let steady = r.wrist[100];
         assert!(steady.iter().all(|w| w.0 < -3.0 && w.0 > -15.0), "{steady:?}");

@@ -130,8 +130,7 @@ pub fn plan(
         return Err(format!("no belief about `{o}`"));
     }
     let rects = map.rects();
-    let roadmap = Roadmap::build(map, &cfg.roadmap);
-    let regions = Regions::on(roadmap.clone(), &rects);
+    let regions = Regions::on(Roadmap::build(map, &cfg.roadmap), &rects);
     let point_of = |k: usize| {
         let c = regions.regions[k].centroid;
         regions.regions[k]
@@ -165,7 +164,6 @@ pub fn plan(
             .collect()
     };
     let (Some(r0), Some(g)) = (robot_region, goal_region) else {
-        d.regions = info(&[]);
         return Err(if robot_region.is_none() {
             format!("the robot at ({:.2}, {:.2}) is in no free region", robot.0, robot.1)
         } else {
@@ -209,12 +207,12 @@ pub fn plan(
                     && same_pose(&c.pose, &pose)
                     && (c.target.0 - target.0).hypot(c.target.1 - target.1) < 1e-6
             });
-            let (found, searched) = match hit {
+            let (found, searched): (Option<Plan>, bool) = match hit {
                 Some(c) => (c.plan.clone(), false),
                 None if b.class() == crate::model::Class::Static => (None, false),
                 None => {
                     let scene = Scene {
-                        roadmap: &roadmap,
+                        roadmap: &regions.roadmap,
                         rects: &rects,
                         walls: &map.walls,
                         robot_at: if from == r0 { robot } else { point_of(from) },
@@ -227,6 +225,11 @@ pub fn plan(
                     (found, true)
                 }
             };
+            // Region ids are this call's; a cached plan gets today's.
+            let found = found.map(|mut p| {
+                p.region = to;
+                p
+            });
             d.cache.push(Cached {
                 object: b.name.clone(),
                 updates: b.updates,

@@ -274,34 +274,50 @@ impl Roadmap {
         self.edge_boxes.len()
     }
 
+    /// Calls `node` for each node and `edge` for each edge that `rect`
+    /// blocks.
+    fn blocked_by(&self, rect: &Rect, mut node: impl FnMut(usize), mut edge: impl FnMut(usize)) {
+        let r = self.radius;
+        let bx = rect.aabb(r);
+        for (i, p) in self.nodes.iter().enumerate() {
+            if p.0 >= bx.0 && p.0 <= bx.1 && p.1 >= bx.2 && p.1 <= bx.3 && ball_hits(*p, r, rect) {
+                node(i);
+            }
+        }
+        let tight = rect.aabb(0.0);
+        for e in self.graph.edge_references() {
+            let i = e.id().index();
+            if overlaps(self.edge_boxes[i], tight) {
+                let (a, b) = (self.nodes[e.source().index()], self.nodes[e.target().index()]);
+                if capsule_hits(a, b, r, rect) {
+                    edge(i);
+                }
+            }
+        }
+    }
+
     /// Which of `rects` block which nodes and edges.
     pub fn blockers(&self, rects: &[Rect]) -> Blockers {
-        let r = self.radius;
         let mut nodes = vec![Vec::new(); self.nodes.len()];
         let mut edges = vec![Vec::new(); self.edge_boxes.len()];
         for (k, rect) in rects.iter().enumerate() {
-            let bx = rect.aabb(r);
-            for (i, p) in self.nodes.iter().enumerate() {
-                if p.0 >= bx.0 && p.0 <= bx.1 && p.1 >= bx.2 && p.1 <= bx.3 && ball_hits(*p, r, rect) {
-                    nodes[i].push(k);
-                }
-            }
-            let tight = rect.aabb(0.0);
-            for e in self.graph.edge_references() {
-                let i = e.id().index();
-                if overlaps(self.edge_boxes[i], tight) {
-                    let (a, b) = (self.nodes[e.source().index()], self.nodes[e.target().index()]);
-                    if capsule_hits(a, b, r, rect) {
-                        edges[i].push(k);
-                    }
-                }
-            }
+            self.blocked_by(rect, |i| nodes[i].push(k), |i| edges[i].push(k));
         }
         Blockers {
             nodes,
             edges,
             rects: rects.to_vec(),
         }
+    }
+
+    /// `fixed` with one more obstacle in place: a moving table checked
+    /// against the others without redoing their blocking.
+    pub fn free_with(&self, fixed: &Free, rect: &Rect) -> Free {
+        let (mut nodes, mut edges) = (fixed.nodes.clone(), fixed.edges.clone());
+        self.blocked_by(rect, |i| nodes[i] = false, |i| edges[i] = false);
+        let mut rects = fixed.rects.clone();
+        rects.push(*rect);
+        Free { nodes, edges, rects }
     }
 
     /// The free roadmap with every obstacle in `rects` in place.
