@@ -742,11 +742,11 @@ fn build_workspace_plugins() {
     }
 }
 
-fn start_embedded(net: &Net, world: &str, seed: u64, clock: SimClock) -> Result<sim::Server, String> {
-    let spec = sim::worlds::build(world, seed)?;
+fn start_embedded(net: &Net, world: &str, seed: u64, clock: SimClock) -> Result<sim::worlds::Served, String> {
+    let spec = sim::worlds::build_any(world, seed)?;
     let clock = match clock {
         SimClock::Lockstep => robot_interface::ClockMode::Lockstep,
         SimClock::Realtime => robot_interface::ClockMode::Realtime,
     };
-    sim::Server::start(net, sim::Sim::new(spec), "base", clock).map_err(|e| e.to_string())
+    sim::worlds::serve(net, spec, None, clock).map_err(|e| e.to_string())
 }

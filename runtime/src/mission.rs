@@ -371,9 +371,9 @@ impl Builder<'_> {
                 .help = Some("use letters, digits, `_` and `-`, starting with a letter".to_owned());
         }
         if let Some(w) = &raw.simulator
-            && !sim::worlds::WORLDS.iter().any(|(n, _)| *n == w.value)
+            && !sim::worlds::list().iter().any(|(n, _)| *n == w.value)
         {
-            let names: Vec<&str> = sim::worlds::WORLDS.iter().map(|w| w.0).collect();
+            let names: Vec<&str> = sim::worlds::list().iter().map(|w| w.0).collect();
             let d = self.err(pos(w), "simulator", format!("unknown simulator world `{}`", w.value));
             d.help = Some(match crate::diag::did_you_mean(&w.value, names.iter().copied()) {
                 Some(s) => format!("did you mean `{s}`? known worlds: {}", names.join(", ")),

@@ -5,11 +5,13 @@
 //! robot driver.
 //!
 //! - [`physics`]: the rigid-body world with a differential-drive robot.
+//! - [`hand`]: the two-finger hand world (seed 001), served as robot `hand`.
 //! - [`worlds`]: the built-in worlds, by name.
 //! - [`scenario`]: scenario files (the NAMO offices), YAML.
 //! - [`serve`]: the zenoh server, lockstep or real time.
 //! - [`render`]: the world (and paths over it) as SVG.
 
+pub mod hand;
 pub mod physics;
 pub mod render;
 pub mod scenario;

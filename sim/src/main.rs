@@ -43,9 +43,10 @@ enum Command {
         /// A zenoh JSON5 configuration replacing the loopback-only default.
         #[arg(long)]
         zenoh_config: Option<PathBuf>,
-        /// Name of the robot: its keys are robots/NAME/...
-        #[arg(long, default_value = "base")]
-        robot: String,
+        /// Name of the robot: its keys are robots/NAME/... (default: `base`
+        /// for office worlds, `hand` for hand worlds).
+        #[arg(long)]
+        robot: Option<String>,
         /// How simulated time advances.
         #[arg(long, value_enum, default_value_t = Clock::Lockstep)]
         clock: Clock,
@@ -94,8 +95,8 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Worlds => {
-            for (name, about) in sim::worlds::WORLDS {
-                println!("{name:<10} {about}");
+            for (name, about) in sim::worlds::list() {
+                println!("{name:<14} {about}");
             }
             Ok(())
         }
@@ -145,7 +146,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
             max_seconds,
         } => {
-            let spec = sim::worlds::build(&world, seed).map_err(anyhow::Error::msg)?;
+            let spec = sim::worlds::build_any(&world, seed).map_err(anyhow::Error::msg)?;
+            let robot = robot.unwrap_or_else(|| spec.robot().to_string());
             let bus = Bus::open(&BusOptions {
                 config_file: zenoh_config,
                 listen,
@@ -156,7 +158,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 Clock::Lockstep => ClockMode::Lockstep,
                 Clock::Realtime => ClockMode::Realtime,
             };
-            let server = sim::Server::start(&bus, sim::Sim::new(spec), &robot, clock)?;
+            let server = sim::worlds::serve(&bus, spec, Some(&robot), clock)?;
             let (tx, rx) = mpsc::channel();
             ctrlc::set_handler(move || {
                 let _ = tx.send(());

@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use mission_bus::{BadMessages, Bus, BusError, CallbackSubscription, Queryable, Token};
 use robot_interface::{self as ri, ClockMode, Estop, Step, Twist};
 
+
 use crate::physics::Sim;
 
 /// A world being served. Dropping it stops the clock and withdraws the
@@ -52,8 +53,93 @@ impl Out {
     }
 }
 
-fn lock(sim: &Mutex<Sim>) -> MutexGuard<'_, Sim> {
+pub(crate) fn lock<W>(sim: &Mutex<W>) -> MutexGuard<'_, W> {
     sim.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// A world a server advances: one control period per [`Clocked::tick`].
+pub(crate) trait Clocked: Send + 'static {
+    /// Advances one period.
+    fn tick(&mut self);
+    /// The period (s).
+    fn period(&self) -> f64;
+    /// The state a step request is answered with (JSON).
+    fn state_json(&self) -> Result<Vec<u8>, String>;
+}
+
+impl Clocked for Sim {
+    fn tick(&mut self) {
+        self.step();
+    }
+    fn period(&self) -> f64 {
+        self.spec().period
+    }
+    fn state_json(&self) -> Result<Vec<u8>, String> {
+        serde_json::to_vec(&self.state()).map_err(|e| e.to_string())
+    }
+}
+
+/// A publisher called after every period.
+pub(crate) type Publish<W> = Arc<dyn Fn(&W) + Send + Sync>;
+
+/// The clock of a served world: a `step` queryable (lockstep) or a thread
+/// stepping at the wall clock (real time) until `stop`.
+pub(crate) fn start_clock<W: Clocked>(
+    bus: &Bus,
+    sim: &Arc<Mutex<W>>,
+    step_key: &str,
+    clock: ClockMode,
+    publish: Publish<W>,
+    stop: &Arc<AtomicBool>,
+) -> Result<(Option<Queryable>, Option<JoinHandle<()>>), BusError> {
+    match clock {
+        ClockMode::Lockstep => {
+            let s = sim.clone();
+            let q = bus.queryable(step_key, move |req| {
+                let step: Step = if req.payload.is_empty() {
+                    Step::default()
+                } else {
+                    serde_json::from_slice(&req.payload)
+                        .map_err(|e| format!("a step request is {{\"periods\": N}}: {e}"))?
+                };
+                if step.periods == 0 || step.periods > MAX_STEP {
+                    return Err(format!("periods must be 1..={MAX_STEP}, got {}", step.periods));
+                }
+                let mut g = lock(&s);
+                for _ in 0..step.periods {
+                    g.tick();
+                    publish(&g);
+                }
+                g.state_json()
+            })?;
+            Ok((Some(q), None))
+        }
+        ClockMode::Realtime => {
+            let (s, st) = (sim.clone(), stop.clone());
+            let period = Duration::from_secs_f64(lock(sim).period());
+            let t = std::thread::Builder::new()
+                .name("sim clock".into())
+                .spawn(move || {
+                    let mut next = Instant::now();
+                    while !st.load(Ordering::Acquire) {
+                        {
+                            let mut g = lock(&s);
+                            g.tick();
+                            publish(&g);
+                        }
+                        next += period;
+                        let now = Instant::now();
+                        if next > now {
+                            std::thread::sleep(next - now);
+                        } else {
+                            next = now;
+                        }
+                    }
+                })
+                .map_err(|e| BusError::Zenoh(format!("cannot start the clock thread: {e}")))?;
+            Ok((None, Some(t)))
+        }
+    }
 }
 
 /// Largest number of periods one lockstep request may ask for.
@@ -127,55 +213,10 @@ impl Server {
         })?);
 
         let stop = Arc::new(AtomicBool::new(false));
-        let mut clock_thread = None;
-        match clock {
-            ClockMode::Lockstep => {
-                let (s, o) = (sim.clone(), out.clone());
-                queryables.push(bus.queryable(&key(ri::STEP), move |req| {
-                    let step: Step = if req.payload.is_empty() {
-                        Step::default()
-                    } else {
-                        serde_json::from_slice(&req.payload)
-                            .map_err(|e| format!("a step request is {{\"periods\": N}}: {e}"))?
-                    };
-                    if step.periods == 0 || step.periods > MAX_STEP {
-                        return Err(format!("periods must be 1..={MAX_STEP}, got {}", step.periods));
-                    }
-                    let mut g = lock(&s);
-                    for _ in 0..step.periods {
-                        g.step();
-                        o.publish(&g);
-                    }
-                    serde_json::to_vec(&g.state()).map_err(|e| e.to_string())
-                })?);
-            }
-            ClockMode::Realtime => {
-                let (s, o, st) = (sim.clone(), out.clone(), stop.clone());
-                let period = Duration::from_secs_f64(lock(&sim).spec().period);
-                clock_thread = Some(
-                    std::thread::Builder::new()
-                        .name("sim clock".into())
-                        .spawn(move || {
-                            let mut next = Instant::now();
-                            while !st.load(Ordering::Acquire) {
-                                {
-                                    let mut g = lock(&s);
-                                    g.step();
-                                    o.publish(&g);
-                                }
-                                next += period;
-                                let now = Instant::now();
-                                if next > now {
-                                    std::thread::sleep(next - now);
-                                } else {
-                                    next = now;
-                                }
-                            }
-                        })
-                        .map_err(|e| BusError::Zenoh(format!("cannot start the clock thread: {e}")))?,
-                );
-            }
-        }
+        let o = out.clone();
+        let (step_q, clock_thread) =
+            start_clock(bus, &sim, &key(ri::STEP), clock, Arc::new(move |g: &Sim| o.publish(g)), &stop)?;
+        queryables.extend(step_q);
         out.publish(&lock(&sim));
         let token = bus.declare_token(&key(ri::ALIVE))?;
         Ok(Self {

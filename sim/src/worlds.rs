@@ -24,7 +24,82 @@ pub const WORLDS: &[(&str, &str)] = &[
     ),
 ];
 
-/// Builds world `name`; `seed` jitters initial poses by up to 1 cm so runs
+/// Every world `sim serve` knows, office and hand worlds: name and a
+/// one-line description.
+pub fn list() -> Vec<(&'static str, &'static str)> {
+    WORLDS
+        .iter()
+        .copied()
+        .chain(crate::hand::HAND_WORLDS.iter().map(|w| (w.0, w.1)))
+        .collect()
+}
+
+/// A world of either kind.
+#[derive(Debug, Clone)]
+pub enum World {
+    /// A differential-drive robot in a room or office (robot `base`).
+    Office(WorldSpec),
+    /// The two-finger hand with its object (robot `hand`).
+    Hand(crate::hand::HandSpec),
+}
+
+impl World {
+    /// The name its robot is served under by default.
+    pub fn robot(&self) -> &'static str {
+        match self {
+            World::Office(_) => "base",
+            World::Hand(_) => "hand",
+        }
+    }
+}
+
+/// Builds world `name` of either kind (see [`build`] for the office ones).
+pub fn build_any(name: &str, seed: u64) -> Result<World, String> {
+    match crate::hand::hand_world(name) {
+        Some(h) => Ok(World::Hand(h)),
+        None => build(name, seed).map(World::Office),
+    }
+}
+
+/// A world being served, of either kind.
+#[derive(Debug)]
+pub enum Served {
+    /// An office world.
+    Office(crate::Server),
+    /// A hand world.
+    Hand(crate::hand::HandServer),
+}
+
+impl Served {
+    /// Messages received that did not parse.
+    pub fn bad_messages(&self) -> u64 {
+        match self {
+            Served::Office(s) => s.bad_messages(),
+            Served::Hand(s) => s.bad_messages(),
+        }
+    }
+}
+
+/// Serves `world` as robot `robot` (its default name when `None`).
+pub fn serve(
+    bus: &mission_bus::Bus,
+    world: World,
+    robot: Option<&str>,
+    clock: robot_interface::ClockMode,
+) -> Result<Served, mission_bus::BusError> {
+    let name = robot.unwrap_or(world.robot()).to_string();
+    Ok(match world {
+        World::Office(spec) => Served::Office(crate::Server::start(bus, crate::Sim::new(spec), &name, clock)?),
+        World::Hand(spec) => Served::Hand(crate::hand::HandServer::start(
+            bus,
+            crate::hand::HandSim::new(spec),
+            &name,
+            clock,
+        )?),
+    })
+}
+
+/// Builds office world `name`; `seed` jitters initial poses by up to 1 cm so runs
 /// differ between seeds and repeat for one.
 pub fn build(name: &str, seed: u64) -> Result<WorldSpec, String> {
     if let Some((_, text)) = crate::scenario::SHIPPED.iter().find(|(n, _)| *n == name) {
@@ -36,7 +111,7 @@ pub fn build(name: &str, seed: u64) -> Result<WorldSpec, String> {
     match name {
         "room" => Ok(room(seed)),
         other => {
-            let known: Vec<&str> = WORLDS.iter().map(|w| w.0).collect();
+            let known: Vec<&str> = list().iter().map(|w| w.0).collect();
             Err(format!(
                 "unknown world `{other}`; known worlds: {} (`sim worlds` describes them)",
                 known.join(", ")

@@ -310,3 +310,94 @@ pub struct WorldMap {
     #[serde(default)]
     pub goal: Option<(f64, f64)>,
 }
+
+/// Put, client to robot (the two-finger hand): [`TendonCommand`], held
+/// until the next one.
+pub const CMD_TENDONS: &str = "cmd/tendons";
+
+/// A `[right, left]` pair, one value per finger.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Fingers<T> {
+    /// The right finger (`x > 0` in the hand frame).
+    pub right: T,
+    /// The left finger (`x < 0`).
+    pub left: T,
+}
+
+/// Tendon forces for the two-finger hand (N), the thesis' sign: in
+/// `[-10, 0]`, negative pulls. Out-of-range values are clamped; a value
+/// that is not a finite number leaves that tendon slack (0 N).
+pub type TendonCommand = Fingers<f64>;
+
+/// The two-finger hand's geometry (hand frame: origin at the palm centre,
+/// `y` along the fingers' rest direction reversed, metres).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HandGeometry {
+    /// Distance of each finger base from the palm centre (m).
+    pub base_x: f64,
+    /// Link lengths, proximal to tip (m).
+    pub links: [f64; 3],
+    /// Half thickness of the links (m).
+    pub link_radius: f64,
+    /// Largest tendon pull (N).
+    pub tendon_max: f64,
+}
+
+/// The object a hand holds, as the world (or an operator) describes it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HandObject {
+    /// Its name in `objects` messages.
+    pub name: String,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Radius of the cylinder (m).
+    pub radius: f64,
+}
+
+/// What a two-finger hand says about itself (reply of
+/// `robots/{robot}/info` for `kind: "bata_hand"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HandInfo {
+    /// [`INTERFACE_VERSION`].
+    pub interface: u32,
+    /// The robot's name.
+    pub robot: String,
+    /// `bata_hand`.
+    pub kind: String,
+    /// How its clock advances.
+    pub clock: ClockMode,
+    /// State period (s): one MDP step, 0.01 s.
+    pub period: f64,
+    /// Name of the world (simulator) or site.
+    pub world: String,
+    /// The fingers.
+    pub hand: HandGeometry,
+    /// The object in the hand.
+    pub object: HandObject,
+    /// The task's goal position in the hand frame (m), when the world has one.
+    #[serde(default)]
+    pub goal: Option<[f64; 2]>,
+}
+
+/// The hand's state, every period (`robots/{robot}/state` of a hand).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct HandState {
+    /// Period number.
+    pub seq: u64,
+    /// Robot time (s).
+    pub t: f64,
+    /// Joint flexion angles (rad), proximal to tip; 0 is straight,
+    /// positive closes towards the other finger.
+    pub joints: Fingers<[f64; 3]>,
+    /// Joint flexion rates (rad/s).
+    pub joint_rates: Fingers<[f64; 3]>,
+    /// Tendon forces applied (N, `[-10, 0]`, negative pulls): after
+    /// clamping and e-stop.
+    pub tendons: Fingers<f64>,
+    /// Which links touch the object, proximal to tip.
+    pub contacts: Fingers<[bool; 3]>,
+    /// Normal force of each fingertip on the object (N).
+    pub tip_force: Fingers<f64>,
+    /// An e-stop is in force: tendons are slack and commands ignored.
+    pub estopped: bool,
+}

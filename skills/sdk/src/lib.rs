@@ -65,6 +65,7 @@
 //! - [`net`]: the zenoh bus through the host's session (publish, subscribe,
 //!   query, liveliness), without linking zenoh.
 //! - [`robot`]: [`robot::RobotLink`], a client of the robot interface.
+//! - [`hand`]: [`hand::HandLink`], a client of a two-finger hand.
 //! - [`testing`]: run a skill in-process in unit tests, without the runtime.
 
 #![warn(missing_docs)]
@@ -72,6 +73,7 @@
 pub mod abi;
 #[doc(hidden)]
 pub mod export;
+pub mod hand;
 pub mod manifest;
 pub mod net;
 pub mod robot;

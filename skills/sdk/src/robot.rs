@@ -98,34 +98,7 @@ impl<'c> RobotLink<'c> {
         let alive = ctx.watch_liveliness(&key(msg::ALIVE))?;
         let states = ctx.subscribe(&key(msg::STATE), 8)?;
         let objects = ctx.subscribe(&key(msg::OBJECTS), 8)?;
-        let end = Instant::now() + timeout;
-        let info: RobotInfo = loop {
-            ctx.check().map_err(|_| LinkError::Halted)?;
-            let left = end.saturating_duration_since(Instant::now());
-            let replies = ctx.query(
-                &key(msg::INFO),
-                &[],
-                left.clamp(Duration::from_millis(100), Duration::from_secs(1)),
-            )?;
-            if let Some(r) = replies.iter().find(|r| r.ok) {
-                break parse("robot info", &r.payload)?;
-            }
-            if Instant::now() >= end {
-                return Err(LinkError::Lost(format!(
-                    "robot `{name}` did not answer on {} within {:.1} s (is the simulator or driver running, and connected?)",
-                    key(msg::INFO),
-                    timeout.as_secs_f64()
-                )));
-            }
-            ctx.sleep(Duration::from_millis(100)).map_err(|_| LinkError::Halted)?;
-        };
-        if info.interface != msg::INTERFACE_VERSION {
-            return Err(LinkError::Failed(format!(
-                "robot `{name}` speaks robot interface {}, this skill speaks {}",
-                info.interface,
-                msg::INTERFACE_VERSION
-            )));
-        }
+        let info: RobotInfo = query_info(ctx, name, timeout)?;
         let mut link = Self {
             ctx,
             name: name.to_string(),
@@ -243,15 +216,7 @@ impl<'c> RobotLink<'c> {
     }
 
     fn check_alive(&mut self) -> Result<(), LinkError> {
-        while let Some(s) = self.alive.try_recv()? {
-            if !s.put {
-                return Err(LinkError::Lost(format!(
-                    "robot `{}` went away (its liveliness token {} is gone)",
-                    self.name, s.key
-                )));
-            }
-        }
-        Ok(())
+        check_alive(&mut self.alive, &self.name)
     }
 
     fn refresh(&mut self) -> Result<(), LinkError> {
@@ -270,32 +235,10 @@ impl<'c> RobotLink<'c> {
     /// longer than its lease (2 s).
     pub fn tick(&mut self) -> Result<&RobotState, LinkError> {
         self.check_alive()?;
-        let silent = Duration::from_secs(2);
         match self.info.clock {
             ClockMode::Lockstep => {
-                let key = msg::key(&self.name, msg::STEP);
-                let req = serde_json::to_vec(&msg::Step { periods: 1 }).unwrap_or_default();
-                let replies = self.ctx.query(&key, &req, silent)?;
-                match replies.into_iter().next() {
-                    Some(r) if r.ok => {
-                        self.state = parse("step reply", &r.payload)?;
-                    }
-                    Some(r) => {
-                        return Err(LinkError::Failed(format!(
-                            "robot `{}` refused to step: {}",
-                            self.name,
-                            String::from_utf8_lossy(&r.payload)
-                        )));
-                    }
-                    None => {
-                        self.check_alive()?;
-                        return Err(LinkError::Lost(format!(
-                            "robot `{}` did not answer a step within {} s",
-                            self.name,
-                            silent.as_secs()
-                        )));
-                    }
-                }
+                let reply = lockstep_step(self.ctx, &self.name, &mut self.alive, 1)?;
+                self.state = parse("step reply", &reply)?;
                 // Objects published during the step may still be on their
                 // way; a robot that answers them as a queryable gives the
                 // poses after this very step, so a lockstep run sees the
@@ -306,34 +249,118 @@ impl<'c> RobotLink<'c> {
                 }
                 if self.objects_queryable {
                     let key = msg::key(&self.name, msg::OBJECTS);
-                    if let Some(r) = self.ctx.query(&key, &[], silent)?.into_iter().find(|r| r.ok) {
+                    if let Some(r) = self.ctx.query(&key, &[], SILENT)?.into_iter().find(|r| r.ok) {
                         self.latest_objects = parse("objects", &r.payload)?;
                     }
                 }
                 while self.states.try_recv()?.is_some() {}
             }
             ClockMode::Realtime => {
-                let end = Instant::now() + silent;
-                loop {
-                    let left = end.saturating_duration_since(Instant::now());
-                    let wait = left.min(Duration::from_millis(100));
-                    if let Some(s) = self.states.recv(wait)? {
-                        self.state = parse("robot state", &s.payload)?;
-                        break;
-                    }
-                    self.check_alive()?;
-                    if left.is_zero() {
-                        return Err(LinkError::Lost(format!(
-                            "robot `{}` sent no state for {} s",
-                            self.name,
-                            silent.as_secs()
-                        )));
-                    }
-                }
+                let reply = wait_state(&mut self.states, &mut self.alive, &self.name)?;
+                self.state = parse("robot state", &reply)?;
                 self.refresh()?;
             }
         }
         self.check_alive()?;
         Ok(&self.state)
+    }
+}
+
+/// How long a robot may stay silent before it counts as lost.
+const SILENT: Duration = Duration::from_secs(2);
+
+/// Asks robot `name` for its `info` until it answers or `timeout` passes,
+/// and checks its interface version.
+pub(crate) fn query_info<I: serde::de::DeserializeOwned>(
+    ctx: &Context,
+    name: &str,
+    timeout: Duration,
+) -> Result<I, LinkError> {
+    let key = msg::key(name, msg::INFO);
+    let end = Instant::now() + timeout;
+    let value: serde_json::Value = loop {
+        ctx.check().map_err(|_| LinkError::Halted)?;
+        let left = end.saturating_duration_since(Instant::now());
+        let replies = ctx.query(&key, &[], left.clamp(Duration::from_millis(100), Duration::from_secs(1)))?;
+        if let Some(r) = replies.iter().find(|r| r.ok) {
+            break parse("robot info", &r.payload)?;
+        }
+        if Instant::now() >= end {
+            return Err(LinkError::Lost(format!(
+                "robot `{name}` did not answer on {key} within {:.1} s (is the simulator or driver running, and connected?)",
+                timeout.as_secs_f64()
+            )));
+        }
+        ctx.sleep(Duration::from_millis(100)).map_err(|_| LinkError::Halted)?;
+    };
+    let version = value.get("interface").and_then(serde_json::Value::as_u64);
+    if version != Some(u64::from(msg::INTERFACE_VERSION)) {
+        return Err(LinkError::Failed(format!(
+            "robot `{name}` speaks robot interface {}, this skill speaks {}",
+            version.map_or("(none)".to_string(), |v| v.to_string()),
+            msg::INTERFACE_VERSION
+        )));
+    }
+    serde_json::from_value(value).map_err(|e| LinkError::Failed(format!("robot `{name}`'s info does not parse: {e}")))
+}
+
+/// `Err(Lost)` once robot `name`'s liveliness token has gone.
+pub(crate) fn check_alive(alive: &mut Subscriber<'_>, name: &str) -> Result<(), LinkError> {
+    while let Some(s) = alive.try_recv()? {
+        if !s.put {
+            return Err(LinkError::Lost(format!(
+                "robot `{name}` went away (its liveliness token {} is gone)",
+                s.key
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Asks a lockstep robot to advance `periods` periods; its reply (the
+/// state after them).
+pub(crate) fn lockstep_step(
+    ctx: &Context,
+    name: &str,
+    alive: &mut Subscriber<'_>,
+    periods: u32,
+) -> Result<Vec<u8>, LinkError> {
+    let key = msg::key(name, msg::STEP);
+    let req = serde_json::to_vec(&msg::Step { periods }).unwrap_or_default();
+    match ctx.query(&key, &req, SILENT)?.into_iter().next() {
+        Some(r) if r.ok => Ok(r.payload),
+        Some(r) => Err(LinkError::Failed(format!(
+            "robot `{name}` refused to step: {}",
+            String::from_utf8_lossy(&r.payload)
+        ))),
+        None => {
+            check_alive(alive, name)?;
+            Err(LinkError::Lost(format!(
+                "robot `{name}` did not answer a step within {} s",
+                SILENT.as_secs()
+            )))
+        }
+    }
+}
+
+/// Waits for a real-time robot's next state message.
+pub(crate) fn wait_state(
+    states: &mut Subscriber<'_>,
+    alive: &mut Subscriber<'_>,
+    name: &str,
+) -> Result<Vec<u8>, LinkError> {
+    let end = Instant::now() + SILENT;
+    loop {
+        let left = end.saturating_duration_since(Instant::now());
+        if let Some(s) = states.recv(left.min(Duration::from_millis(100)))? {
+            return Ok(s.payload);
+        }
+        check_alive(alive, name)?;
+        if left.is_zero() {
+            return Err(LinkError::Lost(format!(
+                "robot `{name}` sent no state for {} s",
+                SILENT.as_secs()
+            )));
+        }
     }
 }

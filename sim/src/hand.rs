@@ -1,0 +1,339 @@
+//! The two-finger hand world (the BATA hand of seed 001) served as robot
+//! `hand`: tendon commands in; joint state, contacts and the object out.
+//! The physics is [`hand::world::HandWorld`], the same world MPPI rolls out.
+
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+
+use hand::params::{HandParams, ObjectParams, STEP, TENDON_MAX};
+use hand::task::pinched_world;
+use hand::world::HandWorld;
+use mission_bus::{BadMessages, Bus, BusError, CallbackSubscription, Queryable, Token};
+use robot_interface::{self as ri, ClockMode, Estop, Fingers, ObjectState, Objects, Pose};
+
+use crate::physics::ESTOP_HOLD;
+use crate::serve::{Clocked, Publish, lock, start_clock};
+
+/// Name of the object in `objects` messages.
+pub const OBJECT: &str = "object";
+
+/// A hand world: the hand, the object and the task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HandSpec {
+    /// World name.
+    pub name: String,
+    /// The hand.
+    pub params: HandParams,
+    /// The object.
+    pub object: ObjectParams,
+    /// Where the object is placed between the fingers (m); the goal is the
+    /// mirror image of where it settles.
+    pub start_x: f64,
+    /// Pull on both tendons while the fingers close on it (N).
+    pub pinch: f64,
+}
+
+/// The shipped hand worlds: name, description, mass (kg), radius (m),
+/// start x (m).
+pub const HAND_WORLDS: &[(&str, &str, f64, f64, f64)] = &[
+    (
+        "hand-baseline",
+        "BATA hand, 100 g cylinder of 4 cm radius pinched left of centre, goal mirrored to the right (Section 4.1.1)",
+        0.1,
+        0.04,
+        -0.015,
+    ),
+    (
+        "hand-swap",
+        "BATA hand, the baseline with start and goal swapped: right to left",
+        0.1,
+        0.04,
+        0.015,
+    ),
+    ("hand-r3", "BATA hand, 100 g, radius 3 cm", 0.1, 0.03, -0.015),
+    ("hand-r5", "BATA hand, 100 g, radius 5 cm", 0.1, 0.05, -0.015),
+    ("hand-r6", "BATA hand, 100 g, radius 6 cm", 0.1, 0.06, -0.015),
+    ("hand-m20", "BATA hand, 20 g, radius 4 cm", 0.02, 0.04, -0.015),
+    ("hand-m50", "BATA hand, 50 g, radius 4 cm", 0.05, 0.04, -0.015),
+    ("hand-m150", "BATA hand, 150 g, radius 4 cm", 0.15, 0.04, -0.015),
+    ("hand-m200", "BATA hand, 200 g, radius 4 cm", 0.2, 0.04, -0.015),
+];
+
+/// The hand world `name`, if it is one.
+pub fn hand_world(name: &str) -> Option<HandSpec> {
+    HAND_WORLDS.iter().find(|w| w.0 == name).map(|w| HandSpec {
+        name: w.0.to_string(),
+        params: HandParams::default(),
+        object: ObjectParams {
+            mass: w.2,
+            radius: w.3,
+            ..ObjectParams::default()
+        },
+        start_x: w.4,
+        pinch: 3.0,
+    })
+}
+
+/// A running hand world with the robot-side rules: clamping, e-stop,
+/// bad input.
+#[derive(Debug)]
+pub struct HandSim {
+    spec: HandSpec,
+    world: HandWorld,
+    goal: [f64; 2],
+    estop_until: Option<f64>,
+    seq: u64,
+}
+
+impl HandSim {
+    /// Builds the world: the fingers closed on the object at its start.
+    pub fn new(spec: HandSpec) -> Self {
+        let world = pinched_world(&spec.params, &spec.object, spec.start_x, [spec.pinch; 2]);
+        let s = world.state();
+        let goal = [-s.object[0], s.object[1]];
+        Self {
+            spec,
+            world,
+            goal,
+            estop_until: None,
+            seq: 0,
+        }
+    }
+
+    /// The world's description.
+    pub fn spec(&self) -> &HandSpec {
+        &self.spec
+    }
+
+    /// The physics.
+    pub fn world(&self) -> &HandWorld {
+        &self.world
+    }
+
+    /// The task's goal (m).
+    pub fn goal(&self) -> [f64; 2] {
+        self.goal
+    }
+
+    fn estopped(&self) -> bool {
+        self.estop_until.is_some_and(|u| self.world.time() < u)
+    }
+
+    /// Sets the tendon forces (N, `[-10, 0]`, negative pulls); ignored
+    /// during an e-stop hold.
+    pub fn set_tendons(&mut self, cmd: ri::TendonCommand) {
+        if self.estopped() {
+            return;
+        }
+        let pull = |f: f64| if f.is_finite() { (-f).clamp(0.0, TENDON_MAX) } else { 0.0 };
+        self.world.set_pull([pull(cmd.right), pull(cmd.left)]);
+    }
+
+    /// Emergency stop: both tendons slack at once, commands ignored for
+    /// [`ESTOP_HOLD`] seconds.
+    pub fn estop(&mut self) {
+        self.world.set_pull([0.0, 0.0]);
+        self.estop_until = Some(self.world.time() + ESTOP_HOLD);
+    }
+
+    /// Advances one period (one MDP step, 0.01 s).
+    pub fn step(&mut self) {
+        self.world.step();
+        self.seq += 1;
+    }
+
+    /// What the robot says about itself.
+    pub fn info(&self, robot: &str, clock: ClockMode) -> ri::HandInfo {
+        let p = &self.spec.params;
+        ri::HandInfo {
+            interface: ri::INTERFACE_VERSION,
+            robot: robot.to_string(),
+            kind: "bata_hand".into(),
+            clock,
+            period: STEP,
+            world: self.spec.name.clone(),
+            hand: ri::HandGeometry {
+                base_x: p.base_x,
+                links: p.links,
+                link_radius: p.link_radius,
+                tendon_max: TENDON_MAX,
+            },
+            object: ri::HandObject {
+                name: OBJECT.into(),
+                mass: self.spec.object.mass,
+                radius: self.spec.object.radius,
+            },
+            goal: Some(self.goal),
+        }
+    }
+
+    /// The robot's state message.
+    pub fn state(&self) -> ri::HandState {
+        let s = self.world.state();
+        let c = self.world.contacts();
+        let pull = self.world.pull();
+        let pair = |v: [[f64; 3]; 2]| Fingers {
+            right: v[0],
+            left: v[1],
+        };
+        ri::HandState {
+            seq: self.seq,
+            t: self.world.time(),
+            joints: pair(s.q),
+            joint_rates: pair(s.qd),
+            tendons: Fingers {
+                right: -pull[0],
+                left: -pull[1],
+            },
+            contacts: Fingers {
+                right: c.links[0],
+                left: c.links[1],
+            },
+            tip_force: Fingers {
+                right: c.tip_force[0],
+                left: c.tip_force[1],
+            },
+            estopped: self.estopped(),
+        }
+    }
+
+    /// The object, as motion capture would report it.
+    pub fn objects(&self) -> Objects {
+        let s = self.world.state();
+        Objects {
+            t: self.world.time(),
+            objects: vec![ObjectState {
+                name: OBJECT.into(),
+                pose: Pose {
+                    x: s.object[0],
+                    y: s.object[1],
+                    theta: s.object[2],
+                },
+                vx: s.object_vel[0],
+                vy: s.object_vel[1],
+                w: s.object_vel[2],
+            }],
+        }
+    }
+}
+
+impl Clocked for HandSim {
+    fn tick(&mut self) {
+        self.step();
+    }
+    fn period(&self) -> f64 {
+        STEP
+    }
+    fn state_json(&self) -> Result<Vec<u8>, String> {
+        serde_json::to_vec(&self.state()).map_err(|e| e.to_string())
+    }
+}
+
+/// A hand world being served. Dropping it stops the clock and withdraws
+/// the liveliness token.
+pub struct HandServer {
+    sim: Arc<Mutex<HandSim>>,
+    stop: Arc<AtomicBool>,
+    clock: Option<JoinHandle<()>>,
+    bad: Arc<BadMessages>,
+    _decls: (Token, Vec<Queryable>, Vec<CallbackSubscription>),
+}
+
+impl std::fmt::Debug for HandServer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HandServer").finish_non_exhaustive()
+    }
+}
+
+fn publish(bus: &Bus, robot: &str, sim: &HandSim) {
+    let put = |suffix: &str, v: Result<Vec<u8>, serde_json::Error>| {
+        if let Ok(v) = v
+            && let Err(e) = bus.put(&ri::key(robot, suffix), v)
+        {
+            tracing::debug!("publishing {suffix}: {e}");
+        }
+    };
+    put(ri::STATE, serde_json::to_vec(&sim.state()));
+    put(ri::OBJECTS, serde_json::to_vec(&sim.objects()));
+    put(
+        ri::CLOCK,
+        serde_json::to_vec(&ri::Clock {
+            t: sim.world.time(),
+            period: STEP,
+        }),
+    );
+}
+
+impl HandServer {
+    /// Serves `sim` as robot `robot` on `bus` with the given clock.
+    pub fn start(bus: &Bus, sim: HandSim, robot: &str, clock: ClockMode) -> Result<Self, BusError> {
+        let info = sim.info(robot, clock);
+        let sim = Arc::new(Mutex::new(sim));
+        let bad = Arc::new(BadMessages::default());
+        let key = |s: &str| ri::key(robot, s);
+        let mut subs = Vec::new();
+        let mut queryables = Vec::new();
+        let (s, b, k) = (sim.clone(), bad.clone(), key(ri::CMD_TENDONS));
+        subs.push(bus.subscribe_with(&k.clone(), move |m| {
+            match serde_json::from_slice::<ri::TendonCommand>(&m.payload) {
+                Ok(t) => lock(&s).set_tendons(t),
+                Err(e) => b.record(&k, e),
+            }
+        })?);
+        let (s, b, k) = (sim.clone(), bad.clone(), key(ri::CMD_ESTOP));
+        let (pb, pr) = (bus.clone(), robot.to_string());
+        subs.push(bus.subscribe_with(&k.clone(), move |m| {
+            let from = serde_json::from_slice::<Estop>(&m.payload).map(|e| e.from);
+            if let Err(e) = &from {
+                b.record(&k, e);
+            }
+            let mut g = lock(&s);
+            g.estop();
+            tracing::warn!("e-stop from {}", from.unwrap_or_default());
+            publish(&pb, &pr, &g);
+        })?);
+        let s = sim.clone();
+        queryables.push(bus.queryable(&key(ri::STATE), move |_| lock(&s).state_json())?);
+        let s = sim.clone();
+        queryables.push(bus.queryable(&key(ri::OBJECTS), move |_| {
+            serde_json::to_vec(&lock(&s).objects()).map_err(|e| e.to_string())
+        })?);
+        queryables.push(bus.queryable(&key(ri::INFO), move |_| {
+            serde_json::to_vec(&info).map_err(|e| e.to_string())
+        })?);
+        let stop = Arc::new(AtomicBool::new(false));
+        let (pb, pr) = (bus.clone(), robot.to_string());
+        let out: Publish<HandSim> = Arc::new(move |g: &HandSim| publish(&pb, &pr, g));
+        let (step_q, clock_thread) = start_clock(bus, &sim, &key(ri::STEP), clock, out.clone(), &stop)?;
+        queryables.extend(step_q);
+        out(&lock(&sim));
+        let token = bus.declare_token(&key(ri::ALIVE))?;
+        Ok(Self {
+            sim,
+            stop,
+            clock: clock_thread,
+            bad,
+            _decls: (token, queryables, subs),
+        })
+    }
+
+    /// Runs `f` on the world (for tests and tools in the same process).
+    pub fn with_sim<T>(&self, f: impl FnOnce(&mut HandSim) -> T) -> T {
+        f(&mut lock(&self.sim))
+    }
+
+    /// Messages received that did not parse.
+    pub fn bad_messages(&self) -> u64 {
+        self.bad.count()
+    }
+}
+
+impl Drop for HandServer {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Release);
+        if let Some(t) = self.clock.take() {
+            let _ = t.join();
+        }
+    }
+}

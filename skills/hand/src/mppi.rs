@@ -1,0 +1,193 @@
+//! Model Predictive Path Integral control, Algorithm 2 with eq. (3.9).
+//!
+//! The nominal control sequence holds one action per control period
+//! (0.05 s, [`CONTROL_EVERY`] MDP steps), over a horizon of `horizon` MDP
+//! steps. Each call samples `samples` perturbed sequences, rolls each out
+//! on a copy of the model set to the observed state (the hand world
+//! itself, as the thesis rolls out MuJoCo), scores them with eq. (3.1),
+//! and moves the nominal sequence by the softmax-weighted mean of the
+//! perturbations. Rollouts run in parallel (rayon); every rollout's noise
+//! comes from its own stream of a generator seeded by `(seed, call)`, and
+//! the weighted mean is summed in rollout order, so a run is the same for
+//! a seed whatever the number of threads.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::params::CONTROL_EVERY;
+use crate::task::{DropWatch, Goal, Weights, cost};
+use crate::world::{HandState, HandWorld};
+
+/// MPPI settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MppiConfig {
+    /// `K`: sampled control sequences per control period.
+    pub samples: usize,
+    /// `T`: horizon in MDP steps (0.01 s each); the thesis used 20.
+    pub horizon: usize,
+    /// `lambda`: softmax temperature, in units of trajectory cost.
+    pub lambda: f64,
+    /// `Sigma`: standard deviation of the perturbations, in normalised
+    /// action units (1.0 is half the tendon range).
+    pub noise: f64,
+    /// Seed of the perturbations.
+    pub seed: u64,
+}
+
+impl Default for MppiConfig {
+    fn default() -> Self {
+        Self {
+            samples: 64,
+            horizon: 20,
+            lambda: 0.05,
+            noise: 0.25,
+            seed: 0,
+        }
+    }
+}
+
+/// What one MPPI call produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// The action to send now (normalised, `[right, left]`).
+    pub action: [f64; 2],
+    /// Lowest and mean trajectory cost among the samples.
+    pub best_cost: f64,
+    /// Mean trajectory cost.
+    pub mean_cost: f64,
+    /// Effective number of samples, `1 / sum(w^2)`.
+    pub effective: f64,
+}
+
+/// The controller: its settings, the nominal sequence and a call count.
+#[derive(Debug, Clone)]
+pub struct Mppi {
+    cfg: MppiConfig,
+    nominal: Vec<[f64; 2]>,
+    init: [f64; 2],
+    calls: u64,
+}
+
+fn clamp_action(a: [f64; 2]) -> [f64; 2] {
+    a.map(|x| x.clamp(-1.0, 1.0))
+}
+
+impl Mppi {
+    /// A controller whose nominal sequence starts at, and is refilled
+    /// with, `init` (Algorithm 2's `u_init`).
+    pub fn new(cfg: MppiConfig, init: [f64; 2]) -> Self {
+        let knots = cfg.horizon.div_ceil(CONTROL_EVERY as usize).max(1);
+        Self {
+            cfg,
+            nominal: vec![clamp_action(init); knots],
+            init: clamp_action(init),
+            calls: 0,
+        }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &MppiConfig {
+        &self.cfg
+    }
+
+    /// The nominal sequence, one action per control period.
+    pub fn nominal(&self) -> &[[f64; 2]] {
+        &self.nominal
+    }
+
+    /// One control period of Algorithm 2: `model` is set to `state`, the
+    /// samples are rolled out from it, the nominal sequence is updated, its
+    /// first action returned and the sequence shifted.
+    pub fn plan(&mut self, model: &mut HandWorld, state: &HandState, goal: &Goal, weights: &Weights) -> Plan {
+        model.set_state(state);
+        let knots = self.nominal.len();
+        let sigma = self.cfg.noise.max(1e-9);
+        let normal = Normal::new(0.0, sigma).unwrap_or_else(|_| Normal::new(0.0, 1.0).expect("unit normal"));
+        let seed = self.cfg.seed ^ self.calls.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let template: &HandWorld = model;
+        let nominal = &self.nominal;
+        let horizon = self.cfg.horizon.max(1);
+        let rollouts: Vec<(f64, Vec<[f64; 2]>)> = (0..self.cfg.samples.max(1))
+            .into_par_iter()
+            .map(|k| {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(k as u64);
+                // Sample 0 is the nominal sequence itself.
+                let deltas: Vec<[f64; 2]> = (0..knots)
+                    .map(|i| {
+                        let d = if k == 0 {
+                            [0.0; 2]
+                        } else {
+                            [normal.sample(&mut rng), normal.sample(&mut rng)]
+                        };
+                        let u = clamp_action([nominal[i][0] + d[0], nominal[i][1] + d[1]]);
+                        [u[0] - nominal[i][0], u[1] - nominal[i][1]]
+                    })
+                    .collect();
+                let c = rollout(template, nominal, &deltas, horizon, goal, weights);
+                (c, deltas)
+            })
+            .collect();
+        let best = rollouts.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
+        let mean = rollouts.iter().map(|r| r.0).sum::<f64>() / rollouts.len() as f64;
+        let lambda = self.cfg.lambda.max(1e-12);
+        let weights_k: Vec<f64> = rollouts.iter().map(|r| (-(r.0 - best) / lambda).exp()).collect();
+        let total: f64 = weights_k.iter().sum();
+        let mut effective = 0.0;
+        for (w, (_, deltas)) in weights_k.iter().zip(&rollouts) {
+            let w = w / total;
+            effective += w * w;
+            for (u, d) in self.nominal.iter_mut().zip(deltas) {
+                u[0] += w * d[0];
+                u[1] += w * d[1];
+            }
+        }
+        for u in &mut self.nominal {
+            *u = clamp_action(*u);
+        }
+        let action = self.nominal[0];
+        self.nominal.rotate_left(1);
+        if let Some(last) = self.nominal.last_mut() {
+            *last = self.init;
+        }
+        self.calls += 1;
+        Plan {
+            action,
+            best_cost: best,
+            mean_cost: mean,
+            effective: 1.0 / effective.max(1e-300),
+        }
+    }
+}
+
+/// The cost of one sampled sequence rolled out on a copy of `template`.
+fn rollout(
+    template: &HandWorld,
+    nominal: &[[f64; 2]],
+    deltas: &[[f64; 2]],
+    horizon: usize,
+    goal: &Goal,
+    weights: &Weights,
+) -> f64 {
+    let mut w = template.clone();
+    let mut watch = DropWatch::default();
+    let mut total = 0.0;
+    for t in 0..horizon {
+        let i = (t / CONTROL_EVERY as usize).min(nominal.len() - 1);
+        w.set_action([nominal[i][0] + deltas[i][0], nominal[i][1] + deltas[i][1]]);
+        w.step();
+        let st = w.state();
+        let c = cost(weights, goal, &st, w.pull(), w.contacts());
+        if watch.update(w.params(), w.object(), &st, w.contacts()) {
+            // Dropped: every remaining step costs as much as the worst.
+            total += (c + weights.no_contact + weights.distance * 0.1) * (horizon - t) as f64;
+            break;
+        }
+        total += c;
+    }
+    total
+}
