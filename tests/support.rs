@@ -107,12 +107,14 @@ pub fn full_registry() -> Registry {
             example_plugin(),
             cdylib("mission_plugin_base"),
             cdylib("mission_plugin_namo"),
+            cdylib("mission_plugin_hand"),
         ],
         workspace: false,
     });
     assert!(reg.problems.is_empty(), "{:?}", reg.problems);
     assert!(reg.skills.contains_key("DriveTo"), "base plugin not loaded");
     assert!(reg.skills.contains_key("Clear"), "NAMO plugin not loaded");
+    assert!(reg.skills.contains_key("RollObject"), "hand plugin not loaded");
     reg
 }
 

@@ -126,7 +126,13 @@ impl HandSim {
         if self.estopped() {
             return;
         }
-        let pull = |f: f64| if f.is_finite() { (-f).clamp(0.0, TENDON_MAX) } else { 0.0 };
+        let pull = |f: f64| {
+            if f.is_finite() {
+                (-f).clamp(0.0, TENDON_MAX)
+            } else {
+                0.0
+            }
+        };
         self.world.set_pull([pull(cmd.right), pull(cmd.left)]);
     }
 

@@ -9,7 +9,6 @@ use std::time::{Duration, Instant};
 use mission_bus::{BadMessages, Bus, BusError, CallbackSubscription, Queryable, Token};
 use robot_interface::{self as ri, ClockMode, Estop, Step, Twist};
 
-
 use crate::physics::Sim;
 
 /// A world being served. Dropping it stops the clock and withdraws the
@@ -214,8 +213,14 @@ impl Server {
 
         let stop = Arc::new(AtomicBool::new(false));
         let o = out.clone();
-        let (step_q, clock_thread) =
-            start_clock(bus, &sim, &key(ri::STEP), clock, Arc::new(move |g: &Sim| o.publish(g)), &stop)?;
+        let (step_q, clock_thread) = start_clock(
+            bus,
+            &sim,
+            &key(ri::STEP),
+            clock,
+            Arc::new(move |g: &Sim| o.publish(g)),
+            &stop,
+        )?;
         queryables.extend(step_q);
         out.publish(&lock(&sim));
         let token = bus.declare_token(&key(ri::ALIVE))?;

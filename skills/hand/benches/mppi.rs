@@ -28,7 +28,10 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     for k in [64usize, 256] {
         for threads in [1usize, 2] {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a pool");
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a pool");
             g.bench_with_input(BenchmarkId::new(k.to_string(), threads), &k, |b, &k| {
                 let mut model = world.clone();
                 let mut ctl = Mppi::new(

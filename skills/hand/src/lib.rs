@@ -10,8 +10,8 @@
 //! - [`task`]: the rolling MDP: start pinch, goal, cost (eq. 3.1), drops.
 //! - [`mppi`]: MPPI, Algorithm 2 with eq. (3.9), rollouts on rayon.
 //! - [`episode`]: one closed-loop episode in process (the experiments).
-pub mod params;
-pub mod world;
-pub mod task;
-pub mod mppi;
 pub mod episode;
+pub mod mppi;
+pub mod params;
+pub mod task;
+pub mod world;

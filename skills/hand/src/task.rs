@@ -68,10 +68,22 @@ pub struct DropWatch {
 impl DropWatch {
     /// Takes one step's observation; `true` once the object is dropped.
     pub fn update(&mut self, params: &HandParams, object: &ObjectParams, st: &HandState, contacts: &Contacts) -> bool {
+        self.observe(params, object, st, contacts, STEP)
+    }
+
+    /// Takes an observation `dt` seconds after the last one.
+    pub fn observe(
+        &mut self,
+        params: &HandParams,
+        object: &ObjectParams,
+        st: &HandState,
+        contacts: &Contacts,
+        dt: f64,
+    ) -> bool {
         if contacts.any() {
             self.free_for = 0.0;
         } else {
-            self.free_for += STEP;
+            self.free_for += dt;
         }
         let away = st.object[0].hypot(st.object[1]) > params.reach() + object.radius + params.link_radius;
         away || self.free_for >= DROP_AFTER - 1e-9 || !st.is_finite()

@@ -463,10 +463,7 @@ impl HandWorld {
             }
         }
         let ob = &mut self.bodies[self.body];
-        ob.set_position(
-            Pose::new(v2([st.object[0], st.object[1]]), st.object[2] as f32),
-            true,
-        );
+        ob.set_position(Pose::new(v2([st.object[0], st.object[1]]), st.object[2] as f32), true);
         ob.set_linvel(v2([st.object_vel[0], st.object_vel[1]]), true);
         ob.set_angvel(st.object_vel[2] as f32, true);
     }

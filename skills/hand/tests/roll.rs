@@ -37,7 +37,11 @@ fn baseline_rolls_left_to_right() {
     assert_eq!(ep.ending, Ending::Reached, "terminal error {}", ep.terminal_error);
     assert!(ep.terminal_error < 0.01);
     let pinched = ep.samples.iter().filter(|s| s.pinched).count() as f64 / ep.samples.len() as f64;
-    assert!(pinched > 0.9, "both fingertips touch the object {:.0}% of the time", pinched * 100.0);
+    assert!(
+        pinched > 0.9,
+        "both fingertips touch the object {:.0}% of the time",
+        pinched * 100.0
+    );
 }
 
 #[test]

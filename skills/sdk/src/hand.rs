@@ -40,7 +40,10 @@ impl<'c> HandLink<'c> {
         if value.get("kind").and_then(|k| k.as_str()) != Some("bata_hand") {
             return Err(LinkError::Failed(format!(
                 "robot `{name}` is a {}, not a two-finger hand (kind `bata_hand`)",
-                value.get("kind").and_then(|k| k.as_str()).unwrap_or("robot of unknown kind")
+                value
+                    .get("kind")
+                    .and_then(|k| k.as_str())
+                    .unwrap_or("robot of unknown kind")
             )));
         }
         let info: HandInfo = serde_json::from_value(value)
@@ -67,7 +70,10 @@ impl<'c> HandLink<'c> {
             .query(&msg::key(&self.name, what), &[], Duration::from_secs(2))?;
         match replies.iter().find(|r| r.ok) {
             Some(r) => parse(what, &r.payload),
-            None => Err(LinkError::Lost(format!("hand `{}` did not answer its {what} query", self.name))),
+            None => Err(LinkError::Lost(format!(
+                "hand `{}` did not answer its {what} query",
+                self.name
+            ))),
         }
     }
 

@@ -281,7 +281,11 @@ pub(crate) fn query_info<I: serde::de::DeserializeOwned>(
     let value: serde_json::Value = loop {
         ctx.check().map_err(|_| LinkError::Halted)?;
         let left = end.saturating_duration_since(Instant::now());
-        let replies = ctx.query(&key, &[], left.clamp(Duration::from_millis(100), Duration::from_secs(1)))?;
+        let replies = ctx.query(
+            &key,
+            &[],
+            left.clamp(Duration::from_millis(100), Duration::from_secs(1)),
+        )?;
         if let Some(r) = replies.iter().find(|r| r.ok) {
             break parse("robot info", &r.payload)?;
         }

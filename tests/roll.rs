@@ -1,0 +1,99 @@
+//! The rolling mission end to end: `missions/roll.yaml` run by the
+//! `mission` binary on the embedded hand simulator (lockstep), its journal
+//! read back. The baseline pinch is rolled left to right to the goal and
+//! back (the goal swap), a roll out of the hand ends with `dropped`, and
+//! a seed reproduces a run.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use mission_e2e::namo::read_journal;
+use mission_e2e::{cdylib, free_port, mission_cmd};
+use serde_json::Value;
+
+/// Runs `mission` on `world` with `seed`; the exit code and the journal.
+fn run(mission: &str, seed: u64) -> (Option<i32>, Vec<Value>) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let journal = dir.path().join("roll.jsonl");
+    let out = mission_cmd()
+        .args(["--no-workspace-plugins", "--plugins"])
+        .arg(cdylib("mission_plugin_hand"))
+        .args(["run", mission, "-q", "--seed", &seed.to_string()])
+        .args(["--listen", &format!("tcp/127.0.0.1:{}", free_port())])
+        .arg("--journal")
+        .arg(&journal)
+        .output()
+        .expect("mission runs");
+    let events = read_journal(Path::new(&journal)).unwrap_or_else(|e| {
+        panic!("{e}: {}", String::from_utf8_lossy(&out.stderr));
+    });
+    (out.status.code(), events)
+}
+
+/// Each state's outcome, in order.
+fn exits(events: &[Value]) -> Vec<(String, String)> {
+    events
+        .iter()
+        .filter(|e| e["event"] == "state_exited")
+        .map(|e| {
+            let s = e["state"].as_str().unwrap_or_default();
+            (s.to_string(), e["outcome"].as_str().unwrap_or_default().to_string())
+        })
+        .collect()
+}
+
+/// The blackboard at the end.
+fn blackboard(events: &[Value]) -> HashMap<String, Value> {
+    events
+        .iter()
+        .filter(|e| e["event"] == "blackboard_set")
+        .map(|e| (e["key"].as_str().unwrap_or_default().to_string(), e["value"].clone()))
+        .collect()
+}
+
+#[test]
+fn the_baseline_is_rolled_to_the_goal_and_back() {
+    let (code, events) = run("missions/roll.yaml", 1);
+    assert_eq!(
+        exits(&events),
+        [
+            ("roll/pinch".to_string(), "pinched".to_string()),
+            ("roll/roll_right".into(), "reached".into()),
+            ("roll/roll_back".into(), "reached".into()),
+        ]
+    );
+    assert_eq!(code, Some(0));
+    let bb = blackboard(&events);
+    let f = |k: &str| bb[k].as_f64().unwrap_or(f64::NAN);
+    // The pinch leaves the object left of centre; the goal is its mirror.
+    assert!(f("start_x") < -0.01, "start x {}", f("start_x"));
+    assert!(f("right_error") <= 0.01 && f("back_error") <= 0.01);
+    assert!(f("right_steps") > 0.0 && f("back_steps") > 0.0);
+    // The object really travelled: feedback shows it right of centre.
+    let xs: Vec<f64> = events
+        .iter()
+        .filter(|e| e["event"] == "skill_feedback")
+        .filter_map(|e| e["data"]["x"].as_f64())
+        .collect();
+    assert!(xs.iter().any(|&x| x > 0.0) || f("right_steps") <= 50.0);
+}
+
+#[test]
+fn rolling_out_of_the_hand_ends_dropped() {
+    let (code, events) = run("tests/missions/valid-roll-drop.yaml", 3);
+    assert_eq!(
+        exits(&events).last().map(|e| e.1.as_str()),
+        Some("dropped"),
+        "{:?}",
+        exits(&events)
+    );
+    assert_eq!(code, Some(0), "dropped is this fixture's success outcome");
+}
+
+#[test]
+fn a_seed_repeats_the_run() {
+    let (_, a) = run("missions/roll.yaml", 5);
+    let (_, b) = run("missions/roll.yaml", 5);
+    assert_eq!(exits(&a), exits(&b));
+    assert_eq!(blackboard(&a), blackboard(&b));
+}
