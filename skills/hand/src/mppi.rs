@@ -21,6 +21,23 @@ use crate::params::CONTROL_EVERY;
 use crate::task::{DropWatch, Goal, Weights, cost};
 use crate::world::{HandState, HandWorld};
 
+/// What the samples are rolled out on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Model {
+    /// Every sample on its own clone of the rapier hand world (what the
+    /// thesis does with MuJoCo): exact, about 50 us per 0.01 s step.
+    Full,
+    /// The rapier world linearised along the nominal sequence each control
+    /// period: one nominal rollout and one per action input (2 per control
+    /// period of the horizon) on the full world give the response of the
+    /// object pose and the joints to each input; every sample is then that
+    /// linear response, its fingertip contacts found from the predicted
+    /// joints by forward kinematics. `2 n + 1` full rollouts instead of `K`.
+    #[default]
+    Linearized,
+}
+
 /// MPPI settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -36,16 +53,20 @@ pub struct MppiConfig {
     pub noise: f64,
     /// Seed of the perturbations.
     pub seed: u64,
+    /// What the samples are rolled out on.
+    #[serde(default)]
+    pub model: Model,
 }
 
 impl Default for MppiConfig {
     fn default() -> Self {
         Self {
-            samples: 64,
+            samples: 1000,
             horizon: 20,
             lambda: 0.05,
             noise: 0.25,
             seed: 0,
+            model: Model::Linearized,
         }
     }
 }
@@ -111,27 +132,42 @@ impl Mppi {
         let template: &HandWorld = model;
         let nominal = &self.nominal;
         let horizon = self.cfg.horizon.max(1);
-        let rollouts: Vec<(f64, Vec<[f64; 2]>)> = (0..self.cfg.samples.max(1))
-            .into_par_iter()
-            .map(|k| {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                rng.set_stream(k as u64);
-                // Sample 0 is the nominal sequence itself.
-                let deltas: Vec<[f64; 2]> = (0..knots)
-                    .map(|i| {
-                        let d = if k == 0 {
-                            [0.0; 2]
-                        } else {
-                            [normal.sample(&mut rng), normal.sample(&mut rng)]
-                        };
-                        let u = clamp_action([nominal[i][0] + d[0], nominal[i][1] + d[1]]);
-                        [u[0] - nominal[i][0], u[1] - nominal[i][1]]
+        let sample = |k: usize| -> Vec<[f64; 2]> {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            rng.set_stream(k as u64);
+            // Sample 0 is the nominal sequence itself.
+            (0..knots)
+                .map(|i| {
+                    let d = if k == 0 {
+                        [0.0; 2]
+                    } else {
+                        [normal.sample(&mut rng), normal.sample(&mut rng)]
+                    };
+                    let u = clamp_action([nominal[i][0] + d[0], nominal[i][1] + d[1]]);
+                    [u[0] - nominal[i][0], u[1] - nominal[i][1]]
+                })
+                .collect()
+        };
+        let samples = self.cfg.samples.max(1);
+        let rollouts: Vec<(f64, Vec<[f64; 2]>)> = match self.cfg.model {
+            Model::Full => (0..samples)
+                .into_par_iter()
+                .map(|k| {
+                    let deltas = sample(k);
+                    (rollout(template, nominal, &deltas, horizon, goal, weights), deltas)
+                })
+                .collect(),
+            Model::Linearized => {
+                let lin = Linearization::new(template, nominal, horizon);
+                (0..samples)
+                    .into_par_iter()
+                    .map(|k| {
+                        let deltas = sample(k);
+                        (lin.cost(&deltas, goal, weights), deltas)
                     })
-                    .collect();
-                let c = rollout(template, nominal, &deltas, horizon, goal, weights);
-                (c, deltas)
-            })
-            .collect();
+                    .collect()
+            }
+        };
         let best = rollouts.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
         let mean = rollouts.iter().map(|r| r.0).sum::<f64>() / rollouts.len() as f64;
         let lambda = self.cfg.lambda.max(1e-12);
@@ -191,3 +227,136 @@ fn rollout(
     }
     total
 }
+
+/// Values of the state the cost needs: object x, y, rotation, then the
+/// six joint angles (right, left; proximal to tip).
+const REDUCED: usize = 9;
+
+fn reduced(st: &HandState) -> [f64; REDUCED] {
+    let mut r = [0.0; REDUCED];
+    r[..3].copy_from_slice(&st.object);
+    r[3..6].copy_from_slice(&st.q[0]);
+    r[6..].copy_from_slice(&st.q[1]);
+    r
+}
+
+/// Finite-difference step for the input sensitivities (normalised action).
+const FD_STEP: f64 = 0.1;
+
+/// The hand world linearised along a nominal control sequence: the
+/// reduced state of every step of the nominal rollout and its sensitivity
+/// to each action input.
+#[derive(Debug, Clone)]
+pub struct Linearization {
+    params: crate::params::HandParams,
+    radius: f64,
+    reach: f64,
+    nominal_u: Vec<[f64; 2]>,
+    /// Per step: the nominal reduced state.
+    x: Vec<[f64; REDUCED]>,
+    /// Per step, per input (knot-major, then right/left): d x / d u.
+    s: Vec<Vec<[f64; REDUCED]>>,
+}
+
+impl Linearization {
+    /// Rolls out `nominal` and one sequence per perturbed input on clones
+    /// of `template` (in parallel) and keeps the differences.
+    pub fn new(template: &HandWorld, nominal: &[[f64; 2]], horizon: usize) -> Self {
+        let inputs = nominal.len() * 2;
+        let runs: Vec<(f64, Vec<[f64; REDUCED]>)> = (0..=inputs)
+            .into_par_iter()
+            .map(|j| {
+                let mut u = nominal.to_vec();
+                let mut h = 0.0;
+                if j > 0 {
+                    let (i, d) = ((j - 1) / 2, (j - 1) % 2);
+                    h = if u[i][d] + FD_STEP <= 1.0 { FD_STEP } else { -FD_STEP };
+                    u[i][d] += h;
+                }
+                let mut w = template.clone();
+                let xs = (0..horizon)
+                    .map(|t| {
+                        w.set_action(u[(t / CONTROL_EVERY as usize).min(u.len() - 1)]);
+                        w.step();
+                        reduced(&w.state())
+                    })
+                    .collect();
+                (h, xs)
+            })
+            .collect();
+        let x = runs[0].1.clone();
+        let s = (0..horizon)
+            .map(|t| {
+                runs[1..]
+                    .iter()
+                    .map(|(h, xs)| {
+                        let mut d = [0.0; REDUCED];
+                        for (k, v) in d.iter_mut().enumerate() {
+                            *v = (xs[t][k] - x[t][k]) / h;
+                        }
+                        d
+                    })
+                    .collect()
+            })
+            .collect();
+        Self {
+            params: template.params().clone(),
+            radius: template.object().radius,
+            reach: template.params().reach(),
+            nominal_u: nominal.to_vec(),
+            x,
+            s,
+        }
+    }
+
+    /// The predicted reduced state at step `t` for input offsets `deltas`.
+    fn predict(&self, t: usize, deltas: &[[f64; 2]]) -> [f64; REDUCED] {
+        let mut x = self.x[t];
+        for (j, sens) in self.s[t].iter().enumerate() {
+            let d = deltas[j / 2][j % 2];
+            if d != 0.0 {
+                for k in 0..REDUCED {
+                    x[k] += sens[k] * d;
+                }
+            }
+        }
+        x
+    }
+
+    /// The predicted object pose (x, y, rotation) at the end of the
+    /// horizon for input offsets `deltas`.
+    pub fn final_object(&self, deltas: &[[f64; 2]]) -> [f64; 3] {
+        let x = self.predict(self.x.len() - 1, deltas);
+        [x[0], x[1], x[2]]
+    }
+
+    /// The trajectory cost of eq. (3.1) for input offsets `deltas`.
+    pub fn cost(&self, deltas: &[[f64; 2]], goal: &Goal, weights: &Weights) -> f64 {
+        let mut total = 0.0;
+        for t in 0..self.x.len() {
+            let x = self.predict(t, deltas);
+            let i = (t / CONTROL_EVERY as usize).min(self.nominal_u.len() - 1);
+            let u = [self.nominal_u[i][0] + deltas[i][0], self.nominal_u[i][1] + deltas[i][1]];
+            let st = HandState {
+                object: [x[0], x[1], x[2]],
+                q: [[x[3], x[4], x[5]], [x[6], x[7], x[8]]],
+                ..HandState::default()
+            };
+            let mut contacts = crate::world::Contacts::default();
+            for side in crate::params::Side::BOTH {
+                let gap = crate::world::tip_gap(&self.params, side, &st.q[side.index()], [x[0], x[1]], self.radius);
+                contacts.links[side.index()][2] = gap < CONTACT_GAP;
+            }
+            let c = cost(weights, goal, &st, u.map(crate::params::pull_of_action), &contacts);
+            if x[0].hypot(x[1]) > self.reach + self.radius {
+                total += (c + weights.no_contact + weights.distance * 0.1) * (self.x.len() - t) as f64;
+                break;
+            }
+            total += c;
+        }
+        total
+    }
+}
+
+/// A predicted fingertip closer to the object than this touches it (m).
+const CONTACT_GAP: f64 = 0.001;

@@ -6,11 +6,20 @@
 //! offsets of Table 2.1 (0.09795 m to the finger base, -0.00275 m to the
 //! tip) lie along those axes, out of the plane: they place both fingers in
 //! the same plane and change nothing in it, so the planar model drops them.
-//! The world frame has its origin at the palm centre, `x` to the right of
-//! the picture and `y` up; the hand points down, so gravity (-y) pulls the
-//! object out of the hand when the pinch is lost. The thesis' base frame
+//! The hand frame has its origin at the palm centre, `x` to the right of
+//! the picture and `y` up; the fingers hang along `-y`. The thesis' base frame
 //! looks at the hand from the other side, so its `a_0 = -0.05144` (the
 //! right finger) is at `x = +0.05144` here: "left to right" is `-x` to `+x`.
+//!
+//! Gravity. The hand lies on a table, seen from above: the plane of the
+//! fingers is horizontal, gravity presses the object onto the table
+//! (Coulomb friction against it, `table_friction`) and nothing pulls it
+//! along the plane. With gravity in the plane (the hand pointing down),
+//! the pinch of two compliant fingers was an unstable equilibrium in this
+//! model: with 1-10 N on both tendons and no command change, the object
+//! walked sideways and slipped out within about a second. So a drop is
+//! detected as the object leaving the fingertips: touching no link for
+//! 0.1 s, or leaving the hand's reach.
 
 use serde::{Deserialize, Serialize};
 

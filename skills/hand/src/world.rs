@@ -1,6 +1,7 @@
 //! The hand world on rapier2d: a static palm, two fingers of three links
 //! each on revolute joints, one tendon per finger and a virtual torsional
-//! spring per joint, and the object, a disc under gravity.
+//! spring per joint, and the object, a disc lying on the table (Coulomb
+//! friction against it).
 //!
 //! Underactuation as on the real hand: a finger's tendon runs over an
 //! idler at each joint, so a pull `T` puts `r_j T` of flexion torque on
@@ -483,6 +484,19 @@ impl HandWorld {
             [(p[0], p[1], r), (p[1], p[2], r), (p[2], p[3], r)]
         })
     }
+}
+
+/// Gap between the fingertip (distal link) of finger `side` at joint
+/// angles `q` and a disc of radius `r` centred at `c` (m; negative when
+/// they overlap).
+pub fn tip_gap(params: &HandParams, side: Side, q: &[f64; 3], c: [f64; 2], r: f64) -> f64 {
+    let (p, _) = finger_points(params, side, q);
+    let (a, b) = (p[2], p[3]);
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = (dx * dx + dy * dy).max(1e-12);
+    let t = (((c[0] - a[0]) * dx + (c[1] - a[1]) * dy) / len2).clamp(0.0, 1.0);
+    let (px, py) = (a[0] + t * dx, a[1] + t * dy);
+    (c[0] - px).hypot(c[1] - py) - r - params.link_radius
 }
 
 /// An angle wrapped to `(-pi, pi]`.
