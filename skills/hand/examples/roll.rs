@@ -1,29 +1,36 @@
-use hand::episode::*;
-use hand::mppi::MppiConfig;
-use hand::params::*;
-use hand::task::*;
+//! One rolling episode in process, with a line of progress every 0.5 s.
+//!
+//! `cargo run --release -p hand --example roll -- START_X GOAL_X K PULL LAMBDA NOISE HORIZON [full]`,
+//! e.g. `-- -0.015 0.013 1000 3 0.5 0.25 20`: the object pinched with
+//! PULL N near START_X, rolled to GOAL_X at the same height by MPPI.
+
+use hand::episode::{EpisodeConfig, run};
+use hand::mppi::{Model, MppiConfig};
+use hand::params::{HandParams, ObjectParams};
+use hand::task::{Goal, Weights, pinched_world};
+
 fn main() {
-    let a: Vec<f64> = std::env::args().skip(1).map(|a| a.parse().unwrap()).collect();
-    let (x0, gx, k, pull, lambda, noise) = (a[0], a[1], a[2] as usize, a[3], a[4], a[5]);
-    let p = HandParams::default();
-    let o = ObjectParams::default();
-    let mut w = pinched_world(&p, &o, x0, [pull, pull]);
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let num = |i: usize, d: f64| args.get(i).and_then(|a| a.parse().ok()).unwrap_or(d);
+    let (x0, gx, pull) = (num(0, -0.015), num(1, 0.013), num(3, 3.0));
+    let cfg = MppiConfig {
+        samples: num(2, 1000.0) as usize,
+        lambda: num(4, 0.5),
+        noise: num(5, 0.25),
+        horizon: num(6, 20.0) as usize,
+        model: if args.get(7).is_some_and(|m| m == "full") {
+            Model::Full
+        } else {
+            Model::Linearized
+        },
+        ..MppiConfig::default()
+    };
+    let mut w = pinched_world(&HandParams::default(), &ObjectParams::default(), x0, [pull, pull]);
     let st = w.state();
-    println!(
-        "start ({:.4},{:.4}) contacts {:?}",
-        st.object[0],
-        st.object[1],
-        w.contacts().links
-    );
+    println!("start ({:.4}, {:.4}), {cfg:?}", st.object[0], st.object[1]);
     let goal = Goal {
         position: [gx, st.object[1]],
         orientation: None,
-    };
-    let cfg = MppiConfig {
-        samples: k,
-        lambda,
-        noise,
-        ..Default::default()
     };
     let t0 = std::time::Instant::now();
     let ep = run(
@@ -33,24 +40,30 @@ fn main() {
         cfg,
         &EpisodeConfig {
             steps: 1000,
-            tolerance: 0.005,
+            tolerance: 0.01,
             stop_at_goal: false,
         },
         |s| {
-            if s.step % 100 == 0 {
+            if s.step % 50 == 0 && std::env::var_os("QUIET").is_none() {
                 println!(
-                    "step {} err {:.4} obj ({:.4},{:.4}) pull [{:.2},{:.2}] pinched {} F {:.2}",
-                    s.step, s.error, s.object[0], s.object[1], s.pull[0], s.pull[1], s.pinched, s.pinch_force
+                    "step {:4}: error {:5.1} mm, object ({:.4}, {:.4}), pulls {:.2} / {:.2} N, pinched {}",
+                    s.step,
+                    s.error * 1e3,
+                    s.object[0],
+                    s.object[1],
+                    s.pull[0],
+                    s.pull[1],
+                    s.pinched
                 );
             }
         },
     );
     println!(
-        "{:?} terminal {:.4} steps {} cost {:.2} in {:?}",
+        "{:?}: terminal error {:.1} mm after {} steps, cumulative cost {:.1}, {:.1} s",
         ep.ending,
-        ep.terminal_error,
+        ep.terminal_error * 1e3,
         ep.steps,
         ep.cumulative_cost,
-        t0.elapsed()
+        t0.elapsed().as_secs_f64()
     );
 }

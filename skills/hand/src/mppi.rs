@@ -44,7 +44,9 @@ pub enum Model {
 pub struct MppiConfig {
     /// `K`: sampled control sequences per control period.
     pub samples: usize,
-    /// `T`: horizon in MDP steps (0.01 s each); the thesis used 20.
+    /// `T`: horizon in MDP steps (0.01 s each). The thesis used 20 and
+    /// found MPPI short-sighted; 40 (0.4 s) reaches the goal here where 20
+    /// drifts back, and 60 is past what the linearisation predicts well.
     pub horizon: usize,
     /// `lambda`: softmax temperature, in units of trajectory cost.
     pub lambda: f64,
@@ -62,8 +64,8 @@ impl Default for MppiConfig {
     fn default() -> Self {
         Self {
             samples: 1000,
-            horizon: 20,
-            lambda: 0.05,
+            horizon: 40,
+            lambda: 0.5,
             noise: 0.25,
             seed: 0,
             model: Model::Linearized,

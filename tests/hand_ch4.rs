@@ -1,0 +1,354 @@
+//! `hand-ch4`: Chapter 4's MPPI experiments of the BATA thesis, in
+//! simulation: seeded trials per condition (radius 3-6 cm, mass 20-200 g,
+//! the goal swap), each an episode of 1000 steps with MPPI at 20 Hz on the
+//! hand world (in process, lockstep, the same controller `RollObject`
+//! runs). Prints a table with the thesis' figures beside, writes every
+//! trial as JSON and the figures as SVG: box plots of terminal error like
+//! Figs. 4.9-4.10, error against step, and key frames of a baseline run
+//! like Fig. 4.2.
+//!
+//! ```sh
+//! cargo run --release -p mission-e2e --bin hand-ch4 -- --trials 5
+//! ```
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Parser;
+use hand::episode::{Ending, Episode, EpisodeConfig, run};
+use hand::mppi::{Model, MppiConfig};
+use hand::params::{EPISODE_STEPS, Side};
+use hand::task::{Goal, Weights};
+use hand::world::{HandState, finger_points};
+use plotters::prelude::*;
+use sim::hand::{HandSim, hand_world};
+
+#[derive(Parser)]
+#[command(name = "hand-ch4", about = "Chapter 4's MPPI experiments on the simulated BATA hand")]
+struct Args {
+    /// Seeded trials per condition.
+    #[arg(long, default_value_t = 5)]
+    trials: u64,
+    /// MPPI samples K.
+    #[arg(long, default_value_t = MppiConfig::default().samples)]
+    samples: usize,
+    /// MPPI horizon T (0.01 s steps).
+    #[arg(long, default_value_t = MppiConfig::default().horizon)]
+    horizon: usize,
+    /// MPPI temperature lambda.
+    #[arg(long, default_value_t = MppiConfig::default().lambda)]
+    lambda: f64,
+    /// MPPI noise (normalised action).
+    #[arg(long, default_value_t = MppiConfig::default().noise)]
+    noise: f64,
+    /// Roll out on the full rapier world instead of its linearisation.
+    #[arg(long)]
+    full: bool,
+    /// Steps per episode.
+    #[arg(long, default_value_t = EPISODE_STEPS)]
+    steps: u32,
+    /// Conditions (hand worlds) to run; default: the whole grid.
+    #[arg(long, value_delimiter = ',')]
+    conditions: Vec<String>,
+    /// Where the figures and `roll-ch4.json` go.
+    #[arg(long, default_value = "docs/figures")]
+    out: PathBuf,
+}
+
+/// The grid: world, label, the thesis' finding for it.
+const GRID: &[(&str, &str, &str)] = &[
+    ("hand-r3", "r 3 cm", "4.8 cm terminal error, pinch kept"),
+    ("hand-baseline", "r 4 cm (baseline)", "tuned here; PPO 3.8 cm"),
+    ("hand-r5", "r 5 cm", "smallest errors, below 15 mm at best"),
+    ("hand-r6", "r 6 cm", "larger error and spread"),
+    ("hand-m20", "m 20 g", "comparable or smaller error"),
+    ("hand-m50", "m 50 g", "comparable or smaller error"),
+    ("hand-m150", "m 150 g", "does not reach the goal in 1000 steps"),
+    ("hand-m200", "m 200 g", "does not reach the goal in 1000 steps"),
+    ("hand-swap", "goal swap", "as good as the baseline"),
+];
+
+/// One trial's record.
+#[derive(serde::Serialize)]
+struct Trial {
+    world: String,
+    seed: u64,
+    ending: Ending,
+    terminal_error: f64,
+    pinched_at_end: bool,
+    success: bool,
+    cumulative_cost: f64,
+    wall_s: f64,
+    errors: Vec<f64>,
+}
+
+fn main() -> anyhow::Result<()> {
+    let a = Args::parse();
+    let mppi = MppiConfig {
+        samples: a.samples,
+        horizon: a.horizon,
+        lambda: a.lambda,
+        noise: a.noise,
+        seed: 0,
+        model: if a.full { Model::Full } else { Model::Linearized },
+    };
+    let grid: Vec<_> = GRID
+        .iter()
+        .filter(|g| a.conditions.is_empty() || a.conditions.iter().any(|c| c == g.0))
+        .collect();
+    if grid.is_empty() {
+        anyhow::bail!(
+            "no such condition; known: {}",
+            GRID.iter().map(|g| g.0).collect::<Vec<_>>().join(", ")
+        );
+    }
+    std::fs::create_dir_all(&a.out)?;
+    let total = grid.len() as u64 * a.trials;
+    let mut trials = Vec::new();
+    let mut frames_run: Option<(HandSim, Episode)> = None;
+    let mut n = 0;
+    for (world, _, _) in &grid {
+        for seed in 0..a.trials {
+            n += 1;
+            let spec = hand_world(world).ok_or_else(|| anyhow::anyhow!("unknown world {world}"))?;
+            let hs = HandSim::new(spec);
+            let mut w = hs.world().clone();
+            let goal = Goal {
+                position: hs.goal(),
+                orientation: None,
+            };
+            let cfg = EpisodeConfig {
+                steps: a.steps,
+                tolerance: 0.01,
+                stop_at_goal: false,
+            };
+            let t0 = Instant::now();
+            let ep = run(&mut w, &goal, &Weights::default(), MppiConfig { seed, ..mppi }, &cfg, |_| {});
+            let wall = t0.elapsed().as_secs_f64();
+            let pinched = ep.samples.last().is_some_and(|s| s.pinched);
+            let success = ep.ending != Ending::Dropped && ep.terminal_error <= 0.01 && pinched;
+            println!(
+                "[{n}/{total}] {world} seed {seed}: {:?}, terminal error {:.1} mm, pinch at the end {}, {:.1} s",
+                ep.ending,
+                ep.terminal_error * 1e3,
+                if pinched { "kept" } else { "lost" },
+                wall
+            );
+            if *world == "hand-baseline" && seed == 0 {
+                frames_run = Some((hs, ep.clone()));
+            }
+            trials.push(Trial {
+                world: world.to_string(),
+                seed,
+                ending: ep.ending,
+                terminal_error: ep.terminal_error,
+                pinched_at_end: pinched,
+                success,
+                cumulative_cost: ep.cumulative_cost,
+                wall_s: wall,
+                errors: ep.samples.iter().map(|s| s.error).collect(),
+            });
+        }
+    }
+    println!();
+    println!("| condition | trials | reached (1 cm, pinch kept) | terminal error median / max (mm) | thesis (Chapter 4) |");
+    println!("|---|---|---|---|---|");
+    for (world, label, thesis) in &grid {
+        let mut e: Vec<f64> = trials
+            .iter()
+            .filter(|t| t.world == *world)
+            .map(|t| t.terminal_error * 1e3)
+            .collect();
+        e.sort_by(f64::total_cmp);
+        let ok = trials.iter().filter(|t| t.world == *world && t.success).count();
+        println!(
+            "| {label} | {} | {ok} | {:.1} / {:.1} | {thesis} |",
+            e.len(),
+            e[e.len() / 2],
+            e[e.len() - 1]
+        );
+    }
+    let ok = trials.iter().filter(|t| t.success).count();
+    println!(
+        "\nall: {ok} of {} trials reached the goal within 1 cm with the pinch kept ({:.0}%)",
+        trials.len(),
+        100.0 * ok as f64 / trials.len() as f64
+    );
+    let json = a.out.join("roll-ch4.json");
+    std::fs::write(&json, serde_json::to_string(&trials)?)?;
+    let radius = ["hand-r3", "hand-baseline", "hand-r5", "hand-r6"];
+    let mass = ["hand-m20", "hand-m50", "hand-baseline", "hand-m150", "hand-m200", "hand-swap"];
+    boxes(&a.out.join("roll-radius.svg"), "Terminal error by object radius (100 g)", &radius, &trials)?;
+    boxes(&a.out.join("roll-mass.svg"), "Terminal error by object mass (4 cm), and the goal swap", &mass, &trials)?;
+    curves(&a.out.join("roll-error-steps.svg"), &grid.iter().map(|g| g.0).collect::<Vec<_>>(), &trials)?;
+    if let Some((hs, ep)) = frames_run {
+        frames(&a.out.join("roll-frames.svg"), &hs, &ep)?;
+    }
+    println!("wrote {} and the figures roll-*.svg in {}", json.display(), a.out.display());
+    Ok(())
+}
+
+fn label(world: &str) -> &'static str {
+    GRID.iter().find(|g| g.0 == world).map_or("?", |g| g.1)
+}
+
+/// Box plots of terminal error (mm) per condition.
+fn boxes(path: &std::path::Path, title: &str, worlds: &[&str], trials: &[Trial]) -> anyhow::Result<()> {
+    let worlds: Vec<&str> = worlds
+        .iter()
+        .copied()
+        .filter(|w| trials.iter().any(|t| t.world == *w))
+        .collect();
+    if worlds.is_empty() {
+        return Ok(());
+    }
+    let data: Vec<Vec<f64>> = worlds
+        .iter()
+        .map(|w| {
+            trials
+                .iter()
+                .filter(|t| t.world == *w)
+                .map(|t| t.terminal_error * 1e3)
+                .collect()
+        })
+        .collect();
+    let top = data.iter().flatten().copied().fold(10.0_f64, f64::max) * 1.1;
+    let root = SVGBackend::new(path, (760, 420)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let labels: Vec<String> = worlds.iter().map(|w| label(w).to_string()).collect();
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(52)
+        .build_cartesian_2d(labels.as_slice().into_segmented(), 0.0f32..top as f32)?;
+    chart
+        .configure_mesh()
+        .y_desc("terminal error (mm)")
+        .light_line_style(WHITE)
+        .draw()?;
+    chart.draw_series(
+        labels
+            .iter()
+            .zip(&data)
+            .map(|(l, d)| Boxplot::new_vertical(SegmentValue::CenterOf(l), &Quartiles::new(d)).width(30)),
+    )?;
+    chart.draw_series(labels.iter().zip(&data).flat_map(|(l, d)| {
+        d.iter()
+            .map(move |&e| Circle::new((SegmentValue::CenterOf(l), e as f32), 2, BLUE.mix(0.6).filled()))
+    }))?;
+    // The 1 cm success line.
+    chart.draw_series(std::iter::once(PathElement::new(
+        vec![
+            (SegmentValue::Exact(&labels[0]), 10.0f32),
+            (SegmentValue::Last, 10.0f32),
+        ],
+        RED.mix(0.5),
+    )))?;
+    root.present()?;
+    Ok(())
+}
+
+/// Mean distance to the goal against the step, per condition.
+fn curves(path: &std::path::Path, worlds: &[&str], trials: &[Trial]) -> anyhow::Result<()> {
+    let steps = trials.iter().map(|t| t.errors.len()).max().unwrap_or(1);
+    let top = trials.iter().flat_map(|t| t.errors.iter()).copied().fold(0.01_f64, f64::max) * 1e3;
+    let root = SVGBackend::new(path, (760, 420)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Distance to the goal, mean over trials", ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(52)
+        .build_cartesian_2d(0..steps, 0.0..top)?;
+    chart
+        .configure_mesh()
+        .x_desc("step (0.01 s)")
+        .y_desc("error (mm)")
+        .light_line_style(WHITE)
+        .draw()?;
+    for (i, w) in worlds.iter().enumerate() {
+        let runs: Vec<&Trial> = trials.iter().filter(|t| t.world == *w).collect();
+        if runs.is_empty() {
+            continue;
+        }
+        let mean: Vec<(usize, f64)> = (0..steps)
+            .filter_map(|s| {
+                let v: Vec<f64> = runs.iter().filter_map(|t| t.errors.get(s)).copied().collect();
+                (!v.is_empty()).then(|| (s, v.iter().sum::<f64>() / v.len() as f64 * 1e3))
+            })
+            .collect();
+        let colour = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(mean, colour.stroke_width(2)))?
+            .label(label(w))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// Six key frames of an episode: the fingers, the object, the goal and the
+/// tendon forces, like Fig. 4.2.
+fn frames(path: &std::path::Path, hs: &HandSim, ep: &Episode) -> anyhow::Result<()> {
+    let picks: Vec<u32> = (0..6).map(|i| (ep.steps.saturating_sub(1)) * i / 5).collect();
+    // The samples carry the pulls, not the joints: replaying the pulls on
+    // a copy of the start gives the same run (the world is deterministic).
+    let mut states: Vec<(u32, HandState, [f64; 2])> = Vec::new();
+    let mut copy = hs.world().clone();
+    for s in &ep.samples {
+        copy.set_pull(s.pull);
+        copy.step();
+        if picks.contains(&s.step) {
+            states.push((s.step, copy.state(), s.pull));
+        }
+    }
+    let params = hs.world().params().clone();
+    let r = hs.world().object().radius;
+    let root = SVGBackend::new(path, (1200, 300)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((1, states.len().max(1)));
+    for (panel, (step, st, pull)) in panels.iter().zip(&states) {
+        let mut chart = ChartBuilder::on(panel)
+            .caption(
+                format!("t = {:.2} s, pulls {:.1} / {:.1} N", f64::from(*step + 1) * 0.01, pull[0], pull[1]),
+                ("sans-serif", 12),
+            )
+            .margin(4)
+            .build_cartesian_2d(-0.09..0.09, -0.15..0.03)?;
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(-0.075, 0.006), (0.075, 0.022)],
+            RGBColor(120, 120, 120).filled(),
+        )))?;
+        for side in Side::BOTH {
+            let (p, _) = finger_points(&params, side, &st.q[side.index()]);
+            let tension = pull[side.index()] / 10.0;
+            let colour = RGBColor((60.0 + 190.0 * tension) as u8, 80, (200.0 - 150.0 * tension) as u8);
+            chart.draw_series(std::iter::once(PathElement::new(
+                p.iter().map(|q| (q[0], q[1])).collect::<Vec<_>>(),
+                colour.stroke_width(9),
+            )))?;
+            chart.draw_series(p.iter().map(|q| Circle::new((q[0], q[1]), 3, BLACK.filled())))?;
+        }
+        let px_per_m = 300.0 / 0.18;
+        chart.draw_series(std::iter::once(Circle::new(
+            (st.object[0], st.object[1]),
+            (r * px_per_m) as i32,
+            RGBColor(240, 180, 60).mix(0.8).filled(),
+        )))?;
+        let (c, s) = (st.object[2].cos(), st.object[2].sin());
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(st.object[0], st.object[1]), (st.object[0] + r * c, st.object[1] + r * s)],
+            BLACK,
+        )))?;
+        let g = hs.goal();
+        chart.draw_series(std::iter::once(Cross::new((g[0], g[1]), 6, RED.stroke_width(2))))?;
+    }
+    root.present()?;
+    Ok(())
+}
