@@ -41,9 +41,10 @@ struct Args {
     /// MPPI noise (normalised action).
     #[arg(long, default_value_t = MppiConfig::default().noise)]
     noise: f64,
-    /// Roll out on the full rapier world instead of its linearisation.
+    /// Roll the samples out on the linearised world instead of clones of
+    /// the full one (then use about 1000 samples, horizon 40, lambda 0.5).
     #[arg(long)]
-    full: bool,
+    linearized: bool,
     /// Steps per episode.
     #[arg(long, default_value_t = EPISODE_STEPS)]
     steps: u32,
@@ -79,7 +80,18 @@ struct Trial {
     success: bool,
     cumulative_cost: f64,
     wall_s: f64,
+    /// Distance to the goal at every step (m); written every 10th, in mm.
+    #[serde(rename = "error_mm_every_10_steps", serialize_with = "every_10")]
     errors: Vec<f64>,
+}
+
+fn every_10<S: serde::Serializer>(errors: &[f64], s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeSeq;
+    let mut seq = s.serialize_seq(None)?;
+    for e in errors.iter().step_by(10) {
+        seq.serialize_element(&((e * 1e4).round() / 10.0))?;
+    }
+    seq.end()
 }
 
 fn main() -> anyhow::Result<()> {
@@ -90,7 +102,7 @@ fn main() -> anyhow::Result<()> {
         lambda: a.lambda,
         noise: a.noise,
         seed: 0,
-        model: if a.full { Model::Full } else { Model::Linearized },
+        model: if a.linearized { Model::Linearized } else { Model::Full },
     };
     let grid: Vec<_> = GRID
         .iter()
@@ -123,7 +135,14 @@ fn main() -> anyhow::Result<()> {
                 stop_at_goal: false,
             };
             let t0 = Instant::now();
-            let ep = run(&mut w, &goal, &Weights::default(), MppiConfig { seed, ..mppi }, &cfg, |_| {});
+            let ep = run(
+                &mut w,
+                &goal,
+                &Weights::default(),
+                MppiConfig { seed, ..mppi },
+                &cfg,
+                |_| {},
+            );
             let wall = t0.elapsed().as_secs_f64();
             let pinched = ep.samples.last().is_some_and(|s| s.pinched);
             let success = ep.ending != Ending::Dropped && ep.terminal_error <= 0.01 && pinched;
@@ -151,7 +170,9 @@ fn main() -> anyhow::Result<()> {
         }
     }
     println!();
-    println!("| condition | trials | reached (1 cm, pinch kept) | terminal error median / max (mm) | thesis (Chapter 4) |");
+    println!(
+        "| condition | trials | reached (1 cm, pinch kept) | terminal error median / max (mm) | thesis (Chapter 4) |"
+    );
     println!("|---|---|---|---|---|");
     for (world, label, thesis) in &grid {
         let mut e: Vec<f64> = trials
@@ -177,14 +198,39 @@ fn main() -> anyhow::Result<()> {
     let json = a.out.join("roll-ch4.json");
     std::fs::write(&json, serde_json::to_string(&trials)?)?;
     let radius = ["hand-r3", "hand-baseline", "hand-r5", "hand-r6"];
-    let mass = ["hand-m20", "hand-m50", "hand-baseline", "hand-m150", "hand-m200", "hand-swap"];
-    boxes(&a.out.join("roll-radius.svg"), "Terminal error by object radius (100 g)", &radius, &trials)?;
-    boxes(&a.out.join("roll-mass.svg"), "Terminal error by object mass (4 cm), and the goal swap", &mass, &trials)?;
-    curves(&a.out.join("roll-error-steps.svg"), &grid.iter().map(|g| g.0).collect::<Vec<_>>(), &trials)?;
+    let mass = [
+        "hand-m20",
+        "hand-m50",
+        "hand-baseline",
+        "hand-m150",
+        "hand-m200",
+        "hand-swap",
+    ];
+    boxes(
+        &a.out.join("roll-radius.svg"),
+        "Terminal error by object radius (100 g)",
+        &radius,
+        &trials,
+    )?;
+    boxes(
+        &a.out.join("roll-mass.svg"),
+        "Terminal error by object mass (4 cm), and the goal swap",
+        &mass,
+        &trials,
+    )?;
+    curves(
+        &a.out.join("roll-error-steps.svg"),
+        &grid.iter().map(|g| g.0).collect::<Vec<_>>(),
+        &trials,
+    )?;
     if let Some((hs, ep)) = frames_run {
         frames(&a.out.join("roll-frames.svg"), &hs, &ep)?;
     }
-    println!("wrote {} and the figures roll-*.svg in {}", json.display(), a.out.display());
+    println!(
+        "wrote {} and the figures roll-*.svg in {}",
+        json.display(),
+        a.out.display()
+    );
     Ok(())
 }
 
@@ -225,6 +271,10 @@ fn boxes(path: &std::path::Path, title: &str, worlds: &[&str], trials: &[Trial])
     chart
         .configure_mesh()
         .y_desc("terminal error (mm)")
+        .x_label_formatter(&|v| match v {
+            SegmentValue::CenterOf(l) | SegmentValue::Exact(l) => l.to_string(),
+            SegmentValue::Last => String::new(),
+        })
         .light_line_style(WHITE)
         .draw()?;
     chart.draw_series(
@@ -252,7 +302,12 @@ fn boxes(path: &std::path::Path, title: &str, worlds: &[&str], trials: &[Trial])
 /// Mean distance to the goal against the step, per condition.
 fn curves(path: &std::path::Path, worlds: &[&str], trials: &[Trial]) -> anyhow::Result<()> {
     let steps = trials.iter().map(|t| t.errors.len()).max().unwrap_or(1);
-    let top = trials.iter().flat_map(|t| t.errors.iter()).copied().fold(0.01_f64, f64::max) * 1e3;
+    let top = trials
+        .iter()
+        .flat_map(|t| t.errors.iter())
+        .copied()
+        .fold(0.01_f64, f64::max)
+        * 1e3;
     let root = SVGBackend::new(path, (760, 420)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
@@ -310,20 +365,37 @@ fn frames(path: &std::path::Path, hs: &HandSim, ep: &Episode) -> anyhow::Result<
     }
     let params = hs.world().params().clone();
     let r = hs.world().object().radius;
-    let root = SVGBackend::new(path, (1200, 300)).into_drawing_area();
+    // Panels of 200 x 240 px with ranges of the same aspect.
+    let root = SVGBackend::new(path, (1200, 240)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((1, states.len().max(1)));
     for (panel, (step, st, pull)) in panels.iter().zip(&states) {
         let mut chart = ChartBuilder::on(panel)
             .caption(
-                format!("t = {:.2} s, pulls {:.1} / {:.1} N", f64::from(*step + 1) * 0.01, pull[0], pull[1]),
+                format!(
+                    "t = {:.2} s, pulls {:.1} / {:.1} N",
+                    f64::from(*step + 1) * 0.01,
+                    pull[0],
+                    pull[1]
+                ),
                 ("sans-serif", 12),
             )
             .margin(4)
-            .build_cartesian_2d(-0.09..0.09, -0.15..0.03)?;
+            .build_cartesian_2d(-0.09..0.09, -0.175..0.03)?;
         chart.draw_series(std::iter::once(Rectangle::new(
             [(-0.075, 0.006), (0.075, 0.022)],
             RGBColor(120, 120, 120).filled(),
+        )))?;
+        // The disc as a polygon in metres, so it is true to scale.
+        let disc: Vec<(f64, f64)> = (0..64)
+            .map(|k| {
+                let a = std::f64::consts::TAU * f64::from(k) / 64.0;
+                (st.object[0] + r * a.cos(), st.object[1] + r * a.sin())
+            })
+            .collect();
+        chart.draw_series(std::iter::once(Polygon::new(
+            disc,
+            RGBColor(240, 180, 60).mix(0.8).filled(),
         )))?;
         for side in Side::BOTH {
             let (p, _) = finger_points(&params, side, &st.q[side.index()]);
@@ -335,15 +407,12 @@ fn frames(path: &std::path::Path, hs: &HandSim, ep: &Episode) -> anyhow::Result<
             )))?;
             chart.draw_series(p.iter().map(|q| Circle::new((q[0], q[1]), 3, BLACK.filled())))?;
         }
-        let px_per_m = 300.0 / 0.18;
-        chart.draw_series(std::iter::once(Circle::new(
-            (st.object[0], st.object[1]),
-            (r * px_per_m) as i32,
-            RGBColor(240, 180, 60).mix(0.8).filled(),
-        )))?;
         let (c, s) = (st.object[2].cos(), st.object[2].sin());
         chart.draw_series(std::iter::once(PathElement::new(
-            vec![(st.object[0], st.object[1]), (st.object[0] + r * c, st.object[1] + r * s)],
+            vec![
+                (st.object[0], st.object[1]),
+                (st.object[0] + r * c, st.object[1] + r * s),
+            ],
             BLACK,
         )))?;
         let g = hs.goal();

@@ -5,7 +5,7 @@
 //! | skill | parameters | outcomes | results |
 //! |---|---|---|---|
 //! | `Pinch` | `robot`, `force`, `settle`, `max_time` | `pinched`, `missed`, `dropped`, `link_lost` | `x`, `y` |
-//! | `RollObject` | `robot`, `x`, `y`, `orientation`, `tolerance`, `time_limit`, MPPI (`samples`, `horizon`, `lambda`, `noise`), `weights` | `reached`, `dropped`, `timeout`, `link_lost` | `error`, `steps`, `min_contact_margin`, `x`, `y` |
+//! | `RollObject` | `robot`, `x`, `y`, `orientation`, `tolerance`, `time_limit`, MPPI (`samples`, `horizon`, `lambda`, `noise`, `model`), `weights` | `reached`, `dropped`, `timeout`, `link_lost` | `error`, `steps`, `min_contact_margin`, `x`, `y` |
 //!
 //! `RollObject` runs [`hand::mppi::Mppi`] at 20 Hz: each control period it
 //! sets its model (the hand crate's world, with the geometry and object
@@ -16,7 +16,7 @@
 
 use std::time::Duration;
 
-use hand::mppi::{Mppi, MppiConfig};
+use hand::mppi::{Model, Mppi, MppiConfig};
 use hand::params::{CONTROL_EVERY, HandParams, ObjectParams, STEP, action_of_pull, pull_of_action};
 use hand::task::{DropWatch, Goal, Weights};
 use hand::world::{Contacts, HandState, HandWorld};
@@ -197,6 +197,18 @@ fn default_noise() -> f64 {
     MppiConfig::default().noise
 }
 
+/// What MPPI rolls its samples out on.
+#[derive(Debug, Clone, Copy, Default, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RolloutModel {
+    /// A clone of the hand world per sample (exact; the default).
+    #[default]
+    Full,
+    /// The hand world linearised along the nominal sequence each period
+    /// (2 n + 1 full rollouts; use about 1000 samples, horizon 40, lambda 0.5).
+    Linearized,
+}
+
 /// The weights `w_1..w_4` of eq. (3.1).
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
@@ -247,6 +259,9 @@ pub struct RollParams {
     /// MPPI `Sigma`: perturbation standard deviation (normalised action).
     #[serde(default = "default_noise")]
     pub noise: f64,
+    /// What the samples are rolled out on.
+    #[serde(default)]
+    pub model: RolloutModel,
     /// Cost weights; default: those tuned on the baseline.
     #[serde(default)]
     pub weights: Option<WeightParams>,
@@ -327,6 +342,10 @@ impl Skill for RollObject {
             lambda: p.lambda,
             noise: p.noise,
             seed: ctx.seed(),
+            model: match p.model {
+                RolloutModel::Full => Model::Full,
+                RolloutModel::Linearized => Model::Linearized,
+            },
         };
         let mut ctl = Mppi::new(cfg, pulls.map(action_of_pull));
         let mut model = HandWorld::new(&params, &object, st0.q, [st0.object[0], st0.object[1]]);

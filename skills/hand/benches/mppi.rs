@@ -1,12 +1,14 @@
 //! MPPI's cost per control period and the physics step behind it.
 //!
 //! `cargo bench -p hand --bench mppi`: `hand/step` is one MDP step (0.01 s,
-//! two physics substeps) of the hand world; `mppi/plan/K/threads` is one
-//! control period of Algorithm 2 (K rollouts of 20 steps) on a rayon pool
-//! of 1 or 2 threads.
+//! two physics substeps) of the hand world, `hand/clone` a copy of it;
+//! `mppi/full/K/threads` is one control period of Algorithm 2 (K rollouts
+//! of 20 steps, each on a clone of the world) on a rayon pool of 1 or 2
+//! threads; `mppi/linearized/K-T/threads` the same with the linearised
+//! model (horizon T).
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use hand::mppi::{Mppi, MppiConfig};
+use hand::mppi::{Model, Mppi, MppiConfig};
 use hand::params::{HandParams, ObjectParams};
 use hand::task::{Goal, Weights, pinched_world};
 
@@ -24,24 +26,33 @@ fn bench(c: &mut Criterion) {
         b.iter(|| w.step())
     });
     c.bench_function("hand/clone", |b| b.iter(|| std::hint::black_box(world.clone())));
-    let mut g = c.benchmark_group("mppi/plan");
+    let mut g = c.benchmark_group("mppi");
     g.sample_size(10);
-    for k in [64usize, 256] {
+    let runs = [
+        ("full", Model::Full, 48usize, 20usize),
+        ("full", Model::Full, 256, 20),
+        ("linearized", Model::Linearized, 1000, 20),
+        ("linearized", Model::Linearized, 1000, 40),
+    ];
+    for (name, model, k, horizon) in runs {
         for threads in [1usize, 2] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .expect("a pool");
-            g.bench_with_input(BenchmarkId::new(k.to_string(), threads), &k, |b, &k| {
-                let mut model = world.clone();
+            let id = BenchmarkId::new(format!("{name}/{k}x{horizon}"), threads);
+            g.bench_function(id, |b| {
+                let mut model_world = world.clone();
                 let mut ctl = Mppi::new(
                     MppiConfig {
                         samples: k,
+                        horizon,
+                        model,
                         ..MppiConfig::default()
                     },
                     [-0.4, -0.4],
                 );
-                b.iter(|| pool.install(|| ctl.plan(&mut model, &st, &goal, &Weights::default())))
+                b.iter(|| pool.install(|| ctl.plan(&mut model_world, &st, &goal, &Weights::default())))
             });
         }
     }

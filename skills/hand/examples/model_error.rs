@@ -56,7 +56,10 @@ fn main() {
                     .iter()
                     .map(|u| {
                         let d = [normal.sample(&mut rng), normal.sample(&mut rng)];
-                        [(u[0] + d[0]).clamp(-1.0, 1.0) - u[0], (u[1] + d[1]).clamp(-1.0, 1.0) - u[1]]
+                        [
+                            (u[0] + d[0]).clamp(-1.0, 1.0) - u[0],
+                            (u[1] + d[1]).clamp(-1.0, 1.0) - u[1],
+                        ]
                     })
                     .collect();
                 let pred = lin.final_object(&deltas);

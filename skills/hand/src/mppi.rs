@@ -27,14 +27,16 @@ use crate::world::{HandState, HandWorld};
 pub enum Model {
     /// Every sample on its own clone of the rapier hand world (what the
     /// thesis does with MuJoCo): exact, about 50 us per 0.01 s step.
+    #[default]
     Full,
     /// The rapier world linearised along the nominal sequence each control
     /// period: one nominal rollout and one per action input (2 per control
     /// period of the horizon) on the full world give the response of the
     /// object pose and the joints to each input; every sample is then that
     /// linear response, its fingertip contacts found from the predicted
-    /// joints by forward kinematics. `2 n + 1` full rollouts instead of `K`.
-    #[default]
+    /// joints by forward kinematics. `2 n + 1` full rollouts instead of `K`:
+    /// a thousand samples fit in a control period, but in closed loop it
+    /// reaches the goal less often than [`Model::Full`] (README).
     Linearized,
 }
 
@@ -44,9 +46,9 @@ pub enum Model {
 pub struct MppiConfig {
     /// `K`: sampled control sequences per control period.
     pub samples: usize,
-    /// `T`: horizon in MDP steps (0.01 s each). The thesis used 20 and
-    /// found MPPI short-sighted; 40 (0.4 s) reaches the goal here where 20
-    /// drifts back, and 60 is past what the linearisation predicts well.
+    /// `T`: horizon in MDP steps (0.01 s each), 20 as in the thesis. With
+    /// the linearised model 40 does better (20 drifts back from the goal;
+    /// 60 is past what the linearisation predicts well).
     pub horizon: usize,
     /// `lambda`: softmax temperature, in units of trajectory cost.
     pub lambda: f64,
@@ -63,12 +65,12 @@ pub struct MppiConfig {
 impl Default for MppiConfig {
     fn default() -> Self {
         Self {
-            samples: 1000,
-            horizon: 40,
-            lambda: 0.5,
+            samples: 48,
+            horizon: 20,
+            lambda: 0.05,
             noise: 0.25,
             seed: 0,
-            model: Model::Linearized,
+            model: Model::Full,
         }
     }
 }
