@@ -4,16 +4,15 @@
 
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
 
 use hand::params::{HandParams, ObjectParams, STEP, TENDON_MAX};
 use hand::task::pinched_world;
 use hand::world::HandWorld;
-use mission_bus::{BadMessages, Bus, BusError, CallbackSubscription, Queryable, Token};
+use mission_bus::{BadMessages, Bus, BusError};
 use robot_interface::{self as ri, ClockMode, Estop, Fingers, ObjectState, Objects, Pose};
 
 use crate::physics::ESTOP_HOLD;
-use crate::serve::{Clocked, Publish, lock, start_clock};
+use crate::serve::{Clocked, Publish, WorldServer, lock, start_clock};
 
 /// Name of the object in `objects` messages.
 pub const OBJECT: &str = "object";
@@ -238,19 +237,7 @@ impl Clocked for HandSim {
 
 /// A hand world being served. Dropping it stops the clock and withdraws
 /// the liveliness token.
-pub struct HandServer {
-    sim: Arc<Mutex<HandSim>>,
-    stop: Arc<AtomicBool>,
-    clock: Option<JoinHandle<()>>,
-    bad: Arc<BadMessages>,
-    _decls: (Token, Vec<Queryable>, Vec<CallbackSubscription>),
-}
-
-impl std::fmt::Debug for HandServer {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("HandServer").finish_non_exhaustive()
-    }
-}
+pub type HandServer = WorldServer<HandSim>;
 
 fn publish(bus: &Bus, robot: &str, sim: &HandSim) {
     let put = |suffix: &str, v: Result<Vec<u8>, serde_json::Error>| {
@@ -322,24 +309,5 @@ impl HandServer {
             bad,
             _decls: (token, queryables, subs),
         })
-    }
-
-    /// Runs `f` on the world (for tests and tools in the same process).
-    pub fn with_sim<T>(&self, f: impl FnOnce(&mut HandSim) -> T) -> T {
-        f(&mut lock(&self.sim))
-    }
-
-    /// Messages received that did not parse.
-    pub fn bad_messages(&self) -> u64 {
-        self.bad.count()
-    }
-}
-
-impl Drop for HandServer {
-    fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Release);
-        if let Some(t) = self.clock.take() {
-            let _ = t.join();
-        }
     }
 }

@@ -11,19 +11,44 @@ use robot_interface::{self as ri, ClockMode, Estop, Step, Twist};
 
 use crate::physics::Sim;
 
-/// A world being served. Dropping it stops the clock and withdraws the
-/// robot's liveliness token.
-pub struct Server {
-    sim: Arc<Mutex<Sim>>,
-    stop: Arc<AtomicBool>,
-    clock: Option<JoinHandle<()>>,
-    bad: Arc<BadMessages>,
-    _decls: (Token, Vec<Queryable>, Vec<CallbackSubscription>),
+/// A world being served (an office [`Sim`] as [`Server`], a hand as
+/// [`crate::hand::HandServer`]). Dropping it stops the clock and withdraws
+/// the robot's liveliness token.
+pub struct WorldServer<W> {
+    pub(crate) sim: Arc<Mutex<W>>,
+    pub(crate) stop: Arc<AtomicBool>,
+    pub(crate) clock: Option<JoinHandle<()>>,
+    pub(crate) bad: Arc<BadMessages>,
+    pub(crate) _decls: (Token, Vec<Queryable>, Vec<CallbackSubscription>),
 }
 
-impl std::fmt::Debug for Server {
+/// An office world being served (robot `base`).
+pub type Server = WorldServer<Sim>;
+
+impl<W> std::fmt::Debug for WorldServer<W> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Server").finish_non_exhaustive()
+        f.debug_struct("WorldServer").finish_non_exhaustive()
+    }
+}
+
+impl<W> WorldServer<W> {
+    /// Runs `f` on the world (for tests and tools in the same process).
+    pub fn with_sim<T>(&self, f: impl FnOnce(&mut W) -> T) -> T {
+        f(&mut lock(&self.sim))
+    }
+
+    /// Messages received that did not parse.
+    pub fn bad_messages(&self) -> u64 {
+        self.bad.count()
+    }
+}
+
+impl<W> Drop for WorldServer<W> {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(t) = self.clock.take() {
+            let _ = t.join();
+        }
     }
 }
 
@@ -231,24 +256,5 @@ impl Server {
             bad,
             _decls: (token, queryables, subs),
         })
-    }
-
-    /// Runs `f` on the world (for tests and tools in the same process).
-    pub fn with_sim<T>(&self, f: impl FnOnce(&mut Sim) -> T) -> T {
-        f(&mut lock(&self.sim))
-    }
-
-    /// Messages received that did not parse.
-    pub fn bad_messages(&self) -> u64 {
-        self.bad.count()
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Release);
-        if let Some(t) = self.clock.take() {
-            let _ = t.join();
-        }
     }
 }
