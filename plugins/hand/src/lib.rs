@@ -240,7 +240,8 @@ pub struct RollParams {
     /// Goal rotation of the cylinder about its axis (rad), if wanted.
     #[serde(default)]
     pub orientation: Option<f64>,
-    /// Distance to the goal that counts as reached (m).
+    /// Distance to the goal that counts as reached (m), with the object
+    /// pinched and at rest (below 1 cm/s).
     #[serde(default = "default_tolerance")]
     pub tolerance: f64,
     /// End with `timeout` after this long (s, robot time; the thesis'
@@ -266,6 +267,9 @@ pub struct RollParams {
     #[serde(default)]
     pub weights: Option<WeightParams>,
 }
+
+/// Object speed below which it counts as at rest at the goal (m/s).
+const SETTLED: f64 = 0.01;
 
 /// How a roll ended.
 #[derive(Debug, Serialize, JsonSchema)]
@@ -374,7 +378,10 @@ impl Skill for RollObject {
             if steps > 0 && watch.observe(&params, &object, &st, &c, dt) {
                 return Ok(Outcome::new("dropped").with_results(results(error)));
             }
-            if error <= p.tolerance && c.pinched() {
+            // Reached: at the goal, pinched, and at rest there (not passing
+            // through it).
+            let speed = st.object_vel[0].hypot(st.object_vel[1]);
+            if error <= p.tolerance && c.pinched() && speed < SETTLED {
                 return Ok(Outcome::new("reached").with_results(results(error)));
             }
             if steps as f64 * STEP >= p.time_limit - 1e-9 {

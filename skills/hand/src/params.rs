@@ -16,8 +16,8 @@
 //! (Coulomb friction against it, `table_friction`) and nothing pulls it
 //! along the plane. With gravity in the plane (the hand pointing down),
 //! the pinch of two compliant fingers was an unstable equilibrium in this
-//! model: with 1-10 N on both tendons and no command change, the object
-//! walked sideways and slipped out within about a second. So a drop is
+//! model: with 4, 5.5 or 7 N on both tendons and no command change, the
+//! object walked sideways and slipped out within about a second. So a drop is
 //! detected as the object leaving the fingertips: touching no link for
 //! 0.1 s, or leaving the hand's reach.
 
