@@ -7,7 +7,7 @@ use std::time::Duration;
 use robot_interface::{self as msg, ClockMode, HandInfo, HandState, ObjectState, Objects, TendonCommand};
 
 use crate::net::Subscriber;
-use crate::robot::{LinkError, check_alive, lockstep_step, query_info, wait_state};
+use crate::robot::{LinkError, check_alive, lockstep_step, parse, query_info, wait_state};
 use crate::skill::Context;
 
 /// A connection to one hand, for the duration of a skill run.
@@ -21,10 +21,6 @@ pub struct HandLink<'c> {
     objects: Subscriber<'c>,
     state: HandState,
     latest_objects: Objects,
-}
-
-fn parse<T: serde::de::DeserializeOwned>(what: &str, bytes: &[u8]) -> Result<T, LinkError> {
-    serde_json::from_slice(bytes).map_err(|e| LinkError::Failed(format!("{what} does not parse: {e}")))
 }
 
 impl<'c> HandLink<'c> {

@@ -86,7 +86,7 @@ pub struct RobotLink<'c> {
     objects_queryable: bool,
 }
 
-fn parse<T: serde::de::DeserializeOwned>(what: &str, bytes: &[u8]) -> Result<T, LinkError> {
+pub(crate) fn parse<T: serde::de::DeserializeOwned>(what: &str, bytes: &[u8]) -> Result<T, LinkError> {
     serde_json::from_slice(bytes).map_err(|e| LinkError::Failed(format!("{what} does not parse: {e}")))
 }
 
