@@ -24,12 +24,12 @@ states:
     description: left to right, to the world's goal (the start mirrored)
     skill: RollObject
     params: {tolerance: 0.01, time_limit: 10.0, samples: 64}
-    results: {error: right_error, steps: right_steps, min_contact_margin: right_margin}
+    results: {error: right_error, steps: right_steps, min_contact_margin: right_margin, x: right_x}
     transitions: {reached: roll_back, dropped: dropped, timeout: timeout, link_lost: hand_lost}
 
   roll_back:
     description: the goal swap, right to left, back to the x the pinch left it at
     skill: RollObject
     params: {x: $start_x, tolerance: 0.01, time_limit: 10.0, samples: 64}
-    results: {error: back_error, steps: back_steps, min_contact_margin: back_margin}
+    results: {error: back_error, steps: back_steps, min_contact_margin: back_margin, x: back_x}
     transitions: {reached: done, dropped: dropped, timeout: timeout, link_lost: hand_lost}

@@ -132,7 +132,6 @@ fn main() -> anyhow::Result<()> {
             let cfg = EpisodeConfig {
                 steps: a.steps,
                 tolerance: 0.01,
-                stop_at_goal: false,
             };
             let t0 = Instant::now();
             let ep = run(
@@ -145,7 +144,8 @@ fn main() -> anyhow::Result<()> {
             );
             let wall = t0.elapsed().as_secs_f64();
             let pinched = ep.samples.last().is_some_and(|s| s.pinched);
-            let success = ep.ending != Ending::Dropped && ep.terminal_error <= 0.01 && pinched;
+            // Reached: within 1 cm at the end, both fingertips on the object, never dropped.
+            let success = ep.ending == Ending::Reached;
             println!(
                 "[{n}/{total}] {world} seed {seed}: {:?}, terminal error {:.1} mm, pinch at the end {}, {:.1} s",
                 ep.ending,

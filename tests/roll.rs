@@ -69,13 +69,9 @@ fn the_baseline_is_rolled_to_the_goal_and_back() {
     assert!(f("start_x") < -0.01, "start x {}", f("start_x"));
     assert!(f("right_error") <= 0.01 && f("back_error") <= 0.01);
     assert!(f("right_steps") > 0.0 && f("back_steps") > 0.0);
-    // The object really travelled: feedback shows it right of centre.
-    let xs: Vec<f64> = events
-        .iter()
-        .filter(|e| e["event"] == "skill_feedback")
-        .filter_map(|e| e["data"]["x"].as_f64())
-        .collect();
-    assert!(xs.iter().any(|&x| x > 0.0) || f("right_steps") <= 50.0);
+    // The object really crossed the centre, out and back.
+    assert!(f("right_x") > 0.0, "rolled right to x = {}", f("right_x"));
+    assert!(f("back_x") < 0.0, "rolled back to x = {}", f("back_x"));
 }
 
 #[test]

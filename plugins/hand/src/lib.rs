@@ -352,8 +352,8 @@ impl Skill for RollObject {
             },
         };
         let mut ctl = Mppi::new(cfg, pulls.map(action_of_pull));
+        // Every rollout sets its own pulls, so the model needs only the state.
         let mut model = HandWorld::new(&params, &object, st0.q, [st0.object[0], st0.object[1]]);
-        model.set_pull(pulls);
         let mut watch = DropWatch::default();
         let dt = STEP * f64::from(CONTROL_EVERY);
         let (mut steps, mut margin, mut n) = (0u64, f64::INFINITY, 0u64);
@@ -394,7 +394,6 @@ impl Skill for RollObject {
                     )));
             }
             ctx.check()?;
-            model.set_pull([-link.state().tendons.right, -link.state().tendons.left]);
             let plan = ctl.plan(&mut model, &st, &goal, &weights);
             let pull = plan.action.map(pull_of_action);
             let sent = link

@@ -33,7 +33,6 @@ fn main() {
         &EpisodeConfig {
             steps: 1000,
             tolerance: 0.01,
-            stop_at_goal: false,
         },
         |_| {},
     );

@@ -41,7 +41,6 @@ fn main() {
         &EpisodeConfig {
             steps: 1000,
             tolerance: 0.01,
-            stop_at_goal: false,
         },
         |s| {
             if s.step % 50 == 0 && std::env::var_os("QUIET").is_none() {

@@ -13,8 +13,8 @@ use crate::world::HandWorld;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Ending {
-    /// Within tolerance of the goal, pinch kept, at the end (or, with
-    /// `stop_at_goal`, held for a control period).
+    /// Within tolerance of the goal, with both fingertips on the object,
+    /// at the end.
     Reached,
     /// The pinch was lost and the object fell.
     Dropped,
@@ -63,8 +63,6 @@ pub struct EpisodeConfig {
     pub steps: u32,
     /// Distance that counts as reached (m).
     pub tolerance: f64,
-    /// End as soon as the goal is reached instead of running every step.
-    pub stop_at_goal: bool,
 }
 
 /// Runs MPPI on `world` towards `goal` for `cfg.steps` MDP steps, a new
@@ -108,10 +106,6 @@ pub fn run(
         samples.push(s);
         if watch.update(world.params(), world.object(), &st, c) {
             ending = Ending::Dropped;
-            break;
-        }
-        if cfg.stop_at_goal && error <= cfg.tolerance && (step + 1) % CONTROL_EVERY == 0 {
-            ending = Ending::Reached;
             break;
         }
     }

@@ -76,9 +76,6 @@ impl Contacts {
     }
 }
 
-/// A 2-D segment of the hand, for drawing: from, to (m), radius (m).
-pub type Segment = ([f64; 2], [f64; 2], f64);
-
 /// The simulated hand with its object.
 pub struct HandWorld {
     params: HandParams,
@@ -467,22 +464,6 @@ impl HandWorld {
         ob.set_position(Pose::new(v2([st.object[0], st.object[1]]), st.object[2] as f32), true);
         ob.set_linvel(v2([st.object_vel[0], st.object_vel[1]]), true);
         ob.set_angvel(st.object_vel[2] as f32, true);
-    }
-
-    /// The fingertip positions (m), `[right, left]`.
-    pub fn tips(&self) -> [[f64; 2]; 2] {
-        let st = self.state();
-        Side::BOTH.map(|side| finger_points(&self.params, side, &st.q[side.index()]).0[3])
-    }
-
-    /// The links as segments (for drawing), `[right, left]`, proximal first.
-    pub fn segments(&self) -> [[Segment; 3]; 2] {
-        let st = self.state();
-        let r = self.params.link_radius;
-        Side::BOTH.map(|side| {
-            let (p, _) = finger_points(&self.params, side, &st.q[side.index()]);
-            [(p[0], p[1], r), (p[1], p[2], r), (p[2], p[3], r)]
-        })
     }
 }
 

@@ -21,11 +21,7 @@ fn episode(start_x: f64, goal: [f64; 2], steps: u32, seed: u64, weights: Weights
         seed,
         ..MppiConfig::default()
     };
-    let ep = EpisodeConfig {
-        steps,
-        tolerance: 0.01,
-        stop_at_goal: false,
-    };
+    let ep = EpisodeConfig { steps, tolerance: 0.01 };
     run(&mut w, &goal, &weights, cfg, &ep, |_| {})
 }
 
