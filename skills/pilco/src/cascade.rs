@@ -108,7 +108,7 @@ pub fn dynamics_tensors(gp: &Gp) -> Result<GpTensors> {
     for m in &p.ik {
         ik.extend(m.transpose().iter().copied());
     }
-    Ok(GpTensors {
+    GpTensors {
         centers: tensor(&p.centers)?,
         beta: tensor(&p.beta.transpose())?,
         ik: Some(Tensor::from_vec(ik, (e, n, n), &Device::Cpu)?),
@@ -119,7 +119,9 @@ pub fn dynamics_tensors(gp: &Gp) -> Result<GpTensors> {
             &Device::Cpu,
         )?,
         pairs: Pairs::new(e)?,
-    })
+        weights: None,
+    }
+    .with_constant_weights()
 }
 
 /// The predicted trajectory under a policy.

@@ -22,6 +22,7 @@ pub mod linalg;
 pub mod moments;
 pub mod optimize;
 pub mod policy;
+pub mod second;
 
 pub use cascade::Task;
 pub use cost::{Cost, Saturating};

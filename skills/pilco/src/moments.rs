@@ -8,7 +8,9 @@
 //! follows by `cov(z, y) = cov(z, x) V`.
 
 use crate::linalg::{eye, inv, logdet, tr};
+use crate::second::{PairWeights, SecondMoments};
 use candle_core::{D, DType, Device, Result, Tensor};
+use std::sync::Arc;
 
 /// A Gaussian belief: mean (D) and covariance (D × D).
 #[derive(Debug, Clone)]
@@ -125,6 +127,39 @@ pub struct GpTensors {
     pub log_sf2: Tensor,
     /// Output pairs.
     pub pairs: Pairs,
+    /// When `beta` and `ik` are constants (a trained model), the same values for
+    /// the fused second-moment operation.
+    pub weights: Option<Arc<PairWeights>>,
+}
+
+impl GpTensors {
+    /// Fixes `beta` and `ik` as constants of the fused second-moment operation.
+    pub fn with_constant_weights(mut self) -> Result<Self> {
+        let beta = self.beta.to_vec2::<f64>()?;
+        let n = self.centers.dim(0)?;
+        let ik = match &self.ik {
+            Some(t) => Some(t.to_vec3::<f64>()?),
+            None => None,
+        };
+        let pa = self.pairs.a.to_vec1::<u32>()?;
+        let pb = self.pairs.b.to_vec1::<u32>()?;
+        let mut w = PairWeights {
+            beta_a: Vec::new(),
+            beta_b: Vec::new(),
+            ik: Vec::new(),
+            n,
+        };
+        for (&a, &b) in pa.iter().zip(&pb) {
+            w.beta_a.extend(&beta[a as usize]);
+            w.beta_b.extend(&beta[b as usize]);
+            w.ik.push(match (&ik, a == b) {
+                (Some(ik), true) => Some(ik[a as usize].iter().flatten().copied().collect()),
+                _ => None,
+            });
+        }
+        self.weights = Some(Arc::new(w));
+        Ok(self)
+    }
 }
 
 /// A prediction at a Gaussian input.
@@ -186,23 +221,43 @@ pub fn gp_moments(g: &GpTensors, x: &Gaussian) -> Result<Prediction> {
     let aq = iia.matmul(&q)?;
     let t1 = (&aq * &iia)?.sum(2)?; // (p, n)
     let t2 = (iib.matmul(&q)? * &iib)?.sum(2)?;
-    let cross = (aq.matmul(&tr(&iib)?)? * 2.0)?; // (p, n, n)
     let ka = k.index_select(&pairs.a, 0)?;
     let kb = k.index_select(&pairs.b, 0)?;
-    let big_l = cross
-        .broadcast_add(&(t1 + ka)?.unsqueeze(2)?)?
-        .broadcast_add(&(t2 + kb)?.unsqueeze(1)?)?
-        .exp()?; // (p, n, n), without the 1/sqrt|R| factor
-    let scale = (ldr * -0.5)?.exp()?; // (p)
-    let ba = g.beta.index_select(&pairs.a, 0)?.unsqueeze(1)?; // (p, 1, n)
-    let bb = g.beta.index_select(&pairs.b, 0)?.unsqueeze(2)?; // (p, n, 1)
-    let mut second = (ba.matmul(&big_l)?.matmul(&bb)?.flatten_all()? * &scale)?; // E[f_a f_b] (p)
-    if let Some(ik) = &g.ik {
-        let ld = big_l.index_select(&pairs.diagonal, 0)?; // (e, n, n)
-        let trace = (ik * ld)?.sum((1, 2))?; // tr(K̃⁻¹ Q_aa) / scale
-        let expected_var = (&sf2 - (trace * scale.index_select(&pairs.diagonal, 0)?)?)?;
-        second = (second + pairs.to_diag.matmul(&expected_var.unsqueeze(1)?)?.squeeze(1)?)?;
-    }
+    let scale = (ldr * -0.5)?.exp()?; // 1/sqrt|R|, (p)
+    let mut second = if let Some(w) = &g.weights {
+        let r = Tensor::stack(&[(t1 + ka)?, (t2 + kb)?], 1)?; // (p, 2, n)
+        let fused = aq
+            .contiguous()?
+            .apply_op3(&iib.contiguous()?, &r, SecondMoments(w.clone()))?; // (p, 2)
+        let mut second = (fused.narrow(1, 0, 1)?.squeeze(1)?.contiguous()? * &scale)?;
+        if g.ik.is_some() {
+            let trace = fused
+                .narrow(1, 1, 1)?
+                .squeeze(1)?
+                .contiguous()?
+                .index_select(&pairs.diagonal, 0)?;
+            let expected_var = (&sf2 - (trace * scale.index_select(&pairs.diagonal, 0)?)?)?;
+            second = (second + pairs.to_diag.matmul(&expected_var.unsqueeze(1)?)?.squeeze(1)?)?;
+        }
+        second
+    } else {
+        let cross = (aq.matmul(&tr(&iib)?)? * 2.0)?; // (p, n, n)
+        let big_l = cross
+            .broadcast_add(&(t1 + ka)?.unsqueeze(2)?)?
+            .broadcast_add(&(t2 + kb)?.unsqueeze(1)?)?
+            .exp()?; // (p, n, n), without the 1/sqrt|R| factor
+        let ba = g.beta.index_select(&pairs.a, 0)?.unsqueeze(1)?; // (p, 1, n)
+        let bb = g.beta.index_select(&pairs.b, 0)?.unsqueeze(2)?; // (p, n, 1)
+        let mut second = (ba.matmul(&big_l)?.matmul(&bb)?.flatten_all()? * &scale)?; // E[f_a f_b] (p)
+        if let Some(ik) = &g.ik {
+            let ld = big_l.index_select(&pairs.diagonal, 0)?; // (e, n, n)
+            let trace = (ik * ld)?.sum((1, 2))?; // tr(K̃⁻¹ Q_aa) / scale
+            let expected_var = (&sf2 - (trace * scale.index_select(&pairs.diagonal, 0)?)?)?;
+            second = (second + pairs.to_diag.matmul(&expected_var.unsqueeze(1)?)?.squeeze(1)?)?;
+        }
+        second
+    };
+    second = second.contiguous()?;
     let e = mean.dim(0)?;
     let full = pairs.to_full.matmul(&second.unsqueeze(1)?)?.reshape((e, e))?;
     let cov = (full - mean.unsqueeze(1)?.broadcast_mul(&mean.unsqueeze(0)?)?)?;

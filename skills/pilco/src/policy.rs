@@ -117,6 +117,7 @@ impl Policy {
             il,
             log_sf2: Tensor::zeros(f, candle_core::DType::F64, &Device::Cpu)?,
             pairs: Pairs::new(f)?,
+            weights: None,
         })
     }
 

@@ -1,0 +1,157 @@
+//! The dynamics model's second moments as one fused operation.
+//!
+//! For output pair `(a, b)` moment matching needs
+//! `Σ_ij β_ai β_bj L_ij` and, on the diagonal, `Σ_ij K̃⁻¹_ij L_ij`, with
+//! `L_ij = exp(2 aq_i · ib_j + ra_i + rb_j)`. Written as candle operations this
+//! materialises half a dozen `(pairs, n, n)` tensors per step and as many again in
+//! the backward pass; here `L` is formed on the fly, the pairs run in parallel, and
+//! the backward pass is the closed form below. The model's `β` and `K̃⁻¹` do not
+//! depend on the policy, so they are constants of the operation.
+
+use candle_core::{CpuStorage, CustomOp3, Layout, Shape, Tensor, bail};
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// The constant weights of every output pair.
+#[derive(Debug)]
+pub struct PairWeights {
+    /// `β_a` of each pair, `(p, n)` row-major.
+    pub beta_a: Vec<f64>,
+    /// `β_b` of each pair, `(p, n)`.
+    pub beta_b: Vec<f64>,
+    /// `K̃⁻¹` of the output, for diagonal pairs only, `(n, n)` each.
+    pub ik: Vec<Option<Vec<f64>>>,
+    /// Centres.
+    pub n: usize,
+}
+
+/// `(aq (p, n, d), ib (p, n, d), r (p, 2, n)) → (p, 2)`.
+#[derive(Debug)]
+pub struct SecondMoments(pub Arc<PairWeights>);
+
+fn slice<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f64]> {
+    let CpuStorage::F64(v) = s else {
+        bail!("pilco works in f64")
+    };
+    let Some((a, b)) = l.contiguous_offsets() else {
+        bail!("fused second moments need contiguous inputs")
+    };
+    Ok(&v[a..b])
+}
+
+impl SecondMoments {
+    /// Calls `f(i, j, l_ij)` for pair `k`.
+    fn each(&self, k: usize, d: usize, aq: &[f64], ib: &[f64], r: &[f64], mut f: impl FnMut(usize, usize, f64)) {
+        let n = self.0.n;
+        let aq = &aq[k * n * d..(k + 1) * n * d];
+        let ib = &ib[k * n * d..(k + 1) * n * d];
+        let ra = &r[k * 2 * n..k * 2 * n + n];
+        let rb = &r[k * 2 * n + n..(k + 1) * 2 * n];
+        for i in 0..n {
+            let ai = &aq[i * d..(i + 1) * d];
+            for j in 0..n {
+                let bj = &ib[j * d..(j + 1) * d];
+                let dot: f64 = ai.iter().zip(bj).map(|(x, y)| x * y).sum();
+                f(i, j, (2.0 * dot + ra[i] + rb[j]).exp());
+            }
+        }
+    }
+}
+
+impl CustomOp3 for SecondMoments {
+    fn name(&self) -> &'static str {
+        "pilco-second-moments"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (aq, ib, r) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
+        let dims = l1.dims();
+        let (p, n, d) = (dims[0], dims[1], dims[2]);
+        let w = &self.0;
+        if n != w.n || w.beta_a.len() != p * n || l3.dims() != [p, 2, n] {
+            bail!("fused second moments: shapes do not match the model")
+        }
+        let out: Vec<[f64; 2]> = (0..p)
+            .into_par_iter()
+            .map(|k| {
+                let (ba, bb) = (&w.beta_a[k * n..(k + 1) * n], &w.beta_b[k * n..(k + 1) * n]);
+                let ik = w.ik[k].as_deref();
+                let (mut s0, mut s1) = (0.0, 0.0);
+                self.each(k, d, aq, ib, r, |i, j, l| {
+                    s0 += ba[i] * bb[j] * l;
+                    if let Some(ik) = ik {
+                        s1 += ik[i * n + j] * l;
+                    }
+                });
+                [s0, s1]
+            })
+            .collect();
+        Ok((
+            CpuStorage::F64(out.into_iter().flatten().collect()),
+            Shape::from((p, 2)),
+        ))
+    }
+
+    fn bwd(
+        &self,
+        a1: &Tensor,
+        a2: &Tensor,
+        a3: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let (p, n, d) = a1.dims3()?;
+        let aq = a1.flatten_all()?.to_vec1::<f64>()?;
+        let ib = a2.flatten_all()?.to_vec1::<f64>()?;
+        let r = a3.flatten_all()?.to_vec1::<f64>()?;
+        let g = grad.flatten_all()?.to_vec1::<f64>()?;
+        let w = &self.0;
+        let parts: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..p)
+            .into_par_iter()
+            .map(|k| {
+                let (ba, bb) = (&w.beta_a[k * n..(k + 1) * n], &w.beta_b[k * n..(k + 1) * n]);
+                let ik = w.ik[k].as_deref();
+                let (g0, g1) = (g[2 * k], g[2 * k + 1]);
+                let mut gaq = vec![0.0; n * d];
+                let mut gib = vec![0.0; n * d];
+                let mut gr = vec![0.0; 2 * n];
+                let aqk = &aq[k * n * d..(k + 1) * n * d];
+                let ibk = &ib[k * n * d..(k + 1) * n * d];
+                self.each(k, d, &aq, &ib, &r, |i, j, l| {
+                    let wij = g0 * ba[i] * bb[j] + ik.map_or(0.0, |ik| g1 * ik[i * n + j]);
+                    let gij = l * wij;
+                    gr[i] += gij;
+                    gr[n + j] += gij;
+                    let two = 2.0 * gij;
+                    for t in 0..d {
+                        gaq[i * d + t] += two * ibk[j * d + t];
+                        gib[j * d + t] += two * aqk[i * d + t];
+                    }
+                });
+                (gaq, gib, gr)
+            })
+            .collect();
+        let mut gaq = Vec::with_capacity(p * n * d);
+        let mut gib = Vec::with_capacity(p * n * d);
+        let mut gr = Vec::with_capacity(p * 2 * n);
+        for (a, b, c) in parts {
+            gaq.extend(a);
+            gib.extend(b);
+            gr.extend(c);
+        }
+        let dev = a1.device();
+        Ok((
+            Some(Tensor::from_vec(gaq, (p, n, d), dev)?),
+            Some(Tensor::from_vec(gib, (p, n, d), dev)?),
+            Some(Tensor::from_vec(gr, (p, 2, n), dev)?),
+        ))
+    }
+}
