@@ -6,6 +6,7 @@ use crate::cost::Cost;
 use crate::gp::Gp;
 use crate::linalg::{tensor, tr};
 use crate::moments::{Gaussian, GpTensors, Pairs, augment_trig, gp_moments, indices, squash_sin};
+
 use crate::policy::{Policy, Prepared};
 use candle_core::{Device, Result, Tensor, Var};
 use serde::{Deserialize, Serialize};
@@ -136,13 +137,13 @@ pub struct Prediction {
 }
 
 /// One step of the cascade: the state belief after applying the policy at `s`.
-pub fn step(task: &Task, dynamics: &GpTensors, policy: &Policy, prepared: &Prepared, s: &Gaussian) -> Result<Gaussian> {
+///
+/// `z` is the augmented belief ([`augment`]); the result is the next (plain) state's.
+pub fn step(task: &Task, dynamics: &GpTensors, policy: &Policy, prepared: &Prepared, z: &Gaussian) -> Result<Gaussian> {
     let ds = task.state_dim;
-    let mut z = s.clone();
-    for &a in &task.angles {
-        z = augment_trig(&z, a)?;
-    }
     let dz = z.dim()?;
+    let s_mean = z.mean.narrow(0, 0, ds)?;
+    let s_cov = z.cov.narrow(0, 0, ds)?.narrow(1, 0, ds)?;
     let pin = indices(&task.policy_inputs)?;
     let (mu, su, vu) = prepared.moments(&z.select(&pin)?)?;
     let czu = z.cov.index_select(&pin, 1)?.matmul(&vu)?; // cov(z, π̃)
@@ -156,37 +157,56 @@ pub fn step(task: &Task, dynamics: &GpTensors, policy: &Policy, prepared: &Prepa
     let pred = gp_moments(dynamics, &joint.select(&gin)?)?;
     let cjd = joint.cov.index_select(&gin, 1)?.matmul(&pred.v)?; // cov(joint, Δ)
     let csd = cjd.narrow(0, 0, ds)?;
-    let mean = (&s.mean + pred.mean)?;
-    let cov = ((&s.cov + pred.cov)? + (&csd + tr(&csd)?)?)?;
+    let mean = (s_mean + pred.mean)?;
+    let cov = ((s_cov + pred.cov)? + (&csd + tr(&csd)?)?)?;
     let cov = ((&cov + tr(&cov)?)? * 0.5)?;
     Ok(Gaussian { mean, cov })
 }
 
-/// The expected cost (and variance) of a state belief.
-pub fn expected_cost(task: &Task, s: &Gaussian) -> Result<(Tensor, Tensor)> {
+/// The augmented belief `z = [s, sin θ, cos θ, ...]` of a state belief.
+pub fn augment(task: &Task, s: &Gaussian) -> Result<Gaussian> {
     let mut z = s.clone();
     for &a in &task.angles {
         z = augment_trig(&z, a)?;
     }
-    task.cost.expected(&z)
+    Ok(z)
+}
+
+/// The expected cost (and variance) of a state belief.
+pub fn expected_cost(task: &Task, s: &Gaussian) -> Result<(Tensor, Tensor)> {
+    task.cost.expected(&augment(task, s)?)
 }
 
 /// Predicts the whole horizon under `theta`.
 pub fn predict(task: &Task, dynamics: &GpTensors, policy: &Policy, theta: &Tensor) -> Result<Prediction> {
+    cascade(task, dynamics, policy, theta, true)
+}
+
+/// The cascade; the cost's spread is computed only when `spread` (the optimiser
+/// needs only `J`).
+fn cascade(task: &Task, dynamics: &GpTensors, policy: &Policy, theta: &Tensor, spread: bool) -> Result<Prediction> {
     let prepared = policy.prepare(theta)?;
-    let mut s = task.start()?;
+    let start = task.start()?;
+    let mut z = augment(task, &start)?;
     let mut total = crate::moments::zero()?;
     let mut costs = Vec::with_capacity(task.horizon);
     let mut states = Vec::with_capacity(task.horizon + 1);
     let record =
         |g: &Gaussian| -> Result<(Vec<f64>, Vec<f64>)> { Ok((g.mean.to_vec1()?, g.cov.flatten_all()?.to_vec1()?)) };
-    states.push(record(&s)?);
+    if spread {
+        states.push(record(&start)?);
+    }
     for _ in 0..task.horizon {
-        s = step(task, dynamics, policy, &prepared, &s)?;
-        let (m, v) = expected_cost(task, &s)?;
-        costs.push((m.to_scalar::<f64>()?, v.to_scalar::<f64>()?.max(0.0).sqrt()));
-        total = (total + m)?;
-        states.push(record(&s)?);
+        let s = step(task, dynamics, policy, &prepared, &z)?;
+        z = augment(task, &s)?;
+        if spread {
+            let (m, v) = task.cost.expected(&z)?;
+            costs.push((m.to_scalar::<f64>()?, v.to_scalar::<f64>()?.max(0.0).sqrt()));
+            total = (total + m)?;
+            states.push(record(&s)?);
+        } else {
+            total = (total + task.cost.expected_mean(&z)?)?;
+        }
     }
     Ok(Prediction { total, costs, states })
 }
@@ -199,7 +219,7 @@ pub fn value_and_gradient(
     params: &[f64],
 ) -> Result<(f64, Vec<f64>)> {
     let theta = Var::from_tensor(&crate::linalg::vector(params)?)?;
-    let p = predict(task, dynamics, policy, theta.as_tensor())?;
+    let p = cascade(task, dynamics, policy, theta.as_tensor(), false)?;
     let grads = p.total.backward()?;
     let g = grads
         .get(theta.as_tensor())

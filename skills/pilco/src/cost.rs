@@ -85,6 +85,11 @@ impl Saturating {
         ((quad * -0.5)? - (logdet(&ist)? * 0.5)?)?.exp()
     }
 
+    /// Expected cost under a Gaussian state.
+    pub fn expected_mean(&self, s: &Gaussian) -> Result<Tensor> {
+        self.expected_similarity(s, 1.0)?.neg()? + 1.0
+    }
+
     /// Expected cost and its variance under a Gaussian state.
     pub fn expected(&self, s: &Gaussian) -> Result<(Tensor, Tensor)> {
         let e1 = self.expected_similarity(s, 1.0)?;
@@ -105,6 +110,15 @@ impl Cost {
     /// The cost at a known state.
     pub fn value(&self, s: &[f64]) -> f64 {
         self.terms.iter().map(|t| t.weight * t.value(s)).sum()
+    }
+
+    /// Expected cost under a Gaussian state.
+    pub fn expected_mean(&self, s: &Gaussian) -> Result<Tensor> {
+        let mut mean = crate::moments::zero()?;
+        for t in &self.terms {
+            mean = (mean + (t.expected_mean(s)? * t.weight)?)?;
+        }
+        Ok(mean)
     }
 
     /// Expected cost and its variance under a Gaussian state. The variance of a sum

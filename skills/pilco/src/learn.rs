@@ -77,6 +77,8 @@ pub struct Trial {
     pub policy_seconds: f64,
     /// Evaluations of `J` and its gradient.
     pub evaluations: usize,
+    /// The policy's parameters during the episode.
+    pub policy: Vec<f64>,
 }
 
 impl Trial {
@@ -189,6 +191,7 @@ impl Learner {
             gp_seconds: times.0,
             policy_seconds: times.1,
             evaluations: times.2,
+            policy: self.policy.params.clone(),
         });
         self.trials.last().expect("just pushed")
     }

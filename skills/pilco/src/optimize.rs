@@ -1,7 +1,7 @@
 //! Gradient-based minimisation: argmin's L-BFGS with a Moré–Thuente line search,
 //! for any function that returns its value and gradient together.
 
-use argmin::core::{CostFunction, Executor, Gradient, State};
+use argmin::core::{CostFunction, Executor, Gradient, State, TerminationReason, TerminationStatus};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 use std::sync::Mutex;
@@ -36,7 +36,12 @@ where
             return Ok((*v, g.clone()));
         }
         *self.evaluations.lock().expect("count") += 1;
-        let (v, g) = (self.f)(p).map_err(argmin::core::Error::msg)?;
+        let (v, g) = (self.f)(p).map_err(|e| {
+            if std::env::var_os("PILCO_DEBUG").is_some() {
+                eprintln!("minimize: the objective failed: {e}");
+            }
+            argmin::core::Error::msg(e)
+        })?;
         if !v.is_finite() || g.iter().any(|x| !x.is_finite()) {
             return Err(argmin::core::Error::msg("the objective or its gradient is not finite"));
         }
@@ -74,53 +79,81 @@ pub fn minimize<F>(f: F, start: Vec<f64>, iterations: u64) -> Result<Minimum, St
 where
     F: Fn(&[f64]) -> Result<(f64, Vec<f64>), String>,
 {
-    let cache: Cache = Mutex::new(None);
     let evaluations = Mutex::new(0);
-    let problem = Problem {
-        f: &f,
-        cache: &cache,
-        evaluations: &evaluations,
-    };
-    let (v0, _) = problem.eval(&start).map_err(|e| e.to_string())?;
-    let solver = LBFGS::new(MoreThuenteLineSearch::new(), 10)
-        .with_tolerance_grad(1e-9)
-        .map_err(|e| e.to_string())?
-        .with_tolerance_cost(1e-12)
-        .map_err(|e| e.to_string())?;
+    let (v0, g0) = f(&start)?;
+    if !v0.is_finite() || g0.iter().any(|g| !g.is_finite()) {
+        return Err("the objective or its gradient is not finite at the start".into());
+    }
+    *evaluations.lock().expect("count") += 1;
     let mut best = Minimum {
-        param: start.clone(),
+        param: start,
         value: v0,
         evaluations: 1,
     };
-    let outcome = Executor::new(problem, solver)
-        .configure(|s| s.param(start).max_iters(iterations))
-        .timer(false)
-        .run();
-    if std::env::var_os("PILCO_DEBUG").is_some() {
-        match &outcome {
-            Ok(r) => eprintln!(
-                "minimize: {:?} after {} iterations, best {}",
-                r.state().get_termination_status(),
-                r.state().get_iter(),
-                r.state().get_best_cost()
-            ),
-            Err(e) => eprintln!("minimize: error {e}"),
+    let debug = std::env::var_os("PILCO_DEBUG").is_some();
+    let mut remaining = iterations;
+    // L-BFGS runs in coordinates q with p = origin + scale q. Its first step is the
+    // steepest descent step with unit length in q, so the scale sets how far it
+    // reaches: about a unit step in p at first (as Rasmussen's `minimize`), and ten
+    // times shorter after each run that a failing point (a singular matrix far from
+    // the start, say) cut short.
+    let norm = g0.iter().map(|g| g * g).sum::<f64>().sqrt();
+    let mut scale = if norm > 1.0 { 1.0 / norm.sqrt() } else { 1.0 };
+    for _run in 0..4 {
+        if remaining == 0 {
+            break;
         }
-    }
-    if let Ok(result) = outcome {
+        let origin = best.param.clone();
+        let to_p = |q: &[f64]| origin.iter().zip(q).map(|(o, q)| o + scale * q).collect::<Vec<f64>>();
+        let fq = |q: &[f64]| -> Result<(f64, Vec<f64>), String> {
+            let (v, g) = f(&to_p(q))?;
+            Ok((v, g.into_iter().map(|g| g * scale).collect()))
+        };
+        let cache: Cache = Mutex::new(None);
+        let problem = Problem {
+            f: &fq,
+            cache: &cache,
+            evaluations: &evaluations,
+        };
+        let solver = LBFGS::new(MoreThuenteLineSearch::new(), 10)
+            .with_tolerance_grad(1e-9)
+            .map_err(|e| e.to_string())?
+            .with_tolerance_cost(1e-12)
+            .map_err(|e| e.to_string())?;
+        let outcome = Executor::new(problem, solver)
+            .configure(|s| s.param(vec![0.0; origin.len()]).max_iters(remaining))
+            .timer(false)
+            .run();
+        let Ok(result) = outcome else {
+            if debug {
+                eprintln!("minimize: stopped on an error");
+            }
+            break;
+        };
         let state = result.state();
-        if let Some(p) = state.get_best_param()
-            && state.get_best_cost() <= best.value
+        if debug {
+            eprintln!(
+                "minimize: {:?} after {} iterations (scale {scale:.2e}), best {}",
+                state.get_termination_status(),
+                state.get_iter(),
+                state.get_best_cost()
+            );
+        }
+        if let Some(q) = state.get_best_param()
+            && state.get_best_cost() < best.value
         {
-            best.param = p.clone();
+            best.param = to_p(q);
             best.value = state.get_best_cost();
         }
-    } else if let Some((p, v, _)) = cache.lock().expect("cache").clone()
-        && v < best.value
-    {
-        // The run stopped on an error: the last point it evaluated may still be better.
-        best.param = p;
-        best.value = v;
+        remaining = remaining.saturating_sub(state.get_iter().max(1));
+        let exited = matches!(
+            state.get_termination_status(),
+            TerminationStatus::Terminated(TerminationReason::SolverExit(_))
+        );
+        if !exited {
+            break;
+        }
+        scale *= 0.1;
     }
     best.evaluations = *evaluations.lock().expect("count");
     Ok(best)

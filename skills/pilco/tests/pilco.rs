@@ -509,15 +509,29 @@ fn the_fused_second_moments_equal_the_plain_graph() {
     let s0 = [0.5, 0.2, 0.1, 0.2, 0.3, 0.05, 0.1, 0.05, 0.4];
     let run = |g: &pilco::moments::GpTensors| {
         let mv = Var::from_tensor(&pilco::linalg::vector(&[0.2, 0.9, -0.3]).expect("m")).expect("var");
-        let sv = Var::from_tensor(&Tensor::from_slice(&s0, (3, 3), &candle_core::Device::Cpu).expect("s")).expect("var");
-        let p = gp_moments(g, &Gaussian { mean: mv.as_tensor().clone(), cov: sv.as_tensor().clone() }).expect("moments");
+        let sv =
+            Var::from_tensor(&Tensor::from_slice(&s0, (3, 3), &candle_core::Device::Cpu).expect("s")).expect("var");
+        let p = gp_moments(
+            g,
+            &Gaussian {
+                mean: mv.as_tensor().clone(),
+                cov: sv.as_tensor().clone(),
+            },
+        )
+        .expect("moments");
         let cov = p.cov.flatten_all().expect("f").to_vec1::<f64>().expect("cov");
         let f = (p.cov.flatten_all().expect("f") * pilco::linalg::vector(&[1.0, 0.3, 0.3, 2.0]).expect("w"))
             .expect("mul")
             .sum(0)
             .expect("sum");
         let grads = f.backward().expect("backward");
-        let mut g = grads.get(sv.as_tensor()).expect("dS").flatten_all().expect("f").to_vec1::<f64>().expect("dS");
+        let mut g = grads
+            .get(sv.as_tensor())
+            .expect("dS")
+            .flatten_all()
+            .expect("f")
+            .to_vec1::<f64>()
+            .expect("dS");
         g.extend(grads.get(mv.as_tensor()).expect("dm").to_vec1::<f64>().expect("dm"));
         (cov, g)
     };
