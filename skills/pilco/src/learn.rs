@@ -78,6 +78,7 @@ pub struct Trial {
     /// Evaluations of `J` and its gradient.
     pub evaluations: usize,
     /// The policy's parameters during the episode.
+    #[serde(default)]
     pub policy: Vec<f64>,
 }
 

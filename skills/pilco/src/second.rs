@@ -4,11 +4,13 @@
 //! `Σ_ij β_ai β_bj L_ij` and, on the diagonal, `Σ_ij K̃⁻¹_ij L_ij`, with
 //! `L_ij = exp(2 aq_i · ib_j + ra_i + rb_j)`. Written as candle operations this
 //! materialises half a dozen `(pairs, n, n)` tensors per step and as many again in
-//! the backward pass; here `L` is formed on the fly, the pairs run in parallel, and
-//! the backward pass is the closed form below. The model's `β` and `K̃⁻¹` do not
-//! depend on the policy, so they are constants of the operation.
+//! the backward pass; here each pair's `n × n` block lives only in its own task's
+//! buffer (its products by matrixmultiply, through nalgebra), the pairs run in
+//! parallel, and the backward pass is the closed form below. The model's `β` and `K̃⁻¹` do not depend on the
+//! policy, so they are constants of the operation.
 
 use candle_core::{CpuStorage, CustomOp3, Layout, Shape, Tensor, bail};
+use nalgebra::{DMatrix, DMatrixView};
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -40,21 +42,28 @@ fn slice<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f64]> {
 }
 
 impl SecondMoments {
-    /// Calls `f(i, j, l_ij)` for pair `k`.
-    fn each(&self, k: usize, d: usize, aq: &[f64], ib: &[f64], r: &[f64], mut f: impl FnMut(usize, usize, f64)) {
+    /// Pair `k`'s `L` (column-major `n × n`, `L[i + j n] = L_ij`) and its factors
+    /// viewed as `d × n` (column `i` is row `i` of the row-major input).
+    fn block<'a>(
+        &self,
+        k: usize,
+        d: usize,
+        aq: &'a [f64],
+        ib: &'a [f64],
+        r: &[f64],
+    ) -> (DMatrix<f64>, DMatrixView<'a, f64>, DMatrixView<'a, f64>) {
         let n = self.0.n;
-        let aq = &aq[k * n * d..(k + 1) * n * d];
-        let ib = &ib[k * n * d..(k + 1) * n * d];
+        let a = DMatrixView::from_slice(&aq[k * n * d..(k + 1) * n * d], d, n);
+        let b = DMatrixView::from_slice(&ib[k * n * d..(k + 1) * n * d], d, n);
         let ra = &r[k * 2 * n..k * 2 * n + n];
         let rb = &r[k * 2 * n + n..(k + 1) * 2 * n];
-        for i in 0..n {
-            let ai = &aq[i * d..(i + 1) * d];
-            for j in 0..n {
-                let bj = &ib[j * d..(j + 1) * d];
-                let dot: f64 = ai.iter().zip(bj).map(|(x, y)| x * y).sum();
-                f(i, j, (2.0 * dot + ra[i] + rb[j]).exp());
+        let mut l = a.transpose() * b;
+        for j in 0..n {
+            for (i, v) in l.column_mut(j).iter_mut().enumerate() {
+                *v = (2.0 * *v + ra[i] + rb[j]).exp();
             }
         }
+        (l, a, b)
     }
 }
 
@@ -76,21 +85,23 @@ impl CustomOp3 for SecondMoments {
         let dims = l1.dims();
         let (p, n, d) = (dims[0], dims[1], dims[2]);
         let w = &self.0;
-        if n != w.n || w.beta_a.len() != p * n || l3.dims() != [p, 2, n] {
+        if n != w.n || l2.dims() != dims || w.beta_a.len() != p * n || l3.dims() != [p, 2, n] {
             bail!("fused second moments: shapes do not match the model")
         }
         let out: Vec<[f64; 2]> = (0..p)
             .into_par_iter()
             .map(|k| {
                 let (ba, bb) = (&w.beta_a[k * n..(k + 1) * n], &w.beta_b[k * n..(k + 1) * n]);
-                let ik = w.ik[k].as_deref();
-                let (mut s0, mut s1) = (0.0, 0.0);
-                self.each(k, d, aq, ib, r, |i, j, l| {
-                    s0 += ba[i] * bb[j] * l;
-                    if let Some(ik) = ik {
-                        s1 += ik[i * n + j] * l;
-                    }
-                });
+                let (l, _, _) = self.block(k, d, aq, ib, r);
+                let mut s0 = 0.0;
+                for j in 0..n {
+                    let col = l.column(j);
+                    s0 += bb[j] * col.iter().zip(ba).map(|(v, b)| v * b).sum::<f64>();
+                }
+                // K̃⁻¹ is symmetric, so its row-major and column-major layouts agree.
+                let s1 = w.ik[k]
+                    .as_deref()
+                    .map_or(0.0, |ik| l.iter().zip(ik).map(|(v, k)| v * k).sum());
                 [s0, s1]
             })
             .collect();
@@ -120,23 +131,21 @@ impl CustomOp3 for SecondMoments {
                 let (ba, bb) = (&w.beta_a[k * n..(k + 1) * n], &w.beta_b[k * n..(k + 1) * n]);
                 let ik = w.ik[k].as_deref();
                 let (g0, g1) = (g[2 * k], g[2 * k + 1]);
-                let mut gaq = vec![0.0; n * d];
-                let mut gib = vec![0.0; n * d];
+                let (mut gl, a, b) = self.block(k, d, &aq, &ib, &r);
                 let mut gr = vec![0.0; 2 * n];
-                let aqk = &aq[k * n * d..(k + 1) * n * d];
-                let ibk = &ib[k * n * d..(k + 1) * n * d];
-                self.each(k, d, &aq, &ib, &r, |i, j, l| {
-                    let wij = g0 * ba[i] * bb[j] + ik.map_or(0.0, |ik| g1 * ik[i * n + j]);
-                    let gij = l * wij;
-                    gr[i] += gij;
-                    gr[n + j] += gij;
-                    let two = 2.0 * gij;
-                    for t in 0..d {
-                        gaq[i * d + t] += two * ibk[j * d + t];
-                        gib[j * d + t] += two * aqk[i * d + t];
+                for j in 0..n {
+                    for i in 0..n {
+                        let wij = g0 * ba[i] * bb[j] + ik.map_or(0.0, |ik| g1 * ik[i * n + j]);
+                        let v = gl[(i, j)] * wij;
+                        gl[(i, j)] = v;
+                        gr[i] += v;
+                        gr[n + j] += v;
                     }
-                });
-                (gaq, gib, gr)
+                }
+                // d/d aq_i = 2 Σ_j G_ij ib_j, d/d ib_j = 2 Σ_i G_ij aq_i (as d × n, column-major).
+                let gaq = (b * gl.transpose()) * 2.0;
+                let gib = (a * &gl) * 2.0;
+                (gaq.as_slice().to_vec(), gib.as_slice().to_vec(), gr)
             })
             .collect();
         let mut gaq = Vec::with_capacity(p * n * d);
