@@ -58,9 +58,9 @@ impl SecondMoments {
         let ra = &r[k * 2 * n..k * 2 * n + n];
         let rb = &r[k * 2 * n + n..(k + 1) * 2 * n];
         let mut l = a.transpose() * b;
-        for j in 0..n {
-            for (i, v) in l.column_mut(j).iter_mut().enumerate() {
-                *v = (2.0 * *v + ra[i] + rb[j]).exp();
+        for (mut col, rbj) in l.column_iter_mut().zip(rb) {
+            for (v, rai) in col.iter_mut().zip(ra) {
+                *v = (2.0 * *v + rai + rbj).exp();
             }
         }
         (l, a, b)
@@ -93,11 +93,11 @@ impl CustomOp3 for SecondMoments {
             .map(|k| {
                 let (ba, bb) = (&w.beta_a[k * n..(k + 1) * n], &w.beta_b[k * n..(k + 1) * n]);
                 let (l, _, _) = self.block(k, d, aq, ib, r);
-                let mut s0 = 0.0;
-                for j in 0..n {
-                    let col = l.column(j);
-                    s0 += bb[j] * col.iter().zip(ba).map(|(v, b)| v * b).sum::<f64>();
-                }
+                let s0: f64 = l
+                    .column_iter()
+                    .zip(bb)
+                    .map(|(col, bj)| bj * col.iter().zip(ba).map(|(v, b)| v * b).sum::<f64>())
+                    .sum();
                 // K̃⁻¹ is symmetric, so its row-major and column-major layouts agree.
                 let s1 = w.ik[k]
                     .as_deref()
