@@ -29,6 +29,30 @@ fn samples(m: &[f64], s: &[f64], n: usize, seed: u64) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// Checks `grad` against central differences of `f` at `p` in the coordinates
+/// `coords`: within `abs + rel |numeric|`.
+fn assert_gradient(
+    what: &str,
+    f: impl Fn(&[f64]) -> f64,
+    p: &[f64],
+    grad: &[f64],
+    coords: &[usize],
+    eps: f64,
+    tol: (f64, f64),
+) {
+    for &i in coords {
+        let (mut a, mut b) = (p.to_vec(), p.to_vec());
+        a[i] += eps;
+        b[i] -= eps;
+        let fd = (f(&a) - f(&b)) / (2.0 * eps);
+        assert!(
+            (fd - grad[i]).abs() < tol.0 + tol.1 * fd.abs(),
+            "{what}[{i}]: analytic {} numeric {fd}",
+            grad[i]
+        );
+    }
+}
+
 /// A two-output GP trained on a smooth function of three inputs.
 fn trained_gp(n: usize, seed: u64) -> Gp {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -111,19 +135,16 @@ fn the_marginal_likelihood_gradient_matches_finite_differences() {
         log_sn: v[4],
     };
     let p = flat(&h);
-    for i in 0..p.len() {
-        let eps = 1e-5;
-        let mut a = p.clone();
-        let mut b = p.clone();
-        a[i] += eps;
-        b[i] -= eps;
-        let fd = (nlml(&x, &y, &unflat(&a)).expect("PD").0 - nlml(&x, &y, &unflat(&b)).expect("PD").0) / (2.0 * eps);
-        assert!(
-            (fd - g[i]).abs() < 1e-5 * (1.0 + fd.abs()),
-            "d/d{i}: analytic {} numeric {fd}",
-            g[i]
-        );
-    }
+    let value = |v: &[f64]| nlml(&x, &y, &unflat(v)).expect("PD").0;
+    assert_gradient(
+        "d nlml",
+        value,
+        &p,
+        &g,
+        &(0..p.len()).collect::<Vec<_>>(),
+        1e-5,
+        (1e-5, 1e-5),
+    );
 }
 
 /// Moment matching against 10^5 samples through the same GP, for three input covariances.
@@ -341,26 +362,14 @@ fn check_gradient(task: &Task, gp: &Gp, policy: &Policy) {
     let dyn_t = dynamics_tensors(gp).expect("tensors");
     let (j, g) = value_and_gradient(task, &dyn_t, policy, &policy.params).expect("J");
     assert!(j.is_finite() && j > 0.0);
-    let mut checked = 0;
     // Central differences with a step large enough that round-off in J (whose
     // moments cancel large GP weights) stays below the truncation error.
-    for i in (0..policy.params.len()).step_by((policy.params.len() / 12).max(1)) {
-        let eps = 1e-4;
-        let mut a = policy.params.clone();
-        let mut b = policy.params.clone();
-        a[i] += eps;
-        b[i] -= eps;
-        let fd = (value_and_gradient(task, &dyn_t, policy, &a).expect("J").0
-            - value_and_gradient(task, &dyn_t, policy, &b).expect("J").0)
-            / (2.0 * eps);
-        assert!(
-            (fd - g[i]).abs() < 1e-6 + 1e-4 * fd.abs(),
-            "dJ/dθ[{i}]: autodiff {} numeric {fd}",
-            g[i]
-        );
-        checked += 1;
-    }
-    assert!(checked >= 5);
+    let coords: Vec<usize> = (0..policy.params.len())
+        .step_by((policy.params.len() / 12).max(1))
+        .collect();
+    assert!(coords.len() >= 5);
+    let value = |p: &[f64]| value_and_gradient(task, &dyn_t, policy, p).expect("J").0;
+    assert_gradient("dJ/dθ", value, &policy.params, &g, &coords, 1e-4, (1e-6, 1e-4));
     assert!(
         g.iter().any(|v| v.abs() > 1e-4),
         "a gradient that is all zero proves nothing"
@@ -471,29 +480,16 @@ fn moment_matching_gradients_match_finite_differences() {
         .expect("f")
         .to_vec1::<f64>()
         .expect("dS");
-    let eps = 1e-4;
-    for i in 0..3 {
-        let (mut a, mut b) = (m0.clone(), m0.clone());
-        a[i] += eps;
-        b[i] -= eps;
-        let fd = (value(&a, &s0) - value(&b, &s0)) / (2.0 * eps);
-        assert!(
-            (fd - gm[i]).abs() < 1e-4 * (1.0 + fd.abs()),
-            "d/dm[{i}]: {} vs {fd}",
-            gm[i]
-        );
-    }
-    for i in 0..9 {
-        let (mut a, mut b) = (s0.clone(), s0.clone());
-        a[i] += eps;
-        b[i] -= eps;
-        let fd = (value(&m0, &a) - value(&m0, &b)) / (2.0 * eps);
-        assert!(
-            (fd - gs[i]).abs() < 1e-4 * (1.0 + fd.abs()),
-            "d/dS[{i}]: {} vs {fd}",
-            gs[i]
-        );
-    }
+    assert_gradient("d/dm", |m| value(m, &s0), &m0, &gm, &[0, 1, 2], 1e-4, (1e-4, 1e-4));
+    assert_gradient(
+        "d/dS",
+        |s| value(&m0, s),
+        &s0,
+        &gs,
+        &(0..9).collect::<Vec<_>>(),
+        1e-4,
+        (1e-4, 1e-4),
+    );
 }
 
 /// The fused second-moment operation (the model's constant weights) gives the same
