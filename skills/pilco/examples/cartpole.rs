@@ -123,6 +123,7 @@ fn plot(trials: &[Trial], path: &std::path::Path) -> Result<(), Box<dyn std::err
         .configure_mesh()
         .x_desc("trial (1 = random actions)")
         .y_desc("mean cost per step")
+        .x_label_formatter(&|x| format!("{x:.0}"))
         .draw()?;
     let predicted: Vec<(f64, f64, f64)> = trials
         .iter()
