@@ -172,11 +172,6 @@ pub fn augment(task: &Task, s: &Gaussian) -> Result<Gaussian> {
     Ok(z)
 }
 
-/// The expected cost (and variance) of a state belief.
-pub fn expected_cost(task: &Task, s: &Gaussian) -> Result<(Tensor, Tensor)> {
-    task.cost.expected(&augment(task, s)?)
-}
-
 /// Predicts the whole horizon under `theta`.
 pub fn predict(task: &Task, dynamics: &GpTensors, policy: &Policy, theta: &Tensor) -> Result<Prediction> {
     cascade(task, dynamics, policy, theta, true)

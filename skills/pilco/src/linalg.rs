@@ -122,13 +122,6 @@ pub fn vector(v: &[f64]) -> candle_core::Result<Tensor> {
     Tensor::from_slice(v, v.len(), &candle_core::Device::Cpu)
 }
 
-/// A 2-D tensor back as a nalgebra matrix.
-pub fn matrix(t: &Tensor) -> candle_core::Result<DMatrix<f64>> {
-    let (r, c) = t.dims2()?;
-    let rows = t.to_vec2::<f64>()?;
-    Ok(DMatrix::from_fn(r, c, |i, j| rows[i][j]))
-}
-
 /// The identity as an f64 tensor.
 pub fn eye(n: usize) -> candle_core::Result<Tensor> {
     Tensor::eye(n, candle_core::DType::F64, &candle_core::Device::Cpu)

@@ -9,7 +9,7 @@
 
 use crate::linalg::{eye, inv, logdet, tr};
 use crate::second::{PairWeights, SecondMoments};
-use candle_core::{D, DType, Device, Result, Tensor};
+use candle_core::{DType, Device, Result, Tensor};
 use std::sync::Arc;
 
 /// A Gaussian belief: mean (D) and covariance (D × D).
@@ -314,9 +314,4 @@ pub fn augment_trig(x: &Gaussian, index: usize) -> Result<Gaussian> {
 /// A zero scalar tensor.
 pub fn zero() -> Result<Tensor> {
     Tensor::zeros((), DType::F64, &Device::Cpu)
-}
-
-/// Sum over the last dimension, keeping none.
-pub fn sum_last(t: &Tensor) -> Result<Tensor> {
-    t.sum(D::Minus1)
 }
