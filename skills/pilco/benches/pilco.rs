@@ -114,14 +114,7 @@ fn bench(c: &mut Criterion) {
         )
         .expect("trains");
         let dynamics = dynamics_tensors(&gp).expect("tensors");
-        let policy = Policy::rbf(
-            50,
-            vec![10.0],
-            &[0.0, 0.0, 0.0, 0.0, -1.0],
-            &[0.1; 5],
-            &[1.0, 1.0, 1.0, 0.7, 0.7],
-            1,
-        );
+        let policy = cartpole::policy(10, 1);
         g.bench_function(format!("policy_evaluation/cartpole_{n}"), |b| {
             b.iter(|| value_and_gradient(&task, &dynamics, &policy, &policy.params).expect("J"))
         });

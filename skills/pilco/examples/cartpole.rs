@@ -6,7 +6,7 @@
 
 use clap::Parser;
 use pilco::cartpole::{self, CartPole};
-use pilco::{Learner, Policy, Settings, Training, Trial};
+use pilco::{Learner, Settings, Squash, Trial};
 use plotters::prelude::*;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -20,11 +20,14 @@ struct Args {
     #[arg(long, default_value_t = 10)]
     iterations: usize,
     /// L-BFGS iterations per policy optimisation.
-    #[arg(long, default_value_t = 80)]
+    #[arg(long, default_value_t = 150)]
     policy_iterations: u64,
     /// RBF basis functions of the policy.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = 10)]
     centers: usize,
+    /// Squashing of the policy's output: `sat` (PILCO's gSat) or `sin`.
+    #[arg(long, default_value = "sat", value_parser = ["sat", "sin"])]
+    squash: String,
     /// Stop after this many consecutive swung-up trials (0: never).
     #[arg(long, default_value_t = 2)]
     stop_after: usize,
@@ -36,25 +39,14 @@ struct Args {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let task = cartpole::task();
-    let policy = Policy::rbf(
-        args.centers,
-        vec![cartpole::MAX_FORCE],
-        &[0.0, 0.0, 0.0, 0.0, -1.0],
-        &[0.1; 5],
-        &[1.0, 1.0, 1.0, 0.7, 0.7],
-        args.seed,
-    );
+    let policy = cartpole::policy(args.centers, args.seed).with_squash(if args.squash == "sin" {
+        Squash::Sin
+    } else {
+        Squash::Sat
+    });
     let settings = Settings {
-        random_rollouts: 1,
-        episode_steps: task.horizon,
         policy_iterations: args.policy_iterations,
-        gp: Training {
-            max_full: 200,
-            pseudo_inputs: 150,
-            seed: args.seed,
-            ..Training::default()
-        },
-        seed: args.seed,
+        ..cartpole::settings(args.seed)
     };
     let mut learner = Learner::new(task, policy, settings)?;
     let mut env = CartPole::new(args.seed, 0.01);

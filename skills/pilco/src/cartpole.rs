@@ -7,7 +7,9 @@
 
 use crate::cascade::Task;
 use crate::cost::{Cost, Saturating};
-use crate::learn::Env;
+use crate::gp::Training;
+use crate::learn::{Env, Settings};
+use crate::policy::{Policy, Squash};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -136,5 +138,41 @@ pub fn task() -> Task {
                 weight: 1.0,
             }],
         },
+    }
+}
+
+/// The policy PILCO starts from on this task: an RBF network of `centers` basis
+/// functions on `[x, ẋ, θ̇, sin θ, cos θ]` with PILCO's sine saturation and initial
+/// length-scales, its centres drawn over the region a swing-up crosses (cos θ from
+/// hanging to upright, sin θ of either sign, angular velocities of a few rad/s), and
+/// small random targets. Centres drawn tightly around the hanging start (PILCO's own
+/// initialisation) leave the policy no basis function near the upright pole, and the
+/// optimiser then rarely finds a policy that balances it.
+pub fn policy(centers: usize, seed: u64) -> Policy {
+    Policy::rbf(
+        centers,
+        vec![MAX_FORCE],
+        &[0.0, 0.0, 0.0, 0.0, 0.0],
+        &[0.3, 0.5, 1.0, 0.7, 0.7],
+        &[1.0, 1.0, 1.0, 0.7, 0.7],
+        seed,
+    )
+    .with_squash(Squash::Sat)
+}
+
+/// The learning settings of the benchmark: one random episode, 4 s episodes, 150
+/// L-BFGS iterations per policy optimisation, FITC past 200 points.
+pub fn settings(seed: u64) -> Settings {
+    Settings {
+        random_rollouts: 1,
+        episode_steps: 40,
+        policy_iterations: 150,
+        gp: Training {
+            max_full: 200,
+            pseudo_inputs: 150,
+            seed,
+            ..Training::default()
+        },
+        seed,
     }
 }

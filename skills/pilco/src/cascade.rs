@@ -5,7 +5,7 @@
 use crate::cost::Cost;
 use crate::gp::Gp;
 use crate::linalg::{tensor, tr};
-use crate::moments::{Gaussian, GpTensors, Pairs, augment_trig, gp_moments, indices, squash_sin};
+use crate::moments::{Gaussian, GpTensors, Pairs, augment_trig, gp_moments, indices};
 
 use crate::policy::{Policy, Prepared};
 use candle_core::{Device, Result, Tensor, Var};
@@ -148,7 +148,7 @@ pub fn step(task: &Task, dynamics: &GpTensors, policy: &Policy, prepared: &Prepa
     let (mu, su, vu) = prepared.moments(&z.select(&pin)?)?;
     let czu = z.cov.index_select(&pin, 1)?.matmul(&vu)?; // cov(z, π̃)
     let bound = crate::linalg::vector(&policy.bound)?;
-    let (mq, sq, gain) = squash_sin(&Gaussian { mean: mu, cov: su }, &bound)?;
+    let (mq, sq, gain) = policy.squash.moments(&Gaussian { mean: mu, cov: su }, &bound)?;
     let czq = czu.broadcast_mul(&gain.unsqueeze(0)?)?;
     let joint = z.join(&mq, &sq, &czq)?;
     let mut gin: Vec<usize> = task.dynamics_inputs.clone();

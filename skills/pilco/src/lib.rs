@@ -29,4 +29,4 @@ pub use cost::{Cost, Saturating};
 pub use gp::{Gp, Hyper, Training};
 pub use learn::{Env, Learner, Settings, Trial};
 pub use moments::Gaussian;
-pub use policy::Policy;
+pub use policy::{Policy, Squash};

@@ -228,7 +228,7 @@ pub fn gp_moments(g: &GpTensors, x: &Gaussian) -> Result<Prediction> {
         let r = Tensor::stack(&[(t1 + ka)?, (t2 + kb)?], 1)?; // (p, 2, n)
         let fused = aq
             .contiguous()?
-            .apply_op3(&iib.contiguous()?, &r, SecondMoments(w.clone()))?; // (p, 2)
+            .apply_op3(&iib.contiguous()?, &r, SecondMoments::new(w.clone()))?; // (p, 2)
         let mut second = (fused.narrow(1, 0, 1)?.squeeze(1)?.contiguous()? * &scale)?;
         if g.ik.is_some() {
             let trace = fused
@@ -282,6 +282,28 @@ pub fn squash_sin(u: &Gaussian, bound: &Tensor) -> Result<(Tensor, Tensor, Tenso
     let cov = ((ess? * bb)? - mean.unsqueeze(1)?.broadcast_mul(&mean.unsqueeze(0)?)?)?;
     let gain = ((bound * half)? * m.cos()?)?;
     Ok((mean, cov, gain))
+}
+
+/// Moments of PILCO's saturation `e ⊙ (9 sin u + sin 3u) / 8` for `u ~ N(m, S)`, a
+/// third-order Fourier series of a hard clip: it reaches its bound `e` at `u = π/2`
+/// with zero slope and curvature, so a policy can hold a saturated action over a
+/// wider range of `u` than `e sin u` allows. Same outputs as [`squash_sin`]: the
+/// covariance with any jointly Gaussian `z` is still `cov(z, u) diag(g)`, by Stein's
+/// lemma, with `g = e (9 E[cos u] + 3 E[cos 3u]) / 8`.
+pub fn squash_sat(u: &Gaussian, bound: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
+    let f = u.mean.dim(0)?;
+    // [u, 3u] is Gaussian; squash it by sines with bounds [9e/8, e/8] and add halves.
+    let mean = Tensor::cat(&[&u.mean, &(&u.mean * 3.0)?], 0)?;
+    let top = Tensor::cat(&[&u.cov, &(&u.cov * 3.0)?], 1)?;
+    let bottom = Tensor::cat(&[&(&u.cov * 3.0)?, &(&u.cov * 9.0)?], 1)?;
+    let cov = Tensor::cat(&[&top, &bottom], 0)?;
+    let bounds = Tensor::cat(&[&(bound * (9.0 / 8.0))?, &(bound * (1.0 / 8.0))?], 0)?;
+    let (m2, s2, g2) = squash_sin(&Gaussian { mean, cov }, &bounds)?;
+    let fold = Tensor::cat(&[&eye(f)?, &eye(f)?], 1)?; // (f, 2f)
+    let m = fold.matmul(&m2.unsqueeze(1)?)?.squeeze(1)?;
+    let s = fold.matmul(&s2)?.matmul(&fold.t()?)?;
+    let gain = (g2.narrow(0, 0, f)? + (g2.narrow(0, f, f)? * 3.0)?)?;
+    Ok((m, s, gain))
 }
 
 /// The diagonal of a square matrix as a vector.

@@ -23,6 +23,9 @@ struct Problem<'a, F> {
     f: &'a F,
     cache: &'a Cache,
     evaluations: &'a Mutex<usize>,
+    /// The lowest finite value evaluated and where: kept by the problem itself, so a
+    /// run that an error ends (argmin then returns no state) keeps its progress.
+    best: &'a Mutex<Option<(Vec<f64>, f64)>>,
 }
 
 impl<F> Problem<'_, F>
@@ -44,6 +47,10 @@ where
         })?;
         if !v.is_finite() || g.iter().any(|x| !x.is_finite()) {
             return Err(argmin::core::Error::msg("the objective or its gradient is not finite"));
+        }
+        let mut best = self.best.lock().expect("best");
+        if best.as_ref().is_none_or(|(_, b)| v < *b) {
+            *best = Some((p.to_vec(), v));
         }
         *self.cache.lock().expect("cache") = Some((p.to_vec(), v, g.clone()));
         Ok((v, g))
@@ -109,11 +116,14 @@ where
             let (v, g) = f(&to_p(q))?;
             Ok((v, g.into_iter().map(|g| g * scale).collect()))
         };
+        let before = *evaluations.lock().expect("count");
         let cache: Cache = Mutex::new(None);
+        let seen = Mutex::new(None);
         let problem = Problem {
             f: &fq,
             cache: &cache,
             evaluations: &evaluations,
+            best: &seen,
         };
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), 10)
             .with_tolerance_grad(1e-9)
@@ -124,11 +134,22 @@ where
             .configure(|s| s.param(vec![0.0; origin.len()]).max_iters(remaining))
             .timer(false)
             .run();
+        if let Some((q, v)) = seen.lock().expect("best").take()
+            && v < best.value
+        {
+            best.param = to_p(&q);
+            best.value = v;
+        }
         let Ok(result) = outcome else {
+            // A point the objective cannot evaluate ended the run: go on from the
+            // best point with shorter steps, charging the run's evaluations.
+            let used = *evaluations.lock().expect("count") - before;
             if debug {
-                eprintln!("minimize: stopped on an error");
+                eprintln!("minimize: an error ended the run after {used} evaluations");
             }
-            break;
+            remaining = remaining.saturating_sub(used.max(1) as u64);
+            scale *= 0.1;
+            continue;
         };
         let state = result.state();
         if debug {
@@ -138,12 +159,6 @@ where
                 state.get_iter(),
                 state.get_best_cost()
             );
-        }
-        if let Some(q) = state.get_best_param()
-            && state.get_best_cost() < best.value
-        {
-            best.param = to_p(q);
-            best.value = state.get_best_cost();
         }
         remaining = remaining.saturating_sub(state.get_iter().max(1));
         let exited = matches!(

@@ -1,11 +1,12 @@
 //! Policies (linear and RBF network), each followed by PILCO's sine squashing so that
-//! every action stays within its bound: `u = e ⊙ sin(π̃(x))`.
+//! every action stays within its bound: `u = e ⊙ sin(π̃(x))`, or PILCO's flatter
+//! sine saturation `e ⊙ (9 sin π̃ + sin 3π̃) / 8`.
 //!
 //! A policy's parameters are one flat vector, so that the optimiser and the
 //! autodiff graph see a single variable.
 
 use crate::linalg::{eye, inv, tr, vector};
-use crate::moments::{Gaussian, GpTensors, Pairs, gp_moments};
+use crate::moments::{Gaussian, GpTensors, Pairs, gp_moments, squash_sat, squash_sin};
 use candle_core::{Device, Result, Tensor};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -30,6 +31,34 @@ pub enum Kind {
     },
 }
 
+/// How the policy's output is squashed into its bounds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Squash {
+    /// `e sin(u)`.
+    #[default]
+    Sin,
+    /// `e (9 sin u + sin 3u) / 8` (PILCO's `gSat`): flat at the bound, closer to a clip.
+    Sat,
+}
+
+impl Squash {
+    /// The squashed value of one pre-squash output `u` with bound `e`.
+    pub fn apply(self, u: f64, e: f64) -> f64 {
+        match self {
+            Squash::Sin => e * u.sin(),
+            Squash::Sat => e * (9.0 * u.sin() + (3.0 * u).sin()) / 8.0,
+        }
+    }
+
+    /// Moments of the squashed output (see [`squash_sin`] and [`squash_sat`]).
+    pub fn moments(self, u: &Gaussian, bound: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
+        match self {
+            Squash::Sin => squash_sin(u, bound),
+            Squash::Sat => squash_sat(u, bound),
+        }
+    }
+}
+
 /// A squashed policy and its parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Policy {
@@ -41,6 +70,9 @@ pub struct Policy {
     pub bound: Vec<f64>,
     /// The flat parameter vector.
     pub params: Vec<f64>,
+    /// The squashing function.
+    #[serde(default)]
+    pub squash: Squash,
 }
 
 fn gauss(rng: &mut ChaCha8Rng) -> f64 {
@@ -59,6 +91,7 @@ impl Policy {
             inputs,
             bound,
             params,
+            squash: Squash::Sin,
         }
     }
 
@@ -85,7 +118,14 @@ impl Policy {
             inputs: d,
             bound,
             params,
+            squash: Squash::Sin,
         }
+    }
+
+    /// The same policy with another squashing function.
+    pub fn with_squash(mut self, squash: Squash) -> Policy {
+        self.squash = squash;
+        self
     }
 
     /// Number of actions.
@@ -143,7 +183,11 @@ impl Policy {
         };
         let (mean, _, _) = prepared.moments(&g)?;
         let mean = mean.to_vec1::<f64>()?;
-        Ok(mean.iter().zip(&self.bound).map(|(m, e)| e * m.sin()).collect())
+        Ok(mean
+            .iter()
+            .zip(&self.bound)
+            .map(|(m, e)| self.squash.apply(*m, *e))
+            .collect())
     }
 }
 

@@ -12,7 +12,7 @@
 use candle_core::{CpuStorage, CustomOp3, Layout, Shape, Tensor, bail};
 use nalgebra::{DMatrix, DMatrixView};
 use rayon::prelude::*;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// The constant weights of every output pair.
 #[derive(Debug)]
@@ -28,8 +28,26 @@ pub struct PairWeights {
 }
 
 /// `(aq (p, n, d), ib (p, n, d), r (p, 2, n)) → (p, 2)`.
+///
+/// One operation per prediction step: the forward pass keeps each pair's `L` block
+/// for the backward pass, which then needs no second pass of `n²` exponentials
+/// (they were most of an evaluation's time). The blocks are released when the
+/// backward pass has used them, or with the graph.
 #[derive(Debug)]
-pub struct SecondMoments(pub Arc<PairWeights>);
+pub struct SecondMoments {
+    weights: Arc<PairWeights>,
+    blocks: Mutex<Option<Vec<DMatrix<f64>>>>,
+}
+
+impl SecondMoments {
+    /// The operation for one step on the model's constant weights.
+    pub fn new(weights: Arc<PairWeights>) -> SecondMoments {
+        SecondMoments {
+            weights,
+            blocks: Mutex::new(None),
+        }
+    }
+}
 
 fn slice<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f64]> {
     let CpuStorage::F64(v) = s else {
@@ -52,7 +70,7 @@ impl SecondMoments {
         ib: &'a [f64],
         r: &[f64],
     ) -> (DMatrix<f64>, DMatrixView<'a, f64>, DMatrixView<'a, f64>) {
-        let n = self.0.n;
+        let n = self.weights.n;
         let a = DMatrixView::from_slice(&aq[k * n * d..(k + 1) * n * d], d, n);
         let b = DMatrixView::from_slice(&ib[k * n * d..(k + 1) * n * d], d, n);
         let ra = &r[k * 2 * n..k * 2 * n + n];
@@ -84,11 +102,11 @@ impl CustomOp3 for SecondMoments {
         let (aq, ib, r) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
         let dims = l1.dims();
         let (p, n, d) = (dims[0], dims[1], dims[2]);
-        let w = &self.0;
+        let w = &self.weights;
         if n != w.n || l2.dims() != dims || w.beta_a.len() != p * n || l3.dims() != [p, 2, n] {
             bail!("fused second moments: shapes do not match the model")
         }
-        let out: Vec<[f64; 2]> = (0..p)
+        let out: Vec<([f64; 2], DMatrix<f64>)> = (0..p)
             .into_par_iter()
             .map(|k| {
                 let (ba, bb) = (&w.beta_a[k * n..(k + 1) * n], &w.beta_b[k * n..(k + 1) * n]);
@@ -102,11 +120,13 @@ impl CustomOp3 for SecondMoments {
                 let s1 = w.ik[k]
                     .as_deref()
                     .map_or(0.0, |ik| l.iter().zip(ik).map(|(v, k)| v * k).sum());
-                [s0, s1]
+                ([s0, s1], l)
             })
             .collect();
+        let (sums, blocks): (Vec<[f64; 2]>, Vec<DMatrix<f64>>) = out.into_iter().unzip();
+        *self.blocks.lock().expect("blocks") = Some(blocks);
         Ok((
-            CpuStorage::F64(out.into_iter().flatten().collect()),
+            CpuStorage::F64(sums.into_iter().flatten().collect()),
             Shape::from((p, 2)),
         ))
     }
@@ -124,14 +144,26 @@ impl CustomOp3 for SecondMoments {
         let ib = a2.flatten_all()?.to_vec1::<f64>()?;
         let r = a3.flatten_all()?.to_vec1::<f64>()?;
         let g = grad.flatten_all()?.to_vec1::<f64>()?;
-        let w = &self.0;
-        let parts: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..p)
+        let w = &self.weights;
+        let cached: Vec<Option<DMatrix<f64>>> = match self.blocks.lock().expect("blocks").take() {
+            Some(blocks) if blocks.len() == p => blocks.into_iter().map(Some).collect(),
+            _ => (0..p).map(|_| None).collect(),
+        };
+        let parts: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = cached
             .into_par_iter()
-            .map(|k| {
+            .enumerate()
+            .map(|(k, block)| {
                 let (ba, bb) = (&w.beta_a[k * n..(k + 1) * n], &w.beta_b[k * n..(k + 1) * n]);
                 let ik = w.ik[k].as_deref();
                 let (g0, g1) = (g[2 * k], g[2 * k + 1]);
-                let (mut gl, a, b) = self.block(k, d, &aq, &ib, &r);
+                let (mut gl, a, b) = match block {
+                    Some(l) => {
+                        let a = DMatrixView::from_slice(&aq[k * n * d..(k + 1) * n * d], d, n);
+                        let b = DMatrixView::from_slice(&ib[k * n * d..(k + 1) * n * d], d, n);
+                        (l, a, b)
+                    }
+                    None => self.block(k, d, &aq, &ib, &r),
+                };
                 let mut gr = vec![0.0; 2 * n];
                 for j in 0..n {
                     for i in 0..n {

@@ -2,10 +2,11 @@
 //! finite differences, and a known function.
 
 use nalgebra::{DMatrix, DVector};
+use pilco::Squash;
 use pilco::cascade::{Task, dynamics_tensors, value_and_gradient};
 use pilco::cost::{Cost, Saturating};
 use pilco::gp::{Gp, Hyper, Training, nlml};
-use pilco::moments::{Gaussian, augment_trig, gp_moments, squash_sin};
+use pilco::moments::{Gaussian, augment_trig, gp_moments};
 use pilco::{Policy, cartpole};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -231,36 +232,38 @@ fn squashing_and_trig_features_match_monte_carlo() {
     let m = [0.4, -1.1];
     let s = [0.5, 0.2, 0.2, 0.3];
     let g = Gaussian::new(&m, &s).expect("g");
-    let bound = pilco::linalg::vector(&[2.0, 0.5]).expect("b");
-    let (mean, cov, gain) = squash_sin(&g, &bound).expect("squash");
-    let mean = mean.to_vec1::<f64>().expect("m");
-    let cov = cov.flatten_all().expect("f").to_vec1::<f64>().expect("c");
-    let gain = gain.to_vec1::<f64>().expect("g");
-    let trig = augment_trig(&g, 1).expect("trig");
-    let tm = trig.mean.to_vec1::<f64>().expect("m");
-    let tc = trig.cov.flatten_all().expect("f").to_vec1::<f64>().expect("c");
+    let e = [2.0, 0.5];
+    let bound = pilco::linalg::vector(&e).expect("b");
     let n = 100_000;
     let xs = samples(&m, &s, n, 7);
     let nf = n as f64;
-    let e = [2.0, 0.5];
-    let f = |x: &Vec<f64>| [e[0] * x[0].sin(), e[1] * x[1].sin()];
-    let mu: Vec<f64> = (0..2).map(|a| xs.iter().map(|x| f(x)[a]).sum::<f64>() / nf).collect();
-    for a in 0..2 {
-        assert!((mean[a] - mu[a]).abs() < 0.01, "squashed mean {a}");
-        for b in 0..2 {
-            let mc = xs.iter().map(|x| (f(x)[a] - mu[a]) * (f(x)[b] - mu[b])).sum::<f64>() / nf;
-            assert!(
-                (cov[a * 2 + b] - mc).abs() < 0.01,
-                "squashed cov {a}{b}: {} vs {mc}",
-                cov[a * 2 + b]
-            );
-        }
-        // cov(x, e sin x) = S diag(gain)
-        for i in 0..2 {
-            let mc = xs.iter().map(|x| (x[i] - m[i]) * (f(x)[a] - mu[a])).sum::<f64>() / nf;
-            assert!((s[i * 2 + a] * gain[a] - mc).abs() < 0.01, "squashed cross {i}{a}");
+    for squash in [Squash::Sin, Squash::Sat] {
+        let (mean, cov, gain) = squash.moments(&g, &bound).expect("squash");
+        let mean = mean.to_vec1::<f64>().expect("m");
+        let cov = cov.flatten_all().expect("f").to_vec1::<f64>().expect("c");
+        let gain = gain.to_vec1::<f64>().expect("g");
+        let f = |x: &Vec<f64>| [squash.apply(x[0], e[0]), squash.apply(x[1], e[1])];
+        let mu: Vec<f64> = (0..2).map(|a| xs.iter().map(|x| f(x)[a]).sum::<f64>() / nf).collect();
+        for a in 0..2 {
+            assert!((mean[a] - mu[a]).abs() < 0.01, "{squash:?} mean {a}");
+            for b in 0..2 {
+                let mc = xs.iter().map(|x| (f(x)[a] - mu[a]) * (f(x)[b] - mu[b])).sum::<f64>() / nf;
+                assert!(
+                    (cov[a * 2 + b] - mc).abs() < 0.01,
+                    "{squash:?} cov {a}{b}: {} vs {mc}",
+                    cov[a * 2 + b]
+                );
+            }
+            // cov(x, squashed) = S diag(gain)
+            for i in 0..2 {
+                let mc = xs.iter().map(|x| (x[i] - m[i]) * (f(x)[a] - mu[a])).sum::<f64>() / nf;
+                assert!((s[i * 2 + a] * gain[a] - mc).abs() < 0.01, "{squash:?} cross {i}{a}");
+            }
         }
     }
+    let trig = augment_trig(&g, 1).expect("trig");
+    let tm = trig.mean.to_vec1::<f64>().expect("m");
+    let tc = trig.cov.flatten_all().expect("f").to_vec1::<f64>().expect("c");
     // [x0, x1, sin x1, cos x1]
     let z = |x: &Vec<f64>| [x[0], x[1], x[1].sin(), x[1].cos()];
     let zm: Vec<f64> = (0..4).map(|a| xs.iter().map(|x| z(x)[a]).sum::<f64>() / nf).collect();
@@ -390,6 +393,8 @@ fn the_long_term_cost_gradient_matches_finite_differences_for_both_policies() {
         4,
     );
     check_gradient(&task, &gp, &rbf);
+    // PILCO's saturation instead of the sine.
+    check_gradient(&task, &gp, &rbf.with_squash(Squash::Sat));
 }
 
 #[test]
