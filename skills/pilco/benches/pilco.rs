@@ -3,56 +3,17 @@
 //!
 //! `cargo bench -p pilco --bench pilco`
 
+#[path = "support/rope.rs"]
+mod rope;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
-use pilco::cascade::{Task, dynamics_tensors, value_and_gradient};
-use pilco::cost::{Cost, Saturating};
-use pilco::{Gp, Policy, Training, cartpole};
+use pilco::cascade::{dynamics_tensors, dynamics_tensors_with, value_and_gradient};
+use pilco::{Covariance, Gp, Training, cartpole};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
+use rope::{gauss, rope_data, rope_policy, rope_task};
 use std::time::Duration;
-
-fn gauss(rng: &mut ChaCha8Rng) -> f64 {
-    Distribution::<f64>::sample(&StandardNormal, rng)
-}
-
-/// A rope-sized data set: 24 inputs, 21 smooth outputs of them, with noise.
-fn rope_data(n: usize) -> (DMatrix<f64>, DMatrix<f64>) {
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let x = DMatrix::from_fn(n, 24, |_, _| 0.3 * gauss(&mut rng));
-    let y = DMatrix::from_fn(n, 21, |i, a| {
-        0.1 * (x[(i, a)] + 0.5 * x[(i, 21 + a % 3)]).sin() + 0.02 * x[(i, (a + 1) % 24)] + 0.002 * gauss(&mut rng)
-    });
-    (x, y)
-}
-
-/// The rope task's shape: 21 state values, the ends-together cost, an 8-step horizon.
-fn rope_task() -> Task {
-    let d = 21;
-    let mut start_cov = vec![0.0; d * d];
-    for i in 0..d {
-        start_cov[i * d + i] = 1e-4;
-    }
-    Task {
-        state_dim: d,
-        angles: vec![],
-        policy_inputs: (0..d).collect(),
-        dynamics_inputs: (0..d).collect(),
-        horizon: 8,
-        start_mean: vec![0.0; d],
-        start_cov,
-        cost: Cost {
-            terms: vec![Saturating {
-                dims: vec![18, 19],
-                target: vec![0.0, 0.0],
-                w: vec![1.0, 0.0, 0.0, 1.0],
-                width: 0.5,
-                weight: 1.0,
-            }],
-        },
-    }
-}
 
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("pilco");
@@ -72,16 +33,13 @@ fn bench(c: &mut Criterion) {
         });
         let task = rope_task();
         let dynamics = dynamics_tensors(&gp).expect("tensors");
-        let policy = Policy::rbf(
-            30,
-            vec![0.09, 1.0, std::f64::consts::FRAC_PI_2],
-            &[0.0; 21],
-            &[0.1; 21],
-            &[1.0; 21],
-            2,
-        );
+        let policy = rope_policy();
         g.bench_function(format!("policy_evaluation/rope_{n}"), |b| {
             b.iter(|| value_and_gradient(&task, &dynamics, &policy, &policy.params).expect("J"))
+        });
+        let diagonal = dynamics_tensors_with(&gp, Covariance::Diagonal).expect("tensors");
+        g.bench_function(format!("policy_evaluation_diagonal/rope_{n}"), |b| {
+            b.iter(|| value_and_gradient(&task, &diagonal, &policy, &policy.params).expect("J"))
         });
     }
     let task = cartpole::task();

@@ -5,7 +5,7 @@
 use crate::cost::Cost;
 use crate::gp::Gp;
 use crate::linalg::{tensor, tr};
-use crate::moments::{Gaussian, GpTensors, Pairs, augment_trig, gp_moments, indices};
+use crate::moments::{Covariance, Gaussian, GpTensors, Pairs, augment_trig, gp_moments, indices};
 
 use crate::policy::{Policy, Prepared};
 use candle_core::{Device, Result, Tensor, Var};
@@ -94,8 +94,14 @@ impl Task {
     }
 }
 
-/// The dynamics model's posterior as constant tensors.
+/// The dynamics model's posterior as constant tensors, for the full output covariance.
 pub fn dynamics_tensors(gp: &Gp) -> Result<GpTensors> {
+    dynamics_tensors_with(gp, Covariance::Full)
+}
+
+/// The dynamics model's posterior as constant tensors, for the output covariance
+/// `covariance`.
+pub fn dynamics_tensors_with(gp: &Gp, covariance: Covariance) -> Result<GpTensors> {
     let p = &gp.posterior;
     let e = p.hyp.len();
     let n = p.centers.nrows();
@@ -119,7 +125,7 @@ pub fn dynamics_tensors(gp: &Gp) -> Result<GpTensors> {
             e,
             &Device::Cpu,
         )?,
-        pairs: Pairs::new(e)?,
+        pairs: Pairs::with(e, covariance)?,
         weights: None,
     }
     .with_constant_weights()

@@ -2,8 +2,9 @@
 //! GPs on every transition so far, optimise the policy on the model, apply it, add
 //! the data.
 
-use crate::cascade::{Task, dynamics_tensors, predict, value_and_gradient};
+use crate::cascade::{Task, dynamics_tensors_with, predict, value_and_gradient};
 use crate::gp::{Gp, Training};
+use crate::moments::Covariance;
 use crate::optimize::minimize;
 use crate::policy::Policy;
 use nalgebra::DMatrix;
@@ -33,6 +34,8 @@ pub struct Settings {
     pub gp: Training,
     /// Seed of the random actions.
     pub seed: u64,
+    /// The output covariance of the model's predictions.
+    pub covariance: Covariance,
 }
 
 impl Default for Settings {
@@ -43,6 +46,7 @@ impl Default for Settings {
             policy_iterations: 60,
             gp: Training::default(),
             seed: 0,
+            covariance: Covariance::Full,
         }
     }
 }
@@ -214,7 +218,7 @@ impl Learner {
     /// Optimises the policy on the model; returns the evaluations it took.
     pub fn improve_policy(&mut self) -> Result<usize, String> {
         let model = self.model.as_ref().ok_or("no model yet")?;
-        let dynamics = dynamics_tensors(model).map_err(|e| e.to_string())?;
+        let dynamics = dynamics_tensors_with(model, self.settings.covariance).map_err(|e| e.to_string())?;
         let task = &self.task;
         let policy = &self.policy;
         let f = |p: &[f64]| value_and_gradient(task, &dynamics, policy, p).map_err(|e| e.to_string());
@@ -226,7 +230,7 @@ impl Learner {
     /// The model's prediction for the current policy: expected cost and its standard deviation per step.
     pub fn predicted_costs(&self) -> Result<Vec<(f64, f64)>, String> {
         let model = self.model.as_ref().ok_or("no model yet")?;
-        let dynamics = dynamics_tensors(model).map_err(|e| e.to_string())?;
+        let dynamics = dynamics_tensors_with(model, self.settings.covariance).map_err(|e| e.to_string())?;
         let theta = self.policy.theta().map_err(|e| e.to_string())?;
         let p = predict(&self.task, &dynamics, &self.policy, &theta).map_err(|e| e.to_string())?;
         Ok(p.costs)

@@ -28,5 +28,5 @@ pub use cascade::Task;
 pub use cost::{Cost, Saturating};
 pub use gp::{Gp, Hyper, Training};
 pub use learn::{Env, Learner, Settings, Trial};
-pub use moments::Gaussian;
+pub use moments::{Covariance, Gaussian};
 pub use policy::{Policy, Squash};

@@ -10,6 +10,7 @@
 use crate::linalg::{eye, inv, logdet, tr};
 use crate::second::{PairWeights, SecondMoments};
 use candle_core::{DType, Device, Result, Tensor};
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// A Gaussian belief: mean (D) and covariance (D × D).
@@ -63,10 +64,24 @@ pub fn indices(idx: &[usize]) -> Result<Tensor> {
     Tensor::from_vec(v, idx.len(), &Device::Cpu)
 }
 
-/// The unordered output pairs `a ≤ b` of `e` outputs, and the constant maps between
-/// them and the full `e × e` matrix.
+/// Which output covariance moment matching computes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Covariance {
+    /// The exact `E × E` covariance: `E(E+1)/2` output pairs.
+    #[default]
+    Full,
+    /// Only its diagonal (PILCO's `approxS`): `E` pairs instead of `E(E+1)/2`, so a
+    /// 21-output model costs 11 times less per step. The mean, the variances and the
+    /// input-output covariance stay exact; the outputs' correlations given the input
+    /// are dropped (those through the input are kept by the cross-covariance).
+    Diagonal,
+}
+
+/// The unordered output pairs `a ≤ b` of `e` outputs (or only `a = b`), and the
+/// constant maps between them and the full `e × e` matrix.
 #[derive(Debug, Clone)]
 pub struct Pairs {
+    covariance: Covariance,
     a: Tensor,
     b: Tensor,
     diagonal: Tensor,
@@ -77,13 +92,22 @@ pub struct Pairs {
 }
 
 impl Pairs {
-    /// Pairs of `e` outputs.
+    /// All pairs of `e` outputs.
     pub fn new(e: usize) -> Result<Pairs> {
+        Pairs::with(e, Covariance::Full)
+    }
+
+    /// The pairs of `e` outputs that `covariance` needs.
+    pub fn with(e: usize, covariance: Covariance) -> Result<Pairs> {
         let mut a = Vec::new();
         let mut b = Vec::new();
         let mut diagonal = Vec::new();
         for i in 0..e {
-            for j in i..e {
+            let last = match covariance {
+                Covariance::Full => e,
+                Covariance::Diagonal => i + 1,
+            };
+            for j in i..last {
                 if i == j {
                     diagonal.push(a.len());
                 }
@@ -102,6 +126,7 @@ impl Pairs {
             to_diag[k * e + i] = 1.0;
         }
         Ok(Pairs {
+            covariance,
             a: indices(&a)?,
             b: indices(&b)?,
             diagonal: indices(&diagonal)?,
@@ -260,7 +285,11 @@ pub fn gp_moments(g: &GpTensors, x: &Gaussian) -> Result<Prediction> {
     second = second.contiguous()?;
     let e = mean.dim(0)?;
     let full = pairs.to_full.matmul(&second.unsqueeze(1)?)?.reshape((e, e))?;
-    let cov = (full - mean.unsqueeze(1)?.broadcast_mul(&mean.unsqueeze(0)?)?)?;
+    let outer = mean.unsqueeze(1)?.broadcast_mul(&mean.unsqueeze(0)?)?;
+    let cov = match pairs.covariance {
+        Covariance::Full => (full - outer)?,
+        Covariance::Diagonal => (full - (outer * eye(e)?)?)?,
+    };
     Ok(Prediction { mean, cov, v })
 }
 

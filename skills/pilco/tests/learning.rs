@@ -67,6 +67,7 @@ fn a_seeded_run_learns_to_reach_the_target() {
             ..Training::default()
         },
         seed: 7,
+        ..Settings::default()
     };
     let mut learner = Learner::new(task, policy, settings).expect("learner");
     let mut env = PointMass {

@@ -542,3 +542,36 @@ fn the_fused_second_moments_equal_the_plain_graph() {
         assert!((x - y).abs() < 1e-8 * (1.0 + x.abs()), "fused {x} vs plain {y}");
     }
 }
+
+#[test]
+fn the_diagonal_covariance_keeps_the_exact_mean_variances_and_cross_covariance() {
+    let gp = trained_gp(40, 23);
+    let full = dynamics_tensors(&gp).expect("tensors");
+    let diagonal = pilco::cascade::dynamics_tensors_with(&gp, pilco::Covariance::Diagonal).expect("tensors");
+    let x = Gaussian::new(&[0.2, 0.9, -0.3], &[0.5, 0.2, 0.1, 0.2, 0.3, 0.05, 0.1, 0.05, 0.4]).expect("x");
+    let values = |g: &pilco::moments::GpTensors| {
+        let p = gp_moments(g, &x).expect("moments");
+        let flat = |t: &candle_core::Tensor| t.flatten_all().expect("f").to_vec1::<f64>().expect("v");
+        (flat(&p.mean), flat(&p.cov), flat(&p.v))
+    };
+    let (fm, fc, fv) = values(&full);
+    let (dm, dc, dv) = values(&diagonal);
+    let e = fm.len();
+    assert!(e > 1, "the test needs several outputs");
+    for (a, b) in fm.iter().zip(&dm).chain(fv.iter().zip(&dv)) {
+        assert!((a - b).abs() < 1e-10, "mean or cross-covariance {a} vs {b}");
+    }
+    let mut off = 0.0f64;
+    for i in 0..e {
+        for j in 0..e {
+            let (a, b) = (fc[i * e + j], dc[i * e + j]);
+            if i == j {
+                assert!((a - b).abs() < 1e-10, "variance {i}: {a} vs {b}");
+            } else {
+                assert_eq!(b, 0.0, "off-diagonal {i}{j}");
+                off = off.max(a.abs());
+            }
+        }
+    }
+    assert!(off > 1e-6, "the full covariance has correlations to drop ({off})");
+}
