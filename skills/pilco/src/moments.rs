@@ -70,10 +70,13 @@ pub enum Covariance {
     /// The exact `E × E` covariance: `E(E+1)/2` output pairs.
     #[default]
     Full,
-    /// Only its diagonal (PILCO's `approxS`): `E` pairs instead of `E(E+1)/2`, so a
-    /// 21-output model costs 11 times less per step. The mean, the variances and the
-    /// input-output covariance stay exact; the outputs' correlations given the input
-    /// are dropped (those through the input are kept by the cross-covariance).
+    /// A diagonal residual (after PILCO's `approxS`): `E` pairs instead of
+    /// `E(E+1)/2`, so a 21-output model costs 11 times less per step. The mean, the
+    /// variances and the input-output covariance stay exact; the covariance between
+    /// outputs is the part the input explains linearly, `Vᵀ S V`, and the rest of
+    /// it (the correlation of the outputs' residuals) is dropped. Dropping all of
+    /// the off-diagonal instead can make the joint belief of state and step
+    /// indefinite after a few steps.
     Diagonal,
 }
 
@@ -288,7 +291,14 @@ pub fn gp_moments(g: &GpTensors, x: &Gaussian) -> Result<Prediction> {
     let outer = mean.unsqueeze(1)?.broadcast_mul(&mean.unsqueeze(0)?)?;
     let cov = match pairs.covariance {
         Covariance::Full => (full - outer)?,
-        Covariance::Diagonal => (full - (outer * eye(e)?)?)?,
+        Covariance::Diagonal => {
+            // The part explained linearly by the input, Vᵀ S V, is kept whole (it is
+            // what keeps the joint belief of input and output positive semi-definite
+            // with the cross-covariance S V); only the residual is made diagonal.
+            let explained = tr(&v)?.matmul(s)?.matmul(&v)?;
+            let residual = ((full - outer)? - &explained)?.broadcast_mul(&eye(e)?)?.relu()?;
+            (explained + residual)?
+        }
     };
     Ok(Prediction { mean, cov, v })
 }

@@ -561,17 +561,51 @@ fn the_diagonal_covariance_keeps_the_exact_mean_variances_and_cross_covariance()
     for (a, b) in fm.iter().zip(&dm).chain(fv.iter().zip(&dv)) {
         assert!((a - b).abs() < 1e-10, "mean or cross-covariance {a} vs {b}");
     }
-    let mut off = 0.0f64;
+    // Off the diagonal: the part explained by the input, Vᵀ S V.
+    let sx = [0.5, 0.2, 0.1, 0.2, 0.3, 0.05, 0.1, 0.05, 0.4];
+    let d = 3;
+    let mut dropped = 0.0f64;
     for i in 0..e {
+        assert!((fc[i * e + i] - dc[i * e + i]).abs() < 1e-10, "variance {i}");
         for j in 0..e {
-            let (a, b) = (fc[i * e + j], dc[i * e + j]);
             if i == j {
-                assert!((a - b).abs() < 1e-10, "variance {i}: {a} vs {b}");
-            } else {
-                assert_eq!(b, 0.0, "off-diagonal {i}{j}");
-                off = off.max(a.abs());
+                continue;
             }
+            let mut lin = 0.0;
+            for k in 0..d {
+                for l in 0..d {
+                    lin += fv[k * e + i] * sx[k * d + l] * fv[l * e + j];
+                }
+            }
+            assert!(
+                (dc[i * e + j] - lin).abs() < 1e-10,
+                "off-diagonal {i}{j}: {} vs {lin}",
+                dc[i * e + j]
+            );
+            dropped = dropped.max((fc[i * e + j] - lin).abs());
         }
     }
-    assert!(off > 1e-6, "the full covariance has correlations to drop ({off})");
+    assert!(
+        dropped > 1e-6,
+        "the full covariance has residual correlations to drop ({dropped})"
+    );
+    // The joint belief [x, y] stays positive semi-definite: its Cholesky exists.
+    let mut joint = DMatrix::<f64>::zeros(d + e, d + e);
+    for k in 0..d {
+        for l in 0..d {
+            joint[(k, l)] = sx[k * d + l];
+        }
+        for a in 0..e {
+            let c: f64 = (0..d).map(|l| sx[k * d + l] * dv[l * e + a]).sum();
+            joint[(k, d + a)] = c;
+            joint[(d + a, k)] = c;
+        }
+    }
+    for a in 0..e {
+        for b in 0..e {
+            joint[(d + a, d + b)] = dc[a * e + b];
+        }
+    }
+    let jitter = DMatrix::<f64>::identity(d + e, d + e) * 1e-12;
+    assert!((joint + jitter).cholesky().is_some(), "the joint belief is indefinite");
 }
