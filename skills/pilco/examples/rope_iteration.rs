@@ -22,7 +22,7 @@ struct Args {
     /// Training-set sizes.
     #[arg(long, value_delimiter = ',', default_values_t = [160, 360])]
     points: Vec<usize>,
-    /// Also time the full output covariance (about 7 times slower).
+    /// Also time the full output covariance (about 4-5 times slower per iteration).
     #[arg(long)]
     full: bool,
 }

@@ -174,6 +174,6 @@ pub fn settings(seed: u64) -> Settings {
             ..Training::default()
         },
         seed,
-        covariance: crate::moments::Covariance::Full,
+        ..Settings::default()
     }
 }

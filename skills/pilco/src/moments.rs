@@ -71,7 +71,8 @@ pub enum Covariance {
     #[default]
     Full,
     /// A diagonal residual (after PILCO's `approxS`): `E` pairs instead of
-    /// `E(E+1)/2`, so a 21-output model costs 11 times less per step. The mean, the
+    /// `E(E+1)/2` (21 instead of 231 for 21 outputs; 4-6 times less time per
+    /// evaluation at the rope's sizes). The mean, the
     /// variances and the input-output covariance stay exact; the covariance between
     /// outputs is the part the input explains linearly, `Vᵀ S V`, and the rest of
     /// it (the correlation of the outputs' residuals) is dropped. Dropping all of

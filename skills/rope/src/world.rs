@@ -345,9 +345,6 @@ impl RopeWorld {
             self.bodies[self.gripper].set_next_kinematic_position(Pose::new(v2(pose[0], pose[1]), pose[2] as f32));
             self.substep();
         }
-        if steps == 0 {
-            self.pose = to;
-        }
         peak
     }
 
