@@ -65,6 +65,10 @@ pub struct RopeParams {
     pub detection_noise: f64,
     /// Physics substep (s). Chosen: 1/500 s.
     pub dt: f64,
+    /// How the rope lies at the start: its curvature (rad/m, positive bends it
+    /// counter-clockwise), the same along its length; 0 is straight, continuing
+    /// the handle (the seed's start). Its rest shape stays straight.
+    pub start_curvature: f64,
 }
 
 impl Default for RopeParams {
@@ -88,6 +92,7 @@ impl Default for RopeParams {
             settle: 0.5,
             detection_noise: 0.005,
             dt: 1.0 / 500.0,
+            start_curvature: 0.0,
         }
     }
 }
@@ -135,6 +140,12 @@ impl RopeParams {
             return Err(format!(
                 "rope parameter `control_points` must be 2 to 100, got {}",
                 self.control_points
+            ));
+        }
+        if !(self.start_curvature.is_finite() && self.start_curvature.abs() * self.length <= 2.0 * std::f64::consts::PI) {
+            return Err(format!(
+                "rope parameter `start_curvature` must bend the rope by at most one turn (|curvature| x length <= 2 pi), got {}",
+                self.start_curvature
             ));
         }
         if self.dt > 0.01 {

@@ -1,6 +1,7 @@
 //! The rope world on rapier2d: the rope is a chain of rigid segments on revolute
 //! joints whose position motors (target 0, force based) are its bending stiffness
-//! and damping; Coulomb friction of the table acts on every segment; the gripper is
+//! and damping; Coulomb friction of the table acts on every segment (bounded
+//! velocity motors to the table, solved with the joints); the gripper is
 //! a kinematic body whose rigid handle ends at `p_0`, tied to the rope's first
 //! segment by a joint as stiff as the rope's own.
 //!
@@ -16,6 +17,9 @@ use serde::{Deserialize, Serialize};
 use crate::params::RopeParams;
 
 const GRAVITY: f64 = 9.81;
+/// Gain of the table's friction motors (N s/m): large, so below the friction
+/// force a segment's velocity is held at zero.
+const FRICTION_GAIN: f32 = 1000.0;
 
 /// The action of eq. (14) in the gripper's frame: translate by `r` (m) in
 /// direction `theta` (rad, from the gripper's heading), then rotate by `phi` (rad).
@@ -129,23 +133,26 @@ fn wrap(a: f64) -> f64 {
 }
 
 impl RopeWorld {
-    /// The gripper at home and the rope lying straight, continuing the handle;
-    /// `seed` seeds the camera's noise.
+    /// The gripper at home and the rope continuing the handle, straight or bent
+    /// by `start_curvature`; `seed` seeds the camera's noise.
     pub fn new(params: &RopeParams, seed: u64) -> Result<RopeWorld, String> {
         params.check()?;
         let mut bodies = RigidBodySet::new();
         let mut joints = ImpulseJointSet::new();
         let gripper = bodies.insert(RigidBodyBuilder::kinematic_position_based().build());
+        let table = bodies.insert(RigidBodyBuilder::fixed().build());
         let n = params.segments;
         let ls = params.length / n as f64;
         let m = params.mass / n as f64;
         let mut segments = Vec::with_capacity(n);
         let mut parent = gripper;
+        let (mut x, mut y) = (params.handle, 0.0);
         for k in 0..n {
-            let x = params.handle + k as f64 * ls;
+            let heading = params.start_curvature * ls * (k as f64 + 0.5);
             let b = bodies.insert(
                 RigidBodyBuilder::dynamic()
-                    .translation(v2(x, 0.0))
+                    .translation(v2(x, y))
+                    .rotation(heading as f32)
                     .additional_mass_properties(MassProperties::new(
                         v2(ls / 2.0, 0.0),
                         m as f32,
@@ -161,7 +168,28 @@ impl RopeWorld {
                 .motor_position(0.0, params.bend_stiffness as f32, params.bend_damping as f32)
                 .contacts_enabled(false);
             joints.insert(parent, b, joint, true);
+            // The table: Coulomb friction as velocity motors (target 0) whose force
+            // is bounded by the friction force, solved with the joints, so bending
+            // below friction does not creep. Sliding: `μ m g` along each table
+            // axis; spinning about the centre: `μ m g l / 4` (a rod of length `l`
+            // under uniform pressure).
+            let slide = (params.table_friction * m * GRAVITY) as f32;
+            let spin = slide * (ls / 4.0) as f32;
+            let centre = v2(x + ls / 2.0 * heading.cos(), y + ls / 2.0 * heading.sin());
+            let mut friction = GenericJointBuilder::new(JointAxesMask::empty())
+                .local_anchor1(centre)
+                .local_anchor2(v2(ls / 2.0, 0.0))
+                .contacts_enabled(false);
+            for (axis, max) in [(JointAxis::LinX, slide), (JointAxis::LinY, slide), (JointAxis::AngX, spin)] {
+                friction = friction
+                    .motor_model(axis, MotorModel::ForceBased)
+                    .motor_velocity(axis, 0.0, FRICTION_GAIN)
+                    .motor_max_force(axis, max);
+            }
+            joints.insert(table, b, friction, true);
             segments.push(b);
+            x += ls * heading.cos();
+            y += ls * heading.sin();
             parent = b;
         }
         let integration = IntegrationParameters {
@@ -283,8 +311,17 @@ impl RopeWorld {
     /// translation cut short at the working area's edge and the rotation kept
     /// within `±area_rotation` of the home heading; then translates, rotates (each
     /// on a cosine speed profile peaking at the gripper's speed limit) and lets
-    /// the rope settle.
+    /// the rope settle for `settle` seconds.
     pub fn act(&mut self, action: Action) -> Motion {
+        let mut plan = self.plan(action, self.params.settle);
+        self.advance(&mut plan, usize::MAX);
+        plan.motion()
+    }
+
+    /// The motion that executes `action` from the gripper's pose now (bounded
+    /// and cut short as [`RopeWorld::act`] says), followed by `settle` seconds
+    /// of the gripper held still; run it with [`RopeWorld::advance`].
+    pub fn plan(&self, action: Action, settle: f64) -> Plan {
         let p = &self.params;
         let r = action.r.clamp(-p.max_translation, p.max_translation);
         let mut phi = action.phi.clamp(-p.max_rotation, p.max_rotation);
@@ -307,49 +344,77 @@ impl RopeWorld {
             clipped = true;
             phi = heading - psi;
         }
-        let (lin, ang) = (p.linear_speed, p.angular_speed);
-        let settle = p.settle;
-        let start_t = self.t;
-        let mut peak = (0.0f64, 0.0f64);
+        let steps = |seconds: f64| (seconds / p.dt).ceil().max(0.0) as usize;
         let moved = [gx + r_in * ux, gy + r_in * uy, psi];
-        let t1 = std::f64::consts::FRAC_PI_2 * r_in.abs() / lin;
-        peak = max2(peak, self.drive(moved, t1));
         let turned = [moved[0], moved[1], heading];
-        let t2 = std::f64::consts::FRAC_PI_2 * phi.abs() / ang;
-        peak = max2(peak, self.drive(turned, t2));
-        self.drive(turned, settle);
-        Motion {
-            executed: Action { r: r_in, theta, phi },
-            clipped,
-            duration: self.t - start_t,
-            peak_gripper_speed: peak.0,
-            peak_end_speed: peak.1,
-        }
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        let mut plan = Plan {
+            legs: [
+                Leg {
+                    from: self.pose,
+                    to: moved,
+                    steps: steps(half_pi * r_in.abs() / p.linear_speed),
+                },
+                Leg {
+                    from: moved,
+                    to: turned,
+                    steps: steps(half_pi * phi.abs() / p.angular_speed),
+                },
+                Leg {
+                    from: turned,
+                    to: turned,
+                    steps: steps(settle.max(0.0)),
+                },
+            ],
+            leg: 0,
+            step: 0,
+            motion: Motion {
+                executed: Action { r: r_in, theta, phi },
+                clipped,
+                duration: 0.0,
+                peak_gripper_speed: 0.0,
+                peak_end_speed: 0.0,
+            },
+        };
+        plan.skip_finished_legs();
+        plan
     }
 
-    /// Moves the gripper to `to` over `duration` on a cosine profile, stepping
-    /// the physics; returns the peak speeds of the gripper and of `p_0`.
-    fn drive(&mut self, to: [f64; 3], duration: f64) -> (f64, f64) {
+    /// Runs up to `substeps` physics substeps of `plan`; true when it is done.
+    pub fn advance(&mut self, plan: &mut Plan, substeps: usize) -> bool {
         let dt = self.params.dt;
-        let steps = (duration / dt).ceil().max(0.0) as usize;
-        let from = self.pose;
-        let mut peak = (0.0f64, 0.0f64);
-        for i in 1..=steps {
-            let s = (1.0 - (std::f64::consts::PI * i as f64 / steps as f64).cos()) / 2.0;
-            let pose: [f64; 3] = std::array::from_fn(|k| from[k] + s * (to[k] - from[k]));
+        for _ in 0..substeps {
+            plan.skip_finished_legs();
+            let Some(leg) = plan.legs.get(plan.leg).copied() else {
+                return true;
+            };
+            plan.step += 1;
+            let s = (1.0 - (std::f64::consts::PI * plan.step as f64 / leg.steps as f64).cos()) / 2.0;
+            let pose: [f64; 3] = std::array::from_fn(|k| leg.from[k] + s * (leg.to[k] - leg.from[k]));
             let (e0, e1) = (self.handle_end(self.pose), self.handle_end(pose));
-            let g = (pose[0] - self.pose[0]).hypot(pose[1] - self.pose[1]) / dt;
-            let e = (e1[0] - e0[0]).hypot(e1[1] - e0[1]) / dt;
-            peak = (peak.0.max(g), peak.1.max(e));
+            let m = &mut plan.motion;
+            m.peak_gripper_speed = m
+                .peak_gripper_speed
+                .max((pose[0] - self.pose[0]).hypot(pose[1] - self.pose[1]) / dt);
+            m.peak_end_speed = m.peak_end_speed.max((e1[0] - e0[0]).hypot(e1[1] - e0[1]) / dt);
+            m.duration += dt;
             self.pose = pose;
-            self.bodies[self.gripper].set_next_kinematic_position(Pose::new(v2(pose[0], pose[1]), pose[2] as f32));
             self.substep();
         }
-        peak
+        plan.skip_finished_legs();
+        plan.done()
+    }
+
+    /// Runs the physics for `substeps` substeps with the gripper held where it is.
+    pub fn hold(&mut self, substeps: usize) {
+        for _ in 0..substeps {
+            self.substep();
+        }
     }
 
     fn substep(&mut self) {
-        self.table_friction();
+        let [x, y, heading] = self.pose;
+        self.bodies[self.gripper].set_next_kinematic_position(Pose::new(v2(x, y), heading as f32));
         self.pipeline.step(
             Vector::ZERO,
             &self.integration,
@@ -368,35 +433,59 @@ impl RopeWorld {
         self.t += self.params.dt;
     }
 
-    /// Coulomb friction of the table on every segment, at the velocity level over
-    /// one substep, so it never reverses a motion: sliding decelerates at `μ g`,
-    /// spinning about the centre at `3 μ g / l` (a rod of length `l` under uniform
-    /// pressure).
-    fn table_friction(&mut self) {
-        let dt = self.params.dt;
-        let mu_g = self.params.table_friction * GRAVITY;
-        let ls = self.params.length / self.params.segments as f64;
-        for &h in &self.segments {
-            let b = &mut self.bodies[h];
-            let v = b.linvel();
-            let speed = f64::from(v.length());
-            if speed > 0.0 {
-                let dv = (mu_g * dt).min(speed);
-                b.set_linvel(v * (1.0 - dv / speed) as f32, true);
-            }
-            let w = f64::from(b.angvel());
-            let dw = (3.0 * mu_g / ls * dt).min(w.abs());
-            b.set_angvel((w - dw * w.signum()) as f32, true);
-        }
-    }
-
     /// Leaves the gripper still for `seconds`.
     pub fn wait(&mut self, seconds: f64) {
-        let pose = self.pose;
-        self.drive(pose, seconds);
+        self.hold((seconds / self.params.dt).ceil().max(0.0) as usize);
     }
 }
 
-fn max2(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
-    (a.0.max(b.0), a.1.max(b.1))
+/// One straight leg of a motion: from pose to pose over `steps` substeps on a
+/// cosine profile.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Leg {
+    from: [f64; 3],
+    to: [f64; 3],
+    steps: usize,
+}
+
+/// Translate, rotate, settle: the legs of a motion.
+const TRANSLATE: usize = 0;
+const ROTATE: usize = 1;
+
+/// A motion under way: translate, rotate, settle (see [`RopeWorld::plan`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    legs: [Leg; 3],
+    leg: usize,
+    step: usize,
+    motion: Motion,
+}
+
+impl Plan {
+    fn skip_finished_legs(&mut self) {
+        while self.leg < self.legs.len() && self.step >= self.legs[self.leg].steps {
+            self.leg += 1;
+            self.step = 0;
+        }
+    }
+
+    /// Every substep has run.
+    pub fn done(&self) -> bool {
+        self.leg >= self.legs.len()
+    }
+
+    /// The gripper is still moving (translating or rotating, not settling).
+    pub fn moving(&self) -> bool {
+        self.leg == TRANSLATE || self.leg == ROTATE
+    }
+
+    /// What the motion did so far.
+    pub fn motion(&self) -> Motion {
+        self.motion
+    }
+
+    /// Where the gripper ends (`[x, y, heading]` from home).
+    pub fn target(&self) -> [f64; 3] {
+        self.legs[2].to
+    }
 }

@@ -226,3 +226,59 @@ fn bad_parameters_are_reported_by_name() {
         assert!(err.contains(name), "{err}");
     }
 }
+
+#[test]
+fn a_bent_start_lies_on_an_arc_and_stays_bent() {
+    let c = 1.5;
+    let mut w = RopeWorld::new(
+        &RopeParams {
+            start_curvature: c,
+            ..quiet()
+        },
+        1,
+    )
+    .expect("world");
+    // The rope continues the handle: an arc of curvature c from (0.5, 0) tangent to +x.
+    let on_arc = |s: f64| [0.5 + (c * s).sin() / c, (1.0 - (c * s).cos()) / c];
+    let start = w.control_points();
+    for (i, p) in start.iter().enumerate() {
+        let want = on_arc(i as f64 / 9.0);
+        assert!(dist(*p, want) < 0.01, "control point {i} at {p:?}, expected {want:?}");
+    }
+    // Its straight rest shape pulls it back a little until friction holds it.
+    w.wait(2.0);
+    let settled = w.control_points();
+    for (i, (a, b)) in start.iter().zip(&settled).enumerate() {
+        assert!(dist(*a, *b) < 0.01, "control point {i} straightened from {a:?} to {b:?}");
+    }
+    w.wait(2.0);
+    for (i, (a, b)) in settled.iter().zip(w.control_points()).enumerate() {
+        assert!(dist(*a, b) < 1e-3, "control point {i} still creeps: {a:?} to {b:?}");
+    }
+}
+
+#[test]
+fn a_motion_can_be_run_a_period_at_a_time_and_ends_where_act_ends() {
+    let a = Action {
+        r: 0.06,
+        theta: 0.7,
+        phi: -0.5,
+    };
+    let mut whole = RopeWorld::new(&quiet(), 1).expect("world");
+    let motion = whole.act(a);
+    let mut stepped = RopeWorld::new(&quiet(), 1).expect("world");
+    let mut plan = stepped.plan(a, quiet().settle);
+    assert!(plan.moving());
+    let mut periods = 0;
+    while !stepped.advance(&mut plan, 10) {
+        periods += 1;
+        assert!(periods < 10_000, "the motion never ends");
+    }
+    assert!(!plan.moving());
+    assert_eq!(plan.motion(), motion);
+    assert_eq!(stepped.gripper(), whole.gripper());
+    for (p, q) in stepped.control_points().iter().zip(whole.control_points()) {
+        assert!(dist(*p, q) < 1e-9);
+    }
+    assert!((stepped.time() - whole.time()).abs() < 1e-9);
+}
