@@ -760,5 +760,5 @@ fn start_embedded(net: &Net, world: &str, seed: u64, clock: SimClock) -> Result<
         SimClock::Lockstep => robot_interface::ClockMode::Lockstep,
         SimClock::Realtime => robot_interface::ClockMode::Realtime,
     };
-    sim::worlds::serve(net, spec, None, clock).map_err(|e| e.to_string())
+    sim::worlds::serve(net, spec, None, clock, seed).map_err(|e| e.to_string())
 }

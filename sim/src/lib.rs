@@ -6,6 +6,7 @@
 //!
 //! - [`physics`]: the rigid-body world with a differential-drive robot.
 //! - [`hand`]: the two-finger hand world (seed 001), served as robot `hand`.
+//! - [`rope`]: the rope world (seed 002), served as robot `arm`.
 //! - [`worlds`]: the built-in worlds, by name.
 //! - [`scenario`]: scenario files (the NAMO offices), YAML.
 //! - [`serve`]: the zenoh server, lockstep or real time.
@@ -14,6 +15,7 @@
 pub mod hand;
 pub mod physics;
 pub mod render;
+pub mod rope;
 pub mod scenario;
 pub mod serve;
 pub mod worlds;

@@ -32,7 +32,7 @@ enum Clock {
 enum Command {
     /// Serve WORLD until Ctrl-C (or --max-seconds).
     Serve {
-        /// A built-in world (see `sim worlds`).
+        /// A built-in world (see `sim worlds`) or a scenario file.
         world: String,
         /// Endpoint to listen on (repeatable).
         #[arg(long, default_value = "tcp/127.0.0.1:7448")]
@@ -44,13 +44,13 @@ enum Command {
         #[arg(long)]
         zenoh_config: Option<PathBuf>,
         /// Name of the robot: its keys are robots/NAME/... (default: `base`
-        /// for office worlds, `hand` for hand worlds).
+        /// for office worlds, `hand` for hand worlds, `arm` for rope worlds).
         #[arg(long)]
         robot: Option<String>,
         /// How simulated time advances.
         #[arg(long, value_enum, default_value_t = Clock::Lockstep)]
         clock: Clock,
-        /// Seed of the world's initial jitter.
+        /// Seed of the world's initial jitter (and of a rope camera's noise).
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Exit by itself after this many seconds.
@@ -158,7 +158,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 Clock::Lockstep => ClockMode::Lockstep,
                 Clock::Realtime => ClockMode::Realtime,
             };
-            let server = sim::worlds::serve(&bus, spec, Some(&robot), clock)?;
+            let server = sim::worlds::serve(&bus, spec, Some(&robot), clock, seed)?;
             let (tx, rx) = mpsc::channel();
             ctrlc::set_handler(move || {
                 let _ = tx.send(());

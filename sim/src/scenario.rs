@@ -139,11 +139,11 @@ fn located(file: &str, l: &serde_saphyr::Location, msg: impl std::fmt::Display, 
     )
 }
 
-/// Parses scenario `text`; `file` names it in errors, which read
-/// `FILE:LINE:COL: error: ...` with a help line.
-pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
+/// Deserialises YAML `text`; a mistake reads `FILE:LINE:COL: error: ...`
+/// naming the key on that line, with `help`.
+pub(crate) fn from_yaml<T: serde::de::DeserializeOwned>(file: &str, text: &str, help: &str) -> Result<T, String> {
     let options = serde_saphyr::options! { with_snippet: false, strict_booleans: true };
-    let raw: RawScenario = serde_saphyr::from_str_with_options(text, options).map_err(|e| {
+    serde_saphyr::from_str_with_options(text, options).map_err(|e| {
         let mut msg = e.without_snippet().to_string();
         if let Some(i) = msg.rfind(" at line ") {
             msg.truncate(i);
@@ -160,10 +160,18 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
             Some(k) => format!("`{k}`: {msg}"),
             None => msg,
         };
-        format!(
-            "{file}:{line}:{col}: error: {msg}\n  help: see the scenario format in sim/src/scenario.rs or the README"
-        )
-    })?;
+        format!("{file}:{line}:{col}: error: {msg}\n  help: {help}")
+    })
+}
+
+/// Parses scenario `text`; `file` names it in errors, which read
+/// `FILE:LINE:COL: error: ...` with a help line.
+pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
+    let raw: RawScenario = from_yaml(
+        file,
+        text,
+        "see the scenario format in sim/src/scenario.rs or the README",
+    )?;
     let positive = |v: &Spanned<f64>, what: &str| {
         if v.value.is_finite() && v.value > 0.0 {
             Ok(v.value)

@@ -31,6 +31,7 @@ pub fn list() -> Vec<(&'static str, &'static str)> {
         .iter()
         .copied()
         .chain(crate::hand::HAND_WORLDS.iter().map(|w| (w.0, w.1)))
+        .chain(crate::rope::ROPE_WORLDS.iter().map(|w| (w.0, w.1)))
         .collect()
 }
 
@@ -41,6 +42,8 @@ pub enum World {
     Office(WorldSpec),
     /// The two-finger hand with its object (robot `hand`).
     Hand(crate::hand::HandSpec),
+    /// A rope on a table and an arm holding its end (robot `arm`).
+    Rope(crate::rope::RopeSpec),
 }
 
 impl World {
@@ -49,16 +52,27 @@ impl World {
         match self {
             World::Office(_) => "base",
             World::Hand(_) => "hand",
+            World::Rope(_) => "arm",
         }
     }
 }
 
-/// Builds world `name` of either kind (see [`build`] for the office ones).
+/// Builds world `name` of any kind (see [`build`] for the office ones); a
+/// scenario file with a top-level `rope:` is a rope world.
 pub fn build_any(name: &str, seed: u64) -> Result<World, String> {
-    match crate::hand::hand_world(name) {
-        Some(h) => Ok(World::Hand(h)),
-        None => build(name, seed).map(World::Office),
+    if let Some(h) = crate::hand::hand_world(name) {
+        return Ok(World::Hand(h));
     }
+    if let Some(r) = crate::rope::rope_world(name) {
+        return Ok(World::Rope(r));
+    }
+    if name.ends_with(".yaml") || name.ends_with(".yml") {
+        let text = std::fs::read_to_string(name).map_err(|e| format!("{name}: {e}"))?;
+        if crate::rope::is_rope_scenario(&text) {
+            return crate::rope::parse_scenario(name, &text).map(World::Rope);
+        }
+    }
+    build(name, seed).map(World::Office)
 }
 
 /// A world being served, of either kind.
@@ -68,6 +82,8 @@ pub enum Served {
     Office(crate::Server),
     /// A hand world.
     Hand(crate::hand::HandServer),
+    /// A rope world.
+    Rope(crate::rope::RopeServer),
 }
 
 impl Served {
@@ -76,16 +92,19 @@ impl Served {
         match self {
             Served::Office(s) => s.bad_messages(),
             Served::Hand(s) => s.bad_messages(),
+            Served::Rope(s) => s.bad_messages(),
         }
     }
 }
 
-/// Serves `world` as robot `robot` (its default name when `None`).
+/// Serves `world` as robot `robot` (its default name when `None`); `seed` seeds
+/// the rope's camera noise.
 pub fn serve(
     bus: &mission_bus::Bus,
     world: World,
     robot: Option<&str>,
     clock: robot_interface::ClockMode,
+    seed: u64,
 ) -> Result<Served, mission_bus::BusError> {
     let name = robot.unwrap_or(world.robot()).to_string();
     Ok(match world {
@@ -93,6 +112,12 @@ pub fn serve(
         World::Hand(spec) => Served::Hand(crate::hand::HandServer::start(
             bus,
             crate::hand::HandSim::new(spec),
+            &name,
+            clock,
+        )?),
+        World::Rope(spec) => Served::Rope(crate::rope::RopeServer::start(
+            bus,
+            crate::rope::RopeSim::new(spec, seed).map_err(mission_bus::BusError::Zenoh)?,
             &name,
             clock,
         )?),

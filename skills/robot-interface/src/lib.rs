@@ -401,3 +401,131 @@ pub struct HandState {
     /// An e-stop is in force: tendons are slack and commands ignored.
     pub estopped: bool,
 }
+
+/// Put, client to robot (the rope arm): [`GripperMove`], one action of
+/// eq. (14); a new move replaces the one under way.
+pub const CMD_MOVE: &str = "cmd/move";
+/// Put, robot to clients, every period, and queryable (latest): [`RopeDetection`],
+/// the rope's control points as the camera detects them.
+pub const ROPE: &str = "rope";
+/// Queryable, simulators only: [`RopeReset`] in, [`ArmState`] out; the gripper
+/// back home and the rope laid out again.
+pub const RESET: &str = "reset";
+
+/// One motion of the rope arm's gripper in its own frame (seed 002, eq. 14):
+/// translate by `r` in direction `theta` (from the gripper's heading), then
+/// rotate by `phi`; executed as a smooth motion at bounded speed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GripperMove {
+    /// The client's number for this move; the state reports it back.
+    pub id: u64,
+    /// Translation (m), clamped to `±max_translation`.
+    pub r: f64,
+    /// Direction of the translation (rad) relative to the gripper's heading.
+    pub theta: f64,
+    /// Rotation (rad), clamped to `±max_rotation`.
+    pub phi: f64,
+}
+
+/// The rope a rope arm handles, as the world (or an operator) describes it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RopeInfo {
+    /// Length (m).
+    pub length: f64,
+    /// Control points detected along it, `p_0` at the handle to the free end.
+    pub control_points: usize,
+    /// Standard deviation of each detected coordinate (m).
+    pub detection_noise: f64,
+}
+
+/// What a rope arm says about itself (reply of `robots/{robot}/info` for
+/// `kind: "rope_arm"`). Its frame is the gripper's home: the origin at the
+/// gripper, `x` along the handle at home, on the table plane.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RopeArmInfo {
+    /// [`INTERFACE_VERSION`].
+    pub interface: u32,
+    /// The robot's name.
+    pub robot: String,
+    /// `rope_arm`.
+    pub kind: String,
+    /// How its clock advances.
+    pub clock: ClockMode,
+    /// State period (s).
+    pub period: f64,
+    /// Name of the world (simulator) or site.
+    pub world: String,
+    /// Length of the rigid handle from the gripper to the rope's end `p_0` (m).
+    pub handle: f64,
+    /// Largest `|r|` of a move (m).
+    pub max_translation: f64,
+    /// Largest `|phi|` of a move (rad).
+    pub max_rotation: f64,
+    /// Peak gripper speed of a translation (m/s).
+    pub linear_speed: f64,
+    /// Peak gripper angular speed of a rotation (rad/s).
+    pub angular_speed: f64,
+    /// The working area: the gripper stays within this distance of home (m).
+    pub area_radius: f64,
+    /// The working area: the gripper's heading stays within this of home (rad).
+    pub area_rotation: f64,
+    /// The rope.
+    pub rope: RopeInfo,
+    /// The robot answers `reset` (a simulator); a real arm's rope is laid out by hand.
+    pub can_reset: bool,
+}
+
+/// How the last move went.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct MoveReport {
+    /// The move's `id`.
+    pub id: u64,
+    /// `[r, theta, phi]` as executed: clamped, and cut short at the working
+    /// area's edge.
+    pub executed: [f64; 3],
+    /// The move was clamped or cut short.
+    pub clipped: bool,
+    /// The gripper has finished it (or it was stopped).
+    pub done: bool,
+    /// It was stopped before its end (e-stop, an unreadable move, a reset).
+    pub stopped: bool,
+}
+
+/// The rope arm's state, every period (`robots/{robot}/state` of a rope arm).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ArmState {
+    /// Period number.
+    pub seq: u64,
+    /// Robot time (s).
+    pub t: f64,
+    /// The gripper's pose from its home (m, rad).
+    pub gripper: Pose,
+    /// The gripper is moving.
+    pub moving: bool,
+    /// The last move received, if any.
+    #[serde(default)]
+    pub last_move: Option<MoveReport>,
+    /// An e-stop is in force: the gripper stands and moves are ignored.
+    pub estopped: bool,
+}
+
+/// The rope's control points, detected (`robots/{robot}/rope`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RopeDetection {
+    /// Robot time of the image (s).
+    pub t: f64,
+    /// `p_0` (at the handle) to the free end, in the arm's frame (m).
+    pub points: Vec<[f64; 2]>,
+}
+
+/// Lay the rope out again (simulators): the gripper home, the rope continuing
+/// the handle.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RopeReset {
+    /// The rope's curvature (rad/m, positive counter-clockwise); default: the
+    /// world's start.
+    #[serde(default)]
+    pub curvature: Option<f64>,
+}
