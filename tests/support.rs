@@ -108,10 +108,12 @@ pub fn full_registry() -> Registry {
             cdylib("mission_plugin_base"),
             cdylib("mission_plugin_namo"),
             cdylib("mission_plugin_hand"),
+            cdylib("mission_plugin_rope"),
         ],
         workspace: false,
     });
     assert!(reg.problems.is_empty(), "{:?}", reg.problems);
+    assert!(reg.skills.contains_key("ManipulateRope"), "rope plugin not loaded");
     assert!(reg.skills.contains_key("DriveTo"), "base plugin not loaded");
     assert!(reg.skills.contains_key("Clear"), "NAMO plugin not loaded");
     assert!(reg.skills.contains_key("RollObject"), "hand plugin not loaded");

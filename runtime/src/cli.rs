@@ -729,21 +729,9 @@ fn build_workspace_plugins() {
         Some(p) => p.to_owned(),
         None => return,
     };
-    // The PILCO crate is a library no plugin links yet: leaving it out keeps the
-    // first `cargo run` from compiling its tensor library.
-    eprintln!(
-        "mission: building this workspace's plugins (cargo build --workspace --exclude pilco --lib --profile {profile})"
-    );
+    eprintln!("mission: building this workspace's plugins (cargo build --workspace --lib --profile {profile})");
     let status = std::process::Command::new(cargo)
-        .args([
-            "build",
-            "--workspace",
-            "--exclude",
-            "pilco",
-            "--lib",
-            "--profile",
-            &profile,
-        ])
+        .args(["build", "--workspace", "--lib", "--profile", &profile])
         .current_dir(&root)
         .stdout(std::process::Stdio::null())
         .status();

@@ -7,7 +7,9 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
 use mission_bus::{BadMessages, Bus, BusError};
-use robot_interface::{self as ri, ArmState, ClockMode, Estop, GripperMove, MoveReport, Pose, RopeDetection, RopeReset};
+use robot_interface::{
+    self as ri, ArmState, ClockMode, Estop, GripperMove, MoveReport, Pose, RopeDetection, RopeReset,
+};
 use rope::{Action, Plan, RopeParams, RopeWorld};
 use serde::Deserialize;
 
@@ -80,9 +82,9 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<RopeSpec, String> {
             .split('`')
             .nth(1)
             .and_then(|key| {
-                text.lines().enumerate().find_map(|(i, l)| {
-                    l.find(&format!("{key}:")).map(|c| (i + 1, c + 1))
-                })
+                text.lines()
+                    .enumerate()
+                    .find_map(|(i, l)| l.find(&format!("{key}:")).map(|c| (i + 1, c + 1)))
             })
             .unwrap_or((1, 1));
         return Err(format!("{file}:{line}:{col}: error: {e}\n  help: {HELP}"));

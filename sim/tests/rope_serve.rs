@@ -34,7 +34,10 @@ fn the_rope_arm_is_served_and_obeys_the_rules() {
         serde_json::from_slice(&q(ri::STEP, Some(format!("{{\"periods\": {n}}}").as_bytes()))).unwrap()
     };
     let info: RopeArmInfo = serde_json::from_slice(&q(ri::INFO, None)).unwrap();
-    assert_eq!((info.kind.as_str(), info.handle, info.rope.control_points), ("rope_arm", 0.5, 10));
+    assert_eq!(
+        (info.kind.as_str(), info.handle, info.rope.control_points),
+        ("rope_arm", 0.5, 10)
+    );
     assert!(info.can_reset);
     let rope: RopeDetection = serde_json::from_slice(&q(ri::ROPE, None)).unwrap();
     assert_eq!(rope.points.len(), 10);
@@ -49,7 +52,10 @@ fn the_rope_arm_is_served_and_obeys_the_rules() {
     let s = step(10);
     let m = s.last_move.expect("the move is reported");
     assert!(s.moving && !m.done && m.id == 1, "{s:?}");
-    assert!(m.clipped && (m.executed[0] - 0.09).abs() < 1e-9, "r clamped to 0.09: {m:?}");
+    assert!(
+        m.clipped && (m.executed[0] - 0.09).abs() < 1e-9,
+        "r clamped to 0.09: {m:?}"
+    );
     assert!(s.gripper.y > 0.0 && s.gripper.y < 0.09, "under way: {:?}", s.gripper);
     let mut s = s;
     let mut periods = 10;
@@ -60,11 +66,19 @@ fn the_rope_arm_is_served_and_obeys_the_rules() {
     }
     let m = s.last_move.unwrap();
     assert!(m.done && !m.stopped);
-    assert!((s.gripper.y - 0.09).abs() < 1e-6 && s.gripper.x.abs() < 1e-6, "{:?}", s.gripper);
+    assert!(
+        (s.gripper.y - 0.09).abs() < 1e-6 && s.gripper.x.abs() < 1e-6,
+        "{:?}",
+        s.gripper
+    );
     // 0.09 m at a cosine profile peaking at 0.1 m/s takes 1.41 s.
     assert!((60..=80).contains(&periods), "{periods} periods");
     let rope: RopeDetection = serde_json::from_slice(&q(ri::ROPE, None)).unwrap();
-    assert!((rope.points[0][1] - 0.09).abs() < 0.02, "p_0 moved with the gripper: {:?}", rope.points[0]);
+    assert!(
+        (rope.points[0][1] - 0.09).abs() < 0.02,
+        "p_0 moved with the gripper: {:?}",
+        rope.points[0]
+    );
 
     // An unreadable move stops the gripper where it is and is counted.
     client
@@ -82,7 +96,10 @@ fn the_rope_arm_is_served_and_obeys_the_rules() {
     let stopped = step(20);
     let m = stopped.last_move.unwrap();
     assert!(!stopped.moving && m.stopped && m.id == 2, "{stopped:?}");
-    assert!((stopped.gripper.y - before.gripper.y).abs() < 1e-9, "the gripper stood still");
+    assert!(
+        (stopped.gripper.y - before.gripper.y).abs() < 1e-9,
+        "the gripper stood still"
+    );
     // In process, a non-finite move stops it too.
     server.with_sim(|s| {
         s.set_move(ri::GripperMove {
@@ -103,17 +120,26 @@ fn the_rope_arm_is_served_and_obeys_the_rules() {
     });
 
     // E-stop: stands at once, moves ignored for 1 s.
-    client.put(&cmd, r#"{"id": 5, "r": 0.05, "theta": 0.0, "phi": 0.0}"#).unwrap();
+    client
+        .put(&cmd, r#"{"id": 5, "r": 0.05, "theta": 0.0, "phi": 0.0}"#)
+        .unwrap();
     std::thread::sleep(Duration::from_millis(100));
     step(2);
-    client.put(&ri::key("arm", ri::CMD_ESTOP), r#"{"from": "test"}"#).unwrap();
+    client
+        .put(&ri::key("arm", ri::CMD_ESTOP), r#"{"from": "test"}"#)
+        .unwrap();
     std::thread::sleep(Duration::from_millis(100));
     let e = step(1);
     assert!(e.estopped && !e.moving, "{e:?}");
-    client.put(&cmd, r#"{"id": 6, "r": 0.05, "theta": 0.0, "phi": 0.0}"#).unwrap();
+    client
+        .put(&cmd, r#"{"id": 6, "r": 0.05, "theta": 0.0, "phi": 0.0}"#)
+        .unwrap();
     std::thread::sleep(Duration::from_millis(100));
     let held = step(10);
-    assert!(!held.moving && held.last_move.unwrap().id == 5, "ignored during the hold: {held:?}");
+    assert!(
+        !held.moving && held.last_move.unwrap().id == 5,
+        "ignored during the hold: {held:?}"
+    );
 
     // Reset: the gripper home, the rope laid out again (here bent), time goes on.
     let r: ArmState = serde_json::from_slice(&q(ri::RESET, Some(br#"{"curvature": 1.0}"#))).unwrap();
@@ -121,11 +147,19 @@ fn the_rope_arm_is_served_and_obeys_the_rules() {
     let rope: RopeDetection = serde_json::from_slice(&q(ri::ROPE, None)).unwrap();
     assert!(rope.points[9][1] > 0.3, "bent to the left: {:?}", rope.points[9]);
     let bad = client
-        .query(&ri::key("arm", ri::RESET), Some(br#"{"curvature": 100.0}"#), Duration::from_secs(3))
+        .query(
+            &ri::key("arm", ri::RESET),
+            Some(br#"{"curvature": 100.0}"#),
+            Duration::from_secs(3),
+        )
         .unwrap();
     assert!(bad.len() == 1 && !bad[0].ok, "an impossible start is an error reply");
     let bad = client
-        .query(&ri::key("arm", ri::STEP), Some(br#"{"periods": 0}"#), Duration::from_secs(3))
+        .query(
+            &ri::key("arm", ri::STEP),
+            Some(br#"{"periods": 0}"#),
+            Duration::from_secs(3),
+        )
         .unwrap();
     assert!(bad.len() == 1 && !bad[0].ok);
 }
@@ -137,7 +171,10 @@ fn rope_scenario_files_set_any_parameter_and_mistakes_are_located() {
         "name: stiff-cable\nrope: {length: 0.8, segments: 16, bend_stiffness: 0.05}\n",
     )
     .unwrap();
-    assert_eq!((ok.name.as_str(), ok.params.length, ok.params.segments), ("stiff-cable", 0.8, 16));
+    assert_eq!(
+        (ok.name.as_str(), ok.params.length, ok.params.segments),
+        ("stiff-cable", 0.8, 16)
+    );
     assert_eq!(ok.params.handle, 0.5, "the rest keep their defaults");
     let e = sim::rope::parse_scenario("cable.yaml", "name: c\nrope:\n  length: 1.0\n  stifness: 2\n").unwrap_err();
     assert!(e.starts_with("cable.yaml:4:") && e.contains("stifness"), "{e}");

@@ -11,7 +11,9 @@
 //! Past [`Training::max_full`] points the posterior used for prediction is FITC's
 //! (Snelson & Ghahramani): the same kernel, on pseudo-inputs chosen from the data by
 //! farthest-point sampling in the length-scale metric, so the cost of moment matching
-//! stops growing with the data.
+//! stops growing with the data. Past [`Training::max_train`] points the
+//! hyper-parameters are trained on a seeded random subset, so training time stops
+//! growing too.
 
 use crate::optimize::minimize;
 use nalgebra::{DMatrix, DVector};
@@ -77,6 +79,10 @@ pub struct Training {
     pub max_full: usize,
     /// FITC pseudo-inputs.
     pub pseudo_inputs: usize,
+    /// Hyper-parameters are trained on at most this many points (a seeded
+    /// random subset; the posterior still uses every point). Training is
+    /// cubic in the points, so this caps its time as the data grow.
+    pub max_train: usize,
 }
 
 impl Default for Training {
@@ -89,6 +95,7 @@ impl Default for Training {
             max_snr: 500.0,
             max_full: 250,
             pseudo_inputs: 150,
+            max_train: usize::MAX,
         }
     }
 }
@@ -279,16 +286,19 @@ impl Gp {
             return Err("training data holds a value that is not finite".into());
         }
         let e = y.ncols();
+        let (xt, yt) = training_subset(&x, &y, training.max_train, training.seed);
+        let (x_train, y_train) = (xt.as_ref().unwrap_or(&x), yt.as_ref().unwrap_or(&y));
         let hyp: Vec<Hyper> = (0..e)
             .into_par_iter()
             .map(|a| {
+                let (x, y) = (x_train, y_train);
                 let ya: DVector<f64> = y.column(a).into_owned();
                 let mut starts = vec![match previous.and_then(|p| p.get(a)) {
                     Some(h) if h.log_ell.len() == x.ncols() => h.clone(),
-                    _ => data_start(&x, &ya),
+                    _ => data_start(x, &ya),
                 }];
                 let mut rng = ChaCha8Rng::seed_from_u64(training.seed ^ (a as u64).wrapping_mul(0x9e37_79b9));
-                let base = data_start(&x, &ya);
+                let base = data_start(x, &ya);
                 for _ in 0..training.restarts {
                     let mut h = base.clone();
                     for l in &mut h.log_ell {
@@ -297,7 +307,7 @@ impl Gp {
                     h.log_sn += 0.7 * rng.sample::<f64, _>(StandardNormal);
                     starts.push(h);
                 }
-                train_one(&x, &ya, &starts, training)
+                train_one(x, &ya, &starts, training)
             })
             .collect();
         let posterior = if x.nrows() > training.max_full {
@@ -341,6 +351,30 @@ fn full(x: &DMatrix<f64>, y: &DMatrix<f64>, hyp: &[Hyper]) -> Result<Posterior, 
         ik,
         hyp: hyp.to_vec(),
     })
+}
+
+/// At most `max` rows of `x` and `y`, chosen at random (seeded, in their
+/// original order); `None` when there are no more than `max`.
+#[allow(clippy::type_complexity)]
+fn training_subset(
+    x: &DMatrix<f64>,
+    y: &DMatrix<f64>,
+    max: usize,
+    seed: u64,
+) -> (Option<DMatrix<f64>>, Option<DMatrix<f64>>) {
+    let n = x.nrows();
+    if n <= max.max(2) {
+        return (None, None);
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_5b5e);
+    let mut idx: Vec<usize> = (0..n).collect();
+    for i in 0..max {
+        let j = rng.random_range(i..n);
+        idx.swap(i, j);
+    }
+    let mut keep = idx[..max].to_vec();
+    keep.sort_unstable();
+    (Some(x.select_rows(&keep)), Some(y.select_rows(&keep)))
 }
 
 /// Farthest-point choice of `m` rows of `x`, in the metric of the mean inverse

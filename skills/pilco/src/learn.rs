@@ -5,7 +5,7 @@
 use crate::cascade::{Task, dynamics_tensors_with, predict, value_and_gradient};
 use crate::gp::{Gp, Training};
 use crate::moments::Covariance;
-use crate::optimize::minimize;
+use crate::optimize::minimize_until;
 use crate::policy::Policy;
 use nalgebra::DMatrix;
 use rand::{RngExt, SeedableRng};
@@ -142,23 +142,33 @@ impl Learner {
         })
     }
 
+    /// A uniformly random action within the policy's bounds (the random
+    /// episodes' actions), from the learner's seeded generator.
+    pub fn random_action(&mut self) -> Vec<f64> {
+        self.policy
+            .bound
+            .iter()
+            .map(|e| self.rng.random_range(-e..=*e))
+            .collect()
+    }
+
+    /// The policy's action in state `s`.
+    pub fn act(&self, s: &[f64]) -> Result<Vec<f64>, String> {
+        self.policy.act(&self.task.policy_input(s)).map_err(|e| e.to_string())
+    }
+
+    /// The next learning iteration's number.
+    pub fn next_iteration(&self) -> usize {
+        self.trials.iter().map(|t| t.iteration).max().unwrap_or(0) + 1
+    }
+
     /// Runs one episode, with the policy or with uniformly random actions.
     pub fn episode(&mut self, env: &mut dyn Env, random: bool) -> Result<Episode, String> {
         let mut s = env.reset();
         let mut states = vec![s.clone()];
         let mut actions = Vec::new();
         for _ in 0..self.settings.episode_steps {
-            let u: Vec<f64> = if random {
-                self.policy
-                    .bound
-                    .iter()
-                    .map(|e| self.rng.random_range(-e..=*e))
-                    .collect()
-            } else {
-                self.policy
-                    .act(&self.task.policy_input(&s))
-                    .map_err(|e| e.to_string())?
-            };
+            let u: Vec<f64> = if random { self.random_action() } else { self.act(&s)? };
             s = env.step(&u);
             if s.len() != self.task.state_dim || s.iter().any(|v| !v.is_finite()) {
                 return Err(format!("the system returned an invalid state {s:?}"));
@@ -217,12 +227,18 @@ impl Learner {
 
     /// Optimises the policy on the model; returns the evaluations it took.
     pub fn improve_policy(&mut self) -> Result<usize, String> {
+        self.improve_policy_until(&|| false)
+    }
+
+    /// [`Learner::improve_policy`], asking `stop` before every evaluation of
+    /// `J`: once it says true, the policy is the best one found so far.
+    pub fn improve_policy_until(&mut self, stop: &dyn Fn() -> bool) -> Result<usize, String> {
         let model = self.model.as_ref().ok_or("no model yet")?;
         let dynamics = dynamics_tensors_with(model, self.settings.covariance).map_err(|e| e.to_string())?;
         let task = &self.task;
         let policy = &self.policy;
         let f = |p: &[f64]| value_and_gradient(task, &dynamics, policy, p).map_err(|e| e.to_string());
-        let best = minimize(f, self.policy.params.clone(), self.settings.policy_iterations)?;
+        let best = minimize_until(f, self.policy.params.clone(), self.settings.policy_iterations, stop)?;
         self.policy.params = best.param;
         Ok(best.evaluations)
     }
@@ -247,7 +263,7 @@ impl Learner {
 
     /// One learning iteration: model, policy, episode.
     pub fn iterate(&mut self, env: &mut dyn Env) -> Result<&Trial, String> {
-        let iteration = self.trials.iter().map(|t| t.iteration).max().unwrap_or(0) + 1;
+        let iteration = self.next_iteration();
         let t0 = Instant::now();
         self.train_model()?;
         let t1 = Instant::now();

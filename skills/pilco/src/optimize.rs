@@ -26,6 +26,9 @@ struct Problem<'a, F> {
     /// The lowest finite value evaluated and where: kept by the problem itself, so a
     /// run that an error ends (argmin then returns no state) keeps its progress.
     best: &'a Mutex<Option<(Vec<f64>, f64)>>,
+    /// Asked before every evaluation: true ends the search.
+    stop: &'a dyn Fn() -> bool,
+    stopped: &'a Mutex<bool>,
 }
 
 impl<F> Problem<'_, F>
@@ -37,6 +40,10 @@ where
             && q.as_slice() == p
         {
             return Ok((*v, g.clone()));
+        }
+        if (self.stop)() {
+            *self.stopped.lock().expect("stopped") = true;
+            return Err(argmin::core::Error::msg("stopped"));
         }
         *self.evaluations.lock().expect("count") += 1;
         let (v, g) = (self.f)(p).map_err(|e| {
@@ -86,6 +93,16 @@ pub fn minimize<F>(f: F, start: Vec<f64>, iterations: u64) -> Result<Minimum, St
 where
     F: Fn(&[f64]) -> Result<(f64, Vec<f64>), String>,
 {
+    minimize_until(f, start, iterations, &|| false)
+}
+
+/// [`minimize`], asking `stop` before every evaluation: once it says true, the
+/// search ends at the best point found so far.
+pub fn minimize_until<F>(f: F, start: Vec<f64>, iterations: u64, stop: &dyn Fn() -> bool) -> Result<Minimum, String>
+where
+    F: Fn(&[f64]) -> Result<(f64, Vec<f64>), String>,
+{
+    let stopped = Mutex::new(false);
     let evaluations = Mutex::new(0);
     let (v0, g0) = f(&start)?;
     if !v0.is_finite() || g0.iter().any(|g| !g.is_finite()) {
@@ -124,6 +141,8 @@ where
             cache: &cache,
             evaluations: &evaluations,
             best: &seen,
+            stop,
+            stopped: &stopped,
         };
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), 10)
             .with_tolerance_grad(1e-9)
@@ -139,6 +158,9 @@ where
         {
             best.param = to_p(&q);
             best.value = v;
+        }
+        if *stopped.lock().expect("stopped") {
+            break;
         }
         let Ok(result) = outcome else {
             // A point the objective cannot evaluate ended the run: go on from the

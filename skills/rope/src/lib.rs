@@ -12,4 +12,4 @@ pub mod params;
 pub mod world;
 
 pub use params::RopeParams;
-pub use world::{Action, Motion, Plan, RopeWorld};
+pub use world::{Action, Motion, Plan, RopeWorld, state_of};

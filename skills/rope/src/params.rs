@@ -142,7 +142,8 @@ impl RopeParams {
                 self.control_points
             ));
         }
-        if !(self.start_curvature.is_finite() && self.start_curvature.abs() * self.length <= 2.0 * std::f64::consts::PI) {
+        if !(self.start_curvature.is_finite() && self.start_curvature.abs() * self.length <= 2.0 * std::f64::consts::PI)
+        {
             return Err(format!(
                 "rope parameter `start_curvature` must bend the rope by at most one turn (|curvature| x length <= 2 pi), got {}",
                 self.start_curvature

@@ -122,6 +122,26 @@ impl Clone for RopeWorld {
     }
 }
 
+/// The state of eq. (13): `[l_0, θ_0, p_1 - p_0, ..., p_n - p_0, d]`, with
+/// `(l_0, θ_0)` the polar coordinates of `p_0` about the gripper's home (θ
+/// measured from the home heading) and `d` the gripper's distance from its home;
+/// `points` are `p_0 .. p_n` and `gripper` is `[x, y, heading]`, both in the
+/// home frame.
+pub fn state_of(points: &[[f64; 2]], gripper: [f64; 3]) -> Vec<f64> {
+    let Some(&p0) = points.first() else {
+        return vec![0.0, 0.0, gripper[0].hypot(gripper[1])];
+    };
+    let mut s = Vec::with_capacity(2 * points.len() + 1);
+    s.push(p0[0].hypot(p0[1]));
+    s.push(p0[1].atan2(p0[0]));
+    for p in &points[1..] {
+        s.push(p[0] - p0[0]);
+        s.push(p[1] - p0[1]);
+    }
+    s.push(gripper[0].hypot(gripper[1]));
+    s
+}
+
 fn v2(x: f64, y: f64) -> Vector {
     Vector::new(x as f32, y as f32)
 }
@@ -180,7 +200,11 @@ impl RopeWorld {
                 .local_anchor1(centre)
                 .local_anchor2(v2(ls / 2.0, 0.0))
                 .contacts_enabled(false);
-            for (axis, max) in [(JointAxis::LinX, slide), (JointAxis::LinY, slide), (JointAxis::AngX, spin)] {
+            for (axis, max) in [
+                (JointAxis::LinX, slide),
+                (JointAxis::LinY, slide),
+                (JointAxis::AngX, spin),
+            ] {
                 friction = friction
                     .motor_model(axis, MotorModel::ForceBased)
                     .motor_velocity(axis, 0.0, FRICTION_GAIN)
@@ -283,22 +307,10 @@ impl RopeWorld {
             .collect()
     }
 
-    /// The state of eq. (13) from detected control points:
-    /// `[l_0, θ_0, p_1 - p_0, ..., p_n - p_0, d]`, with `(l_0, θ_0)` the polar
-    /// coordinates of `p_0` about the gripper's home (θ measured from the home
-    /// heading) and `d` the gripper's distance from its home (from the arm's own
-    /// kinematics, without noise).
+    /// The state of eq. (13) from detected control points (see [`state_of`]),
+    /// with `d` from the arm's own kinematics, without noise.
     pub fn state_of(&self, points: &[[f64; 2]]) -> Vec<f64> {
-        let p0 = points[0];
-        let mut s = Vec::with_capacity(self.params.state_dim());
-        s.push(p0[0].hypot(p0[1]));
-        s.push(p0[1].atan2(p0[0]));
-        for p in &points[1..] {
-            s.push(p[0] - p0[0]);
-            s.push(p[1] - p0[1]);
-        }
-        s.push(self.pose[0].hypot(self.pose[1]));
-        s
+        state_of(points, self.pose)
     }
 
     /// Detects the rope and returns the state of eq. (13).

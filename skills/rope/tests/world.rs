@@ -249,7 +249,10 @@ fn a_bent_start_lies_on_an_arc_and_stays_bent() {
     w.wait(2.0);
     let settled = w.control_points();
     for (i, (a, b)) in start.iter().zip(&settled).enumerate() {
-        assert!(dist(*a, *b) < 0.01, "control point {i} straightened from {a:?} to {b:?}");
+        assert!(
+            dist(*a, *b) < 0.01,
+            "control point {i} straightened from {a:?} to {b:?}"
+        );
     }
     w.wait(2.0);
     for (i, (a, b)) in settled.iter().zip(w.control_points()).enumerate() {

@@ -7,7 +7,7 @@ use std::time::Duration;
 use robot_interface::{self as msg, ClockMode, HandInfo, HandState, ObjectState, Objects, TendonCommand};
 
 use crate::net::Subscriber;
-use crate::robot::{LinkError, check_alive, lockstep_step, parse, query_info, wait_state};
+use crate::robot::{LinkError, ask, check_alive, lockstep_step, parse, query_info, wait_state};
 use crate::skill::Context;
 
 /// A connection to one hand, for the duration of a skill run.
@@ -61,16 +61,7 @@ impl<'c> HandLink<'c> {
     }
 
     fn ask<T: serde::de::DeserializeOwned>(&self, what: &str) -> Result<T, LinkError> {
-        let replies = self
-            .ctx
-            .query(&msg::key(&self.name, what), &[], Duration::from_secs(2))?;
-        match replies.iter().find(|r| r.ok) {
-            Some(r) => parse(what, &r.payload),
-            None => Err(LinkError::Lost(format!(
-                "hand `{}` did not answer its {what} query",
-                self.name
-            ))),
-        }
+        ask(self.ctx, &self.name, what)
     }
 
     /// What the hand said about itself.

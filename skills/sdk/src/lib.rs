@@ -66,6 +66,7 @@
 //!   query, liveliness), without linking zenoh.
 //! - [`robot`]: [`robot::RobotLink`], a client of the robot interface.
 //! - [`hand`]: [`hand::HandLink`], a client of a two-finger hand.
+//! - [`rope`]: [`rope::RopeLink`], a client of a rope arm.
 //! - [`testing`]: run a skill in-process in unit tests, without the runtime.
 
 #![warn(missing_docs)]
@@ -77,6 +78,7 @@ pub mod hand;
 pub mod manifest;
 pub mod net;
 pub mod robot;
+pub mod rope;
 mod skill;
 pub mod testing;
 

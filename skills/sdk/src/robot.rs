@@ -308,6 +308,17 @@ pub(crate) fn query_info<I: serde::de::DeserializeOwned>(
     serde_json::from_value(value).map_err(|e| LinkError::Failed(format!("robot `{name}`'s info does not parse: {e}")))
 }
 
+/// Queries robot `name`'s item `what` and parses the first good reply.
+pub(crate) fn ask<T: serde::de::DeserializeOwned>(ctx: &Context, name: &str, what: &str) -> Result<T, LinkError> {
+    let replies = ctx.query(&msg::key(name, what), &[], SILENT)?;
+    match replies.iter().find(|r| r.ok) {
+        Some(r) => parse(what, &r.payload),
+        None => Err(LinkError::Lost(format!(
+            "robot `{name}` did not answer its {what} query"
+        ))),
+    }
+}
+
 /// `Err(Lost)` once robot `name`'s liveliness token has gone.
 pub(crate) fn check_alive(alive: &mut Subscriber<'_>, name: &str) -> Result<(), LinkError> {
     while let Some(s) = alive.try_recv()? {
