@@ -26,6 +26,8 @@ states:
       mode: learn
       iterations: $iterations
       stop_when_reached: $stop_when_reached
+      centres: 10
+      policy_iterations: 40
       tolerance: 0.05
       file: runs/rope-policy.json
     results: {ends_distance: learned_ends, iterations: learned_iterations, file: policy}

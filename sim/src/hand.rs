@@ -2,17 +2,14 @@
 //! `hand`: tendon commands in; joint state, contacts and the object out.
 //! The physics is [`hand::world::HandWorld`], the same world MPPI rolls out.
 
-use std::sync::atomic::AtomicBool;
-use std::sync::{Arc, Mutex};
-
 use hand::params::{HandParams, ObjectParams, STEP, TENDON_MAX};
 use hand::task::pinched_world;
 use hand::world::HandWorld;
-use mission_bus::{BadMessages, Bus, BusError};
-use robot_interface::{self as ri, ClockMode, Estop, Fingers, ObjectState, Objects, Pose};
+use mission_bus::{Bus, BusError};
+use robot_interface::{self as ri, ClockMode, Fingers, ObjectState, Objects, Pose};
 
 use crate::physics::ESTOP_HOLD;
-use crate::serve::{Clocked, Publish, WorldServer, lock, start_clock};
+use crate::serve::{Clocked, Robot, WorldServer, put_json, start_world};
 
 /// Name of the object in `objects` messages.
 pub const OBJECT: &str = "object";
@@ -239,75 +236,32 @@ impl Clocked for HandSim {
 /// the liveliness token.
 pub type HandServer = WorldServer<HandSim>;
 
-fn publish(bus: &Bus, robot: &str, sim: &HandSim) {
-    let put = |suffix: &str, v: Result<Vec<u8>, serde_json::Error>| {
-        if let Ok(v) = v
-            && let Err(e) = bus.put(&ri::key(robot, suffix), v)
-        {
-            tracing::debug!("publishing {suffix}: {e}");
-        }
-    };
-    put(ri::STATE, serde_json::to_vec(&sim.state()));
-    put(ri::OBJECTS, serde_json::to_vec(&sim.objects()));
-    put(
-        ri::CLOCK,
-        serde_json::to_vec(&ri::Clock {
-            t: sim.world.time(),
-            period: STEP,
-        }),
-    );
+impl Robot for HandSim {
+    fn publish(&self, bus: &Bus, robot: &str) {
+        put_json(bus, robot, ri::STATE, &self.state());
+        put_json(bus, robot, ri::OBJECTS, &self.objects());
+        put_json(
+            bus,
+            robot,
+            ri::CLOCK,
+            &ri::Clock {
+                t: self.world.time(),
+                period: STEP,
+            },
+        );
+    }
+    fn estop(&mut self) {
+        HandSim::estop(self);
+    }
 }
 
 impl HandServer {
     /// Serves `sim` as robot `robot` on `bus` with the given clock.
     pub fn start(bus: &Bus, sim: HandSim, robot: &str, clock: ClockMode) -> Result<Self, BusError> {
-        let info = sim.info(robot, clock);
-        let sim = Arc::new(Mutex::new(sim));
-        let bad = Arc::new(BadMessages::default());
-        let key = |s: &str| ri::key(robot, s);
-        let mut subs = Vec::new();
-        let mut queryables = Vec::new();
-        let (s, b, k) = (sim.clone(), bad.clone(), key(ri::CMD_TENDONS));
-        subs.push(bus.subscribe_with(&k.clone(), move |m| {
-            match serde_json::from_slice::<ri::TendonCommand>(&m.payload) {
-                Ok(t) => lock(&s).set_tendons(t),
-                Err(e) => b.record(&k, e),
-            }
-        })?);
-        let (s, b, k) = (sim.clone(), bad.clone(), key(ri::CMD_ESTOP));
-        let (pb, pr) = (bus.clone(), robot.to_string());
-        subs.push(bus.subscribe_with(&k.clone(), move |m| {
-            let from = serde_json::from_slice::<Estop>(&m.payload).map(|e| e.from);
-            if let Err(e) = &from {
-                b.record(&k, e);
-            }
-            let mut g = lock(&s);
-            g.estop();
-            tracing::warn!("e-stop from {}", from.unwrap_or_default());
-            publish(&pb, &pr, &g);
-        })?);
-        let s = sim.clone();
-        queryables.push(bus.queryable(&key(ri::STATE), move |_| lock(&s).state_json())?);
-        let s = sim.clone();
-        queryables.push(bus.queryable(&key(ri::OBJECTS), move |_| {
-            serde_json::to_vec(&lock(&s).objects()).map_err(|e| e.to_string())
-        })?);
-        queryables.push(bus.queryable(&key(ri::INFO), move |_| {
-            serde_json::to_vec(&info).map_err(|e| e.to_string())
-        })?);
-        let stop = Arc::new(AtomicBool::new(false));
-        let (pb, pr) = (bus.clone(), robot.to_string());
-        let out: Publish<HandSim> = Arc::new(move |g: &HandSim| publish(&pb, &pr, g));
-        let (step_q, clock_thread) = start_clock(bus, &sim, &key(ri::STEP), clock, out.clone(), &stop)?;
-        queryables.extend(step_q);
-        out(&lock(&sim));
-        let token = bus.declare_token(&key(ri::ALIVE))?;
-        Ok(Self {
-            sim,
-            stop,
-            clock: clock_thread,
-            bad,
-            _decls: (token, queryables, subs),
+        let info = serde_json::to_vec(&sim.info(robot, clock)).map_err(|e| BusError::Zenoh(e.to_string()))?;
+        start_world(bus, sim, robot, clock, info, |d| {
+            d.command::<ri::TendonCommand>(ri::CMD_TENDONS, |w, t| w.set_tendons(t), |_| {})?;
+            d.answer_json(ri::OBJECTS, HandSim::objects)
         })
     }
 }

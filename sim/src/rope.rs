@@ -3,18 +3,13 @@
 //! the gripper's state and the detected control points out. The physics is
 //! [`rope::RopeWorld`], the same world the in-process experiments use.
 
-use std::sync::atomic::AtomicBool;
-use std::sync::{Arc, Mutex};
-
-use mission_bus::{BadMessages, Bus, BusError};
-use robot_interface::{
-    self as ri, ArmState, ClockMode, Estop, GripperMove, MoveReport, Pose, RopeDetection, RopeReset,
-};
+use mission_bus::{Bus, BusError};
+use robot_interface::{self as ri, ArmState, ClockMode, GripperMove, MoveReport, Pose, RopeDetection, RopeReset};
 use rope::{Action, Plan, RopeParams, RopeWorld};
 use serde::Deserialize;
 
 use crate::physics::ESTOP_HOLD;
-use crate::serve::{Clocked, Publish, WorldServer, lock, start_clock};
+use crate::serve::{Clocked, Robot, WorldServer, put_json, start_world};
 
 /// The state period of a served rope (s): the camera's frame rate and the
 /// lockstep client's unit of time.
@@ -305,91 +300,45 @@ impl Clocked for RopeSim {
 /// liveliness token.
 pub type RopeServer = WorldServer<RopeSim>;
 
-fn publish(bus: &Bus, robot: &str, sim: &RopeSim) {
-    let put = |suffix: &str, v: Result<Vec<u8>, serde_json::Error>| {
-        if let Ok(v) = v
-            && let Err(e) = bus.put(&ri::key(robot, suffix), v)
-        {
-            tracing::debug!("publishing {suffix}: {e}");
-        }
-    };
-    put(ri::STATE, serde_json::to_vec(&sim.state()));
-    put(ri::ROPE, serde_json::to_vec(sim.detection()));
-    put(
-        ri::CLOCK,
-        serde_json::to_vec(&ri::Clock {
-            t: sim.time(),
-            period: PERIOD,
-        }),
-    );
+impl Robot for RopeSim {
+    fn publish(&self, bus: &Bus, robot: &str) {
+        put_json(bus, robot, ri::STATE, &self.state());
+        put_json(bus, robot, ri::ROPE, self.detection());
+        put_json(
+            bus,
+            robot,
+            ri::CLOCK,
+            &ri::Clock {
+                t: self.time(),
+                period: PERIOD,
+            },
+        );
+    }
+    fn estop(&mut self) {
+        RopeSim::estop(self);
+    }
 }
 
 impl RopeServer {
     /// Serves `sim` as robot `robot` on `bus` with the given clock.
     pub fn start(bus: &Bus, sim: RopeSim, robot: &str, clock: ClockMode) -> Result<Self, BusError> {
-        let info = sim.info(robot, clock);
-        let sim = Arc::new(Mutex::new(sim));
-        let bad = Arc::new(BadMessages::default());
-        let key = |s: &str| ri::key(robot, s);
-        let mut subs = Vec::new();
-        let mut queryables = Vec::new();
-        let (s, b, k) = (sim.clone(), bad.clone(), key(ri::CMD_MOVE));
-        subs.push(bus.subscribe_with(&k.clone(), move |m| {
-            match serde_json::from_slice::<GripperMove>(&m.payload) {
-                Ok(mv) => lock(&s).set_move(mv),
-                Err(e) => {
-                    b.record(&k, e);
-                    lock(&s).stop();
-                }
-            }
-        })?);
-        let (s, b, k) = (sim.clone(), bad.clone(), key(ri::CMD_ESTOP));
-        let (pb, pr) = (bus.clone(), robot.to_string());
-        subs.push(bus.subscribe_with(&k.clone(), move |m| {
-            let from = serde_json::from_slice::<Estop>(&m.payload).map(|e| e.from);
-            if let Err(e) = &from {
-                b.record(&k, e);
-            }
-            let mut g = lock(&s);
-            g.estop();
-            tracing::warn!("e-stop from {}", from.unwrap_or_default());
-            publish(&pb, &pr, &g);
-        })?);
-        let s = sim.clone();
-        queryables.push(bus.queryable(&key(ri::STATE), move |_| lock(&s).state_json())?);
-        let s = sim.clone();
-        queryables.push(bus.queryable(&key(ri::ROPE), move |_| {
-            serde_json::to_vec(lock(&s).detection()).map_err(|e| e.to_string())
-        })?);
-        let (s, pb, pr) = (sim.clone(), bus.clone(), robot.to_string());
-        queryables.push(bus.queryable(&key(ri::RESET), move |req| {
-            let r: RopeReset = if req.payload.is_empty() {
-                RopeReset::default()
-            } else {
-                serde_json::from_slice(&req.payload)
-                    .map_err(|e| format!("a reset request is {{\"curvature\": RAD_PER_M}} or empty: {e}"))?
-            };
-            let mut g = lock(&s);
-            g.reset(r)?;
-            publish(&pb, &pr, &g);
-            g.state_json()
-        })?);
-        queryables.push(bus.queryable(&key(ri::INFO), move |_| {
-            serde_json::to_vec(&info).map_err(|e| e.to_string())
-        })?);
-        let stop = Arc::new(AtomicBool::new(false));
-        let (pb, pr) = (bus.clone(), robot.to_string());
-        let out: Publish<RopeSim> = Arc::new(move |g: &RopeSim| publish(&pb, &pr, g));
-        let (step_q, clock_thread) = start_clock(bus, &sim, &key(ri::STEP), clock, out.clone(), &stop)?;
-        queryables.extend(step_q);
-        out(&lock(&sim));
-        let token = bus.declare_token(&key(ri::ALIVE))?;
-        Ok(Self {
-            sim,
-            stop,
-            clock: clock_thread,
-            bad,
-            _decls: (token, queryables, subs),
+        let info = serde_json::to_vec(&sim.info(robot, clock)).map_err(|e| BusError::Zenoh(e.to_string()))?;
+        start_world(bus, sim, robot, clock, info, |d| {
+            // A move that cannot be read stops the gripper: fail safe.
+            d.command::<GripperMove>(ri::CMD_MOVE, RopeSim::set_move, RopeSim::stop)?;
+            d.answer_json(ri::ROPE, |w| w.detection().clone())?;
+            let (bus, robot) = (d.bus.clone(), d.robot.clone());
+            d.answer(ri::RESET, move |w, payload| {
+                let r: RopeReset = if payload.is_empty() {
+                    RopeReset::default()
+                } else {
+                    serde_json::from_slice(payload)
+                        .map_err(|e| format!("a reset request is {{\"curvature\": RAD_PER_M}} or empty: {e}"))?
+                };
+                w.reset(r)?;
+                w.publish(&bus, &robot);
+                w.state_json()
+            })
         })
     }
 }

@@ -52,28 +52,22 @@ impl<W> Drop for WorldServer<W> {
     }
 }
 
-struct Out {
-    bus: Bus,
-    robot: String,
-}
-
-impl Out {
-    fn publish(&self, sim: &Sim) {
-        let put = |suffix: &str, v: serde_json::Value| {
-            if let Err(e) = self.bus.put(&ri::key(&self.robot, suffix), v.to_string()) {
-                tracing::debug!("publishing {suffix}: {e}");
-            }
-        };
-        put(ri::STATE, serde_json::to_value(sim.state()).unwrap_or_default());
-        put(ri::OBJECTS, serde_json::to_value(sim.objects()).unwrap_or_default());
-        put(
+impl Robot for Sim {
+    fn publish(&self, bus: &Bus, robot: &str) {
+        put_json(bus, robot, ri::STATE, &self.state());
+        put_json(bus, robot, ri::OBJECTS, &self.objects());
+        put_json(
+            bus,
+            robot,
             ri::CLOCK,
-            serde_json::to_value(ri::Clock {
-                t: sim.time(),
-                period: sim.spec().period,
-            })
-            .unwrap_or_default(),
+            &ri::Clock {
+                t: self.time(),
+                period: self.spec().period,
+            },
         );
+    }
+    fn estop(&mut self) {
+        Sim::estop(self);
     }
 }
 
@@ -105,6 +99,144 @@ impl Clocked for Sim {
 
 /// A publisher called after every period.
 pub(crate) type Publish<W> = Arc<dyn Fn(&W) + Send + Sync>;
+
+/// A world served as a robot: what it publishes every period, and its e-stop.
+pub(crate) trait Robot: Clocked {
+    /// Publishes the period's messages (state, the world's sensors, clock).
+    fn publish(&self, bus: &Bus, robot: &str);
+    /// Stops every actuator at once and holds (robot interface: E-stop).
+    fn estop(&mut self);
+}
+
+/// Puts `value` as JSON on `robots/{robot}/{suffix}`, logging a failure.
+pub(crate) fn put_json(bus: &Bus, robot: &str, suffix: &str, value: &impl serde::Serialize) {
+    match serde_json::to_vec(value) {
+        Ok(v) => {
+            if let Err(e) = bus.put(&ri::key(robot, suffix), v) {
+                tracing::debug!("publishing {suffix}: {e}");
+            }
+        }
+        Err(e) => tracing::debug!("encoding {suffix}: {e}"),
+    }
+}
+
+/// The world-specific keys of a served world, declared by [`start_world`]'s
+/// `setup`.
+pub(crate) struct Decls<W> {
+    pub(crate) sim: Arc<Mutex<W>>,
+    pub(crate) bad: Arc<BadMessages>,
+    pub(crate) bus: Bus,
+    pub(crate) robot: String,
+    queryables: Vec<Queryable>,
+    subs: Vec<CallbackSubscription>,
+}
+
+impl<W: Robot> Decls<W> {
+    /// `robots/{robot}/{suffix}`.
+    pub(crate) fn key(&self, suffix: &str) -> String {
+        ri::key(&self.robot, suffix)
+    }
+
+    /// Obeys JSON commands of type `T` on `suffix`; a message that does not
+    /// parse is counted (robot interface: Bad input) and handed to `bad`.
+    pub(crate) fn command<T: serde::de::DeserializeOwned>(
+        &mut self,
+        suffix: &str,
+        apply: impl Fn(&mut W, T) + Send + Sync + 'static,
+        bad: impl Fn(&mut W) + Send + Sync + 'static,
+    ) -> Result<(), BusError> {
+        let (s, b, k) = (self.sim.clone(), self.bad.clone(), self.key(suffix));
+        self.subs.push(self.bus.subscribe_with(&k.clone(), move |m| {
+            match serde_json::from_slice::<T>(&m.payload) {
+                Ok(c) => apply(&mut lock(&s), c),
+                Err(e) => {
+                    b.record(&k, e);
+                    bad(&mut lock(&s));
+                }
+            }
+        })?);
+        Ok(())
+    }
+
+    /// Answers queries on `suffix` with `f(world, payload)`.
+    pub(crate) fn answer(
+        &mut self,
+        suffix: &str,
+        f: impl Fn(&mut W, &[u8]) -> Result<Vec<u8>, String> + Send + Sync + 'static,
+    ) -> Result<(), BusError> {
+        let s = self.sim.clone();
+        self.queryables.push(
+            self.bus
+                .queryable(&self.key(suffix), move |req| f(&mut lock(&s), &req.payload))?,
+        );
+        Ok(())
+    }
+
+    /// Answers queries on `suffix` with `f(world)` as JSON.
+    pub(crate) fn answer_json<T: serde::Serialize>(
+        &mut self,
+        suffix: &str,
+        f: impl Fn(&W) -> T + Send + Sync + 'static,
+    ) -> Result<(), BusError> {
+        self.answer(suffix, move |w, _| serde_json::to_vec(&f(w)).map_err(|e| e.to_string()))
+    }
+}
+
+/// Serves `sim` as robot `robot`: `setup` declares the world's own keys; then
+/// the keys every world has (`cmd/estop`, `state`, `info`, the clock and
+/// `step`, the liveliness token) are declared and the first state published.
+pub(crate) fn start_world<W: Robot>(
+    bus: &Bus,
+    sim: W,
+    robot: &str,
+    clock: ClockMode,
+    info: Vec<u8>,
+    setup: impl FnOnce(&mut Decls<W>) -> Result<(), BusError>,
+) -> Result<WorldServer<W>, BusError> {
+    let mut d = Decls {
+        sim: Arc::new(Mutex::new(sim)),
+        bad: Arc::new(BadMessages::default()),
+        bus: bus.clone(),
+        robot: robot.to_string(),
+        queryables: Vec::new(),
+        subs: Vec::new(),
+    };
+    setup(&mut d)?;
+    let (s, b, k, pb, pr) = (
+        d.sim.clone(),
+        d.bad.clone(),
+        d.key(ri::CMD_ESTOP),
+        bus.clone(),
+        robot.to_string(),
+    );
+    d.subs.push(bus.subscribe_with(&k.clone(), move |m| {
+        let from = serde_json::from_slice::<Estop>(&m.payload).map(|e| e.from);
+        if let Err(e) = &from {
+            // An e-stop is obeyed even when its payload is garbage.
+            b.record(&k, e);
+        }
+        let mut g = lock(&s);
+        g.estop();
+        tracing::warn!("e-stop from {}", from.unwrap_or_default());
+        g.publish(&pb, &pr);
+    })?);
+    d.answer(ri::STATE, |w, _| w.state_json())?;
+    d.answer(ri::INFO, move |_, _| Ok(info.clone()))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let (pb, pr) = (bus.clone(), robot.to_string());
+    let out: Publish<W> = Arc::new(move |g: &W| g.publish(&pb, &pr));
+    let (step_q, clock_thread) = start_clock(bus, &d.sim, &d.key(ri::STEP), clock, out.clone(), &stop)?;
+    d.queryables.extend(step_q);
+    out(&lock(&d.sim));
+    let token = bus.declare_token(&d.key(ri::ALIVE))?;
+    Ok(WorldServer {
+        sim: d.sim,
+        stop,
+        clock: clock_thread,
+        bad: d.bad,
+        _decls: (token, d.queryables, d.subs),
+    })
+}
 
 /// The clock of a served world: a `step` queryable (lockstep) or a thread
 /// stepping at the wall clock (real time) until `stop`.
@@ -172,89 +304,22 @@ pub const MAX_STEP: u32 = 100_000;
 impl Server {
     /// Serves `sim` as robot `robot` on `bus` with the given clock.
     pub fn start(bus: &Bus, sim: Sim, robot: &str, clock: ClockMode) -> Result<Self, BusError> {
-        let sim = Arc::new(Mutex::new(sim));
-        let bad = Arc::new(BadMessages::default());
-        let out = Arc::new(Out {
-            bus: bus.clone(),
-            robot: robot.to_string(),
-        });
-        let key = |s: &str| ri::key(robot, s);
-        let mut subs = Vec::new();
-        let mut queryables = Vec::new();
-
-        let (s, b, k) = (sim.clone(), bad.clone(), key(ri::CMD_TWIST));
-        subs.push(
-            bus.subscribe_with(&k.clone(), move |m| match serde_json::from_slice::<Twist>(&m.payload) {
-                Ok(t) => lock(&s).set_twist(t),
-                Err(e) => b.record(&k, e),
-            })?,
-        );
-        let (s, b, k) = (sim.clone(), bad.clone(), key(ri::CMD_GRIPPERS));
-        subs.push(bus.subscribe_with(&k.clone(), move |m| {
-            match serde_json::from_slice::<ri::GripperTwists>(&m.payload) {
-                Ok(g) => lock(&s).set_grippers(g),
-                Err(e) => b.record(&k, e),
-            }
-        })?);
-        let s = sim.clone();
-        queryables.push(bus.queryable(&key(ri::GRASP), move |req| {
-            let g: ri::GraspRequest = serde_json::from_slice(&req.payload)
-                .map_err(|e| format!("a grasp request is {{\"object\": NAME}}: {e}"))?;
-            let reply = lock(&s).grasp(&g.object)?;
-            serde_json::to_vec(&reply).map_err(|e| e.to_string())
-        })?);
-        let s = sim.clone();
-        queryables.push(bus.queryable(&key(ri::RELEASE), move |_| {
-            serde_json::to_vec(&lock(&s).release()).map_err(|e| e.to_string())
-        })?);
-        let (s, b, k, o) = (sim.clone(), bad.clone(), key(ri::CMD_ESTOP), out.clone());
-        subs.push(bus.subscribe_with(&k.clone(), move |m| {
-            let from = serde_json::from_slice::<Estop>(&m.payload).map(|e| e.from);
-            if let Err(e) = &from {
-                // An e-stop is obeyed even when its payload is garbage.
-                b.record(&k, e);
-            }
-            let mut g = lock(&s);
-            g.estop();
-            tracing::warn!("e-stop from {}", from.unwrap_or_default());
-            o.publish(&g);
-        })?);
-        let s = sim.clone();
-        queryables.push(bus.queryable(&key(ri::STATE), move |_| {
-            serde_json::to_vec(&lock(&s).state()).map_err(|e| e.to_string())
-        })?);
-        let s = sim.clone();
-        queryables.push(bus.queryable(&key(ri::OBJECTS), move |_| {
-            serde_json::to_vec(&lock(&s).objects()).map_err(|e| e.to_string())
-        })?);
-        let map = lock(&sim).map();
-        queryables.push(bus.queryable(&key(ri::MAP), move |_| {
-            serde_json::to_vec(&map).map_err(|e| e.to_string())
-        })?);
-        let info = lock(&sim).info(robot, clock);
-        queryables.push(bus.queryable(&key(ri::INFO), move |_| {
-            serde_json::to_vec(&info).map_err(|e| e.to_string())
-        })?);
-
-        let stop = Arc::new(AtomicBool::new(false));
-        let o = out.clone();
-        let (step_q, clock_thread) = start_clock(
-            bus,
-            &sim,
-            &key(ri::STEP),
-            clock,
-            Arc::new(move |g: &Sim| o.publish(g)),
-            &stop,
-        )?;
-        queryables.extend(step_q);
-        out.publish(&lock(&sim));
-        let token = bus.declare_token(&key(ri::ALIVE))?;
-        Ok(Self {
-            sim,
-            stop,
-            clock: clock_thread,
-            bad,
-            _decls: (token, queryables, subs),
+        let info = serde_json::to_vec(&sim.info(robot, clock)).map_err(|e| BusError::Zenoh(e.to_string()))?;
+        let map = sim.map();
+        start_world(bus, sim, robot, clock, info, |d| {
+            d.command::<Twist>(ri::CMD_TWIST, |w, t| w.set_twist(t), |_| {})?;
+            d.command::<ri::GripperTwists>(ri::CMD_GRIPPERS, |w, g| w.set_grippers(g), |_| {})?;
+            d.answer(ri::GRASP, |w, payload| {
+                let g: ri::GraspRequest = serde_json::from_slice(payload)
+                    .map_err(|e| format!("a grasp request is {{\"object\": NAME}}: {e}"))?;
+                let reply = w.grasp(&g.object)?;
+                serde_json::to_vec(&reply).map_err(|e| e.to_string())
+            })?;
+            d.answer(ri::RELEASE, |w, _| {
+                serde_json::to_vec(&w.release()).map_err(|e| e.to_string())
+            })?;
+            d.answer_json(ri::OBJECTS, Sim::objects)?;
+            d.answer_json(ri::MAP, move |_| map.clone())
         })
     }
 }

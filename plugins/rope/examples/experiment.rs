@@ -44,6 +44,10 @@ struct Args {
     /// Iterations whose episodes are drawn (Fig. 7).
     #[arg(long, value_delimiter = ',', default_values_t = [1usize, 5, 25])]
     snapshots: Vec<usize>,
+    /// Another target for the free end: `p_9 - p_0 = (X, Y)` (m) instead of the
+    /// seed's ends together (0, 0).
+    #[arg(long, value_delimiter = ',', num_args = 2, allow_negative_numbers = true)]
+    end_at: Option<Vec<f64>>,
     /// Where the figures and the numbers go.
     #[arg(long, default_value = "runs/rope-experiment")]
     out: PathBuf,
@@ -92,6 +96,8 @@ struct Iteration {
     predicted_std: f64,
     observed: f64,
     ends_distance: f64,
+    /// How far `p_9 - p_0` is from its target (the ends distance for the seed's task).
+    target_distance: f64,
     gp_seconds: f64,
     policy_seconds: f64,
     wall_seconds: f64,
@@ -113,7 +119,16 @@ struct Experiment {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     std::fs::create_dir_all(&args.out)?;
-    let objective = Objective::ends_together();
+    let mut objective = Objective::ends_together();
+    if let Some(at) = &args.end_at {
+        let d = objective.target.len();
+        objective.target[d - 3] = at[0];
+        objective.target[d - 2] = at[1];
+    }
+    let target_distance = |s: &[f64]| {
+        let d = s.len();
+        (s[d - 3] - objective.target[d - 3]).hypot(s[d - 2] - objective.target[d - 2])
+    };
     let mut experiments = Vec::new();
     for &seed in &args.seeds {
         let params = RopeParams::default();
@@ -169,12 +184,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 predicted_std: predicted_spread(&t),
                 observed: t.observed_total(),
                 ends_distance: ends_distance(s),
+                target_distance: target_distance(s),
                 gp_seconds: t.gp_seconds,
                 policy_seconds: t.policy_seconds,
                 wall_seconds: wall,
             };
             println!(
-                "seed {seed} iteration {:2}: {} points, GP {:4.1} s, policy {:5.1} s, wall {:5.1} s; predicted J {:5.2} ± {:4.2}, observed J {:5.2}, ends {:.3} m apart",
+                "seed {seed} iteration {:2}: {} points, GP {:4.1} s, policy {:5.1} s, wall {:5.1} s; predicted J {:5.2} ± {:4.2}, observed J {:5.2}, ends {:.3} m apart ({:.3} m from the target)",
                 it.iteration,
                 t.data,
                 it.gp_seconds,
@@ -183,7 +199,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 it.predicted,
                 it.predicted_std,
                 it.observed,
-                it.ends_distance
+                it.ends_distance,
+                it.target_distance
             );
             if args.snapshots.contains(&t.iteration) {
                 exp.snapshots
@@ -199,10 +216,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let finals: Vec<f64> = experiments
         .iter()
-        .filter_map(|e| e.iterations.last().map(|i| i.ends_distance))
+        .filter_map(|e| e.iterations.last().map(|i| i.target_distance))
         .collect();
     println!(
-        "final distance between the rope's ends: {} (mean {:.3} m)",
+        "final distance from the target (the rope's ends for the seed's task): {} (mean {:.3} m)",
         finals
             .iter()
             .map(|d| format!("{d:.3} m"))
@@ -213,14 +230,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let within = |e: &Experiment| {
         e.iterations
             .iter()
-            .find(|i| i.ends_distance <= 0.05)
+            .find(|i| i.target_distance <= 0.05)
             .map(|i| i.iteration)
     };
     for e in &experiments {
         let worst = e.iterations.iter().map(|i| i.wall_seconds).fold(0.0, f64::max);
         let mean = e.iterations.iter().map(|i| i.wall_seconds).sum::<f64>() / e.iterations.len().max(1) as f64;
         println!(
-            "seed {}: ends within 5 cm first at iteration {}; iteration wall time mean {mean:.1} s, longest {worst:.1} s",
+            "seed {}: within 5 cm of the target first at iteration {}; iteration wall time mean {mean:.1} s, longest {worst:.1} s",
             e.seed,
             within(e).map_or("never".to_string(), |i| i.to_string())
         );
