@@ -46,7 +46,7 @@ struct Args {
     snapshots: Vec<usize>,
     /// Another target for the free end: `p_9 - p_0 = (X, Y)` (m) instead of the
     /// seed's ends together (0, 0).
-    #[arg(long, value_delimiter = ',', num_args = 2, allow_negative_numbers = true)]
+    #[arg(long, num_args = 2, allow_negative_numbers = true)]
     end_at: Option<Vec<f64>>,
     /// Where the figures and the numbers go.
     #[arg(long, default_value = "runs/rope-experiment")]

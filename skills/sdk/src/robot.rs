@@ -379,3 +379,94 @@ pub(crate) fn wait_state(
         }
     }
 }
+
+/// The connection shared by links to robots of a given `kind` that publish a
+/// state and one sensor message every period and answer both as queryables
+/// (the hand: `objects`; the rope arm: `rope`).
+#[derive(Debug)]
+pub(crate) struct Periodic<'c, S, O> {
+    pub(crate) ctx: &'c Context,
+    pub(crate) name: String,
+    pub(crate) clock: ClockMode,
+    pub(crate) alive: Subscriber<'c>,
+    states: Subscriber<'c>,
+    sensor: Subscriber<'c>,
+    sensor_key: &'static str,
+    /// The latest state.
+    pub(crate) state: S,
+    /// The latest sensor message.
+    pub(crate) sensed: O,
+}
+
+impl<'c, S: serde::de::DeserializeOwned, O: serde::de::DeserializeOwned> Periodic<'c, S, O> {
+    /// Connects to robot `name`, which must say `kind` (`what` names it in
+    /// errors); its info as JSON.
+    pub(crate) fn connect(
+        ctx: &'c Context,
+        name: &str,
+        kind: &str,
+        what: &str,
+        sensor_key: &'static str,
+        timeout: Duration,
+    ) -> Result<(Self, serde_json::Value), LinkError> {
+        let key = |s| msg::key(name, s);
+        let mut alive = ctx.watch_liveliness(&key(msg::ALIVE))?;
+        let states = ctx.subscribe(&key(msg::STATE), 8)?;
+        let sensor = ctx.subscribe(&key(sensor_key), 8)?;
+        let value: serde_json::Value = query_info(ctx, name, timeout)?;
+        if value.get("kind").and_then(|k| k.as_str()) != Some(kind) {
+            return Err(LinkError::Failed(format!(
+                "robot `{name}` is a {}, not {what} (kind `{kind}`)",
+                value
+                    .get("kind")
+                    .and_then(|k| k.as_str())
+                    .unwrap_or("robot of unknown kind")
+            )));
+        }
+        let clock = serde_json::from_value(value.get("clock").cloned().unwrap_or_default())
+            .map_err(|e| LinkError::Failed(format!("robot `{name}`'s info has no usable clock: {e}")))?;
+        check_alive(&mut alive, name)?;
+        let state = ask(ctx, name, msg::STATE)?;
+        let sensed = ask(ctx, name, sensor_key)?;
+        Ok((
+            Self {
+                ctx,
+                name: name.to_string(),
+                clock,
+                alive,
+                states,
+                sensor,
+                sensor_key,
+                state,
+                sensed,
+            },
+            value,
+        ))
+    }
+
+    /// Advances `periods` periods (lockstep: one step request, then the
+    /// sensor asked for; real time: that many states waited for) and reads
+    /// the sensor after them.
+    pub(crate) fn tick(&mut self, periods: u32) -> Result<(), LinkError> {
+        check_alive(&mut self.alive, &self.name)?;
+        match self.clock {
+            ClockMode::Lockstep => {
+                let reply = lockstep_step(self.ctx, &self.name, &mut self.alive, periods.max(1))?;
+                self.state = parse("step reply", &reply)?;
+                self.sensed = ask(self.ctx, &self.name, self.sensor_key)?;
+                while self.states.try_recv()?.is_some() {}
+                while self.sensor.try_recv()?.is_some() {}
+            }
+            ClockMode::Realtime => {
+                for _ in 0..periods.max(1) {
+                    let reply = wait_state(&mut self.states, &mut self.alive, &self.name)?;
+                    self.state = parse("state", &reply)?;
+                }
+                while let Some(s) = self.sensor.try_recv()? {
+                    self.sensed = parse(self.sensor_key, &s.payload)?;
+                }
+            }
+        }
+        check_alive(&mut self.alive, &self.name)
+    }
+}

@@ -9,8 +9,7 @@ use robot_interface::{
     self as msg, ArmState, ClockMode, GripperMove, MoveReport, RopeArmInfo, RopeDetection, RopeReset,
 };
 
-use crate::net::Subscriber;
-use crate::robot::{LinkError, ask, check_alive, lockstep_step, parse, query_info, wait_state};
+use crate::robot::{LinkError, Periodic, ask, check_alive, parse};
 use crate::skill::Context;
 
 /// Longest a move may take before the arm counts as stuck (s, robot time).
@@ -19,14 +18,8 @@ const MOVE_LIMIT: f64 = 60.0;
 /// A connection to one rope arm, for the duration of a skill run.
 #[derive(Debug)]
 pub struct RopeLink<'c> {
-    ctx: &'c Context,
-    name: String,
     info: RopeArmInfo,
-    alive: Subscriber<'c>,
-    states: Subscriber<'c>,
-    ropes: Subscriber<'c>,
-    state: ArmState,
-    rope: RopeDetection,
+    link: Periodic<'c, ArmState, RopeDetection>,
     next_id: u64,
 }
 
@@ -34,38 +27,12 @@ impl<'c> RopeLink<'c> {
     /// Connects to rope arm `name`, waiting up to `timeout` for its `info`;
     /// `Err(Lost)` when it does not answer, `Err(Failed)` when it is not a rope arm.
     pub fn connect(ctx: &'c Context, name: &str, timeout: Duration) -> Result<Self, LinkError> {
-        let key = |s| msg::key(name, s);
-        let alive = ctx.watch_liveliness(&key(msg::ALIVE))?;
-        let states = ctx.subscribe(&key(msg::STATE), 8)?;
-        let ropes = ctx.subscribe(&key(msg::ROPE), 8)?;
-        let value: serde_json::Value = query_info(ctx, name, timeout)?;
-        if value.get("kind").and_then(|k| k.as_str()) != Some("rope_arm") {
-            return Err(LinkError::Failed(format!(
-                "robot `{name}` is a {}, not a rope arm (kind `rope_arm`)",
-                value
-                    .get("kind")
-                    .and_then(|k| k.as_str())
-                    .unwrap_or("robot of unknown kind")
-            )));
-        }
+        let (link, value): (Periodic<ArmState, RopeDetection>, _) =
+            Periodic::connect(ctx, name, "rope_arm", "a rope arm", msg::ROPE, timeout)?;
         let info: RopeArmInfo = serde_json::from_value(value)
             .map_err(|e| LinkError::Failed(format!("rope arm `{name}`'s info does not parse: {e}")))?;
-        let mut link = Self {
-            ctx,
-            name: name.to_string(),
-            info,
-            alive,
-            states,
-            ropes,
-            state: ArmState::default(),
-            rope: RopeDetection::default(),
-            next_id: 0,
-        };
-        check_alive(&mut link.alive, name)?;
-        link.state = ask(ctx, name, msg::STATE)?;
-        link.rope = ask(ctx, name, msg::ROPE)?;
-        link.next_id = link.state.last_move.map_or(1, |m| m.id + 1);
-        Ok(link)
+        let next_id = link.state.last_move.map_or(1, |m| m.id + 1);
+        Ok(Self { info, link, next_id })
     }
 
     /// What the arm said about itself.
@@ -75,12 +42,12 @@ impl<'c> RopeLink<'c> {
 
     /// The latest state.
     pub fn state(&self) -> &ArmState {
-        &self.state
+        &self.link.state
     }
 
     /// The latest detection of the rope's control points.
     pub fn rope(&self) -> &RopeDetection {
-        &self.rope
+        &self.link.sensed
     }
 
     /// Periods in `seconds` of robot time (at least one).
@@ -94,25 +61,28 @@ impl<'c> RopeLink<'c> {
     pub fn send_move(&mut self, r: f64, theta: f64, phi: f64) -> Result<u64, LinkError> {
         let id = self.next_id;
         self.next_id += 1;
-        self.ctx
-            .publish_json(&msg::key(&self.name, msg::CMD_MOVE), &GripperMove { id, r, theta, phi })?;
-        if self.info.clock == ClockMode::Lockstep {
+        self.link.ctx.publish_json(
+            &msg::key(&self.link.name, msg::CMD_MOVE),
+            &GripperMove { id, r, theta, phi },
+        )?;
+        if self.link.clock == ClockMode::Lockstep {
             let end = std::time::Instant::now() + Duration::from_secs(2);
             loop {
-                let s: ArmState = ask(self.ctx, &self.name, msg::STATE)?;
+                let s: ArmState = ask(self.link.ctx, &self.link.name, msg::STATE)?;
                 let seen = s.last_move.is_some_and(|m| m.id >= id) || s.estopped;
-                self.state = s;
+                self.link.state = s;
                 if seen {
                     break;
                 }
                 if std::time::Instant::now() >= end {
-                    check_alive(&mut self.alive, &self.name)?;
+                    check_alive(&mut self.link.alive, &self.link.name)?;
                     return Err(LinkError::Lost(format!(
                         "rope arm `{}` did not take move {id} within 2 s",
-                        self.name
+                        self.link.name
                     )));
                 }
-                self.ctx
+                self.link
+                    .ctx
                     .sleep(Duration::from_millis(1))
                     .map_err(|_| LinkError::Halted)?;
             }
@@ -128,27 +98,8 @@ impl<'c> RopeLink<'c> {
     /// Advances `periods` periods (lockstep: one step request; real time:
     /// waits for that many states) and reads the rope after them.
     pub fn tick(&mut self, periods: u32) -> Result<&ArmState, LinkError> {
-        check_alive(&mut self.alive, &self.name)?;
-        match self.info.clock {
-            ClockMode::Lockstep => {
-                let reply = lockstep_step(self.ctx, &self.name, &mut self.alive, periods.max(1))?;
-                self.state = parse("step reply", &reply)?;
-                self.rope = ask(self.ctx, &self.name, msg::ROPE)?;
-                while self.states.try_recv()?.is_some() {}
-                while self.ropes.try_recv()?.is_some() {}
-            }
-            ClockMode::Realtime => {
-                for _ in 0..periods.max(1) {
-                    let reply = wait_state(&mut self.states, &mut self.alive, &self.name)?;
-                    self.state = parse("arm state", &reply)?;
-                }
-                while let Some(s) = self.ropes.try_recv()? {
-                    self.rope = parse("rope", &s.payload)?;
-                }
-            }
-        }
-        check_alive(&mut self.alive, &self.name)?;
-        Ok(&self.state)
+        self.link.tick(periods)?;
+        Ok(&self.link.state)
     }
 
     /// Executes one move and waits until the gripper stands, then `settle`
@@ -166,13 +117,13 @@ impl<'c> RopeLink<'c> {
         let expected = half_pi * r.abs().min(i.max_translation) / i.linear_speed
             + half_pi * phi.abs().min(i.max_rotation) / i.angular_speed;
         let chunk = self.periods(0.1);
-        let start = self.state.t;
+        let start = self.link.state.t;
         let first = (expected / i.period).floor() as u32;
         if expected.is_finite() && first > chunk {
             self.tick(first - chunk)?;
         }
         loop {
-            if self.ctx.is_cancelled() {
+            if self.link.ctx.is_cancelled() {
                 let _ = self.stop();
                 return Err(LinkError::Halted);
             }
@@ -184,13 +135,13 @@ impl<'c> RopeLink<'c> {
                 return Ok(m);
             }
             if s.estopped {
-                return Err(LinkError::Failed(format!("rope arm `{}` is e-stopped", self.name)));
+                return Err(LinkError::Failed(format!("rope arm `{}` is e-stopped", self.link.name)));
             }
             if s.t - start > MOVE_LIMIT {
                 let _ = self.stop();
                 return Err(LinkError::Failed(format!(
                     "rope arm `{}` did not finish move {id} within {MOVE_LIMIT} s",
-                    self.name
+                    self.link.name
                 )));
             }
         }
@@ -202,38 +153,44 @@ impl<'c> RopeLink<'c> {
         if !self.info.can_reset {
             return Err(LinkError::Failed(format!(
                 "rope arm `{}` cannot reset its rope (a real arm: lay it out by hand and run without resets)",
-                self.name
+                self.link.name
             )));
         }
         let req = serde_json::to_vec(&RopeReset { curvature }).unwrap_or_default();
-        let key = msg::key(&self.name, msg::RESET);
-        match self.ctx.query(&key, &req, Duration::from_secs(2))?.into_iter().next() {
-            Some(r) if r.ok => self.state = parse("reset reply", &r.payload)?,
+        let key = msg::key(&self.link.name, msg::RESET);
+        match self
+            .link
+            .ctx
+            .query(&key, &req, Duration::from_secs(2))?
+            .into_iter()
+            .next()
+        {
+            Some(r) if r.ok => self.link.state = parse("reset reply", &r.payload)?,
             Some(r) => {
                 return Err(LinkError::Failed(format!(
                     "rope arm `{}` refused to reset: {}",
-                    self.name,
+                    self.link.name,
                     String::from_utf8_lossy(&r.payload)
                 )));
             }
             None => {
-                check_alive(&mut self.alive, &self.name)?;
+                check_alive(&mut self.link.alive, &self.link.name)?;
                 return Err(LinkError::Lost(format!(
                     "rope arm `{}` did not answer a reset",
-                    self.name
+                    self.link.name
                 )));
             }
         }
-        self.rope = ask(self.ctx, &self.name, msg::ROPE)?;
+        self.link.sensed = ask(self.link.ctx, &self.link.name, msg::ROPE)?;
         Ok(())
     }
 
     /// Keeps the clock going while the mission is paused (the gripper stands);
     /// `Err(Halted)` when halted meanwhile.
     pub fn hold_while_paused(&mut self) -> Result<(), LinkError> {
-        while self.ctx.is_paused() {
+        while self.link.ctx.is_paused() {
             self.tick(self.periods(0.1))?;
-            if self.ctx.is_cancelled() {
+            if self.link.ctx.is_cancelled() {
                 return Err(LinkError::Halted);
             }
         }
