@@ -34,12 +34,12 @@ states:
     transitions: {reached: execute, not_converged: not_learned, link_lost: arm_lost}
 
   execute:
-    description: the learned policy, 8 steps from the rope lying in a gentle arc
+    description: the learned policy, 8 steps from the rope lying in a gentle arc (a start it never saw), ends within 10 cm
     skill: ManipulateRope
     params:
       mode: execute
       start_curvature: 0.3
-      tolerance: 0.05
+      tolerance: 0.1
       file: $policy
     results: {ends_distance: executed_ends, final_cost: executed_cost}
     transitions: {reached: done, not_converged: not_executed, link_lost: arm_lost}
