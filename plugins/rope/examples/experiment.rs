@@ -48,6 +48,9 @@ struct Args {
     /// seed's ends together (0, 0).
     #[arg(long, num_args = 2, allow_negative_numbers = true)]
     end_at: Option<Vec<f64>>,
+    /// `σ_c` of eq. (12), the target cost's width (the seed's 0.5).
+    #[arg(long, default_value_t = 0.5)]
+    sigma_c: f64,
     /// Where the figures and the numbers go.
     #[arg(long, default_value = "runs/rope-experiment")]
     out: PathBuf,
@@ -120,6 +123,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     std::fs::create_dir_all(&args.out)?;
     let mut objective = Objective::ends_together();
+    objective.sigma_c = args.sigma_c;
     if let Some(at) = &args.end_at {
         let d = objective.target.len();
         objective.target[d - 3] = at[0];
