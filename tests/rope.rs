@@ -153,3 +153,28 @@ fn executing_without_a_saved_policy_fails_the_state_and_says_what_to_do() {
     let text = exit.to_string();
     assert!(text.contains("none.json") && text.contains("mode: learn"), "{text}");
 }
+
+#[test]
+fn a_learning_run_halts_promptly_when_its_state_times_out() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let f = dir.path().join("halt.yaml");
+    let file = dir.path().join("p.json");
+    std::fs::write(
+        &f,
+        format!(
+            "version: 1\nname: halt\nsimulator: rope\noutcomes: [ok, no, late]\nsuccess: [late]\ninitial: a\nstates:\n  a:\n    skill: ManipulateRope\n    timeout: 2.0\n    params: {{random_steps: 4000, file: {}}}\n    transitions: {{reached: ok, not_converged: no, link_lost: no, timeout: late}}\n",
+            file.display()
+        ),
+    )
+    .expect("write");
+    let (code, events, stderr) = run(f.to_str().expect("utf8"), &[], 1);
+    assert_eq!(code, Some(0), "{stderr}");
+    let exit = events
+        .iter()
+        .find(|e| e["event"] == "state_exited")
+        .expect("the state ended");
+    assert_eq!(exit["outcome"], "timeout");
+    let finished = events.last().expect("events");
+    let elapsed = finished["elapsed"].as_f64().expect("elapsed");
+    assert!(elapsed < 4.0, "halted {elapsed:.2} s after the start (timeout 2 s)");
+}

@@ -182,3 +182,39 @@ fn rope_scenario_files_set_any_parameter_and_mistakes_are_located() {
     assert!(e.starts_with("cable.yaml:4:3: error:") && e.contains("segments"), "{e}");
     assert!(e.contains("help:"), "{e}");
 }
+
+#[test]
+fn a_real_time_rope_arm_runs_by_itself_and_finishes_a_move() {
+    let port = free_port();
+    let host = Bus::open(&BusOptions::listen_port(port)).unwrap();
+    let spec = sim::rope::rope_world("rope-bent").expect("a shipped world");
+    let sim = sim::rope::RopeSim::new(spec, 1).unwrap();
+    let _server = sim::rope::RopeServer::start(&host, sim, "arm", ri::ClockMode::Realtime).unwrap();
+    let client = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let state = || -> ArmState {
+        let r = client
+            .query(&ri::key("arm", ri::STATE), None, Duration::from_secs(3))
+            .unwrap();
+        serde_json::from_slice(&r[0].payload).unwrap()
+    };
+    let s0 = state();
+    client
+        .put(
+            &ri::key("arm", ri::CMD_MOVE),
+            r#"{"id": 1, "r": 0.03, "theta": 0.0, "phi": 0.0}"#,
+        )
+        .unwrap();
+    // 3 cm at a cosine profile peaking at 0.1 m/s: 0.47 s of robot time.
+    let end = Instant::now() + Duration::from_secs(5);
+    let mut s = state();
+    while !s.last_move.is_some_and(|m| m.done) && Instant::now() < end {
+        std::thread::sleep(Duration::from_millis(50));
+        s = state();
+    }
+    assert!(s.last_move.is_some_and(|m| m.done && !m.stopped), "{s:?}");
+    assert!(
+        s.seq > s0.seq + 20 && (s.gripper.x - 0.03).abs() < 1e-6,
+        "{s0:?} -> {s:?}"
+    );
+}

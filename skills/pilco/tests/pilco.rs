@@ -609,3 +609,34 @@ fn the_diagonal_covariance_keeps_the_exact_mean_variances_and_cross_covariance()
     let jitter = DMatrix::<f64>::identity(d + e, d + e) * 1e-12;
     assert!((joint + jitter).cholesky().is_some(), "the joint belief is indefinite");
 }
+
+#[test]
+fn a_search_asked_to_stop_ends_at_once_with_its_best_point() {
+    use pilco::optimize::{minimize, minimize_until};
+    use std::cell::Cell;
+    // A quadratic bowl: L-BFGS needs a handful of evaluations to reach the bottom.
+    let f = |p: &[f64]| -> Result<(f64, Vec<f64>), String> {
+        let v = p
+            .iter()
+            .enumerate()
+            .map(|(i, x)| (i as f64 + 1.0) * (x - 1.0).powi(2))
+            .sum();
+        let g = p
+            .iter()
+            .enumerate()
+            .map(|(i, x)| 2.0 * (i as f64 + 1.0) * (x - 1.0))
+            .collect();
+        Ok((v, g))
+    };
+    let start = vec![0.0; 4];
+    let full = minimize(f, start.clone(), 100).expect("minimises");
+    assert!(full.value < 1e-8 && full.evaluations > 4, "{full:?}");
+    let asked = Cell::new(0);
+    let stop = || {
+        asked.set(asked.get() + 1);
+        asked.get() > 3
+    };
+    let cut = minimize_until(f, start, 100, &stop).expect("stops cleanly");
+    assert!(cut.evaluations <= 4, "went on after the stop: {cut:?}");
+    assert!(cut.value < 10.0, "kept the best point so far: {cut:?}");
+}
