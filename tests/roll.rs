@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use mission_e2e::namo::read_journal;
-use mission_e2e::{cdylib, free_port, mission_cmd};
+use mission_e2e::{cdylib, free_port, mission_cmd, state_exits};
 use serde_json::Value;
 
 /// Runs `mission` on `world` with `seed`; the exit code and the journal.
@@ -30,18 +30,6 @@ fn run(mission: &str, seed: u64) -> (Option<i32>, Vec<Value>) {
     (out.status.code(), events)
 }
 
-/// Each state's outcome, in order.
-fn exits(events: &[Value]) -> Vec<(String, String)> {
-    events
-        .iter()
-        .filter(|e| e["event"] == "state_exited")
-        .map(|e| {
-            let s = e["state"].as_str().unwrap_or_default();
-            (s.to_string(), e["outcome"].as_str().unwrap_or_default().to_string())
-        })
-        .collect()
-}
-
 /// The blackboard at the end.
 fn blackboard(events: &[Value]) -> HashMap<String, Value> {
     events
@@ -55,7 +43,7 @@ fn blackboard(events: &[Value]) -> HashMap<String, Value> {
 fn the_baseline_is_rolled_to_the_goal_and_back() {
     let (code, events) = run("missions/roll.yaml", 1);
     assert_eq!(
-        exits(&events),
+        state_exits(&events),
         [
             ("roll/pinch".to_string(), "pinched".to_string()),
             ("roll/roll_right".into(), "reached".into()),
@@ -78,10 +66,10 @@ fn the_baseline_is_rolled_to_the_goal_and_back() {
 fn rolling_out_of_the_hand_ends_dropped() {
     let (code, events) = run("tests/missions/valid-roll-drop.yaml", 3);
     assert_eq!(
-        exits(&events).last().map(|e| e.1.as_str()),
+        state_exits(&events).last().map(|e| e.1.as_str()),
         Some("dropped"),
         "{:?}",
-        exits(&events)
+        state_exits(&events)
     );
     assert_eq!(code, Some(0), "dropped is this fixture's success outcome");
 }
@@ -90,6 +78,6 @@ fn rolling_out_of_the_hand_ends_dropped() {
 fn a_seed_repeats_the_run() {
     let (_, a) = run("missions/roll.yaml", 5);
     let (_, b) = run("missions/roll.yaml", 5);
-    assert_eq!(exits(&a), exits(&b));
+    assert_eq!(state_exits(&a), state_exits(&b));
     assert_eq!(blackboard(&a), blackboard(&b));
 }

@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use mission_e2e::namo::read_journal;
-use mission_e2e::{cdylib, free_port, mission_cmd};
+use mission_e2e::{cdylib, free_port, mission_cmd, state_exits};
 use serde_json::Value;
 
 fn rope_mission(args: &[&str]) -> std::process::Command {
@@ -44,24 +44,13 @@ fn feedback<'e>(events: &'e [Value], state: &str) -> Vec<&'e Value> {
         .collect()
 }
 
-fn exits(events: &[Value]) -> Vec<(String, String)> {
-    events
-        .iter()
-        .filter(|e| e["event"] == "state_exited")
-        .map(|e| {
-            let s = e["state"].as_str().unwrap_or_default();
-            (s.to_string(), e["outcome"].as_str().unwrap_or_default().to_string())
-        })
-        .collect()
-}
-
 #[test]
 fn a_short_learning_run_lowers_the_cost_and_its_saved_policy_reloads_and_executes() {
     let dir = tempfile::tempdir().expect("temp dir");
     let file = dir.path().join("policy.json");
     let set = format!("file={}", file.display());
     let (code, events, stderr) = run("tests/missions/valid-rope-short.yaml", &[set], 1);
-    let ex = exits(&events);
+    let ex = state_exits(&events);
     assert_eq!(ex.len(), 2, "{ex:?}\n{stderr}");
     assert_eq!(ex[0].0, "rope-short/learn");
     assert_eq!(ex[1].0, "rope-short/execute");

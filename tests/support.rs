@@ -143,3 +143,15 @@ pub fn mission_cmd() -> Command {
 pub fn mission_out(args: &[&str]) -> Output {
     mission_cmd().args(args).output().expect("run mission")
 }
+
+/// Each state's outcome from a journal's events, in order: `(path, outcome)`.
+pub fn state_exits(events: &[serde_json::Value]) -> Vec<(String, String)> {
+    events
+        .iter()
+        .filter(|e| e["event"] == "state_exited")
+        .map(|e| {
+            let s = e["state"].as_str().unwrap_or_default();
+            (s.to_string(), e["outcome"].as_str().unwrap_or_default().to_string())
+        })
+        .collect()
+}

@@ -237,18 +237,12 @@ impl Clocked for HandSim {
 pub type HandServer = WorldServer<HandSim>;
 
 impl Robot for HandSim {
-    fn publish(&self, bus: &Bus, robot: &str) {
+    fn time(&self) -> f64 {
+        self.world.time()
+    }
+    fn publish_state(&self, bus: &Bus, robot: &str) {
         put_json(bus, robot, ri::STATE, &self.state());
         put_json(bus, robot, ri::OBJECTS, &self.objects());
-        put_json(
-            bus,
-            robot,
-            ri::CLOCK,
-            &ri::Clock {
-                t: self.world.time(),
-                period: STEP,
-            },
-        );
     }
     fn estop(&mut self) {
         HandSim::estop(self);

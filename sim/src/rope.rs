@@ -9,7 +9,7 @@ use rope::{Action, Plan, RopeParams, RopeWorld};
 use serde::Deserialize;
 
 use crate::physics::ESTOP_HOLD;
-use crate::serve::{Clocked, Robot, WorldServer, put_json, start_world};
+use crate::serve::{Clocked, Robot, WorldServer, publish, put_json, start_world};
 
 /// The state period of a served rope (s): the camera's frame rate and the
 /// lockstep client's unit of time.
@@ -301,18 +301,12 @@ impl Clocked for RopeSim {
 pub type RopeServer = WorldServer<RopeSim>;
 
 impl Robot for RopeSim {
-    fn publish(&self, bus: &Bus, robot: &str) {
+    fn time(&self) -> f64 {
+        RopeSim::time(self)
+    }
+    fn publish_state(&self, bus: &Bus, robot: &str) {
         put_json(bus, robot, ri::STATE, &self.state());
         put_json(bus, robot, ri::ROPE, self.detection());
-        put_json(
-            bus,
-            robot,
-            ri::CLOCK,
-            &ri::Clock {
-                t: self.time(),
-                period: PERIOD,
-            },
-        );
     }
     fn estop(&mut self) {
         RopeSim::estop(self);
@@ -336,7 +330,7 @@ impl RopeServer {
                         .map_err(|e| format!("a reset request is {{\"curvature\": RAD_PER_M}} or empty: {e}"))?
                 };
                 w.reset(r)?;
-                w.publish(&bus, &robot);
+                publish(w, &bus, &robot);
                 w.state_json()
             })
         })

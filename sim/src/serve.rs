@@ -53,18 +53,12 @@ impl<W> Drop for WorldServer<W> {
 }
 
 impl Robot for Sim {
-    fn publish(&self, bus: &Bus, robot: &str) {
+    fn time(&self) -> f64 {
+        Sim::time(self)
+    }
+    fn publish_state(&self, bus: &Bus, robot: &str) {
         put_json(bus, robot, ri::STATE, &self.state());
         put_json(bus, robot, ri::OBJECTS, &self.objects());
-        put_json(
-            bus,
-            robot,
-            ri::CLOCK,
-            &ri::Clock {
-                t: self.time(),
-                period: self.spec().period,
-            },
-        );
     }
     fn estop(&mut self) {
         Sim::estop(self);
@@ -102,10 +96,27 @@ pub(crate) type Publish<W> = Arc<dyn Fn(&W) + Send + Sync>;
 
 /// A world served as a robot: what it publishes every period, and its e-stop.
 pub(crate) trait Robot: Clocked {
-    /// Publishes the period's messages (state, the world's sensors, clock).
-    fn publish(&self, bus: &Bus, robot: &str);
+    /// Robot time (s).
+    fn time(&self) -> f64;
+    /// Publishes the period's state and the world's sensors ([`publish`]
+    /// adds the clock).
+    fn publish_state(&self, bus: &Bus, robot: &str);
     /// Stops every actuator at once and holds (robot interface: E-stop).
     fn estop(&mut self);
+}
+
+/// Publishes a period: the world's state and sensors, then the clock.
+pub(crate) fn publish<W: Robot>(w: &W, bus: &Bus, robot: &str) {
+    w.publish_state(bus, robot);
+    put_json(
+        bus,
+        robot,
+        ri::CLOCK,
+        &ri::Clock {
+            t: w.time(),
+            period: w.period(),
+        },
+    );
 }
 
 /// Puts `value` as JSON on `robots/{robot}/{suffix}`, logging a failure.
@@ -218,13 +229,13 @@ pub(crate) fn start_world<W: Robot>(
         let mut g = lock(&s);
         g.estop();
         tracing::warn!("e-stop from {}", from.unwrap_or_default());
-        g.publish(&pb, &pr);
+        publish(&*g, &pb, &pr);
     })?);
     d.answer(ri::STATE, |w, _| w.state_json())?;
     d.answer(ri::INFO, move |_, _| Ok(info.clone()))?;
     let stop = Arc::new(AtomicBool::new(false));
     let (pb, pr) = (bus.clone(), robot.to_string());
-    let out: Publish<W> = Arc::new(move |g: &W| g.publish(&pb, &pr));
+    let out: Publish<W> = Arc::new(move |g: &W| publish(g, &pb, &pr));
     let (step_q, clock_thread) = start_clock(bus, &d.sim, &d.key(ri::STEP), clock, out.clone(), &stop)?;
     d.queryables.extend(step_q);
     out(&lock(&d.sim));
