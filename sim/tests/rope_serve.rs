@@ -8,13 +8,8 @@ use std::time::{Duration, Instant};
 use mission_bus::{Bus, BusOptions};
 use robot_interface::{self as ri, ArmState, RopeArmInfo, RopeDetection};
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+mod common;
+use common::free_port;
 
 #[test]
 fn the_rope_arm_is_served_and_obeys_the_rules() {

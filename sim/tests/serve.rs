@@ -10,13 +10,8 @@ use std::time::Duration;
 use mission_bus::{Bus, BusOptions};
 use robot_interface::{self as ri, RobotInfo, RobotState};
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+mod common;
+use common::free_port;
 
 #[test]
 fn unknown_world_is_a_clear_error() {
