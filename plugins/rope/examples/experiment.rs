@@ -16,7 +16,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Parser;
-use mission_plugin_rope::learn::{self, Arm, Fault, Objective, Setup, ends_distance, predicted_spread};
+use mission_plugin_rope::learn::{self, Fault, Objective, Setup, ends_distance, predicted_spread};
+use pilco::Env;
 use plotters::prelude::*;
 use rope::{Action, RopeParams, RopeWorld};
 use serde::Serialize;
@@ -74,7 +75,9 @@ impl WorldArm {
     }
 }
 
-impl Arm for WorldArm {
+impl Env for WorldArm {
+    type Error = Fault;
+
     fn reset(&mut self) -> Result<Vec<f64>, Fault> {
         self.episodes += 1;
         self.world = RopeWorld::new(&self.params, self.seed.wrapping_mul(1000).wrapping_add(self.episodes))?;
@@ -84,7 +87,7 @@ impl Arm for WorldArm {
         Ok(self.world.observe())
     }
 
-    fn act(&mut self, a: &[f64]) -> Result<Vec<f64>, Fault> {
+    fn step(&mut self, a: &[f64]) -> Result<Vec<f64>, Fault> {
         let a = Action::from_slice(a).ok_or_else(|| Fault::Failed(format!("not an action: {a:?}")))?;
         self.world.act(a);
         self.keep();
@@ -154,7 +157,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         let start = arm.reset().map_err(|e| format!("{e:?}"))?;
         let mut learner = learn::learner(&objective, &setup, &start, params.detection_noise)?;
-        learn::explore(&mut learner, &mut arm, &mut |_, _| {}).map_err(|e| format!("{e:?}"))?;
+        learner.explore(&mut arm).map_err(|e| format!("{e:?}"))?;
         let n = learner.trials.len().max(1) as f64;
         let random_observed = learner.trials.iter().map(|t| t.observed_total()).sum::<f64>() / n;
         let random_ends = learner
@@ -177,9 +180,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         for _ in 0..args.iterations {
             let t0 = Instant::now();
-            let t = learn::iterate(&mut learner, &mut arm, &|| false, &mut |_, _| {})
-                .map_err(|e| format!("{e:?}"))?
-                .clone();
+            let t = learner.iterate(&mut arm).map_err(|e| format!("{e:?}"))?.clone();
             let wall = t0.elapsed().as_secs_f64();
             let s = t.states.last().ok_or("an empty episode")?;
             let it = Iteration {

@@ -1,13 +1,15 @@
-//! The learning procedure of seed 002 (Section III-B) on any rope arm: an
-//! initial phase of random actions, then iterations of model learning (GP),
-//! policy search (PILCO) and execution, each adding its transitions to the
-//! training set. The same code runs inside the `ManipulateRope` skill (the arm
-//! over zenoh) and in the in-process experiment (`examples/experiment.rs`).
+//! The seed 002 task on PILCO's learning loop (Section III-B): the objective of
+//! eqs. (12) and (15), the learner's set-up, and the file a run leaves. A rope
+//! arm is a [`pilco::Env`] with [`Fault`] as its error: the arm over zenoh in
+//! the `ManipulateRope` skill, the rope world in process in
+//! `examples/experiment.rs`; both run [`pilco::Learner::explore`] and
+//! [`pilco::Learner::iterate_until`].
 
 use std::f64::consts::FRAC_PI_2;
 
 use pilco::cost::{Cost, Saturating};
 use pilco::{Covariance, Hyper, Learner, Policy, Settings, Task, Training, Trial};
+
 use serde::{Deserialize, Serialize};
 
 /// Control points the skill's state is built for (the seed's 10).
@@ -31,15 +33,6 @@ impl From<String> for Fault {
     fn from(e: String) -> Self {
         Fault::Failed(e)
     }
-}
-
-/// A rope arm as the learner sees it: episodes start from the start
-/// configuration, actions are eq. (14), states are eq. (13).
-pub trait Arm {
-    /// Lays the rope out for a new episode; the first state.
-    fn reset(&mut self) -> Result<Vec<f64>, Fault>;
-    /// Executes one action `[r, θ, φ]` (and lets the rope settle); the next state.
-    fn act(&mut self, action: &[f64]) -> Result<Vec<f64>, Fault>;
 }
 
 /// The target configuration and the cost of eq. (15):
@@ -239,79 +232,6 @@ pub fn learner(objective: &Objective, setup: &Setup, start: &[f64], noise: f64) 
         covariance: Covariance::Diagonal,
     };
     Learner::new(task, policy, settings)
-}
-
-/// One episode on the arm: reset, then `steps` actions, random or the policy's;
-/// `on_step(step, state)` after each.
-pub fn episode(
-    learner: &mut Learner,
-    arm: &mut dyn Arm,
-    random: bool,
-    on_step: &mut dyn FnMut(usize, &[f64]),
-) -> Result<pilco::learn::Episode, Fault> {
-    let mut s = arm.reset()?;
-    check_state(&s)?;
-    let mut states = vec![s.clone()];
-    let mut actions = Vec::new();
-    for k in 0..learner.settings.episode_steps {
-        let u = if random {
-            learner.random_action()
-        } else {
-            learner.act(&s)?
-        };
-        s = arm.act(&u)?;
-        check_state(&s)?;
-        on_step(k + 1, &s);
-        actions.push(u);
-        states.push(s.clone());
-    }
-    Ok(pilco::learn::Episode { states, actions })
-}
-
-fn check_state(s: &[f64]) -> Result<(), Fault> {
-    if s.len() != STATE_DIM || s.iter().any(|v| !v.is_finite()) {
-        return Err(Fault::Failed(format!(
-            "the arm gave an unusable state ({} values, {STATE_DIM} expected, all finite)",
-            s.len()
-        )));
-    }
-    Ok(())
-}
-
-/// The initial phase: the random episodes.
-pub fn explore(learner: &mut Learner, arm: &mut dyn Arm, on_step: &mut dyn FnMut(usize, &[f64])) -> Result<(), Fault> {
-    for _ in 0..learner.settings.random_rollouts {
-        let e = episode(learner, arm, true, on_step)?;
-        learner.record(0, e, Vec::new(), (0.0, 0.0, 0));
-    }
-    Ok(())
-}
-
-/// One learning iteration: the GP model on every transition so far, the policy
-/// search on it (`stop` ends it early, at the best policy so far), the
-/// episode, recorded.
-pub fn iterate<'l>(
-    learner: &'l mut Learner,
-    arm: &mut dyn Arm,
-    stop: &dyn Fn() -> bool,
-    on_step: &mut dyn FnMut(usize, &[f64]),
-) -> Result<&'l Trial, Fault> {
-    let iteration = learner.next_iteration();
-    let t0 = std::time::Instant::now();
-    learner.train_model()?;
-    if stop() {
-        return Err(Fault::Halted);
-    }
-    let t1 = std::time::Instant::now();
-    let evaluations = learner.improve_policy_until(stop)?;
-    if stop() {
-        return Err(Fault::Halted);
-    }
-    let t2 = std::time::Instant::now();
-    let predicted = learner.predicted_costs()?;
-    let e = episode(learner, arm, false, on_step)?;
-    let times = ((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), evaluations);
-    Ok(learner.record(iteration, e, predicted, times))
 }
 
 /// What a learning run leaves on disk: enough to execute the policy and to

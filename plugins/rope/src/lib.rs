@@ -22,10 +22,11 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::PathBuf;
 use std::time::Duration;
 
-use learn::{Arm, CONTROL_POINTS, Fault, Objective, STATE_DIM, Saved, Setup, ends_distance};
+use learn::{CONTROL_POINTS, Fault, Objective, STATE_DIM, Saved, Setup, ends_distance};
 use mission_sdk::robot::{LINK_LOST, LinkError};
 use mission_sdk::rope::RopeLink;
 use mission_sdk::{Context, Level, Outcome, Skill, SkillError, export_plugin};
+use pilco::Env;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -205,12 +206,17 @@ fn r4(x: f64) -> f64 {
     (x * 10_000.0).round() / 10_000.0
 }
 
-/// The arm over zenoh as the learner's [`Arm`].
+/// The arm over zenoh as the learner's system; each step's cost is fed back.
 struct LinkedArm<'c> {
+    ctx: &'c Context,
     link: RopeLink<'c>,
     reset: bool,
     curvature: Option<f64>,
     settle: f64,
+    objective: Objective,
+    /// Each step's cost is fed back (executing a policy).
+    report_steps: bool,
+    step: usize,
 }
 
 fn fault(e: LinkError) -> Fault {
@@ -228,20 +234,33 @@ impl LinkedArm<'_> {
     }
 }
 
-impl Arm for LinkedArm<'_> {
+impl Env for LinkedArm<'_> {
+    type Error = Fault;
+
     fn reset(&mut self) -> Result<Vec<f64>, Fault> {
         if self.reset {
             self.link.reset(self.curvature).map_err(fault)?;
         }
+        self.step = 0;
         Ok(self.state())
     }
 
-    fn act(&mut self, a: &[f64]) -> Result<Vec<f64>, Fault> {
+    fn step(&mut self, a: &[f64]) -> Result<Vec<f64>, Fault> {
         let [r, theta, phi] = a else {
             return Err(Fault::Failed(format!("an action has 3 values, got {}", a.len())));
         };
         self.link.execute(*r, *theta, *phi, self.settle).map_err(fault)?;
-        Ok(self.state())
+        let s = self.state();
+        self.step += 1;
+        if self.report_steps {
+            self.ctx.feedback(&serde_json::json!({
+                "phase": "execute",
+                "step": self.step,
+                "cost": r4(self.objective.cost().value(&s)),
+                "ends_distance": r4(ends_distance(&s)),
+            }));
+        }
+        Ok(s)
     }
 }
 
@@ -303,10 +322,14 @@ impl Skill for ManipulateRope {
         }
         let noise = link.info().rope.detection_noise;
         let mut arm = LinkedArm {
+            ctx,
             link,
             reset: p.reset,
             curvature: p.start_curvature,
             settle: p.settle,
+            objective: objective.clone(),
+            report_steps: saved.is_some(),
+            step: 0,
         };
         let threshold = objective.cost_at(p.tolerance);
         let finish = |s: &[f64], total: f64, iterations: usize| {
@@ -327,33 +350,24 @@ impl Skill for ManipulateRope {
         };
         match saved {
             Some(saved) => {
-                let start = match arm.reset() {
-                    Ok(s) => s,
-                    Err(e) => return ended(e),
-                };
+                // The episode resets the rope itself; the learner only needs the
+                // saved policy (its start distribution is not used).
+                let here = arm.state();
                 let mut learner =
-                    learn::learner(&saved.objective, &saved.setup, &start, noise).map_err(SkillError::msg)?;
+                    learn::learner(&saved.objective, &saved.setup, &here, noise).map_err(SkillError::msg)?;
                 learner.policy = saved.policy;
                 learner.settings.episode_steps = p.steps;
                 ctx.log(
                     Level::Info,
                     format!("executing the policy of {} for {} steps", p.file, p.steps),
                 );
-                let cost = |s: &[f64]| objective.cost().value(s);
-                let e = learn::episode(&mut learner, &mut arm, false, &mut |k, s| {
-                    ctx.feedback(&serde_json::json!({
-                        "phase": "execute",
-                        "step": k,
-                        "cost": r4(cost(s)),
-                        "ends_distance": r4(ends_distance(s)),
-                    }));
-                });
-                let e = match e {
+                let e = match learner.episode(&mut arm, false) {
                     Ok(e) => e,
                     Err(f) => return ended(f),
                 };
-                let total = e.states[1..].iter().map(|s| cost(s)).sum();
-                let last = e.states.last().cloned().unwrap_or(start);
+                let cost = objective.cost();
+                let total = e.states[1..].iter().map(|s| cost.value(s)).sum();
+                let last = e.states.last().cloned().unwrap_or(here);
                 Ok(finish(&last, total, 0))
             }
             None => {
@@ -370,7 +384,7 @@ impl Skill for ManipulateRope {
                         p.steps
                     ),
                 );
-                if let Err(e) = learn::explore(&mut learner, &mut arm, &mut |_, _| {}) {
+                if let Err(e) = learner.explore(&mut arm) {
                     return ended(e);
                 }
                 let save = |l: &pilco::Learner| Saved::of(&objective, &setup, l).write(&file);
@@ -387,8 +401,9 @@ impl Skill for ManipulateRope {
                 let mut last: Option<(Vec<f64>, f64)> = None;
                 let mut iterations = 0;
                 for _ in 0..p.iterations {
-                    let trial = match learn::iterate(&mut learner, &mut arm, &stop, &mut |_, _| {}) {
-                        Ok(t) => t.clone(),
+                    let trial = match learner.iterate_until(&mut arm, &stop) {
+                        Ok(Some(t)) => t.clone(),
+                        Ok(None) => return Err(SkillError::Halted),
                         Err(e) => return ended(e),
                     };
                     iterations = trial.iteration;

@@ -99,16 +99,18 @@ impl CartPole {
 }
 
 impl Env for CartPole {
-    fn reset(&mut self) -> Vec<f64> {
-        let n = Normal::new(0.0, self.start_std).expect("a valid deviation");
+    type Error = String;
+
+    fn reset(&mut self) -> Result<Vec<f64>, String> {
+        let n = Normal::new(0.0, self.start_std).map_err(|e| e.to_string())?;
         self.state = std::array::from_fn(|_| n.sample(&mut self.rng));
-        self.observe()
+        Ok(self.observe())
     }
 
-    fn step(&mut self, action: &[f64]) -> Vec<f64> {
+    fn step(&mut self, action: &[f64]) -> Result<Vec<f64>, String> {
         let u = action.first().copied().unwrap_or(0.0).clamp(-MAX_FORCE, MAX_FORCE);
         self.state = advance(&self.state, u);
-        self.observe()
+        Ok(self.observe())
     }
 }
 

@@ -15,10 +15,13 @@ use std::time::Instant;
 
 /// A system the learner acts on, one step at a time.
 pub trait Env {
+    /// Why the system could not go on (a robot that went away, a halt); the
+    /// learner's own failures arrive as a `String`.
+    type Error: From<String>;
     /// Starts an episode and returns the first observed state.
-    fn reset(&mut self) -> Vec<f64>;
+    fn reset(&mut self) -> Result<Vec<f64>, Self::Error>;
     /// Applies one action for one step and returns the next observed state.
-    fn step(&mut self, action: &[f64]) -> Vec<f64>;
+    fn step(&mut self, action: &[f64]) -> Result<Vec<f64>, Self::Error>;
 }
 
 /// Settings of a learning run.
@@ -163,15 +166,15 @@ impl Learner {
     }
 
     /// Runs one episode, with the policy or with uniformly random actions.
-    pub fn episode(&mut self, env: &mut dyn Env, random: bool) -> Result<Episode, String> {
-        let mut s = env.reset();
+    pub fn episode<E: Env + ?Sized>(&mut self, env: &mut E, random: bool) -> Result<Episode, E::Error> {
+        let mut s = env.reset()?;
         let mut states = vec![s.clone()];
         let mut actions = Vec::new();
         for _ in 0..self.settings.episode_steps {
             let u: Vec<f64> = if random { self.random_action() } else { self.act(&s)? };
-            s = env.step(&u);
+            s = env.step(&u)?;
             if s.len() != self.task.state_dim || s.iter().any(|v| !v.is_finite()) {
-                return Err(format!("the system returned an invalid state {s:?}"));
+                return Err(format!("the system returned an invalid state {s:?}").into());
             }
             actions.push(u);
             states.push(s.clone());
@@ -253,7 +256,7 @@ impl Learner {
     }
 
     /// The random episodes.
-    pub fn explore(&mut self, env: &mut dyn Env) -> Result<(), String> {
+    pub fn explore<E: Env + ?Sized>(&mut self, env: &mut E) -> Result<(), E::Error> {
         for _ in 0..self.settings.random_rollouts {
             let e = self.episode(env, true)?;
             self.record(0, e, Vec::new(), (0.0, 0.0, 0));
@@ -262,16 +265,31 @@ impl Learner {
     }
 
     /// One learning iteration: model, policy, episode.
-    pub fn iterate(&mut self, env: &mut dyn Env) -> Result<&Trial, String> {
+    pub fn iterate<E: Env + ?Sized>(&mut self, env: &mut E) -> Result<&Trial, E::Error> {
+        let t = self.iterate_until(env, &|| false)?;
+        Ok(t.expect("never stopped"))
+    }
+
+    /// [`Learner::iterate`], asking `stop` between its phases and before every
+    /// evaluation of `J`: `Ok(None)` when it said true (no episode was run;
+    /// the policy is the best found so far).
+    pub fn iterate_until<E: Env + ?Sized>(
+        &mut self,
+        env: &mut E,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Option<&Trial>, E::Error> {
         let iteration = self.next_iteration();
         let t0 = Instant::now();
         self.train_model()?;
         let t1 = Instant::now();
-        let evaluations = self.improve_policy()?;
+        let evaluations = if stop() { 0 } else { self.improve_policy_until(stop)? };
+        if stop() {
+            return Ok(None);
+        }
         let t2 = Instant::now();
         let predicted = self.predicted_costs()?;
         let e = self.episode(env, false)?;
         let times = ((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), evaluations);
-        Ok(self.record(iteration, e, predicted, times))
+        Ok(Some(self.record(iteration, e, predicted, times)))
     }
 }

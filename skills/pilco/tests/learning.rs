@@ -16,13 +16,15 @@ struct PointMass {
 }
 
 impl Env for PointMass {
-    fn reset(&mut self) -> Vec<f64> {
+    type Error = String;
+
+    fn reset(&mut self) -> Result<Vec<f64>, String> {
         let n = Normal::new(0.0, 0.05).expect("valid");
         self.s = [-1.0 + n.sample(&mut self.rng), n.sample(&mut self.rng)];
-        self.s.to_vec()
+        Ok(self.s.to_vec())
     }
 
-    fn step(&mut self, action: &[f64]) -> Vec<f64> {
+    fn step(&mut self, action: &[f64]) -> Result<Vec<f64>, String> {
         // Unit mass with viscous friction 0.5 N s/m.
         let u = action[0].clamp(-1.0, 1.0);
         for _ in 0..10 {
@@ -32,7 +34,10 @@ impl Env for PointMass {
             self.s[1] += h * a;
         }
         let n = Normal::new(0.0, 0.005).expect("valid");
-        vec![self.s[0] + n.sample(&mut self.rng), self.s[1] + n.sample(&mut self.rng)]
+        Ok(vec![
+            self.s[0] + n.sample(&mut self.rng),
+            self.s[1] + n.sample(&mut self.rng),
+        ])
     }
 }
 
