@@ -127,6 +127,7 @@ pub fn options(seed: u64) -> RunOptions {
         run_id: "test-run".to_owned(),
         overrides: Vec::new(),
         net: None,
+        halt_grace: None,
     }
 }
 

@@ -7,9 +7,14 @@
 //!   written (to /dev/null), flushed per event as in a real run.
 //! - `plugin_call/noop`: one call across the plugin boundary alone.
 //!
+//! Each is measured with the skills inline (in the bench process: the
+//! fastest path) and hosted (in a skill host process, the default
+//! isolation: every call crosses two pipes).
+//!
 //! Run: `cargo build --release -p mission-plugin-example`, then
 //! `cargo bench -p mission-runtime --bench executor` (it loads the plugin
-//! from the release build output and says so if it is missing).
+//! from the release build output and says so if it is missing; the host
+//! is the `mission` binary cargo builds for the bench).
 
 #[path = "common.rs"]
 mod common;
@@ -21,7 +26,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mission_runtime::events::{Bus, Journal, Sink};
 use mission_runtime::executor::{Executor, RunOptions};
 use mission_runtime::mission::load_str;
-use mission_runtime::plugin::{Call, Registry, Search};
+use mission_runtime::plugin::{Call, Isolation, Registry, Search};
 
 const STATES: usize = 1000;
 
@@ -31,34 +36,51 @@ fn opts() -> RunOptions {
         run_id: "bench".into(),
         overrides: Vec::new(),
         net: None,
+        halt_grace: None,
     }
 }
 
 fn bench(c: &mut Criterion) {
-    let reg = Registry::load(&Search {
+    // SAFETY: set before any thread of this process reads the environment.
+    unsafe {
+        std::env::set_var(
+            mission_runtime::hosting::client::HOST_ENV,
+            env!("CARGO_BIN_EXE_mission"),
+        )
+    };
+    let mut reg = Registry::load(&Search {
         paths: vec![plugin()],
         workspace: false,
     });
+    assert!(reg.problems.is_empty(), "{:?}", reg.problems);
     let m = load_str(Path::new("bench.yaml"), &chain("Noop", "{}", STATES), Some(&reg))
         .expect("valid")
         .mission;
-    let mut g = c.benchmark_group("transitions");
-    g.throughput(Throughput::Elements(STATES as u64));
-    g.bench_function("noop_chain", |b| {
-        b.iter(|| {
-            let exec = Executor::new(&m, &reg, Bus::new(Vec::new()), opts());
-            assert!(exec.run().success);
+    for isolation in [Isolation::Inline, Isolation::Process] {
+        assert!(reg.set_isolation(isolation).is_empty());
+        let tag = if isolation == Isolation::Inline { "" } else { "_hosted" };
+        let reg = &reg;
+        let mut g = c.benchmark_group("transitions");
+        g.throughput(Throughput::Elements(STATES as u64));
+        g.bench_function(format!("noop_chain{tag}"), |b| {
+            b.iter(|| {
+                let exec = Executor::new(&m, reg, Bus::new(Vec::new()), opts());
+                assert!(exec.run().success);
+            });
         });
-    });
-    g.bench_function("noop_chain_journal", |b| {
-        b.iter(|| {
-            let j = Journal::create(Path::new("/dev/null")).expect("journal");
-            let exec = Executor::new(&m, &reg, Bus::new(vec![Box::new(j) as Box<dyn Sink>]), opts());
-            assert!(exec.run().success);
+        g.bench_function(format!("noop_chain_journal{tag}"), |b| {
+            b.iter(|| {
+                let j = Journal::create(Path::new("/dev/null")).expect("journal");
+                let exec = Executor::new(&m, reg, Bus::new(vec![Box::new(j) as Box<dyn Sink>]), opts());
+                assert!(exec.run().success);
+            });
         });
-    });
-    g.finish();
+        g.finish();
+        plugin_call(c, reg, tag);
+    }
+}
 
+fn plugin_call(c: &mut Criterion, reg: &Registry, tag: &str) {
     use mission_sdk::abi::no_bus;
     let entry = reg.skills.get("Noop").expect("Noop").clone();
     let sh = mission_sdk::abi::HostApi {
@@ -79,7 +101,7 @@ fn bench(c: &mut Criterion) {
         bus_alive: no_bus::alive,
         bus_undeclare: no_bus::undeclare,
     };
-    c.bench_function("plugin_call/noop", |b| {
+    c.bench_function(&format!("plugin_call/noop{tag}"), |b| {
         b.iter(|| {
             let r = reg.run(
                 &entry,
@@ -90,6 +112,7 @@ fn bench(c: &mut Criterion) {
                     attempt: 0,
                 },
                 &sh,
+                std::time::Duration::from_secs(2),
             );
             assert_eq!(r.outcome, "done");
         });

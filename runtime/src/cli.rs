@@ -83,6 +83,15 @@ pub enum Command {
         /// fetch the last events (e.g. 500ms).
         #[arg(long, value_parser = humantime::parse_duration, default_value = "300ms")]
         linger: std::time::Duration,
+        /// Where skills run: `process` (a host process per plugin run: a
+        /// crashing skill fails its state) or `inline` (in this process:
+        /// fastest). Default: the mission's `isolation:`, else process.
+        #[arg(long, value_enum, env = "MISSION_ISOLATION")]
+        isolation: Option<crate::plugin::Isolation>,
+        /// How long a halted skill may take to return before it is killed
+        /// with its host (inline: abandoned, ending the run), e.g. 500ms.
+        #[arg(long, value_parser = humantime::parse_duration, default_value = "2s")]
+        halt_grace: std::time::Duration,
     },
     /// Watch a run live: machine tree, events, feedback, gaps, liveliness.
     Monitor {
@@ -239,8 +248,10 @@ pub fn run_cli(cli: Cli) -> u8 {
             sim,
             sim_clock,
             linger,
+            isolation,
+            halt_grace,
         } => {
-            let reg = load_registry(&cli);
+            let mut reg = load_registry(&cli);
             let opts = RunArgs {
                 journal: journal.as_deref(),
                 seed: *seed,
@@ -252,8 +263,10 @@ pub fn run_cli(cli: Cli) -> u8 {
                 sim: sim.as_deref(),
                 sim_clock: *sim_clock,
                 linger: *linger,
+                isolation: *isolation,
+                halt_grace: *halt_grace,
             };
-            run_mission(&reg, file, &opts)
+            run_mission(&mut reg, file, &opts)
         }
         Command::Monitor {
             run,
@@ -522,6 +535,10 @@ pub struct RunArgs<'a> {
     pub sim_clock: SimClock,
     /// Time the run stays visible after it ends.
     pub linger: std::time::Duration,
+    /// `--isolation`, if given.
+    pub isolation: Option<crate::plugin::Isolation>,
+    /// `--halt-grace`.
+    pub halt_grace: std::time::Duration,
 }
 
 fn client(connect: &str, config: &Option<PathBuf>) -> Result<Net, u8> {
@@ -572,7 +589,7 @@ fn open_run_session(args: &NetArgs) -> Result<Net, String> {
     }
 }
 
-fn run_mission(reg: &Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
+fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
     let RunArgs {
         journal,
         seed,
@@ -590,6 +607,11 @@ fn run_mission(reg: &Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
         }
     };
     eprint!("{}", loaded.warnings);
+    let isolation = args.isolation.or(loaded.mission.isolation).unwrap_or_default();
+    for p in reg.set_isolation(isolation) {
+        eprintln!("mission: warning: {p}");
+    }
+    let reg: &Registry = reg;
     let mut overrides = Vec::new();
     for s in set {
         match parse_set(s) {
@@ -653,8 +675,28 @@ fn run_mission(reg: &Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
             run_id: run_id.clone(),
             overrides,
             net: Some(net.clone()),
+            halt_grace: Some(args.halt_grace),
         },
     );
+    // An inline skill that ignored its halt: the watchdog has journaled the
+    // end of the run; the executor thread cannot come back, so exit.
+    let name = mission.name.clone();
+    let shown = journal_path.display().to_string();
+    let linger = args.linger;
+    exec.on_abandon(Box::new(move |s| {
+        // Let the publisher send the last events to monitors.
+        std::thread::sleep(linger);
+        println!(
+            "{name}: {} (failure: an inline skill was abandoned); journal {shown}",
+            s.outcome
+        );
+        let code = if s.stopped == Some(crate::executor::Stop::Interrupted) {
+            EXIT_INTERRUPTED
+        } else {
+            EXIT_FAILURE
+        };
+        std::process::exit(i32::from(code));
+    }));
     let telemetry = match crate::remote::Telemetry::start(&net, &run_id, &mission, exec.handle()) {
         Ok((t, sink)) => {
             exec.bus().add(sink);

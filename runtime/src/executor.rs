@@ -20,7 +20,7 @@ use serde_json::Value;
 
 use crate::events::{Bus, Event, Kind};
 use crate::mission::{Body, Concurrent, Machine, Mission, Mode, SkillCall, State, TIMEOUT_OUTCOME, Target};
-use crate::plugin::{Call, Registry};
+use crate::plugin::{Call, Isolation, Registry};
 use mission_bus::Bus as Net;
 
 /// Outcome of a mission stopped by Ctrl-C.
@@ -106,9 +106,66 @@ struct Shared {
     active: Mutex<Vec<String>>,
     blackboard: Mutex<BTreeMap<String, Value>>,
     net: Option<Net>,
+    /// Inline skill runs in flight, for the watchdog.
+    watched: Mutex<Vec<Watched>>,
+    next_watch: std::sync::atomic::AtomicU64,
+    /// Called when the watchdog gives up on an inline skill.
+    abandon: Mutex<HookSlot>,
+    /// Set once the run has ended (normally or abandoned).
+    finished: AtomicBool,
+}
+
+/// What to do once the watchdog has abandoned an inline skill that ignored
+/// its halt: the executor thread is stuck in it, so the run cannot return.
+/// The command line journals and exits; a library user decides.
+pub type AbandonHook = Box<dyn FnOnce(RunSummary) + Send>;
+
+/// An inline skill run the watchdog looks after.
+#[derive(Debug)]
+struct Watched {
+    id: u64,
+    state: String,
+    skill: String,
+    attempt: u32,
+    token: Arc<Token>,
+    halted_at: Option<Instant>,
+}
+
+/// Holds the [`AbandonHook`].
+#[derive(Default)]
+struct HookSlot(Option<AbandonHook>);
+
+impl std::fmt::Debug for HookSlot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.is_some() {
+            "HookSlot(set)"
+        } else {
+            "HookSlot(none)"
+        })
+    }
 }
 
 impl Shared {
+    fn watch(&self, state: &str, skill: &str, attempt: u32, token: &Arc<Token>) -> u64 {
+        let id = self.next_watch.fetch_add(1, Ordering::Relaxed);
+        self.watched.lock().unwrap_or_else(|e| e.into_inner()).push(Watched {
+            id,
+            state: state.to_owned(),
+            skill: skill.to_owned(),
+            attempt,
+            token: Arc::clone(token),
+            halted_at: None,
+        });
+        id
+    }
+
+    fn unwatch(&self, id: u64) {
+        let mut w = self.watched.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(i) = w.iter().position(|x| x.id == id) {
+            w.swap_remove(i);
+        }
+    }
+
     fn notify(&self) {
         let _g = self.wake.0.lock().unwrap_or_else(|e| e.into_inner());
         self.wake.1.notify_all();
@@ -239,6 +296,7 @@ impl ExecutorHandle {
     /// Halts every running skill and ends the mission with `interrupted`
     /// (what Ctrl-C does).
     pub fn interrupt(&self) {
+        self.command("interrupt", "signal");
         let _ = self.0.stop.compare_exchange(0, 1, Ordering::AcqRel, Ordering::Acquire);
         self.0.cancel(&self.0.root);
     }
@@ -265,8 +323,9 @@ impl ExecutorHandle {
 pub enum Exit {
     /// It ended by itself with this outcome (and message).
     Outcome(String, Option<String>),
-    /// It was halted from above.
-    Halted,
+    /// It was halted from above (with what happened to its skill, when
+    /// there is something to say: killed, abandoned).
+    Halted(Option<String>),
 }
 
 /// Settings of one run.
@@ -281,7 +340,13 @@ pub struct RunOptions {
     /// The zenoh session skills reach through their bus host calls (none:
     /// those calls answer "unavailable").
     pub net: Option<Net>,
+    /// How long a halted skill may take to return before it is killed
+    /// (hosted) or abandoned (inline); `None`: [`DEFAULT_HALT_GRACE`].
+    pub halt_grace: Option<Duration>,
 }
+
+/// Default of [`RunOptions::halt_grace`].
+pub const DEFAULT_HALT_GRACE: Duration = Duration::from_secs(2);
 
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq)]
@@ -319,6 +384,10 @@ impl<'a> Executor<'a> {
             active: Mutex::new(Vec::new()),
             blackboard: Mutex::new(BTreeMap::new()),
             net: options.net.clone(),
+            watched: Mutex::new(Vec::new()),
+            next_watch: std::sync::atomic::AtomicU64::new(0),
+            abandon: Mutex::new(HookSlot::default()),
+            finished: AtomicBool::new(false),
         });
         Self {
             mission,
@@ -336,6 +405,93 @@ impl<'a> Executor<'a> {
     /// The event bus (to add sinks before running).
     pub fn bus(&self) -> &Bus {
         &self.shared.bus
+    }
+
+    /// Sets what happens when the watchdog abandons an inline skill that
+    /// ignored its halt for the grace period. The run's last events
+    /// (`state_exited`, `mission_finished`) are emitted first; without a
+    /// hook, [`Executor::run`] stays blocked in the skill.
+    pub fn on_abandon(&self, hook: AbandonHook) {
+        self.shared.abandon.lock().unwrap_or_else(|e| e.into_inner()).0 = Some(hook);
+    }
+
+    fn grace(&self) -> Duration {
+        self.options.halt_grace.unwrap_or(DEFAULT_HALT_GRACE)
+    }
+
+    /// Watches the inline skill runs: one that is halted and has not
+    /// returned within the grace period is abandoned and the run ended.
+    fn watchdog(&self) {
+        let grace = self.grace();
+        while !self.shared.finished.load(Ordering::Acquire) {
+            std::thread::sleep(Duration::from_millis(20));
+            let mut late = None;
+            {
+                let mut w = self.shared.watched.lock().unwrap_or_else(|e| e.into_inner());
+                for x in w.iter_mut() {
+                    if x.halted_at.is_none() && x.token.is_cancelled() {
+                        x.halted_at = Some(Instant::now());
+                    }
+                    if x.halted_at.is_some_and(|t| t.elapsed() >= grace) {
+                        late = Some((
+                            x.state.clone(),
+                            x.skill.clone(),
+                            x.attempt,
+                            x.token.own_deadline_passed(),
+                        ));
+                        break;
+                    }
+                }
+            }
+            let Some((state, skill, attempt, timed_out)) = late else {
+                continue;
+            };
+            if self.shared.finished.swap(true, Ordering::AcqRel) {
+                return;
+            }
+            let why = format!(
+                "abandoned: the inline skill `{skill}` did not return within {} s of its halt; its thread is left running",
+                grace.as_secs_f64()
+            );
+            let mut e = Event::new(Kind::StateExited).state(&state);
+            e.skill = Some(skill.clone());
+            e.attempt = Some(attempt);
+            if timed_out {
+                e.outcome = Some(TIMEOUT_OUTCOME.to_owned());
+            } else {
+                e.halted = Some(true);
+            }
+            e.message = Some(why.clone());
+            self.shared.bus.emit(e);
+            let outcome = match self.shared.stop_reason() {
+                Some(Stop::Aborted) => ABORTED,
+                Some(Stop::Estopped) => ESTOPPED,
+                Some(Stop::Interrupted) => INTERRUPTED,
+                None => ERROR_OUTCOME,
+            };
+            let summary = self.finish(outcome.to_owned(), false, Some(why));
+            let hook = self.shared.abandon.lock().unwrap_or_else(|e| e.into_inner()).0.take();
+            if let Some(h) = hook {
+                h(summary);
+            }
+            return;
+        }
+    }
+
+    fn finish(&self, outcome: String, success: bool, message: Option<String>) -> RunSummary {
+        let mut e = Event::new(Kind::MissionFinished);
+        e.outcome = Some(outcome.clone());
+        e.success = Some(success);
+        e.message = message;
+        e.mission = Some(self.mission.name.clone());
+        let last = self.shared.bus.emit(e);
+        RunSummary {
+            outcome,
+            success,
+            stopped: self.shared.stop_reason(),
+            events: last + 1,
+            blackboard: self.handle().blackboard(),
+        }
     }
 
     /// Runs the mission to its end.
@@ -357,29 +513,37 @@ impl<'a> Executor<'a> {
         for (k, v) in initial {
             self.set(&m.name, &k, v);
         }
-        let exit = self.run_machine(&m.root, &self.shared.root);
+        let any_inline = self.registry.plugins.iter().any(|p| p.isolation == Isolation::Inline);
+        let exit = std::thread::scope(|s| {
+            if any_inline {
+                let _ = std::thread::Builder::new()
+                    .name("watchdog".into())
+                    .spawn_scoped(s, || self.watchdog());
+            }
+            let exit = self.run_machine(&m.root, &self.shared.root);
+            (!self.shared.finished.swap(true, Ordering::AcqRel)).then_some(exit)
+        });
+        let Some(exit) = exit else {
+            // Abandoned by the watchdog, which ended the run; only reached
+            // when the stuck skill returned after all.
+            return RunSummary {
+                outcome: ERROR_OUTCOME.to_owned(),
+                success: false,
+                stopped: self.shared.stop_reason(),
+                events: self.shared.bus.next_seq(),
+                blackboard: self.handle().blackboard(),
+            };
+        };
         let (outcome, message) = match exit {
             Exit::Outcome(o, msg) => (o, msg),
-            Exit::Halted => match self.shared.stop_reason() {
+            Exit::Halted(_) => match self.shared.stop_reason() {
                 Some(Stop::Aborted) => (ABORTED.to_owned(), Some("aborted by command".to_owned())),
                 Some(Stop::Estopped) => (ESTOPPED.to_owned(), Some("emergency stop".to_owned())),
                 _ => (INTERRUPTED.to_owned(), Some("interrupted".to_owned())),
             },
         };
         let success = m.success.contains(&outcome) && self.shared.stop_reason().is_none();
-        let mut e = Event::new(Kind::MissionFinished);
-        e.outcome = Some(outcome.clone());
-        e.success = Some(success);
-        e.message = message;
-        e.mission = Some(m.name.clone());
-        let last = self.shared.bus.emit(e);
-        RunSummary {
-            outcome,
-            success,
-            stopped: self.shared.stop_reason(),
-            events: last + 1,
-            blackboard: self.handle().blackboard(),
-        }
+        self.finish(outcome, success, message)
     }
 
     fn set(&self, state: &str, key: &str, value: Value) {
@@ -398,7 +562,7 @@ impl<'a> Executor<'a> {
         let mut cur = m.initial;
         loop {
             if !self.shared.wait_unpaused(token) || token.is_cancelled() {
-                return Exit::Halted;
+                return Exit::Halted(None);
             }
             let Some(st) = m.states.get(cur) else {
                 return Exit::Outcome(ERROR_OUTCOME.to_owned(), Some(format!("{} has no state {cur}", m.path)));
@@ -409,7 +573,7 @@ impl<'a> Executor<'a> {
                 None => Some(format!("outcome:{ERROR_OUTCOME} (unhandled `{o}`)")),
             };
             match self.run_state(st, token, &next_of) {
-                Exit::Halted => return Exit::Halted,
+                Exit::Halted(m) => return Exit::Halted(m),
                 Exit::Outcome(o, msg) => match st.target(&o) {
                     Some(Target::State(i)) => cur = *i,
                     Some(Target::Exit(name)) => return Exit::Outcome(name.clone(), msg),
@@ -460,10 +624,13 @@ impl<'a> Executor<'a> {
                 }
             }
             let exit = match (exit, st.timeout) {
-                (Exit::Halted, Some(t)) if token.own_deadline_passed() && !parent.is_cancelled() => Exit::Outcome(
-                    TIMEOUT_OUTCOME.to_owned(),
-                    Some(format!("timed out after {} s", t.as_secs_f64())),
-                ),
+                (Exit::Halted(why), Some(t)) if token.own_deadline_passed() && !parent.is_cancelled() => {
+                    let why = why.map(|w| format!("; {w}")).unwrap_or_default();
+                    Exit::Outcome(
+                        TIMEOUT_OUTCOME.to_owned(),
+                        Some(format!("timed out after {} s{why}", t.as_secs_f64())),
+                    )
+                }
                 (e, _) => e,
             };
             let retry = matches!(&exit, Exit::Outcome(o, _) if st.retry.on.contains(o))
@@ -482,8 +649,9 @@ impl<'a> Executor<'a> {
                         next_of(o)
                     };
                 }
-                Exit::Halted => {
+                Exit::Halted(why) => {
                     e.halted = Some(true);
+                    e.message = why.clone();
                 }
             }
             self.shared.bus.emit(e);
@@ -553,9 +721,14 @@ impl<'a> Executor<'a> {
             seed: derive_seed(self.options.seed, &st.path, attempt),
             attempt,
         };
-        let r = self.registry.run(entry, &call, &api);
+        let inline = self.registry.is_inline(entry);
+        let watch_id = inline.then(|| self.shared.watch(&st.path, &c.skill, attempt, token));
+        let r = self.registry.run(entry, &call, &api, self.grace());
+        if let Some(id) = watch_id {
+            self.shared.unwatch(id);
+        }
         if r.halted || token.is_cancelled() {
-            return Exit::Halted;
+            return Exit::Halted(r.halted.then_some(r.message).flatten());
         }
         if let Some(Value::Object(results)) = &r.results {
             for (rk, bk) in &c.results {
@@ -592,7 +765,7 @@ impl<'a> Executor<'a> {
                     self.shared.cancel(&group);
                     match first {
                         Ok((_, Exit::Outcome(o, m))) if !token.is_cancelled() => Exit::Outcome(o, m),
-                        _ => Exit::Halted,
+                        _ => Exit::Halted(None),
                     }
                 }
                 Mode::All => {
@@ -601,7 +774,7 @@ impl<'a> Executor<'a> {
                         results[i] = Some(e);
                     }
                     if token.is_cancelled() {
-                        return Exit::Halted;
+                        return Exit::Halted(None);
                     }
                     let outcome_of = |i: usize| match &results[i] {
                         Some(Exit::Outcome(o, _)) => Some(o.as_str()),

@@ -10,6 +10,7 @@
 //! - [`schema`]: checking parameter values against skill schemas.
 //! - [`diag`]: diagnostics rendered as `FILE:LINE:COL: error: ...`.
 //! - [`plugin`]: finding, handshaking and calling plugins.
+//! - [`hosting`]: out-of-process skill hosts (the default isolation).
 //! - [`executor`]: the hierarchical executor and its control handle.
 //! - [`events`]: events, the numbering bus, journal and trace sinks.
 //! - [`graph`]: Graphviz output; [`format_schema`]: JSON Schema output.
@@ -21,6 +22,7 @@ pub mod events;
 pub mod executor;
 pub mod format_schema;
 pub mod graph;
+pub mod hosting;
 pub mod mission;
 pub mod monitor;
 pub mod plugin;

@@ -39,6 +39,8 @@ pub struct Mission {
     pub description: Option<String>,
     /// World of the embedded simulator (`simulator:`), if any.
     pub simulator: Option<String>,
+    /// Where its skills run (`isolation:`), when the file says.
+    pub isolation: Option<crate::plugin::Isolation>,
     /// The file it was read from.
     pub file: PathBuf,
     /// Initial blackboard values, in file order.
@@ -419,6 +421,7 @@ impl Builder<'_> {
             name,
             description: raw.description,
             simulator: raw.simulator.as_ref().map(|s| s.value.clone()),
+            isolation: raw.isolation.as_ref().map(|s| s.value),
             file: file.to_owned(),
             blackboard,
             success,

@@ -1,17 +1,38 @@
 //! Finding, checking and calling skill plugins.
 //!
-//! A plugin is loaded only after its handshake (ABI version, SDK version,
-//! rustc version) matches this runtime's; a file that fails is reported and
-//! skipped, and the runtime goes on with the plugins that loaded. Loaded
-//! libraries are never unloaded.
+//! Every plugin file is first copied into a private, sealed in-memory
+//! snapshot, and probed by a skill host process that loads the snapshot and
+//! performs the handshake (ABI version, SDK version); a file the loader
+//! crashes on, or that fails the handshake, is reported with its reason and
+//! skipped, and the runtime goes on with the plugins that loaded. Skills
+//! then run in host processes ([`Isolation::Process`], the default) or in
+//! this process ([`Isolation::Inline`]). Libraries loaded into a process
+//! are never unloaded.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use std::sync::OnceLock;
+use std::time::Duration;
+
 use mission_sdk::abi::{self, EntryFn, HostApi, PluginHeader, PluginVTable, RStr, RunArgs};
 use mission_sdk::manifest::{PluginManifest, RunResult, SkillManifest};
 
+use crate::hosting::client::{Hosted, Snapshot, host_exe};
 use crate::mission::Catalog;
+
+/// Where a plugin's skills run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Isolation {
+    /// In a skill host process per concurrent run: a skill that crashes,
+    /// exits or ignores a halt fails its state, never the runtime.
+    #[default]
+    Process,
+    /// In the runtime process, on the state's thread: the fastest path,
+    /// but a crashing skill takes the runtime with it.
+    Inline,
+}
 
 /// File-name prefix of the plugins this workspace builds; the runtime looks
 /// for them in its own build output.
@@ -73,7 +94,47 @@ pub struct Plugin {
     pub path: PathBuf,
     /// What it declared.
     pub manifest: PluginManifest,
-    vtable: &'static PluginVTable,
+    /// Where its skills run now.
+    pub isolation: Isolation,
+    hosted: Option<Hosted>,
+    inline: OnceLock<&'static PluginVTable>,
+}
+
+impl Plugin {
+    /// Runs skill `index` in this process and returns its `RunResult` JSON.
+    /// Only for a plugin loaded in this process.
+    pub(crate) fn run_index(&self, index: u32, args: &RunArgs, host: &HostApi) -> Vec<u8> {
+        let Some(vtable) = self.inline.get() else {
+            return serde_json::to_vec(&RunResult::error("the plugin is not loaded in this process"))
+                .unwrap_or_default();
+        };
+        // SAFETY: the vtable was accepted by the handshake; args and host
+        // outlive the call; the reply is freed by the plugin's allocator.
+        unsafe { (vtable.run)(index, args, host).into_vec() }
+    }
+
+    /// Loads the plugin into this process (from its snapshot) so its skills
+    /// can run inline.
+    fn load_inline(&self) -> Result<(), LoadError> {
+        if self.inline.get().is_some() {
+            return Ok(());
+        }
+        let open = match &self.hosted {
+            Some(h) => h.snapshot().proc_path(),
+            None => self.path.clone(),
+        };
+        let p = load_plugin_as(&open, &self.path)?;
+        if p.manifest != self.manifest {
+            return Err(LoadError::Broken {
+                path: self.path.clone(),
+                reason: "its manifest changed between the probe and loading".to_owned(),
+            });
+        }
+        if let Some(v) = p.inline.get() {
+            let _ = self.inline.set(v);
+        }
+        Ok(())
+    }
 }
 
 /// A skill offered by a loaded plugin.
@@ -200,20 +261,68 @@ fn libraries_in(dir: &Path, prefix: Option<&str>) -> Vec<PathBuf> {
 }
 
 impl Registry {
-    /// Loads every candidate of `search`, keeping what loads.
+    /// Loads every candidate of `search` with process isolation, keeping
+    /// what loads.
     pub fn load(search: &Search) -> Self {
+        Self::load_with(search, Isolation::Process)
+    }
+
+    /// Loads every candidate of `search`: each file is snapshotted and
+    /// probed by a skill host (in parallel), then, for
+    /// [`Isolation::Inline`], loaded into this process too.
+    pub fn load_with(search: &Search, isolation: Isolation) -> Self {
         let (files, problems) = search.candidates();
         let mut reg = Registry {
             problems,
             ..Registry::default()
         };
-        for f in files {
-            match load_plugin(&f) {
+        let exe = host_exe();
+        if exe.is_none() {
+            reg.problems.push(format!(
+                "no skill host executable found (the `mission` binary beside this one, or ${}); plugins are loaded in this process without a safe probe",
+                crate::hosting::client::HOST_ENV
+            ));
+        }
+        let probed: Vec<Result<Plugin, String>> = std::thread::scope(|s| {
+            let jobs: Vec<_> = files
+                .iter()
+                .map(|f| {
+                    let exe = exe.as_deref();
+                    s.spawn(move || probe(f, exe))
+                })
+                .collect();
+            jobs.into_iter()
+                .map(|j| j.join().unwrap_or_else(|_| Err("the probe panicked".to_owned())))
+                .collect()
+        });
+        for p in probed {
+            match p {
                 Ok(p) => reg.add(p),
-                Err(e) => reg.problems.push(e.to_string()),
+                Err(e) => reg.problems.push(e),
             }
         }
+        let more = reg.set_isolation(isolation);
+        reg.problems.extend(more);
         reg
+    }
+
+    /// Runs every plugin's skills with `isolation` from now on. Switching to
+    /// inline loads each plugin into this process (a plugin that fails to
+    /// load stays hosted, with its reason returned); a plugin without a host
+    /// stays inline.
+    pub fn set_isolation(&mut self, isolation: Isolation) -> Vec<String> {
+        let mut problems = Vec::new();
+        for p in &mut self.plugins {
+            match isolation {
+                Isolation::Inline => match p.load_inline() {
+                    Ok(()) => p.isolation = Isolation::Inline,
+                    Err(e) => problems.push(format!("{e}; its skills stay in a host process")),
+                },
+                Isolation::Process if p.hosted.is_some() => p.isolation = Isolation::Process,
+                Isolation::Process => {}
+            }
+        }
+        problems
     }
 
     /// Adds a loaded plugin; skills whose names are taken are ignored.
@@ -246,9 +355,20 @@ impl Registry {
         self.skills.get(skill).map(|s| self.plugins[s.plugin].path.as_path())
     }
 
-    /// Runs a skill through its plugin, blocking until it returns.
-    pub fn run(&self, skill: &SkillEntry, call: &Call<'_>, host: &HostApi) -> RunResult {
+    /// True when the skill runs in this process.
+    pub fn is_inline(&self, skill: &SkillEntry) -> bool {
+        self.plugins[skill.plugin].isolation == Isolation::Inline
+    }
+
+    /// Runs a skill through its plugin, blocking until it returns. A hosted
+    /// skill that ignores a halt for `grace` is killed with its host.
+    pub fn run(&self, skill: &SkillEntry, call: &Call<'_>, host: &HostApi, grace: Duration) -> RunResult {
         let plugin = &self.plugins[skill.plugin];
+        if plugin.isolation == Isolation::Process
+            && let Some(h) = &plugin.hosted
+        {
+            return h.run(skill.index, call, host, grace);
+        }
         let args = RunArgs {
             size: std::mem::size_of::<RunArgs>(),
             seed: call.seed,
@@ -256,12 +376,7 @@ impl Registry {
             state: RStr::new(call.state.as_bytes()),
             params: RStr::new(call.params),
         };
-        // SAFETY: the vtable was accepted by the handshake; args and host
-        // outlive the call; the reply is freed by the plugin's allocator.
-        let bytes = unsafe {
-            let reply = (plugin.vtable.run)(skill.index, &args, host);
-            reply.into_vec()
-        };
+        let bytes = plugin.run_index(skill.index, &args, host);
         serde_json::from_slice(&bytes).unwrap_or_else(|e| {
             RunResult::error(format!(
                 "plugin {} returned an unreadable result: {e}",
@@ -284,13 +399,62 @@ pub struct Call<'a> {
     pub attempt: u32,
 }
 
-/// Opens one plugin file and performs the handshake.
+/// Snapshots one plugin file and probes it in a skill host (without a host
+/// executable: loads it in this process).
+fn probe(file: &Path, exe: Option<&Path>) -> Result<Plugin, String> {
+    let snap = Snapshot::take(file).map_err(|e| format!("{}: cannot read it: {e}", file.display()))?;
+    let Some(exe) = exe else {
+        let p = load_plugin_as(&snap.proc_path(), file).map_err(|e| e.to_string())?;
+        // Keep the snapshot open for as long as the library is mapped.
+        std::mem::forget(snap);
+        return Ok(p);
+    };
+    let (hosted, manifest) = Hosted::probe(exe, snap).map_err(|e| {
+        if e.starts_with(&format!("{}:", file.display())) {
+            e
+        } else {
+            format!("{}: refused: {e}", file.display())
+        }
+    })?;
+    let manifest = check_manifest(file, &manifest).map_err(|e| e.to_string())?;
+    Ok(Plugin {
+        path: file.to_owned(),
+        manifest,
+        isolation: Isolation::Process,
+        hosted: Some(hosted),
+        inline: OnceLock::new(),
+    })
+}
+
+fn check_manifest(path: &Path, bytes: &[u8]) -> Result<PluginManifest, LoadError> {
+    let manifest: PluginManifest = serde_json::from_slice(bytes).map_err(|e| LoadError::Broken {
+        path: path.to_owned(),
+        reason: format!("its manifest is not readable: {e}"),
+    })?;
+    for s in &manifest.skills {
+        if !crate::mission::valid_name(&s.name) {
+            return Err(LoadError::Broken {
+                path: path.to_owned(),
+                reason: format!("it declares a skill with an invalid name `{}`", s.name),
+            });
+        }
+    }
+    Ok(manifest)
+}
+
+/// Opens one plugin file in this process and performs the handshake.
 pub fn load_plugin(path: &Path) -> Result<Plugin, LoadError> {
+    load_plugin_as(path, path)
+}
+
+/// Opens `open` in this process and performs the handshake; messages name
+/// `path` (the file `open` is a snapshot of).
+pub fn load_plugin_as(open: &Path, path: &Path) -> Result<Plugin, LoadError> {
     // SAFETY: loading a library runs its initialisers; that is the point of
     // a plugin. It is never unloaded (leaked below).
-    let lib = unsafe { libloading::Library::new(path) }.map_err(|e| LoadError::NotALibrary {
+    let lib = unsafe { libloading::Library::new(open) }.map_err(|e| LoadError::NotALibrary {
         path: path.to_owned(),
-        reason: e.to_string(),
+        reason: error_chain(&e).replace(&open.display().to_string(), &path.display().to_string()),
     })?;
     let lib: &'static libloading::Library = Box::leak(Box::new(lib));
     // SAFETY: the symbol's type is fixed by the SDK for every ABI version.
@@ -353,23 +517,28 @@ pub fn load_plugin(path: &Path) -> Result<Plugin, LoadError> {
     }
     // SAFETY: accepted vtable; the buffer is freed by its allocator.
     let bytes = unsafe { (vtable.manifest)().into_vec() };
-    let manifest: PluginManifest = serde_json::from_slice(&bytes).map_err(|e| LoadError::Broken {
-        path: path.to_owned(),
-        reason: format!("its manifest is not readable: {e}"),
-    })?;
-    for s in &manifest.skills {
-        if !crate::mission::valid_name(&s.name) {
-            return Err(LoadError::Broken {
-                path: path.to_owned(),
-                reason: format!("it declares a skill with an invalid name `{}`", s.name),
-            });
-        }
-    }
+    let manifest = check_manifest(path, &bytes)?;
+    let inline = OnceLock::new();
+    let _ = inline.set(vtable);
     Ok(Plugin {
         path: path.to_owned(),
         manifest,
-        vtable,
+        isolation: Isolation::Inline,
+        hosted: None,
+        inline,
     })
+}
+
+/// An error with its sources (libloading puts the `dlerror` text there).
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cur = e.source();
+    while let Some(c) = cur {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        cur = c.source();
+    }
+    s
 }
 
 /// Caps a version string read from a foreign header (defence against a

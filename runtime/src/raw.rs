@@ -190,6 +190,10 @@ pub struct RawMission {
     /// no `--connect` (see `sim worlds`).
     #[serde(default)]
     pub simulator: Option<Spanned<String>>,
+    /// Where the skills run: `process` (host processes, the default) or
+    /// `inline` (in the runtime process). `mission run --isolation` wins.
+    #[serde(default)]
+    pub isolation: Option<Spanned<crate::plugin::Isolation>>,
     /// Free-form; a place to put YAML anchors for reuse. Never read.
     #[serde(default)]
     pub templates: Option<IgnoredAny>,

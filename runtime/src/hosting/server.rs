@@ -1,0 +1,318 @@
+//! The skill host process: `mission skill-host FILE SHOWN`. It loads one
+//! plugin, says hello with its manifest (or why it refused it), then runs
+//! the skills the runtime asks for, one at a time, forwarding every host
+//! call over its pipes. It ends by itself when the runtime closes its pipe
+//! (the runtime exited or died).
+
+use std::ffi::c_void;
+use std::fs::File;
+use std::io::{BufReader, Write};
+use std::os::fd::FromRawFd;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Condvar, Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+use mission_sdk::abi::{BUS_ERROR, HostApi, RBytes, RStr, RunArgs};
+
+use super::wire::{self, Op, ToHost, ToRuntime};
+use crate::plugin::load_plugin_as;
+
+/// Where a waiting host call's answer (code, bytes) is delivered.
+type Waiters = std::collections::HashMap<u64, flume::Sender<(i64, Vec<u8>)>>;
+
+/// Everything the proxy host calls share (one run at a time per process).
+struct Proxy {
+    out: Mutex<File>,
+    pending: Mutex<Waiters>,
+    next: AtomicU64,
+    cancelled: AtomicBool,
+    paused: AtomicBool,
+    deadline: Mutex<Option<Instant>>,
+    wake: (Mutex<()>, Condvar),
+}
+
+static PROXY: OnceLock<Proxy> = OnceLock::new();
+
+fn proxy() -> &'static Proxy {
+    PROXY.get().expect("the proxy is set before any skill runs")
+}
+
+impl Proxy {
+    fn send(&self, m: &ToRuntime) {
+        let f = m.encode();
+        let mut out = self.out.lock().unwrap_or_else(|e| e.into_inner());
+        if wire::send(&mut *out, &f).is_err() {
+            // The runtime is gone: nothing left to serve.
+            // SAFETY: _exit ends the process without running destructors
+            // that a skill thread might be using.
+            unsafe { libc::_exit(0) };
+        }
+    }
+
+    fn call(&self, op: Op) -> (i64, Vec<u8>) {
+        let id = self.next.fetch_add(1, Ordering::Relaxed);
+        let (tx, rx) = flume::bounded(1);
+        self.pending.lock().unwrap_or_else(|e| e.into_inner()).insert(id, tx);
+        self.send(&ToRuntime::Call { id, op });
+        rx.recv()
+            .unwrap_or((i64::from(BUS_ERROR), b"the runtime went away".to_vec()))
+    }
+
+    fn is_cancelled(&self) -> bool {
+        self.cancelled.load(Ordering::Acquire)
+            || self
+                .deadline
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .is_some_and(|d| Instant::now() >= d)
+    }
+
+    fn notify(&self) {
+        let _g = self.wake.0.lock().unwrap_or_else(|e| e.into_inner());
+        self.wake.1.notify_all();
+    }
+}
+
+/// Runs the host; never returns.
+pub fn serve(file: &Path, shown: &Path) -> ! {
+    // The protocol keeps the original stdout; fd 1 becomes stderr so a
+    // skill's println! cannot corrupt the pipe.
+    // SAFETY: plain descriptor calls on this process's own fds.
+    let proto = unsafe {
+        let fd = libc::dup(1);
+        if fd < 0 || libc::dup2(2, 1) < 0 {
+            libc::_exit(3);
+        }
+        File::from_raw_fd(fd)
+    };
+    let _ = PROXY.set(Proxy {
+        out: Mutex::new(proto),
+        pending: Mutex::new(std::collections::HashMap::new()),
+        next: AtomicU64::new(1),
+        cancelled: AtomicBool::new(false),
+        paused: AtomicBool::new(false),
+        deadline: Mutex::new(None),
+        wake: (Mutex::new(()), Condvar::new()),
+    });
+    let p = proxy();
+    let plugin = match load_plugin_as(file, shown) {
+        Ok(pl) => pl,
+        Err(e) => {
+            p.send(&ToRuntime::Refused(e.to_string()));
+            // SAFETY: see Proxy::send.
+            unsafe { libc::_exit(0) }
+        }
+    };
+    p.send(&ToRuntime::Hello(
+        serde_json::to_vec(&plugin.manifest).unwrap_or_default(),
+    ));
+    let (runs_tx, runs) = flume::unbounded::<ToHost>();
+    std::thread::Builder::new()
+        .name("skill-host reader".into())
+        .spawn(move || {
+            let mut input = BufReader::new(std::io::stdin().lock());
+            loop {
+                match wire::read_to_host(&mut input) {
+                    Ok(Some(m @ ToHost::Run { .. })) => {
+                        let _ = runs_tx.send(m);
+                    }
+                    Ok(Some(ToHost::Cancel)) => {
+                        p.cancelled.store(true, Ordering::Release);
+                        p.notify();
+                    }
+                    Ok(Some(ToHost::Paused(b))) => p.paused.store(b, Ordering::Release),
+                    Ok(Some(ToHost::Reply { id, code, out })) => {
+                        if let Some(tx) = p.pending.lock().unwrap_or_else(|e| e.into_inner()).remove(&id) {
+                            let _ = tx.send((code, out));
+                        }
+                    }
+                    // The runtime closed the pipe or sent garbage: end, even
+                    // if a skill is still running.
+                    Ok(None) | Err(_) => {
+                        let _ = std::io::stderr().flush();
+                        // SAFETY: see Proxy::send.
+                        unsafe { libc::_exit(0) }
+                    }
+                }
+            }
+        })
+        .unwrap_or_else(|_| {
+            // SAFETY: see Proxy::send.
+            unsafe { libc::_exit(3) }
+        });
+    let api = HostApi {
+        size: std::mem::size_of::<HostApi>(),
+        ctx: std::ptr::null_mut(),
+        cancelled: x_cancelled,
+        wait: x_wait,
+        time_left: x_time_left,
+        paused: x_paused,
+        feedback: x_feedback,
+        log: x_log,
+        call: x_call,
+        bus_put: x_put,
+        bus_subscribe: x_subscribe,
+        bus_recv: x_recv,
+        bus_query: x_query,
+        bus_token: x_token,
+        bus_alive: x_alive,
+        bus_undeclare: x_undeclare,
+    };
+    while let Ok(ToHost::Run {
+        index,
+        seed,
+        attempt,
+        state,
+        params,
+        time_left,
+        paused,
+    }) = runs.recv()
+    {
+        p.cancelled.store(false, Ordering::Release);
+        p.paused.store(paused, Ordering::Release);
+        *p.deadline.lock().unwrap_or_else(|e| e.into_inner()) = (time_left.is_finite() && time_left >= 0.0)
+            .then(|| Instant::now() + Duration::from_secs_f64(time_left.min(1e9)));
+        let args = RunArgs {
+            size: std::mem::size_of::<RunArgs>(),
+            seed,
+            attempt,
+            state: RStr::new(state.as_bytes()),
+            params: RStr::new(&params),
+        };
+        let result = plugin.run_index(index, &args, &api);
+        p.send(&ToRuntime::Done(result));
+    }
+    // SAFETY: see Proxy::send.
+    unsafe { libc::_exit(0) }
+}
+
+fn text(s: RStr) -> String {
+    // SAFETY: the plugin keeps its strings alive during the call.
+    unsafe { s.to_string_lossy() }
+}
+
+fn bytes(s: RStr) -> Vec<u8> {
+    // SAFETY: as in text.
+    unsafe { s.as_bytes() }.to_vec()
+}
+
+fn give(out: *mut RBytes, b: Vec<u8>) {
+    if !out.is_null() && !b.is_empty() {
+        // SAFETY: the plugin passes a valid, writable RBytes.
+        unsafe { *out = RBytes::from_vec(b) };
+    }
+}
+
+unsafe extern "C" fn x_cancelled(_: *mut c_void) -> bool {
+    proxy().is_cancelled()
+}
+
+unsafe extern "C" fn x_wait(_: *mut c_void, seconds: f64) -> bool {
+    let p = proxy();
+    let d = if seconds.is_finite() && seconds > 0.0 {
+        Duration::from_secs_f64(seconds.min(1e9))
+    } else {
+        Duration::ZERO
+    };
+    let end = Instant::now() + d;
+    let mut g = p.wake.0.lock().unwrap_or_else(|e| e.into_inner());
+    loop {
+        if p.is_cancelled() {
+            return true;
+        }
+        let now = Instant::now();
+        if now >= end {
+            return false;
+        }
+        let dl = *p.deadline.lock().unwrap_or_else(|e| e.into_inner());
+        let until = dl.map_or(end, |x| x.min(end));
+        let step = until.saturating_duration_since(now).max(Duration::from_micros(100));
+        g = p.wake.1.wait_timeout(g, step).unwrap_or_else(|e| e.into_inner()).0;
+    }
+}
+
+unsafe extern "C" fn x_time_left(_: *mut c_void) -> f64 {
+    match *proxy().deadline.lock().unwrap_or_else(|e| e.into_inner()) {
+        Some(d) => d.saturating_duration_since(Instant::now()).as_secs_f64(),
+        None => f64::INFINITY,
+    }
+}
+
+unsafe extern "C" fn x_paused(_: *mut c_void) -> bool {
+    proxy().paused.load(Ordering::Acquire)
+}
+
+unsafe extern "C" fn x_feedback(_: *mut c_void, json: RStr) {
+    proxy().send(&ToRuntime::Feedback(bytes(json)));
+}
+
+unsafe extern "C" fn x_log(_: *mut c_void, level: u32, message: RStr) {
+    proxy().send(&ToRuntime::Log {
+        level,
+        message: bytes(message),
+    });
+}
+
+unsafe extern "C" fn x_call(_: *mut c_void, service: RStr, request: RStr) -> RBytes {
+    let (_, out) = proxy().call(Op::Service {
+        service: text(service),
+        request: bytes(request),
+    });
+    RBytes::from_vec(out)
+}
+
+fn status(code: i64, out: Vec<u8>, dst: *mut RBytes) -> i32 {
+    give(dst, out);
+    i32::try_from(code).unwrap_or(BUS_ERROR)
+}
+
+unsafe extern "C" fn x_put(_: *mut c_void, key: RStr, payload: RStr, out: *mut RBytes) -> i32 {
+    let (c, o) = proxy().call(Op::Put {
+        key: text(key),
+        payload: bytes(payload),
+    });
+    status(c, o, out)
+}
+
+unsafe extern "C" fn x_subscribe(_: *mut c_void, key: RStr, capacity: u32, liveliness: bool, out: *mut RBytes) -> i64 {
+    let (c, o) = proxy().call(Op::Subscribe {
+        key: text(key),
+        capacity,
+        liveliness,
+    });
+    give(out, o);
+    c
+}
+
+unsafe extern "C" fn x_recv(_: *mut c_void, handle: i64, timeout: f64, out: *mut RBytes) -> i32 {
+    let (c, o) = proxy().call(Op::Recv { handle, timeout });
+    status(c, o, out)
+}
+
+unsafe extern "C" fn x_query(_: *mut c_void, key: RStr, payload: RStr, timeout: f64, out: *mut RBytes) -> i32 {
+    let (c, o) = proxy().call(Op::Query {
+        key: text(key),
+        payload: bytes(payload),
+        timeout,
+    });
+    status(c, o, out)
+}
+
+unsafe extern "C" fn x_token(_: *mut c_void, key: RStr, out: *mut RBytes) -> i64 {
+    let (c, o) = proxy().call(Op::Token { key: text(key) });
+    give(out, o);
+    c
+}
+
+unsafe extern "C" fn x_alive(_: *mut c_void, key: RStr, timeout: f64, out: *mut RBytes) -> i32 {
+    let (c, o) = proxy().call(Op::Alive {
+        key: text(key),
+        timeout,
+    });
+    status(c, o, out)
+}
+
+unsafe extern "C" fn x_undeclare(_: *mut c_void, handle: i64) {
+    proxy().send(&ToRuntime::Undeclare(handle));
+}
