@@ -56,7 +56,7 @@ fn abi_version_mismatch_is_refused_naming_the_file_and_both_versions() {
 }
 
 #[test]
-fn sdk_and_rustc_version_mismatches_are_refused() {
+fn an_incompatible_sdk_is_refused_and_another_rustc_or_sdk_patch_loads() {
     let dir = tempfile::tempdir().expect("tempdir");
     fake_in(dir.path());
     let (_, _, err) = skills_with(dir.path(), &[("FAKE_PLUGIN_SDK", "9.9.9")]);
@@ -64,11 +64,24 @@ fn sdk_and_rustc_version_mismatches_are_refused() {
         err.contains("mission-sdk version mismatch: the plugin has 9.9.9, this runtime has"),
         "{err}"
     );
-    let (_, _, err) = skills_with(dir.path(), &[("FAKE_PLUGIN_RUSTC", "rustc 1.0.0 (ancient)")]);
-    assert!(
-        err.contains("rustc version mismatch: the plugin has rustc 1.0.0 (ancient), this runtime has rustc"),
-        "{err}"
-    );
+    let (_, _, err) = skills_with(dir.path(), &[("FAKE_PLUGIN_SDK", "0.2.0")]);
+    assert!(err.contains("mission-sdk version mismatch"), "{err}");
+    // Only C tables and JSON cross the boundary: the compiler and the SDK
+    // patch level do not matter.
+    let sdk = mission_sdk::abi::SDK_VERSION;
+    let (major, minor) = {
+        let mut p = sdk.split('.');
+        (p.next().unwrap(), p.next().unwrap())
+    };
+    let newer_patch = format!("{major}.{minor}.99");
+    for env in [
+        &[("FAKE_PLUGIN_RUSTC", "rustc 1.0.0 (ancient)")][..],
+        &[("FAKE_PLUGIN_SDK", newer_patch.as_str())][..],
+    ] {
+        let (code, _, err) = skills_with(dir.path(), env);
+        assert_eq!(code, 0);
+        assert!(!err.contains("refused"), "{env:?}: {err}");
+    }
 }
 
 #[test]
@@ -127,4 +140,65 @@ fn skills_lists_parameters_outcomes_and_the_file() {
     assert!(out.contains("outcomes: low, high, error"), "{out}");
     assert!(out.contains("results:  value (a number)"), "{out}");
     assert!(out.contains("libmission_plugin_example"), "{out}");
+}
+
+/// `plugins/standalone` is what the README tells a plugin author to copy:
+/// built outside the workspace (its own lockfile, its own target, only
+/// `mission-sdk` as a dependency), it loads and its skills run.
+#[test]
+fn the_standalone_plugin_kit_builds_outside_the_workspace_and_runs() {
+    let root = mission_e2e::root();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let kit = dir.path().join("my-skills");
+    std::fs::create_dir_all(kit.join("src")).unwrap();
+    let manifest = std::fs::read_to_string(root.join("plugins/standalone/Cargo.toml")).unwrap();
+    let sdk = root.join("skills/sdk");
+    let manifest = manifest.replace("../../skills/sdk", &sdk.display().to_string());
+    std::fs::write(kit.join("Cargo.toml"), manifest).unwrap();
+    std::fs::copy(root.join("plugins/standalone/src/lib.rs"), kit.join("src/lib.rs")).unwrap();
+    // The workspace's lockfile pins the same dependency versions the
+    // workspace has already fetched, so the build works offline.
+    std::fs::copy(root.join("Cargo.lock"), kit.join("Cargo.lock")).unwrap();
+    let target = target_dir().parent().expect("target").join("plugin-kit");
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let out = std::process::Command::new(cargo)
+        .args(["build", "--offline", "--quiet"])
+        .current_dir(&kit)
+        .env("CARGO_TARGET_DIR", &target)
+        .env_remove("RUSTFLAGS")
+        .output()
+        .expect("cargo");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lib = target.join("debug").join(format!(
+        "{}my_skills{}",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    ));
+    let mission = dir.path().join("count.yaml");
+    std::fs::write(
+        &mission,
+        "version: 1\nname: count\noutcomes: [ok]\nsuccess: [ok]\ninitial: hello\nstates:\n  hello: {skill: Hello, transitions: {done: count}}\n  count:\n    skill: Count\n    params: {to: 3}\n    results: {counted: n}\n    transitions: {done: ok}\n",
+    )
+    .unwrap();
+    let journal = dir.path().join("j.jsonl");
+    let out = mission_cmd()
+        .arg("--no-workspace-plugins")
+        .arg("--plugins")
+        .arg(&lib)
+        .arg("run")
+        .arg(&mission)
+        .arg("-q")
+        .arg("--journal")
+        .arg(&journal)
+        .args(["--listen", &format!("tcp/127.0.0.1:{}", mission_e2e::free_port())])
+        .output()
+        .expect("run");
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&journal).unwrap();
+    assert_eq!(text.matches("\"event\":\"skill_feedback\"").count(), 3, "{text}");
+    assert!(text.contains("\"key\":\"n\",\"value\":3"), "{text}");
+    assert!(
+        text.contains("counted to 3") && text.contains("\"message\":\"hello\""),
+        "{text}"
+    );
 }

@@ -87,11 +87,35 @@ fn valid_fixtures_and_shipped_missions_load() {
             .map(|e| e.path())
             .filter(|p| p.extension().is_some_and(|e| e == "yaml")),
     );
-    for f in files {
-        if let Err(r) = load_file(&f, Some(&reg)) {
+    // What editors check against: `mission schema`, read by an independent
+    // JSON Schema validator, must accept every file the loader accepts.
+    let schema = mission_runtime::format_schema::mission_schema(&reg);
+    let validator = jsonschema::draft7::new(&schema).expect("the schema compiles");
+    for f in &files {
+        if let Err(r) = load_file(f, Some(&reg)) {
             panic!("{} should be valid:\n{r}", f.display());
         }
+        let doc = yaml_as_json(f);
+        let errors: Vec<String> = validator
+            .iter_errors(&doc)
+            .map(|e| format!("{} at {}", e, e.instance_path()))
+            .collect();
+        assert!(
+            errors.is_empty(),
+            "`mission schema` rejects {}: {errors:#?}",
+            f.display()
+        );
     }
+    // ... and it does reject: an unknown key and an unknown skill.
+    for bad in ["invalid-unknown-key.yaml", "invalid-unknown-skill.yaml"] {
+        let doc = yaml_as_json(&root().join("tests/missions").join(bad));
+        assert!(!validator.is_valid(&doc), "the schema accepts {bad}");
+    }
+}
+
+fn yaml_as_json(f: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(f).expect("read");
+    serde_saphyr::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", f.display()))
 }
 
 #[test]

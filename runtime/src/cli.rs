@@ -25,7 +25,7 @@ pub const EXIT_INTERRUPTED: u8 = 130;
 /// Runs missions written as YAML hierarchical state machines, with skills
 /// loaded from plugins at run time.
 #[derive(Debug, Parser)]
-#[command(name = "mission", version, about, long_about = None)]
+#[command(name = "mission", version = version_text(), about, long_about = None)]
 pub struct Cli {
     /// Extra plugin directory or file (repeatable). Also read:
     /// MISSION_PLUGIN_PATH, and this workspace's build output.
@@ -182,6 +182,32 @@ pub struct NetArgs {
     /// A zenoh JSON5 configuration replacing the loopback-only default.
     #[arg(long, value_name = "FILE")]
     pub zenoh_config: Option<PathBuf>,
+}
+
+/// What `mission --version` prints: this runtime's version and what a
+/// plugin must match (the ABI exactly, the SDK under semver), plus the
+/// compiler it was built with (a plugin may use another).
+pub fn version_text() -> &'static str {
+    static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TEXT.get_or_init(|| {
+        format!(
+            "{}\nplugin ABI {} (must match)\nmission-sdk {} (plugins built against {} load)\nbuilt with {} (plugins may use any rustc)",
+            env!("CARGO_PKG_VERSION"),
+            mission_sdk::abi::ABI_VERSION,
+            mission_sdk::abi::SDK_VERSION,
+            sdk_range(mission_sdk::abi::SDK_VERSION),
+            mission_sdk::abi::RUSTC_VERSION
+        )
+    })
+}
+
+fn sdk_range(v: &str) -> String {
+    let mut p = v.split('.');
+    match (p.next(), p.next()) {
+        (Some("0"), Some(minor)) => format!("0.{minor}.x"),
+        (Some(major), _) => format!("{major}.x"),
+        _ => v.to_owned(),
+    }
 }
 
 /// Entry point of the binary.

@@ -6,6 +6,7 @@ use serde_json::{Map, Value, json};
 
 use crate::mission::Catalog;
 
+
 /// Pattern of a blackboard reference, accepted wherever a parameter is.
 const REF_PATTERN: &str = "^\\$[A-Za-z_][A-Za-z0-9_.-]*$";
 
@@ -91,12 +92,7 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
             }
         }),
     );
-    defs.insert(
-        "state".into(),
-        json!({
-            "type": "object",
-            "additionalProperties": false,
-            "properties": {
+    let mut state_props = json!({
                 "description": {"type": "string"},
                 "skill": skill,
                 "params": {"type": "object", "description": "skill parameters; `$name` reads blackboard entry `name`"},
@@ -110,7 +106,14 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
                     {"type": "object", "additionalProperties": false, "required": ["attempts"],
                      "properties": {"attempts": {"type": "integer", "minimum": 0}, "on": names_list}}
                 ]}
-            },
+    });
+    cover::<crate::raw::RawState>(&mut state_props);
+    defs.insert(
+        "state".into(),
+        json!({
+            "type": "object",
+            "additionalProperties": false,
+            "properties": state_props,
             "oneOf": [
                 {"required": ["skill"]},
                 {"required": ["machine"]},
@@ -119,6 +122,27 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
             "allOf": conditions
         }),
     );
+    let worlds: Vec<&str> = sim::worlds::list().iter().map(|w| w.0).collect();
+    let mut top = json!({
+        "version": {"const": 1},
+        "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_-]*$"},
+        "description": {"type": "string"},
+        "simulator": {"enum": worlds, "description": "world the embedded simulator serves when `mission run` has no --connect"},
+        "isolation": {"enum": ["process", "inline"], "description": "where skills run: process (host processes, the default) or inline (in the runtime)"},
+        "templates": {"description": "free-form: put YAML anchors here for reuse"},
+        "blackboard": {"type": "object", "description": "initial blackboard values"},
+        "outcomes": names_list,
+        "success": names_list,
+        "initial": {"type": "string"},
+        "states": {"$ref": "#/definitions/states"}
+    });
+    cover::<crate::raw::RawMission>(&mut top);
+    if let Some(p) = defs.get_mut("machine").and_then(|m| m.get_mut("properties")) {
+        cover::<crate::raw::RawMachine>(p);
+    }
+    if let Some(p) = defs.get_mut("concurrent").and_then(|m| m.get_mut("properties")) {
+        cover::<crate::raw::RawConcurrent>(p);
+    }
     json!({
         "$schema": "http://json-schema.org/draft-07/schema#",
         "$id": "mission-format-v1",
@@ -126,19 +150,20 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
         "type": "object",
         "additionalProperties": false,
         "required": ["version", "name", "outcomes", "success", "initial", "states"],
-        "properties": {
-            "version": {"const": 1},
-            "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_-]*$"},
-            "description": {"type": "string"},
-            "templates": {"description": "free-form: put YAML anchors here for reuse"},
-            "blackboard": {"type": "object", "description": "initial blackboard values"},
-            "outcomes": names_list,
-            "success": names_list,
-            "initial": {"type": "string"},
-            "states": {"$ref": "#/definitions/states"}
-        },
+        "properties": top,
         "definitions": defs
     })
+}
+
+/// Makes sure every key the loader accepts for `T` is a property: a key
+/// the loader gained without a schema entry is accepted with any value,
+/// so the schema never rejects a file the loader takes.
+fn cover<T: serde::de::DeserializeOwned>(props: &mut Value) {
+    if let Some(o) = props.as_object_mut() {
+        for f in crate::raw::fields_of::<T>() {
+            o.entry(*f).or_insert_with(|| json!({}));
+        }
+    }
 }
 
 /// Moves a skill schema's `$defs` into the shared `definitions` under
@@ -181,6 +206,48 @@ fn allow_refs(params: &mut Value) {
         for (_, p) in props.iter_mut() {
             let original = std::mem::take(p);
             *p = json!({"anyOf": [original, {"type": "string", "pattern": REF_PATTERN}]});
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_key_the_loader_reads_is_in_the_schema() {
+        struct NoSkills;
+        impl Catalog for NoSkills {
+            fn manifest(&self, _: &str) -> Option<&mission_sdk::manifest::SkillManifest> {
+                None
+            }
+            fn skill_names(&self) -> Vec<&str> {
+                Vec::new()
+            }
+        }
+        let s = mission_schema(&NoSkills);
+        let top = crate::raw::fields_of::<crate::raw::RawMission>();
+        assert!(top.contains(&"simulator") && top.contains(&"states"), "{top:?}");
+        for f in top {
+            assert!(s["properties"].get(*f).is_some(), "mission key {f}");
+        }
+        for f in crate::raw::fields_of::<crate::raw::RawState>() {
+            assert!(
+                s["definitions"]["state"]["properties"].get(*f).is_some(),
+                "state key {f}"
+            );
+        }
+        for f in crate::raw::fields_of::<crate::raw::RawMachine>() {
+            assert!(
+                s["definitions"]["machine"]["properties"].get(*f).is_some(),
+                "machine key {f}"
+            );
+        }
+        for f in crate::raw::fields_of::<crate::raw::RawConcurrent>() {
+            assert!(
+                s["definitions"]["concurrent"]["properties"].get(*f).is_some(),
+                "concurrent key {f}"
+            );
         }
     }
 }

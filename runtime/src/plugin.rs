@@ -63,9 +63,8 @@ pub enum LoadError {
     },
     /// Handshake refused.
     #[error(
-        "{path}: refused: {what} mismatch: the plugin has {plugin}, this runtime has {host}; rebuild the plugin against mission-sdk {} with {}",
-        abi::SDK_VERSION,
-        abi::RUSTC_VERSION
+        "{path}: refused: {what} mismatch: the plugin has {plugin}, this runtime has {host}; rebuild the plugin against mission-sdk {} (any rustc)",
+        abi::SDK_VERSION
     )]
     Mismatch {
         /// The file.
@@ -495,11 +494,19 @@ pub fn load_plugin_as(open: &Path, path: &Path) -> Result<Plugin, LoadError> {
             bounded(header.rustc_version).to_string_lossy(),
         )
     };
-    if sdk != abi::SDK_VERSION {
+    if !sdk_compatible(&sdk, abi::SDK_VERSION) {
         return Err(mismatch("mission-sdk version", sdk, abi::SDK_VERSION));
     }
+    // The compiler is not compared: nothing Rust-specific crosses the
+    // boundary (only `#[repr(C)]` tables, `extern "C"` functions and JSON
+    // bytes; each side frees what it allocated; panics are caught inside
+    // the plugin). It is logged for the record.
     if rustc != abi::RUSTC_VERSION {
-        return Err(mismatch("rustc version", rustc, abi::RUSTC_VERSION));
+        tracing::debug!(
+            "{}: built with {rustc}; this runtime with {}",
+            path.display(),
+            abi::RUSTC_VERSION
+        );
     }
     if header.vtable.is_null() {
         return Err(LoadError::Broken {
@@ -529,6 +536,27 @@ pub fn load_plugin_as(open: &Path, path: &Path) -> Result<Plugin, LoadError> {
     })
 }
 
+/// Whether a plugin built against mission-sdk `plugin` can be used by a
+/// runtime built against `host`: the same version under Cargo's semver
+/// rules (same major; for 0.x, same minor; any patch, older or newer). The
+/// JSON documents and the code `export_plugin!` generates only change
+/// with such a version, together with the ABI version when the tables do.
+pub fn sdk_compatible(plugin: &str, host: &str) -> bool {
+    fn parts(v: &str) -> Option<(u64, u64)> {
+        let core = v.split(['-', '+']).next()?;
+        let mut it = core.split('.').map(|x| x.parse::<u64>());
+        let major = it.next()?.ok()?;
+        let minor = it.next()?.ok()?;
+        it.next()?.ok()?;
+        Some((major, minor))
+    }
+    match (parts(plugin), parts(host)) {
+        (Some((0, a)), Some((0, b))) => a == b,
+        (Some((a, _)), Some((b, _))) => a == b,
+        _ => plugin == host,
+    }
+}
+
 /// An error with its sources (libloading puts the `dlerror` text there).
 fn error_chain(e: &dyn std::error::Error) -> String {
     let mut s = e.to_string();
@@ -547,5 +575,22 @@ fn bounded(s: RStr) -> RStr {
     RStr {
         ptr: s.ptr,
         len: if s.ptr.is_null() { 0 } else { s.len.min(256) },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sdk_compatible;
+
+    #[test]
+    fn sdk_versions_are_compatible_under_semver() {
+        assert!(sdk_compatible("0.1.0", "0.1.0"));
+        assert!(sdk_compatible("0.1.7", "0.1.0"));
+        assert!(sdk_compatible("0.1.0", "0.1.7"));
+        assert!(!sdk_compatible("0.2.0", "0.1.0"));
+        assert!(!sdk_compatible("1.0.0", "0.1.0"));
+        assert!(sdk_compatible("1.4.2", "1.0.0"));
+        assert!(!sdk_compatible("2.0.0", "1.9.9"));
+        assert!(!sdk_compatible("garbage", "0.1.0"));
     }
 }

@@ -1,27 +1,27 @@
 //! # mission-sdk: write skills for the mission runtime
 //!
-//! A plugin is a `cdylib` crate that depends on this crate, implements
-//! [`Skill`] once per skill and calls [`export_plugin!`] once:
+//! A plugin is a `cdylib` crate that depends on this crate alone (it
+//! re-exports the [`serde`], [`serde_json`] and [`schemars`] it needs),
+//! implements [`Skill`] once per skill and calls [`export_plugin!`] once:
 //!
 //! ```toml
 //! [lib]
-//! crate-type = ["cdylib", "rlib"]
+//! crate-type = ["cdylib"]
 //!
 //! [dependencies]
-//! mission-sdk = "0.1"
-//! serde = { version = "1", features = ["derive"] }
-//! schemars = "1"
+//! mission-sdk = { path = "../mission/skills/sdk" }
 //! ```
 //!
 //! ```
+//! use mission_sdk::schemars::JsonSchema;
+//! use mission_sdk::serde::Deserialize;
 //! use mission_sdk::{Context, NoResults, Outcome, Skill, SkillError, export_plugin};
-//! use schemars::JsonSchema;
-//! use serde::Deserialize;
 //!
 //! pub struct Hello;
 //!
 //! #[derive(Deserialize, JsonSchema)]
-//! #[serde(deny_unknown_fields)]
+//! #[serde(crate = "mission_sdk::serde", deny_unknown_fields)]
+//! #[schemars(crate = "mission_sdk::schemars")]
 //! pub struct HelloParams {
 //!     /// Who to greet.
 //!     pub name: String,
@@ -84,7 +84,16 @@ pub mod testing;
 
 pub use manifest::ERROR_OUTCOME;
 pub use rand_chacha::ChaCha8Rng;
-pub use skill::{Context, Level, NoResults, Outcome, Skill, SkillError};
+pub use skill::{Context, Level, NoParams, NoResults, Outcome, Skill, SkillError};
+
+/// Re-exported so a plugin depends on this crate alone: derive with
+/// `#[schemars(crate = "mission_sdk::schemars")]`.
+pub use schemars;
+/// Re-exported so a plugin depends on this crate alone: derive with
+/// `#[serde(crate = "mission_sdk::serde")]`.
+pub use serde;
+/// Re-exported for building results and feedback values.
+pub use serde_json;
 
 /// Re-exported so plugins can use the same random traits as [`ChaCha8Rng`].
 pub use rand;

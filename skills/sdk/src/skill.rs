@@ -64,6 +64,12 @@ pub trait Skill {
     fn run(params: Self::Params, ctx: &mut Context) -> Result<Outcome<Self::Results>, SkillError>;
 }
 
+/// Parameters type of a skill that takes none (`params:` may be left out
+/// or be `{}`; any key is an error).
+#[derive(Debug, Default, Clone, Copy, serde::Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct NoParams {}
+
 /// Results type of a skill that returns none.
 #[derive(Debug, Default, Clone, Copy, Serialize, JsonSchema)]
 #[schemars(deny_unknown_fields)]
