@@ -128,6 +128,7 @@ pub fn options(seed: u64) -> RunOptions {
         overrides: Vec::new(),
         net: None,
         halt_grace: None,
+        resume: None,
     }
 }
 

@@ -37,6 +37,7 @@ fn opts() -> RunOptions {
         overrides: Vec::new(),
         net: None,
         halt_grace: None,
+        resume: None,
     }
 }
 

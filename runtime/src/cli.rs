@@ -93,6 +93,34 @@ pub enum Command {
         #[arg(long, value_parser = humantime::parse_duration, default_value = "2s")]
         halt_grace: std::time::Duration,
     },
+    /// Go on with a run whose runtime died (kill -9, power loss), from its
+    /// journal: the blackboard is rebuilt, the states it was in are entered
+    /// again, the journal continues with the next seq, the run keeps its id.
+    Resume {
+        /// The dead run's journal.
+        journal: PathBuf,
+        /// Also print skill log lines and blackboard writes.
+        #[arg(short, long)]
+        verbose: bool,
+        /// Print only the final line.
+        #[arg(short, long)]
+        quiet: bool,
+        #[command(flatten)]
+        net: NetArgs,
+        /// World for the embedded simulator when there is no --connect
+        /// (it starts afresh: resume against the robot the run used).
+        #[arg(long, value_name = "WORLD")]
+        sim: Option<String>,
+        /// Where skills run (see `mission run --isolation`).
+        #[arg(long, value_enum, env = "MISSION_ISOLATION")]
+        isolation: Option<crate::plugin::Isolation>,
+        /// See `mission run --halt-grace`.
+        #[arg(long, value_parser = humantime::parse_duration, default_value = "2s")]
+        halt_grace: std::time::Duration,
+        /// See `mission run --linger`.
+        #[arg(long, value_parser = humantime::parse_duration, default_value = "300ms")]
+        linger: std::time::Duration,
+    },
     /// Watch a run live: machine tree, events, feedback, gaps, liveliness.
     Monitor {
         /// Run id (default: the only run visible).
@@ -291,8 +319,44 @@ pub fn run_cli(cli: Cli) -> u8 {
                 linger: *linger,
                 isolation: *isolation,
                 halt_grace: *halt_grace,
+                resume: None,
             };
             run_mission(&mut reg, file, &opts)
+        }
+        Command::Resume {
+            journal,
+            verbose,
+            quiet,
+            net,
+            sim,
+            isolation,
+            halt_grace,
+            linger,
+        } => {
+            let from = match ResumeFrom::read(journal) {
+                Ok(f) => f,
+                Err(e) => {
+                    eprintln!("mission resume: error: {}: {e}", journal.display());
+                    return EXIT_INVALID;
+                }
+            };
+            let mut reg = load_registry(&cli);
+            let opts = RunArgs {
+                journal: Some(journal.as_path()),
+                seed: from.seed,
+                set: &[],
+                verbose: *verbose,
+                quiet: *quiet,
+                net,
+                run_id: Some(from.run_id.as_str()),
+                sim: sim.as_deref(),
+                sim_clock: SimClock::Lockstep,
+                linger: *linger,
+                isolation: *isolation,
+                halt_grace: *halt_grace,
+                resume: Some(&from),
+            };
+            run_mission(&mut reg, &from.file, &opts)
         }
         Command::Monitor {
             run,
@@ -565,6 +629,50 @@ pub struct RunArgs<'a> {
     pub isolation: Option<crate::plugin::Isolation>,
     /// `--halt-grace`.
     pub halt_grace: std::time::Duration,
+    /// `mission resume`: the dead run.
+    pub resume: Option<&'a ResumeFrom>,
+}
+
+/// A dead run read from its journal, for `mission resume`.
+#[derive(Debug)]
+pub struct ResumeFrom {
+    /// Its events so far.
+    pub events: Vec<crate::events::Event>,
+    /// Where it stood.
+    pub state: crate::executor::Resume,
+    /// Its run id.
+    pub run_id: String,
+    /// Its seed.
+    pub seed: u64,
+    /// Its mission file.
+    pub file: PathBuf,
+}
+
+impl ResumeFrom {
+    /// Reads a journal; a last line cut short by the dead process is
+    /// ignored (and removed when the journal is reopened).
+    pub fn read(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
+        let complete = match text.rfind('\n') {
+            Some(i) => &text[..=i],
+            None => "",
+        };
+        let mut events = Vec::new();
+        for (i, line) in complete.lines().enumerate() {
+            let e: crate::events::Event =
+                serde_json::from_str(line).map_err(|e| format!("line {}: not a journal event: {e}", i + 1))?;
+            events.push(e);
+        }
+        let state = crate::executor::Resume::from_journal(&events)?;
+        let first = &events[0];
+        Ok(Self {
+            run_id: first.run.clone().ok_or("mission_started has no run id")?,
+            seed: first.seed.unwrap_or(0),
+            file: PathBuf::from(first.file.clone().ok_or("mission_started has no file")?),
+            events,
+            state,
+        })
+    }
 }
 
 fn client(connect: &str, config: &Option<PathBuf>) -> Result<Net, u8> {
@@ -667,6 +775,13 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
     } else {
         None
     };
+    if args.resume.is_some()
+        && let Some(w) = &world
+    {
+        eprintln!(
+            "mission resume: warning: the embedded simulator starts `{w}` afresh; resume against the robot or `sim serve` the run used (--connect)"
+        );
+    }
     let _server = match &world {
         Some(w) => match start_embedded(&net, w, seed, args.sim_clock) {
             Ok(s) => Some(s),
@@ -682,7 +797,11 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
         Path::to_path_buf,
     );
     let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
-    match Journal::create(&journal_path) {
+    let opened = match args.resume {
+        Some(_) => Journal::append(&journal_path),
+        None => Journal::create(&journal_path),
+    };
+    match opened {
         Ok(j) => sinks.push(Box::new(j)),
         Err(e) => {
             eprintln!("mission: error: cannot create journal {}: {e}", journal_path.display());
@@ -692,16 +811,25 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
     if !quiet {
         sinks.push(Box::new(Trace::new(std::io::stdout(), verbose)));
     }
+    let bus = match args.resume {
+        Some(r) => Bus::continuing(
+            sinks,
+            r.state.last_seq + 1,
+            std::time::Duration::from_secs_f64(r.state.elapsed.max(0.0)),
+        ),
+        None => Bus::new(sinks),
+    };
     let exec = Executor::new(
         &mission,
         reg,
-        Bus::new(sinks),
+        bus,
         RunOptions {
             seed,
             run_id: run_id.clone(),
             overrides,
             net: Some(net.clone()),
             halt_grace: Some(args.halt_grace),
+            resume: args.resume.map(|r| r.state.clone()),
         },
     );
     // An inline skill that ignored its halt: the watchdog has journaled the
@@ -725,6 +853,9 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
     }));
     let telemetry = match crate::remote::Telemetry::start(&net, &run_id, &mission, exec.handle()) {
         Ok((t, sink)) => {
+            if let Some(r) = args.resume {
+                t.preload(&r.events);
+            }
             exec.bus().add(sink);
             t
         }

@@ -16,6 +16,10 @@ use serde_json::Value;
 pub enum Kind {
     /// The run began (carries mission, file, seed, run id).
     MissionStarted,
+    /// A run whose runtime died goes on in a new process (`mission
+    /// resume`): run id, message, and `data` with the seq it resumes after
+    /// and the states entered again.
+    MissionResumed,
     /// A state was entered (skill, attempt).
     StateEntered,
     /// A state ended (outcome, next, message); `halted` when it was stopped.
@@ -181,10 +185,18 @@ struct Inner {
 impl Bus {
     /// A bus with these sinks.
     pub fn new(sinks: Vec<Box<dyn Sink>>) -> Self {
+        Self::continuing(sinks, 0, Duration::ZERO)
+    }
+
+    /// A bus whose first event gets `seq` and whose `elapsed` goes on from
+    /// `elapsed` (a resumed run).
+    pub fn continuing(sinks: Vec<Box<dyn Sink>>, seq: u64, elapsed: Duration) -> Self {
+        let now = Instant::now();
+        let start = now.checked_sub(elapsed).unwrap_or(now);
         Self {
-            inner: Mutex::new(Inner { seq: 0, sinks }),
-            start: Instant::now(),
-            wall: SystemTime::now(),
+            inner: Mutex::new(Inner { seq, sinks }),
+            start,
+            wall: SystemTime::now() - now.duration_since(start),
         }
     }
 
@@ -239,6 +251,24 @@ impl Journal {
         }
         Ok(Self {
             out: BufWriter::new(File::create(path)?),
+            failed: false,
+        })
+    }
+}
+
+impl Journal {
+    /// Opens an existing journal to go on writing it (`mission resume`).
+    /// A last line cut short by the dead process is removed first, so the
+    /// file stays one JSON object per line.
+    pub fn append(path: &Path) -> io::Result<Self> {
+        let text = std::fs::read(path)?;
+        let keep = text.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1);
+        let f = std::fs::OpenOptions::new().write(true).open(path)?;
+        f.set_len(keep as u64)?;
+        drop(f);
+        let f = std::fs::OpenOptions::new().append(true).open(path)?;
+        Ok(Self {
+            out: BufWriter::new(f),
             failed: false,
         })
     }
@@ -313,6 +343,7 @@ pub fn format_event(e: &Event, verbose: bool) -> Option<String> {
             e.seed.unwrap_or(0),
             e.file.as_deref().unwrap_or("?")
         ),
+        Kind::MissionResumed => format!("{t} mission {} resumed{msg}", e.run.as_deref().unwrap_or("?")),
         Kind::StateEntered => {
             let skill = e.skill.as_deref().map(|s| format!("  [{s}]")).unwrap_or_default();
             let attempt = match e.attempt {

@@ -343,6 +343,63 @@ pub struct RunOptions {
     /// How long a halted skill may take to return before it is killed
     /// (hosted) or abandoned (inline); `None`: [`DEFAULT_HALT_GRACE`].
     pub halt_grace: Option<Duration>,
+    /// Go on with a run whose runtime died instead of starting afresh.
+    pub resume: Option<Resume>,
+}
+
+/// Where a dead run stood, read from its journal (see [`Resume::from_journal`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Resume {
+    /// The blackboard as the journal left it.
+    pub blackboard: BTreeMap<String, Value>,
+    /// States entered and not exited, with their attempt: they are entered
+    /// again (at least once semantics for their skills).
+    pub open: BTreeMap<String, u32>,
+    /// The seq of the journal's last event.
+    pub last_seq: u64,
+    /// Its `elapsed`.
+    pub elapsed: f64,
+}
+
+impl Resume {
+    /// Reads where a run stood from its journal's events. Errors when the
+    /// run finished or the journal is not a run's.
+    pub fn from_journal(events: &[Event]) -> Result<Self, String> {
+        let Some(first) = events.first().filter(|e| e.event == Kind::MissionStarted) else {
+            return Err("it does not begin with mission_started".to_owned());
+        };
+        let _ = first;
+        if events.iter().any(|e| e.event == Kind::MissionFinished) {
+            return Err("the run already finished (mission_finished is in it)".to_owned());
+        }
+        let mut r = Resume::default();
+        for (i, e) in events.iter().enumerate() {
+            if e.seq != i as u64 {
+                return Err(format!("it has a gap: event {i} has seq {}", e.seq));
+            }
+            match e.event {
+                Kind::BlackboardSet => {
+                    if let (Some(k), Some(v)) = (&e.key, &e.value) {
+                        r.blackboard.insert(k.clone(), v.clone());
+                    }
+                }
+                Kind::StateEntered => {
+                    if let Some(s) = &e.state {
+                        r.open.insert(s.clone(), e.attempt.unwrap_or(0));
+                    }
+                }
+                Kind::StateExited => {
+                    if let Some(s) = &e.state {
+                        r.open.remove(s);
+                    }
+                }
+                _ => {}
+            }
+            r.last_seq = e.seq;
+            r.elapsed = e.elapsed;
+        }
+        Ok(r)
+    }
 }
 
 /// Default of [`RunOptions::halt_grace`].
@@ -370,6 +427,8 @@ pub struct Executor<'a> {
     registry: &'a Registry,
     shared: Arc<Shared>,
     options: RunOptions,
+    /// Resuming: the states still to enter again, with their attempt.
+    resume_at: Mutex<BTreeMap<String, u32>>,
 }
 
 impl<'a> Executor<'a> {
@@ -394,6 +453,7 @@ impl<'a> Executor<'a> {
             registry,
             shared,
             options,
+            resume_at: Mutex::new(BTreeMap::new()),
         }
     }
 
@@ -496,6 +556,36 @@ impl<'a> Executor<'a> {
 
     /// Runs the mission to its end.
     pub fn run(&self) -> RunSummary {
+        if let Some(r) = &self.options.resume {
+            self.begin_resumed(r);
+        } else {
+            self.begin();
+        }
+        self.run_rest()
+    }
+
+    fn begin_resumed(&self, r: &Resume) {
+        let mut e = Event::new(Kind::MissionResumed);
+        e.mission = Some(self.mission.name.clone());
+        e.run = Some(self.options.run_id.clone());
+        e.seed = Some(self.options.seed);
+        let open: Vec<&String> = r.open.keys().collect();
+        e.message = Some(format!(
+            "its runtime died after seq {}; entering again: {}",
+            r.last_seq,
+            if open.is_empty() {
+                "the initial state".to_owned()
+            } else {
+                open.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+            }
+        ));
+        e.data = Some(serde_json::json!({"after_seq": r.last_seq, "states": open}));
+        self.shared.bus.emit(e);
+        *self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner()) = r.blackboard.clone();
+        *self.resume_at.lock().unwrap_or_else(|e| e.into_inner()) = r.open.clone();
+    }
+
+    fn begin(&self) {
         let m = self.mission;
         let mut e = Event::new(Kind::MissionStarted);
         e.mission = Some(m.name.clone());
@@ -513,6 +603,10 @@ impl<'a> Executor<'a> {
         for (k, v) in initial {
             self.set(&m.name, &k, v);
         }
+    }
+
+    fn run_rest(&self) -> RunSummary {
+        let m = self.mission;
         let any_inline = self.registry.plugins.iter().any(|p| p.isolation == Isolation::Inline);
         let exit = std::thread::scope(|s| {
             if any_inline {
@@ -558,8 +652,21 @@ impl<'a> Executor<'a> {
         self.shared.bus.emit(e);
     }
 
+    /// The state of `m` to start at: the initial one, or, resuming, the
+    /// one the dead run was in.
+    fn start_of(&self, m: &Machine) -> usize {
+        let plan = self.resume_at.lock().unwrap_or_else(|e| e.into_inner());
+        if plan.is_empty() {
+            return m.initial;
+        }
+        m.states
+            .iter()
+            .position(|s| plan.contains_key(&s.path))
+            .unwrap_or(m.initial)
+    }
+
     fn run_machine(&self, m: &Machine, token: &Arc<Token>) -> Exit {
-        let mut cur = m.initial;
+        let mut cur = self.start_of(m);
         loop {
             if !self.shared.wait_unpaused(token) || token.is_cancelled() {
                 return Exit::Halted(None);
@@ -590,7 +697,14 @@ impl<'a> Executor<'a> {
     }
 
     fn run_state(&self, st: &State, parent: &Arc<Token>, next_of: &dyn Fn(&str) -> Option<String>) -> Exit {
-        let mut attempt = 0u32;
+        let mut attempt = {
+            let mut plan = self.resume_at.lock().unwrap_or_else(|e| e.into_inner());
+            if plan.is_empty() {
+                0
+            } else {
+                plan.remove(&st.path).unwrap_or(0)
+            }
+        };
         loop {
             let token = match st.timeout {
                 Some(t) => parent.child(Some(Instant::now() + t)),

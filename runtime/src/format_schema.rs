@@ -6,7 +6,6 @@ use serde_json::{Map, Value, json};
 
 use crate::mission::Catalog;
 
-
 /// Pattern of a blackboard reference, accepted wherever a parameter is.
 const REF_PATTERN: &str = "^\\$[A-Za-z_][A-Za-z0-9_.-]*$";
 

@@ -321,6 +321,18 @@ impl Telemetry {
         Ok((t, Box::new(RemoteSink { tx, live })))
     }
 
+    /// Serves `events` (a resumed run's journal so far) from the history
+    /// queryable, as if they had been published by this process.
+    pub fn preload(&self, events: &[Event]) {
+        let mut l = lock(&self.live);
+        for e in events.iter().rev().take(HISTORY).rev() {
+            if let Ok(text) = serde_json::to_string(e) {
+                l.history.push_back((e.seq, text.into()));
+                l.last_seq = Some(e.seq);
+            }
+        }
+    }
+
     /// Once the executor has finished: waits until every event is handed to
     /// zenoh, keeps the run queryable for `linger` so monitors can fetch the
     /// last events, then withdraws it. Returns the events published.
