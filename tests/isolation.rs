@@ -22,23 +22,60 @@ fn run(dir: &Path, yaml: &str, extra: &[&str]) -> (Output, Vec<Value>) {
     let file = dir.join("m.yaml");
     std::fs::write(&file, yaml).unwrap();
     let journal = dir.join("j.jsonl");
-    let _ = std::fs::remove_file(&journal);
-    let out = mission_cmd()
-        .arg("--no-workspace-plugins")
-        .arg("--plugins")
-        .arg(crash_plugin())
-        .arg("--plugins")
-        .arg(example_plugin())
-        .arg("run")
-        .arg(&file)
-        .arg("-q")
-        .arg("--journal")
-        .arg(&journal)
-        .args(["--listen", &format!("tcp/127.0.0.1:{}", mission_e2e::free_port())])
-        .args(extra)
+    let out = command(&[crash_plugin(), example_plugin()], &file, &journal, extra)
         .output()
         .expect("run mission");
     (out, journal_of(&journal))
+}
+
+/// `mission run FILE` with only `plugins`, journaling to `journal`.
+fn command(plugins: &[PathBuf], file: &Path, journal: &Path, extra: &[&str]) -> std::process::Command {
+    let _ = std::fs::remove_file(journal);
+    let mut c = mission_cmd();
+    c.arg("--no-workspace-plugins");
+    for p in plugins {
+        c.arg("--plugins").arg(p);
+    }
+    c.arg("run")
+        .arg(file)
+        .args(["-q", "--journal"])
+        .arg(journal)
+        .args(["--listen", &format!("tcp/127.0.0.1:{}", mission_e2e::free_port())])
+        .args(extra);
+    c
+}
+
+/// Starts `mission run FILE` with `plugins` in the background.
+fn spawn(plugins: &[PathBuf], file: &Path, journal: &Path, extra: &[&str]) -> std::process::Child {
+    command(plugins, file, journal, extra)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start mission")
+}
+
+/// Waits until the run has entered its first state.
+fn wait_started(journal: &Path) {
+    let end = Instant::now() + Duration::from_secs(20);
+    while !std::fs::read_to_string(journal)
+        .unwrap_or_default()
+        .contains("state_entered")
+    {
+        assert!(Instant::now() < end, "the run never started");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Waits for `child` to end by itself, at most `within`.
+fn wait_exit(child: &mut std::process::Child, within: Duration, what: &str) -> std::process::ExitStatus {
+    let t = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().expect("wait") {
+            return s;
+        }
+        assert!(t.elapsed() < within, "{what} did not end the run");
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 fn journal_of(path: &Path) -> Vec<Value> {
@@ -202,48 +239,22 @@ fn ctrl_c_ends_a_run_whose_skill_ignores_it_within_the_grace() {
     std::fs::write(&file, SPIN.replace("timeout: 0.3", "timeout: 60")).unwrap();
     let journal = dir.path().join("j.jsonl");
     for isolation in ["process", "inline"] {
-        let _ = std::fs::remove_file(&journal);
-        let mut child = mission_cmd()
-            .arg("--no-workspace-plugins")
-            .arg("--plugins")
-            .arg(crash_plugin())
-            .arg("--plugins")
-            .arg(example_plugin())
-            .arg("run")
-            .arg(&file)
-            .args(["-q", "--halt-grace", "300ms", "--isolation", isolation, "--journal"])
-            .arg(&journal)
-            .args(["--listen", &format!("tcp/127.0.0.1:{}", mission_e2e::free_port())])
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .expect("start mission");
+        let plugins = [crash_plugin(), example_plugin()];
+        let mut child = spawn(
+            &plugins,
+            &file,
+            &journal,
+            &["--halt-grace", "300ms", "--isolation", isolation],
+        );
         // Wait until the skill runs, then press Ctrl-C once.
-        let end = Instant::now() + Duration::from_secs(20);
-        while !std::fs::read_to_string(&journal)
-            .unwrap_or_default()
-            .contains("state_entered")
-        {
-            assert!(Instant::now() < end, "the run never started");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let pressed = Instant::now();
+        wait_started(&journal);
         let ok = std::process::Command::new("kill")
             .args(["-INT", &child.id().to_string()])
             .status()
             .expect("kill")
             .success();
         assert!(ok);
-        let status = loop {
-            if let Some(s) = child.try_wait().expect("wait") {
-                break s;
-            }
-            assert!(
-                pressed.elapsed() < Duration::from_secs(10),
-                "{isolation}: Ctrl-C did not end the run"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        };
+        let status = wait_exit(&mut child, Duration::from_secs(10), "Ctrl-C");
         assert_eq!(status.code(), Some(130), "{isolation}");
         let events = journal_of(&journal);
         assert!(
@@ -335,27 +346,13 @@ states:
     for isolation in ["process", "inline"] {
         std::fs::write(&plugin, &good).unwrap();
         let journal = dir.path().join(format!("{isolation}.jsonl"));
-        let child = mission_cmd()
-            .arg("--no-workspace-plugins")
-            .arg("--plugins")
-            .arg(&plugin)
-            .arg("run")
-            .arg(&yaml)
-            .args(["-q", "--isolation", isolation, "--journal"])
-            .arg(&journal)
-            .args(["--listen", &format!("tcp/127.0.0.1:{}", mission_e2e::free_port())])
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("start mission");
-        let end = Instant::now() + Duration::from_secs(20);
-        while !std::fs::read_to_string(&journal)
-            .unwrap_or_default()
-            .contains("state_entered")
-        {
-            assert!(Instant::now() < end, "the run never started");
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        let mut child = spawn(
+            std::slice::from_ref(&plugin),
+            &yaml,
+            &journal,
+            &["--isolation", isolation],
+        );
+        wait_started(&journal);
         // What `cp` does: open the same file, truncate it, write new bytes.
         {
             use std::io::Write;
@@ -366,13 +363,8 @@ states:
                 .unwrap();
             f.write_all(&good[..4096]).unwrap();
         }
-        let out = child.wait_with_output().expect("wait");
-        assert_eq!(
-            out.status.code(),
-            Some(0),
-            "{isolation}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let status = wait_exit(&mut child, Duration::from_secs(20), "the run");
+        assert_eq!(status.code(), Some(0), "{isolation}");
         let events = journal_of(&journal);
         assert_eq!(finished(&events)["outcome"], "ok", "{isolation}");
     }
@@ -384,47 +376,17 @@ fn a_remote_abort_ends_a_run_whose_skill_ignores_it() {
     let file = dir.path().join("m.yaml");
     std::fs::write(&file, SPIN.replace("timeout: 0.3", "timeout: 60")).unwrap();
     let journal = dir.path().join("j.jsonl");
-    let port = mission_e2e::free_port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut child = mission_cmd()
-        .arg("--no-workspace-plugins")
-        .arg("--plugins")
-        .arg(crash_plugin())
-        .arg("--plugins")
-        .arg(example_plugin())
-        .arg("run")
-        .arg(&file)
-        .args(["-q", "--halt-grace", "300ms", "--run-id", "spin-abort", "--journal"])
-        .arg(&journal)
-        .args(["--listen", &endpoint])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .expect("start mission");
-    let end = Instant::now() + Duration::from_secs(20);
-    while !std::fs::read_to_string(&journal)
-        .unwrap_or_default()
-        .contains("state_entered")
-    {
-        assert!(Instant::now() < end, "the run never started");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let sent = Instant::now();
+    let endpoint = format!("tcp/127.0.0.1:{}", mission_e2e::free_port());
+    let plugins = [crash_plugin(), example_plugin()];
+    let extra = ["--halt-grace", "300ms", "--run-id", "spin-abort", "--listen", &endpoint];
+    let mut child = spawn(&plugins, &file, &journal, &extra);
+    wait_started(&journal);
     let out = mission_cmd()
         .args(["control", "spin-abort", "abort", "--connect", &endpoint])
         .output()
         .expect("mission control");
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    let status = loop {
-        if let Some(s) = child.try_wait().expect("wait") {
-            break s;
-        }
-        assert!(
-            sent.elapsed() < Duration::from_secs(10),
-            "the abort did not end the run"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = wait_exit(&mut child, Duration::from_secs(10), "the abort");
     assert_eq!(status.code(), Some(1));
     let events = journal_of(&journal);
     let stuck = exit_of(&events, "spin/stuck");
@@ -433,4 +395,34 @@ fn a_remote_abort_ends_a_run_whose_skill_ignores_it() {
         "{stuck}"
     );
     assert_eq!(finished(&events)["outcome"], "aborted");
+}
+
+#[test]
+fn a_losing_branch_that_ignores_its_halt_is_killed_and_the_winner_decides() {
+    let dir = tempfile::tempdir().unwrap();
+    let yaml = r#"version: 1
+name: race
+outcomes: [won, lost]
+success: [won]
+initial: race
+states:
+  race:
+    concurrent:
+      mode: first
+      branches:
+        quick: {skill: Sleep, params: {seconds: 0.1}}
+        stubborn: {skill: Spin}
+    transitions: {done: won, error: lost}
+"#;
+    let t = Instant::now();
+    let (out, events) = run(dir.path(), yaml, &["--halt-grace", "300ms"]);
+    assert!(t.elapsed() < Duration::from_secs(10), "took {:?}", t.elapsed());
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let stubborn = exit_of(&events, "race/race/stubborn");
+    assert_eq!(stubborn["halted"], true);
+    assert!(
+        stubborn["message"].as_str().unwrap_or_default().contains("killed"),
+        "{stubborn}"
+    );
+    assert_eq!(finished(&events)["outcome"], "won");
 }

@@ -61,14 +61,8 @@ pub enum Command {
         /// Override an initial blackboard value (value is YAML), repeatable.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// Also print skill log lines and blackboard writes.
-        #[arg(short, long)]
-        verbose: bool,
-        /// Print only the final line.
-        #[arg(short, long)]
-        quiet: bool,
         #[command(flatten)]
-        net: NetArgs,
+        exec: ExecArgs,
         /// Run id (default: MISSION-DATE-TIME-XXXX); monitors name it.
         #[arg(long, value_name = "ID")]
         run_id: Option<String>,
@@ -79,19 +73,6 @@ pub enum Command {
         /// Clock of the embedded simulator.
         #[arg(long, value_enum, default_value_t = SimClock::Lockstep)]
         sim_clock: SimClock,
-        /// Keep the run visible this long after it ends, so monitors can
-        /// fetch the last events (e.g. 500ms).
-        #[arg(long, value_parser = humantime::parse_duration, default_value = "300ms")]
-        linger: std::time::Duration,
-        /// Where skills run: `process` (a host process per plugin run: a
-        /// crashing skill fails its state) or `inline` (in this process:
-        /// fastest). Default: the mission's `isolation:`, else process.
-        #[arg(long, value_enum, env = "MISSION_ISOLATION")]
-        isolation: Option<crate::plugin::Isolation>,
-        /// How long a halted skill may take to return before it is killed
-        /// with its host (inline: abandoned, ending the run), e.g. 500ms.
-        #[arg(long, value_parser = humantime::parse_duration, default_value = "2s")]
-        halt_grace: std::time::Duration,
     },
     /// Go on with a run whose runtime died (kill -9, power loss), from its
     /// journal: the blackboard is rebuilt, the states it was in are entered
@@ -99,27 +80,12 @@ pub enum Command {
     Resume {
         /// The dead run's journal.
         journal: PathBuf,
-        /// Also print skill log lines and blackboard writes.
-        #[arg(short, long)]
-        verbose: bool,
-        /// Print only the final line.
-        #[arg(short, long)]
-        quiet: bool,
         #[command(flatten)]
-        net: NetArgs,
+        exec: ExecArgs,
         /// World for the embedded simulator when there is no --connect
         /// (it starts afresh: resume against the robot the run used).
         #[arg(long, value_name = "WORLD")]
         sim: Option<String>,
-        /// Where skills run (see `mission run --isolation`).
-        #[arg(long, value_enum, env = "MISSION_ISOLATION")]
-        isolation: Option<crate::plugin::Isolation>,
-        /// See `mission run --halt-grace`.
-        #[arg(long, value_parser = humantime::parse_duration, default_value = "2s")]
-        halt_grace: std::time::Duration,
-        /// See `mission run --linger`.
-        #[arg(long, value_parser = humantime::parse_duration, default_value = "300ms")]
-        linger: std::time::Duration,
     },
     /// Watch a run live: machine tree, events, feedback, gaps, liveliness.
     Monitor {
@@ -194,6 +160,32 @@ pub enum SimClock {
     Lockstep,
     /// Advances with the wall clock.
     Realtime,
+}
+
+/// How `mission run` and `mission resume` execute and show a run.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ExecArgs {
+    /// Also print skill log lines and blackboard writes.
+    #[arg(short, long)]
+    pub verbose: bool,
+    /// Print only the final line.
+    #[arg(short, long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub net: NetArgs,
+    /// Keep the run visible this long after it ends, so monitors can
+    /// fetch the last events (e.g. 500ms).
+    #[arg(long, value_parser = humantime::parse_duration, default_value = "300ms")]
+    pub linger: std::time::Duration,
+    /// Where skills run: `process` (a host process per plugin run: a
+    /// crashing skill fails its state) or `inline` (in this process:
+    /// fastest). Default: the mission's `isolation:`, else process.
+    #[arg(long, value_enum, env = "MISSION_ISOLATION")]
+    pub isolation: Option<crate::plugin::Isolation>,
+    /// How long a halted skill may take to return before it is killed
+    /// with its host (inline: abandoned, ending the run), e.g. 500ms.
+    #[arg(long, value_parser = humantime::parse_duration, default_value = "2s")]
+    pub halt_grace: std::time::Duration,
 }
 
 /// Network options of `mission run`.
@@ -295,44 +287,25 @@ pub fn run_cli(cli: Cli) -> u8 {
             journal,
             seed,
             set,
-            verbose,
-            quiet,
-            net,
+            exec,
             run_id,
             sim,
             sim_clock,
-            linger,
-            isolation,
-            halt_grace,
         } => {
             let mut reg = load_registry(&cli);
             let opts = RunArgs {
                 journal: journal.as_deref(),
                 seed: *seed,
                 set,
-                verbose: *verbose,
-                quiet: *quiet,
-                net,
+                exec,
                 run_id: run_id.as_deref(),
                 sim: sim.as_deref(),
                 sim_clock: *sim_clock,
-                linger: *linger,
-                isolation: *isolation,
-                halt_grace: *halt_grace,
                 resume: None,
             };
             run_mission(&mut reg, file, &opts)
         }
-        Command::Resume {
-            journal,
-            verbose,
-            quiet,
-            net,
-            sim,
-            isolation,
-            halt_grace,
-            linger,
-        } => {
+        Command::Resume { journal, exec, sim } => {
             let from = match ResumeFrom::read(journal) {
                 Ok(f) => f,
                 Err(e) => {
@@ -345,15 +318,10 @@ pub fn run_cli(cli: Cli) -> u8 {
                 journal: Some(journal.as_path()),
                 seed: from.seed,
                 set: &[],
-                verbose: *verbose,
-                quiet: *quiet,
-                net,
+                exec,
                 run_id: Some(from.run_id.as_str()),
                 sim: sim.as_deref(),
                 sim_clock: SimClock::Lockstep,
-                linger: *linger,
-                isolation: *isolation,
-                halt_grace: *halt_grace,
                 resume: Some(&from),
             };
             run_mission(&mut reg, &from.file, &opts)
@@ -611,24 +579,14 @@ pub struct RunArgs<'a> {
     pub seed: u64,
     /// `--set` values.
     pub set: &'a [String],
-    /// Verbose trace.
-    pub verbose: bool,
-    /// Final line only.
-    pub quiet: bool,
-    /// Network options.
-    pub net: &'a NetArgs,
+    /// Trace, network, isolation and grace options.
+    pub exec: &'a ExecArgs,
     /// Run id.
     pub run_id: Option<&'a str>,
     /// World of the embedded simulator.
     pub sim: Option<&'a str>,
     /// Its clock.
     pub sim_clock: SimClock,
-    /// Time the run stays visible after it ends.
-    pub linger: std::time::Duration,
-    /// `--isolation`, if given.
-    pub isolation: Option<crate::plugin::Isolation>,
-    /// `--halt-grace`.
-    pub halt_grace: std::time::Duration,
     /// `mission resume`: the dead run.
     pub resume: Option<&'a ResumeFrom>,
 }
@@ -724,14 +682,8 @@ fn open_run_session(args: &NetArgs) -> Result<Net, String> {
 }
 
 fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
-    let RunArgs {
-        journal,
-        seed,
-        set,
-        verbose,
-        quiet,
-        ..
-    } = *args;
+    let RunArgs { journal, seed, set, .. } = *args;
+    let ExecArgs { verbose, quiet, .. } = *args.exec;
     let loaded = match load_file(file, Some(reg)) {
         Ok(l) => l,
         Err(report) => {
@@ -741,7 +693,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
         }
     };
     eprint!("{}", loaded.warnings);
-    let isolation = args.isolation.or(loaded.mission.isolation).unwrap_or_default();
+    let isolation = args.exec.isolation.or(loaded.mission.isolation).unwrap_or_default();
     for p in reg.set_isolation(isolation) {
         eprintln!("mission: warning: {p}");
     }
@@ -762,7 +714,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
         eprintln!("mission: error: run id `{run_id}` must be letters, digits, `_` and `-`");
         return EXIT_INVALID;
     }
-    let net = match open_run_session(args.net) {
+    let net = match open_run_session(&args.exec.net) {
         Ok(n) => n,
         Err(e) => {
             eprintln!("mission: error: {e}");
@@ -770,7 +722,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
         }
     };
     // The embedded simulator: same process, same session.
-    let world = if args.net.connect.is_empty() {
+    let world = if args.exec.net.connect.is_empty() {
         args.sim.map(str::to_owned).or_else(|| mission.simulator.clone())
     } else {
         None
@@ -828,7 +780,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
             run_id: run_id.clone(),
             overrides,
             net: Some(net.clone()),
-            halt_grace: Some(args.halt_grace),
+            halt_grace: Some(args.exec.halt_grace),
             resume: args.resume.map(|r| r.state.clone()),
         },
     );
@@ -836,7 +788,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
     // end of the run; the executor thread cannot come back, so exit.
     let name = mission.name.clone();
     let shown = journal_path.display().to_string();
-    let linger = args.linger;
+    let linger = args.exec.linger;
     exec.on_abandon(Box::new(move |s| {
         // Let the publisher send the last events to monitors.
         std::thread::sleep(linger);
@@ -886,7 +838,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
     }
     let summary = exec.run();
     drop(exec);
-    telemetry.finish(args.linger);
+    telemetry.finish(args.exec.linger);
     drop(_server);
     net.close();
     println!(
