@@ -103,12 +103,9 @@ struct Shared {
     paused: AtomicBool,
     stop: AtomicU8,
     wake: (Mutex<()>, Condvar),
-    active: Mutex<Vec<String>>,
+    active: Mutex<Vec<Active>>,
     blackboard: Mutex<BTreeMap<String, Value>>,
     net: Option<Net>,
-    /// Inline skill runs in flight, for the watchdog.
-    watched: Mutex<Vec<Watched>>,
-    next_watch: std::sync::atomic::AtomicU64,
     /// Called when the watchdog gives up on an inline skill.
     abandon: Mutex<HookSlot>,
     /// Set once the run has ended (normally or abandoned).
@@ -120,14 +117,14 @@ struct Shared {
 /// The command line journals and exits; a library user decides.
 pub type AbandonHook = Box<dyn FnOnce(RunSummary) + Send>;
 
-/// An inline skill run the watchdog looks after.
+/// A leaf state running now: what `active` reports and the halt watchdog
+/// looks after.
 #[derive(Debug)]
-struct Watched {
-    id: u64,
-    state: String,
-    skill: String,
+struct Active {
+    path: String,
     attempt: u32,
     token: Arc<Token>,
+    /// When the watchdog first saw its token cancelled.
     halted_at: Option<Instant>,
 }
 
@@ -146,26 +143,6 @@ impl std::fmt::Debug for HookSlot {
 }
 
 impl Shared {
-    fn watch(&self, state: &str, skill: &str, attempt: u32, token: &Arc<Token>) -> u64 {
-        let id = self.next_watch.fetch_add(1, Ordering::Relaxed);
-        self.watched.lock().unwrap_or_else(|e| e.into_inner()).push(Watched {
-            id,
-            state: state.to_owned(),
-            skill: skill.to_owned(),
-            attempt,
-            token: Arc::clone(token),
-            halted_at: None,
-        });
-        id
-    }
-
-    fn unwatch(&self, id: u64) {
-        let mut w = self.watched.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(i) = w.iter().position(|x| x.id == id) {
-            w.swap_remove(i);
-        }
-    }
-
     fn notify(&self) {
         let _g = self.wake.0.lock().unwrap_or_else(|e| e.into_inner());
         self.wake.1.notify_all();
@@ -309,7 +286,13 @@ impl ExecutorHandle {
     /// The states active now (innermost paths; several inside a concurrent
     /// state).
     pub fn active(&self) -> Vec<String> {
-        self.0.active.lock().unwrap_or_else(|e| e.into_inner()).clone()
+        self.0
+            .active
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .iter()
+            .map(|a| a.path.clone())
+            .collect()
     }
 
     /// A copy of the blackboard.
@@ -443,8 +426,6 @@ impl<'a> Executor<'a> {
             active: Mutex::new(Vec::new()),
             blackboard: Mutex::new(BTreeMap::new()),
             net: options.net.clone(),
-            watched: Mutex::new(Vec::new()),
-            next_watch: std::sync::atomic::AtomicU64::new(0),
             abandon: Mutex::new(HookSlot::default()),
             finished: AtomicBool::new(false),
         });
@@ -484,18 +465,37 @@ impl<'a> Executor<'a> {
     fn watchdog(&self) {
         let grace = self.grace();
         while !self.shared.finished.load(Ordering::Acquire) {
-            std::thread::sleep(Duration::from_millis(20));
+            {
+                // Woken at once when the run ends (and by every cancel).
+                let g = self.shared.wake.0.lock().unwrap_or_else(|e| e.into_inner());
+                if self.shared.finished.load(Ordering::Acquire) {
+                    return;
+                }
+                let _ = self.shared.wake.1.wait_timeout(g, Duration::from_millis(20));
+            }
             let mut late = None;
             {
-                let mut w = self.shared.watched.lock().unwrap_or_else(|e| e.into_inner());
+                let mut w = self.shared.active.lock().unwrap_or_else(|e| e.into_inner());
                 for x in w.iter_mut() {
                     if x.halted_at.is_none() && x.token.is_cancelled() {
                         x.halted_at = Some(Instant::now());
                     }
                     if x.halted_at.is_some_and(|t| t.elapsed() >= grace) {
+                        // Hosted skills are killed by their own run loop.
+                        let Some(skill) = skill_at(&self.mission.root, &x.path) else {
+                            continue;
+                        };
+                        if !self
+                            .registry
+                            .skills
+                            .get(skill)
+                            .is_some_and(|e| self.registry.is_inline(e))
+                        {
+                            continue;
+                        }
                         late = Some((
-                            x.state.clone(),
-                            x.skill.clone(),
+                            x.path.clone(),
+                            skill.to_owned(),
                             x.attempt,
                             x.token.own_deadline_passed(),
                         ));
@@ -615,7 +615,9 @@ impl<'a> Executor<'a> {
                     .spawn_scoped(s, || self.watchdog());
             }
             let exit = self.run_machine(&m.root, &self.shared.root);
-            (!self.shared.finished.swap(true, Ordering::AcqRel)).then_some(exit)
+            let first = !self.shared.finished.swap(true, Ordering::AcqRel);
+            self.shared.notify();
+            first.then_some(exit)
         });
         let Some(exit) = exit else {
             // Abandoned by the watchdog, which ended the run; only reached
@@ -724,7 +726,12 @@ impl<'a> Executor<'a> {
                     .active
                     .lock()
                     .unwrap_or_else(|e| e.into_inner())
-                    .push(st.path.clone());
+                    .push(Active {
+                        path: st.path.clone(),
+                        attempt,
+                        token: Arc::clone(&token),
+                        halted_at: None,
+                    });
             }
             let exit = match &st.body {
                 Body::Skill(c) => self.run_skill(st, c, &token, attempt),
@@ -733,7 +740,7 @@ impl<'a> Executor<'a> {
             };
             if leaf {
                 let mut a = self.shared.active.lock().unwrap_or_else(|e| e.into_inner());
-                if let Some(i) = a.iter().rposition(|p| *p == st.path) {
+                if let Some(i) = a.iter().rposition(|p| p.path == st.path) {
                     a.remove(i);
                 }
             }
@@ -835,12 +842,7 @@ impl<'a> Executor<'a> {
             seed: derive_seed(self.options.seed, &st.path, attempt),
             attempt,
         };
-        let inline = self.registry.is_inline(entry);
-        let watch_id = inline.then(|| self.shared.watch(&st.path, &c.skill, attempt, token));
         let r = self.registry.run(entry, &call, &api, self.grace());
-        if let Some(id) = watch_id {
-            self.shared.unwatch(id);
-        }
         if r.halted || token.is_cancelled() {
             return Exit::Halted(r.halted.then_some(r.message).flatten());
         }
@@ -913,6 +915,41 @@ impl<'a> Executor<'a> {
             }
         })
     }
+}
+
+/// The skill of the leaf state at `path` under `m`.
+fn skill_at<'m>(m: &'m Machine, path: &str) -> Option<&'m str> {
+    for st in &m.states {
+        if st.path == path {
+            return match &st.body {
+                Body::Skill(c) => Some(c.skill.as_str()),
+                _ => None,
+            };
+        }
+        if !path.starts_with(&st.path) {
+            continue;
+        }
+        let found = match &st.body {
+            Body::Machine(mm) => skill_at(mm, path),
+            Body::Concurrent(c) => c.branches.iter().find_map(|b| {
+                if b.path == path {
+                    match &b.body {
+                        Body::Skill(sc) => Some(sc.skill.as_str()),
+                        _ => None,
+                    }
+                } else if let Body::Machine(mm) = &b.body {
+                    skill_at(mm, path)
+                } else {
+                    None
+                }
+            }),
+            Body::Skill(_) => None,
+        };
+        if found.is_some() {
+            return found;
+        }
+    }
+    None
 }
 
 /// The seed a skill run gets: a mix of the run seed, the state path and the
