@@ -88,7 +88,9 @@ pub fn host_exe() -> Option<PathBuf> {
     let exe = std::env::current_exe().ok()?;
     let name = format!("mission{}", std::env::consts::EXE_SUFFIX);
     if exe.file_name().is_some_and(|n| n == name.as_str()) {
-        return Some(exe);
+        // This very binary, even if the file was rebuilt since it started:
+        // a host always speaks the runtime's protocol.
+        return Some(PathBuf::from("/proc/self/exe"));
     }
     let dir = exe.parent()?;
     [dir.join(&name), dir.parent()?.join(&name)]
@@ -161,6 +163,7 @@ impl HostProc {
         let src = snapshot.file.as_raw_fd();
         let mut cmd = Command::new(exe);
         cmd.arg(HOST_SUBCOMMAND)
+            .arg(wire::PROTOCOL.to_string())
             .arg(format!("/proc/self/fd/{SNAPSHOT_FD}"))
             .arg(&snapshot.shown)
             .stdin(Stdio::piped())

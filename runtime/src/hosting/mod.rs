@@ -1,7 +1,8 @@
 //! Out-of-process skill hosts.
 //!
-//! A host is the `mission` binary started as `mission skill-host FILE
-//! SHOWN`: it loads one plugin (from the runtime's sealed in-memory
+//! A host is the `mission` binary started as `mission skill-host PROTOCOL
+//! FILE SHOWN` (the running binary itself, through `/proc/self/exe`, so a
+//! rebuilt `mission` never serves an older runtime): it loads one plugin (from the runtime's sealed in-memory
 //! snapshot of the file) and runs that plugin's skills when the runtime
 //! asks, one run at a time. Every entry of the host table (feedback, logs,
 //! host services, the zenoh calls) is forwarded over the host's pipes and

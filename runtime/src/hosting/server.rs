@@ -1,4 +1,4 @@
-//! The skill host process: `mission skill-host FILE SHOWN`. It loads one
+//! The skill host process: `mission skill-host PROTOCOL FILE SHOWN`. It loads one
 //! plugin, says hello with its manifest (or why it refused it), then runs
 //! the skills the runtime asks for, one at a time, forwarding every host
 //! call over its pipes. It ends by itself when the runtime closes its pipe
@@ -74,8 +74,8 @@ impl Proxy {
     }
 }
 
-/// Runs the host; never returns.
-pub fn serve(file: &Path, shown: &Path) -> ! {
+/// Runs the host for a runtime speaking protocol `protocol`; never returns.
+pub fn serve(protocol: &str, file: &Path, shown: &Path) -> ! {
     // The protocol keeps the original stdout; fd 1 becomes stderr so a
     // skill's println! cannot corrupt the pipe.
     // SAFETY: plain descriptor calls on this process's own fds.
@@ -96,6 +96,15 @@ pub fn serve(file: &Path, shown: &Path) -> ! {
         wake: (Mutex::new(()), Condvar::new()),
     });
     let p = proxy();
+    if protocol != wire::PROTOCOL.to_string() {
+        p.send(&ToRuntime::Refused(format!(
+            "the skill host speaks protocol {}, the runtime {protocol}: set {} to the runtime's own `mission` binary",
+            wire::PROTOCOL,
+            super::client::HOST_ENV
+        )));
+        // SAFETY: see Proxy::send.
+        unsafe { libc::_exit(0) }
+    }
     let plugin = match load_plugin_as(file, shown) {
         Ok(pl) => pl,
         Err(e) => {

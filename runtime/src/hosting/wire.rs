@@ -9,6 +9,10 @@
 
 use std::io::{self, Read, Write};
 
+/// Version of this protocol; a host started with another refuses to serve
+/// (`ToRuntime::Refused`, whose frame never changes).
+pub const PROTOCOL: u32 = 1;
+
 /// Largest frame either side accepts (a skill's result or a query reply
 /// can be large; a corrupt length must not allocate gigabytes).
 pub const MAX_FRAME: usize = 256 << 20;
