@@ -165,7 +165,8 @@ pub enum SimClock {
 /// How `mission run` and `mission resume` execute and show a run.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ExecArgs {
-    /// Also print skill log lines and blackboard writes.
+    /// Print every feedback sample as JSON (by default: a formatted line
+    /// per state and second), skill log lines and blackboard writes.
     #[arg(short, long)]
     pub verbose: bool,
     /// Print only the final line.

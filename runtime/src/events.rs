@@ -310,24 +310,116 @@ impl Sink for Memory {
 #[derive(Debug)]
 pub struct Trace<W: Write + Send> {
     out: W,
-    /// Also print feedback and log lines.
+    /// Print every feedback sample as JSON, and log lines and blackboard
+    /// writes; otherwise feedback is a formatted summary, at most one line
+    /// per state every [`FEEDBACK_EVERY`], plus the last one when the state
+    /// ends.
     pub verbose: bool,
+    /// Per state: when its feedback was last printed, and the newest sample
+    /// not printed since.
+    feedback: std::collections::HashMap<String, (Instant, Option<Event>)>,
 }
+
+/// How often the default trace prints a state's feedback.
+pub const FEEDBACK_EVERY: Duration = Duration::from_secs(1);
 
 impl<W: Write + Send> Trace<W> {
     /// A trace to `out`.
     pub fn new(out: W, verbose: bool) -> Self {
-        Self { out, verbose }
+        Self {
+            out,
+            verbose,
+            feedback: std::collections::HashMap::new(),
+        }
+    }
+
+    fn line(&mut self, line: &str) {
+        let _ = writeln!(self.out, "{line}");
+        let _ = self.out.flush();
     }
 }
 
 impl<W: Write + Send> Sink for Trace<W> {
     fn event(&mut self, e: &Event) {
+        if !self.verbose {
+            let state = e.state.clone().unwrap_or_default();
+            match e.event {
+                Kind::SkillFeedback => {
+                    let now = Instant::now();
+                    let due = self
+                        .feedback
+                        .get(&state)
+                        .is_none_or(|(at, _)| now.duration_since(*at) >= FEEDBACK_EVERY);
+                    if due {
+                        self.feedback.insert(state, (now, None));
+                        self.line(&summary_line(e));
+                    } else if let Some(slot) = self.feedback.get_mut(&state) {
+                        slot.1 = Some(e.clone());
+                    }
+                    return;
+                }
+                Kind::StateExited => {
+                    if let Some((_, Some(last))) = self.feedback.remove(&state) {
+                        self.line(&summary_line(&last));
+                    }
+                }
+                _ => {}
+            }
+        }
         if let Some(line) = format_event(e, self.verbose) {
-            let _ = writeln!(self.out, "{line}");
-            let _ = self.out.flush();
+            self.line(&line);
         }
     }
+}
+
+/// A feedback event as one readable line: `[t]    state: x=1.2 y=-0.35`.
+pub fn summary_line(e: &Event) -> String {
+    let data = e.data.as_ref().map(summarize).unwrap_or_default();
+    format!("[{:>8.3}]    {}: {data}", e.elapsed, e.state.as_deref().unwrap_or(""))
+}
+
+/// A JSON value as `key=value` pairs (nested keys joined with `.`, numbers
+/// to 3 decimals, long arrays counted).
+pub fn summarize(v: &Value) -> String {
+    fn num(x: f64) -> String {
+        if x.fract() == 0.0 && x.abs() < 1e15 {
+            format!("{x:.0}")
+        } else {
+            let s = format!("{x:.3}");
+            s.trim_end_matches('0').trim_end_matches('.').to_owned()
+        }
+    }
+    fn scalar(v: &Value) -> String {
+        match v {
+            Value::Number(n) => n.as_f64().map_or_else(|| n.to_string(), num),
+            Value::String(s) => s.clone(),
+            Value::Array(a) if a.len() <= 6 && a.iter().all(|x| !x.is_object() && !x.is_array()) => {
+                format!("[{}]", a.iter().map(scalar).collect::<Vec<_>>().join(", "))
+            }
+            Value::Array(a) => format!("[{} values]", a.len()),
+            Value::Object(_) => "{..}".to_owned(),
+            other => other.to_string(),
+        }
+    }
+    fn walk(prefix: &str, v: &Value, out: &mut Vec<String>) {
+        match v {
+            Value::Object(m) => {
+                for (k, x) in m {
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    walk(&key, x, out);
+                }
+            }
+            _ if prefix.is_empty() => out.push(scalar(v)),
+            _ => out.push(format!("{prefix}={}", scalar(v))),
+        }
+    }
+    let mut out = Vec::new();
+    walk("", v, &mut out);
+    out.join(" ")
 }
 
 /// One trace line for an event (`None` for events the trace omits).
@@ -421,4 +513,49 @@ pub fn read_journal(path: &Path) -> Result<Vec<Event>, String> {
         out.push(e);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn feedback(state: &str, x: f64) -> Event {
+        let mut e = Event::new(Kind::SkillFeedback).state(state);
+        e.data = Some(serde_json::json!({"x": x, "pose": {"heading": 0.123456}, "label": "go"}));
+        e
+    }
+
+    /// The trace printed every feedback sample as raw JSON (30 lines a
+    /// second while a robot drives): by default it is one formatted line
+    /// per state per second, and the last value when the state ends.
+    #[test]
+    fn the_default_trace_throttles_and_formats_feedback() {
+        let mut t = Trace::new(Vec::new(), false);
+        for i in 0..30 {
+            t.event(&feedback("m/drive", f64::from(i) * 0.1));
+        }
+        let mut exit = Event::new(Kind::StateExited).state("m/drive");
+        exit.outcome = Some("done".into());
+        t.event(&exit);
+        let text = String::from_utf8(t.out.clone()).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 3, "{text}");
+        assert!(lines[0].ends_with("m/drive: label=go pose.heading=0.123 x=0"), "{text}");
+        assert!(
+            lines[1].ends_with("m/drive: label=go pose.heading=0.123 x=2.9"),
+            "{text}"
+        );
+        assert!(lines[2].contains("<- m/drive  done"), "{text}");
+
+        let mut v = Trace::new(Vec::new(), true);
+        for i in 0..30 {
+            v.event(&feedback("m/drive", f64::from(i)));
+        }
+        let text = String::from_utf8(v.out).unwrap();
+        assert_eq!(text.lines().count(), 30, "-v prints every sample");
+        assert!(
+            text.contains(r#"{"label":"go","pose":{"heading":0.123456},"x":29.0}"#),
+            "{text}"
+        );
+    }
 }

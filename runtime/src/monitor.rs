@@ -154,6 +154,15 @@ fn find_run(net: &Net, run: Option<&str>, wait: Duration) -> Result<String, Stri
     }
 }
 
+/// The status line for the newest status received since the last call
+/// (none when nothing new came or no skill reports feedback).
+pub fn status_line(status: &mission_bus::Latest) -> Option<String> {
+    let s = status.take()?;
+    let v = serde_json::from_slice::<Value>(&s.payload).ok()?;
+    v["feedback"].as_object().filter(|f| !f.is_empty())?;
+    Some(format!("   status: active {} feedback {}", v["active"], v["feedback"]))
+}
+
 /// Watches a run until it finishes or its liveliness token goes away.
 pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String> {
     let run = find_run(net, opts.run.as_deref(), opts.wait)?;
@@ -163,7 +172,9 @@ pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String
     let alive = net
         .watch_liveliness(&key(&run, "alive"), 16)
         .map_err(|e| e.to_string())?;
-    let status = net.subscribe(&key(&run, "status"), 4).map_err(|e| e.to_string())?;
+    // Only the newest status counts: a queue read once a second would show
+    // an ever older backlog of a 10 Hz stream.
+    let status = net.latest(&key(&run, "status")).map_err(|e| e.to_string())?;
     let bad = BadMessages::default();
     let record = match &opts.record {
         Some(p) => Some(std::io::BufWriter::new(
@@ -232,11 +243,8 @@ pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String
         }
         if opts.print && last_status.elapsed() >= Duration::from_secs(1) {
             last_status = Instant::now();
-            if let Some(s) = status.try_recv()
-                && let Ok(v) = serde_json::from_slice::<Value>(&s.payload)
-                && v["feedback"].as_object().is_some_and(|f| !f.is_empty())
-            {
-                println!("   status: active {} feedback {}", v["active"], v["feedback"]);
+            if let Some(line) = status_line(&status) {
+                println!("{line}");
             }
         }
     }
@@ -281,5 +289,42 @@ fn resync_from(net: &Net, run: &str, view: &mut View, to: Option<u64>, print: bo
             println!("== could not resynchronise: {e}");
             Ok(false)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `mission monitor` printed the oldest of a backlog of 10 Hz statuses
+    /// once a second, so its status line fell further and further behind
+    /// the run; it must show the newest.
+    #[test]
+    fn the_status_line_shows_the_newest_status_not_a_backlog() {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .map(|a| a.port())
+            .expect("a free port");
+        let net = Net::open(&mission_bus::BusOptions::listen_port(port)).expect("session");
+        let status = net.latest("missions/t/status").expect("subscribe");
+        for i in 0..30 {
+            let msg = serde_json::json!({"active": [format!("t/s{i}")], "feedback": {"t/s": {"i": i}}});
+            net.put("missions/t/status", msg.to_string()).expect("put");
+        }
+        let end = Instant::now() + Duration::from_secs(5);
+        let mut last = None;
+        while Instant::now() < end {
+            if let Some(l) = status_line(&status) {
+                last = Some(l);
+                if last.as_deref().is_some_and(|l| l.contains("t/s29")) {
+                    break;
+                }
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let line = last.expect("a status line");
+        assert!(line.contains("\"t/s29\""), "{line}");
+        assert_eq!(status_line(&status), None, "nothing new, nothing printed");
+        net.close();
     }
 }

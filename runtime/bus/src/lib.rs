@@ -275,6 +275,18 @@ impl Bus {
         Ok(CallbackSubscription { _sub: sub })
     }
 
+    /// Keeps only the newest sample on `key` (a status that is published
+    /// often and read now and then): a reader always sees the latest
+    /// state, never a backlog.
+    pub fn latest(&self, key: &str) -> Result<Latest, BusError> {
+        let slot = Arc::new(std::sync::Mutex::new(None));
+        let s2 = slot.clone();
+        let keep = self.subscribe_with(key, move |s| {
+            *s2.lock().unwrap_or_else(|e| e.into_inner()) = Some(s);
+        })?;
+        Ok(Latest { slot, _keep: keep })
+    }
+
     /// Watches liveliness tokens matching `key`: a `put` sample when one
     /// appears (including those alive now), a deletion when one goes away.
     pub fn watch_liveliness(&self, key: &str, capacity: usize) -> Result<Subscription, BusError> {
@@ -422,6 +434,25 @@ impl Publisher {
     /// Publishes `payload`; blocks while the network is congested.
     pub fn put(&self, payload: impl Into<Vec<u8>>) -> Result<(), BusError> {
         self.inner.put(payload.into()).wait().map_err(zerr)
+    }
+}
+
+/// The newest sample of a subscription (see [`Bus::latest`]).
+pub struct Latest {
+    slot: Arc<std::sync::Mutex<Option<Sample>>>,
+    _keep: CallbackSubscription,
+}
+
+impl std::fmt::Debug for Latest {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Latest").finish_non_exhaustive()
+    }
+}
+
+impl Latest {
+    /// The newest sample that arrived since the last call, if any.
+    pub fn take(&self) -> Option<Sample> {
+        self.slot.lock().unwrap_or_else(|e| e.into_inner()).take()
     }
 }
 
