@@ -140,6 +140,36 @@ fn skills_lists_parameters_outcomes_and_the_file() {
     assert!(out.contains("outcomes: low, high, error"), "{out}");
     assert!(out.contains("results:  value (a number)"), "{out}");
     assert!(out.contains("libmission_plugin_example"), "{out}");
+    // Skills declare their feedback like their parameters and results.
+    assert!(out.contains("feedback: elapsed (a number), of (a number)"), "{out}");
+}
+
+/// Every skill that reports feedback declares its shape in the manifest
+/// (what a monitor plots).
+#[test]
+fn skills_that_report_feedback_declare_it() {
+    let reg = mission_e2e::full_registry();
+    for name in [
+        "Sleep",
+        "DriveTo",
+        "Drive",
+        "NavToPt",
+        "Clear",
+        "RollObject",
+        "ManipulateRope",
+    ] {
+        let m = &reg.skills[name].manifest;
+        let props = m.feedback["properties"].as_object();
+        assert!(
+            props.is_some_and(|p| !p.is_empty()),
+            "{name} declares no feedback: {}",
+            m.feedback
+        );
+    }
+    let drive = &reg.skills["DriveTo"].manifest.feedback["properties"];
+    for k in ["distance", "t", "x", "y"] {
+        assert_eq!(drive[k]["type"], "number", "{k}: {drive}");
+    }
 }
 
 /// `plugins/standalone` is what the README tells a plugin author to copy:

@@ -534,6 +534,15 @@ fn print_skills(reg: &Registry) {
                 .map(|(k, v)| format!("{k} ({})", rc.describe(v)))
                 .collect();
             println!("  results:  {}", r.join(", "));
+        }
+        let fc = crate::schema::Checker::new(&m.feedback);
+        let fprops = fc.properties(&m.feedback);
+        if !fprops.is_empty() {
+            let f: Vec<String> = fprops
+                .iter()
+                .map(|(k, v)| format!("{k} ({})", fc.describe(v)))
+                .collect();
+            println!("  feedback: {}", f.join(", "));
         } else if rc.returns_unlisted(&m.results) {
             println!("  results:  any keys");
         }

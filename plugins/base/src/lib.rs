@@ -15,7 +15,7 @@
 use std::time::Duration;
 
 use mission_sdk::robot::{LINK_LOST, RobotLink, link_outcome};
-use mission_sdk::{Context, Outcome, Skill, SkillError, export_plugin};
+use mission_sdk::{Context, FeedbackSchema, Outcome, Skill, SkillError, export_plugin};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -56,6 +56,32 @@ fn pose_of(link: &RobotLink<'_>) -> PoseResult {
 }
 
 /// Millimetre (or milliradian, millisecond) precision for feedback.
+/// What [`DriveTo`] reports while it drives.
+#[derive(Debug, Serialize, JsonSchema)]
+pub struct DriveToFeedback {
+    /// Distance left to the target, m.
+    pub distance: f64,
+    /// Robot time, s.
+    pub t: f64,
+    /// Base position, m.
+    pub x: f64,
+    /// Base position, m.
+    pub y: f64,
+}
+
+/// What [`Drive`] reports while it drives.
+#[derive(Debug, Serialize, JsonSchema)]
+pub struct DriveFeedback {
+    /// Robot time spent driving so far, s.
+    pub elapsed: f64,
+    /// Robot time, s.
+    pub t: f64,
+    /// Base position, m.
+    pub x: f64,
+    /// Base position, m.
+    pub y: f64,
+}
+
 fn r3(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
 }
@@ -98,6 +124,7 @@ impl Skill for DriveTo {
     const OUTCOMES: &'static [&'static str] = &["reached", "blocked", LINK_LOST];
     type Params = DriveToParams;
     type Results = PoseResult;
+    const FEEDBACK: FeedbackSchema = FeedbackSchema::of::<DriveToFeedback>();
 
     fn run(p: DriveToParams, ctx: &mut Context) -> Result<Outcome<PoseResult>, SkillError> {
         if !(p.x.is_finite() && p.y.is_finite() && p.tolerance > 0.0 && p.speed > 0.0) {
@@ -147,9 +174,12 @@ impl Skill for DriveTo {
             }
             n += 1;
             if n.is_multiple_of(25) {
-                ctx.feedback(
-                    &serde_json::json!({"x": r3(s.pose.x), "y": r3(s.pose.y), "distance": r3(dist), "t": r3(s.t)}),
-                );
+                ctx.feedback(&DriveToFeedback {
+                    distance: r3(dist),
+                    t: r3(s.t),
+                    x: r3(s.pose.x),
+                    y: r3(s.pose.y),
+                });
             }
         }
     }
@@ -182,6 +212,7 @@ impl Skill for Drive {
     const OUTCOMES: &'static [&'static str] = &["done", LINK_LOST];
     type Params = DriveParams;
     type Results = PoseResult;
+    const FEEDBACK: FeedbackSchema = FeedbackSchema::of::<DriveFeedback>();
 
     fn run(p: DriveParams, ctx: &mut Context) -> Result<Outcome<PoseResult>, SkillError> {
         if !(p.v.is_finite() && p.w.is_finite() && p.duration.is_finite() && p.duration >= 0.0) {
@@ -206,9 +237,12 @@ impl Skill for Drive {
             n += 1;
             if n.is_multiple_of(25) {
                 let s = link.state();
-                ctx.feedback(
-                    &serde_json::json!({"x": r3(s.pose.x), "y": r3(s.pose.y), "elapsed": r3(elapsed), "t": r3(s.t)}),
-                );
+                ctx.feedback(&DriveFeedback {
+                    elapsed: r3(elapsed),
+                    t: r3(s.t),
+                    x: r3(s.pose.x),
+                    y: r3(s.pose.y),
+                });
             }
         }
         let _ = link.stop();

@@ -18,7 +18,7 @@
 use std::time::{Duration, Instant};
 
 use mission_sdk::rand::RngExt;
-use mission_sdk::{Context, Level, NoResults, Outcome, Skill, SkillError, export_plugin};
+use mission_sdk::{Context, FeedbackSchema, Level, NoResults, Outcome, Skill, SkillError, export_plugin};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
@@ -48,6 +48,7 @@ impl Skill for Sleep {
     const OUTCOMES: &'static [&'static str] = &["done"];
     type Params = SleepParams;
     type Results = NoResults;
+    const FEEDBACK: FeedbackSchema = FeedbackSchema::of::<SleepFeedback>();
 
     fn run(p: SleepParams, ctx: &mut Context) -> Result<Outcome<NoResults>, SkillError> {
         if !p.seconds.is_finite() || p.seconds < 0.0 {
@@ -64,10 +65,22 @@ impl Skill for Sleep {
             ctx.sleep((total - elapsed).min(step))?;
             let done = start.elapsed().min(total).as_secs_f64();
             if done < p.seconds {
-                ctx.feedback(&serde_json::json!({ "elapsed": round3(done), "of": p.seconds }));
+                ctx.feedback(&SleepFeedback {
+                    elapsed: round3(done),
+                    of: p.seconds,
+                });
             }
         }
     }
+}
+
+/// What [`Sleep`] reports.
+#[derive(Debug, Serialize, JsonSchema)]
+pub struct SleepFeedback {
+    /// Seconds slept so far.
+    pub elapsed: f64,
+    /// Seconds to sleep in all.
+    pub of: f64,
 }
 
 fn round3(x: f64) -> f64 {

@@ -22,7 +22,7 @@ use hand::task::{DropWatch, Goal, Weights};
 use hand::world::{Contacts, HandState, HandWorld};
 use mission_sdk::hand::HandLink;
 use mission_sdk::robot::{LINK_LOST, LinkError};
-use mission_sdk::{Context, Outcome, Skill, SkillError, export_plugin};
+use mission_sdk::{Context, FeedbackSchema, Outcome, Skill, SkillError, export_plugin};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -287,12 +287,32 @@ pub struct RollResults {
     pub y: f64,
 }
 
+/// What [`RollObject`] reports every half second of hand time.
+#[derive(Debug, Serialize, JsonSchema)]
+pub struct RollFeedback {
+    /// The best rollout's cost in the last MPPI solve.
+    pub best_cost: f64,
+    /// Distance of the object to the goal, m.
+    pub error: f64,
+    /// Whether both fingertips touch the object.
+    pub pinched: bool,
+    /// Tendon pulls (right, left), N (negative: pulling).
+    pub tendons: [f64; 2],
+    /// Normal force at each fingertip, N.
+    pub tip_force: [f64; 2],
+    /// Object position, m.
+    pub x: f64,
+    /// Object position, m.
+    pub y: f64,
+}
+
 impl Skill for RollObject {
     const NAME: &'static str = "RollObject";
     const DESCRIPTION: &'static str = "Rolls the pinched object to a goal between the fingertips (MPPI, 20 Hz)";
     const OUTCOMES: &'static [&'static str] = &["reached", "dropped", "timeout", LINK_LOST];
     type Params = RollParams;
     type Results = RollResults;
+    const FEEDBACK: FeedbackSchema = FeedbackSchema::of::<RollFeedback>();
 
     fn run(p: RollParams, ctx: &mut Context) -> Result<Outcome<RollResults>, SkillError> {
         let finite = [p.tolerance, p.time_limit, p.lambda, p.noise]
@@ -405,15 +425,15 @@ impl Skill for RollObject {
             steps += u64::from(CONTROL_EVERY);
             n += 1;
             if n.is_multiple_of(10) {
-                ctx.feedback(&serde_json::json!({
-                    "error": r4(error),
-                    "x": r4(st.object[0]),
-                    "y": r4(st.object[1]),
-                    "tendons": [r4(-pull[0]), r4(-pull[1])],
-                    "pinched": c.pinched(),
-                    "tip_force": [r4(c.tip_force[0]), r4(c.tip_force[1])],
-                    "best_cost": r4(plan.best_cost),
-                }));
+                ctx.feedback(&RollFeedback {
+                    best_cost: r4(plan.best_cost),
+                    error: r4(error),
+                    pinched: c.pinched(),
+                    tendons: [r4(-pull[0]), r4(-pull[1])],
+                    tip_force: [r4(c.tip_force[0]), r4(c.tip_force[1])],
+                    x: r4(st.object[0]),
+                    y: r4(st.object[1]),
+                });
             }
         }
     }

@@ -96,6 +96,22 @@ pub struct ClearResult {
     pub t: f64,
 }
 
+/// What [`Clear`] reports while it pulls or turns an object.
+#[derive(Debug, serde::Serialize, schemars::JsonSchema)]
+pub struct ClearFeedback {
+    /// Base pose (x m, y m, heading rad).
+    pub base: [f64; 3],
+    /// The wrist force above which the motion is unexpected (the threshold
+    /// times the planned force), N.
+    pub limit: f64,
+    /// Largest wrist force so far (mean over a short window), N.
+    pub max_force: f64,
+    /// Object pose (x m, y m, heading rad).
+    pub object: [f64; 3],
+    /// Seconds into the manipulation.
+    pub t: f64,
+}
+
 impl Skill for Clear {
     const NAME: &'static str = "Clear";
     const DESCRIPTION: &'static str =
@@ -103,6 +119,7 @@ impl Skill for Clear {
     const OUTCOMES: &'static [&'static str] = &["opened", "unexpected_force", "stalled", "timeout", LINK_LOST];
     type Params = ClearParams;
     type Results = ClearResult;
+    const FEEDBACK: mission_sdk::FeedbackSchema = mission_sdk::FeedbackSchema::of::<ClearFeedback>();
 
     fn run(p: ClearParams, ctx: &mut Context) -> Result<Outcome<ClearResult>, SkillError> {
         let plan: Plan = parse_param("action", &p.action)?;
@@ -236,13 +253,13 @@ impl Skill for Clear {
                     if rm.connected(&free, (b.x, b.y), plan.target) {
                         break "opened";
                     }
-                    ctx.feedback(&serde_json::json!({
-                        "t": r3(t),
-                        "base": [r3(b.x), r3(b.y), r3(b.theta)],
-                        "object": [r3(o.x), r3(o.y), r3(o.theta)],
-                        "max_force": r3(max_force),
-                        "limit": r3(limit)
-                    }));
+                    ctx.feedback(&ClearFeedback {
+                        base: [r3(b.x), r3(b.y), r3(b.theta)],
+                        limit: r3(limit),
+                        max_force: r3(max_force),
+                        object: [r3(o.x), r3(o.y), r3(o.theta)],
+                        t: r3(t),
+                    });
                 }
                 if k > stall_n {
                     let (a, b) = (poses[k - stall_n], poses[k]);

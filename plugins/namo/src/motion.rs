@@ -138,6 +138,18 @@ fn turn_to(link: &mut RobotLink<'_>, heading: f64, tol: f64, max_w: f64) -> Resu
     }
 }
 
+/// What [`NavToPt`] reports: the planned path when it (re)plans, the base
+/// pose while it drives.
+#[derive(Debug, serde::Serialize, schemars::JsonSchema)]
+pub struct NavFeedback {
+    /// Base pose (x m, y m, heading rad).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub base: Option<[f64; 3]>,
+    /// The roadmap path it follows, (x, y) in m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<Vec<[f64; 2]>>,
+}
+
 impl Skill for NavToPt {
     const NAME: &'static str = "NavToPt";
     const DESCRIPTION: &'static str =
@@ -145,6 +157,7 @@ impl Skill for NavToPt {
     const OUTCOMES: &'static [&'static str] = &["reached", "no_path", "blocked", LINK_LOST];
     type Params = NavToPtParams;
     type Results = NavResult;
+    const FEEDBACK: mission_sdk::FeedbackSchema = mission_sdk::FeedbackSchema::of::<NavFeedback>();
 
     fn run(p: NavToPtParams, ctx: &mut Context) -> Result<Outcome<NavResult>, SkillError> {
         if !(p.x.is_finite() && p.y.is_finite() && p.tolerance > 0.0 && p.speed > 0.0 && p.margin >= 0.0) {
@@ -198,9 +211,10 @@ impl Skill for NavToPt {
                     };
                     path = route;
                     len = path.windows(2).map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1)).sum();
-                    ctx.feedback(
-                        &serde_json::json!({"path": path.iter().map(|q| [r3(q.0), r3(q.1)]).collect::<Vec<_>>()}),
-                    );
+                    ctx.feedback(&NavFeedback {
+                        base: None,
+                        path: Some(path.iter().map(|q| [r3(q.0), r3(q.1)]).collect()),
+                    });
                     seg = 1;
                     best = f64::INFINITY;
                 }
@@ -247,7 +261,10 @@ impl Skill for NavToPt {
                 link.tick()?;
                 ticks += 1;
                 if ticks.is_multiple_of(12) {
-                    ctx.feedback(&serde_json::json!({"base": [r3(b.x), r3(b.y), r3(b.theta)]}));
+                    ctx.feedback(&NavFeedback {
+                        base: Some([r3(b.x), r3(b.y), r3(b.theta)]),
+                        path: None,
+                    });
                 }
             }
             link.stop()?;

@@ -25,7 +25,7 @@ use std::time::Duration;
 use learn::{CONTROL_POINTS, Fault, Objective, STATE_DIM, Saved, Setup, ends_distance};
 use mission_sdk::robot::{LINK_LOST, LinkError};
 use mission_sdk::rope::RopeLink;
-use mission_sdk::{Context, Level, Outcome, Skill, SkillError, export_plugin};
+use mission_sdk::{Context, FeedbackSchema, Level, Outcome, Skill, SkillError, export_plugin};
 use pilco::Env;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -253,12 +253,13 @@ impl Env for LinkedArm<'_> {
         let s = self.state();
         self.step += 1;
         if self.report_steps {
-            self.ctx.feedback(&serde_json::json!({
-                "phase": "execute",
-                "step": self.step,
-                "cost": r4(self.objective.cost().value(&s)),
-                "ends_distance": r4(ends_distance(&s)),
-            }));
+            self.ctx.feedback(&RopeFeedback {
+                phase: "execute".into(),
+                step: Some(self.step),
+                cost: Some(r4(self.objective.cost().value(&s))),
+                ends_distance: Some(r4(ends_distance(&s))),
+                ..RopeFeedback::default()
+            });
         }
         Ok(s)
     }
@@ -272,6 +273,48 @@ fn ended(e: Fault) -> Result<Outcome<ManipulateRopeResults>, SkillError> {
     }
 }
 
+/// What [`ManipulateRope`] reports: once after the random trials
+/// (`phase: random`), after every learning iteration (`learn`), and after
+/// every action while executing (`execute`, when `report_steps`).
+#[derive(Debug, Default, Serialize, JsonSchema)]
+pub struct RopeFeedback {
+    /// `random`, `learn` or `execute`.
+    pub phase: String,
+    /// Learning iteration (0 for the random trials).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub iteration: Option<usize>,
+    /// Action number while executing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step: Option<usize>,
+    /// The long-term cost PILCO predicted for the trial.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub predicted_cost: Option<f64>,
+    /// Its standard deviation.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub predicted_std: Option<f64>,
+    /// The cost the trial really had (summed over its steps).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub observed_cost: Option<f64>,
+    /// The cost of the trial's last state.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub final_cost: Option<f64>,
+    /// The cost of the state after this action.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cost: Option<f64>,
+    /// Distance between the rope's two ends, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ends_distance: Option<f64>,
+    /// Transitions the GP model is trained on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub data: Option<usize>,
+    /// Seconds spent training the GP this iteration.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gp_seconds: Option<f64>,
+    /// Seconds spent improving the policy this iteration.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub policy_seconds: Option<f64>,
+}
+
 impl Skill for ManipulateRope {
     const NAME: &'static str = "ManipulateRope";
     const DESCRIPTION: &'static str =
@@ -279,6 +322,7 @@ impl Skill for ManipulateRope {
     const OUTCOMES: &'static [&'static str] = &["reached", "not_converged", LINK_LOST];
     type Params = ManipulateRopeParams;
     type Results = ManipulateRopeResults;
+    const FEEDBACK: FeedbackSchema = FeedbackSchema::of::<RopeFeedback>();
 
     fn run(p: ManipulateRopeParams, ctx: &mut Context) -> Result<Outcome<ManipulateRopeResults>, SkillError> {
         let objective = Objective {
@@ -391,12 +435,13 @@ impl Skill for ManipulateRope {
                 save(&learner).map_err(SkillError::msg)?;
                 let random =
                     learner.trials.iter().map(|t| t.observed_total()).sum::<f64>() / learner.trials.len().max(1) as f64;
-                ctx.feedback(&serde_json::json!({
-                    "phase": "random",
-                    "iteration": 0,
-                    "observed_cost": r4(random),
-                    "data": learner.inputs.len(),
-                }));
+                ctx.feedback(&RopeFeedback {
+                    phase: "random".into(),
+                    iteration: Some(0),
+                    observed_cost: Some(r4(random)),
+                    data: Some(learner.inputs.len()),
+                    ..RopeFeedback::default()
+                });
                 let stop = || ctx.is_cancelled();
                 let mut last: Option<(Vec<f64>, f64)> = None;
                 let mut iterations = 0;
@@ -410,18 +455,19 @@ impl Skill for ManipulateRope {
                     let s = trial.states.last().cloned().unwrap_or_default();
                     let predicted = trial.predicted_total();
                     let spread = learn::predicted_spread(&trial);
-                    ctx.feedback(&serde_json::json!({
-                        "phase": "learn",
-                        "iteration": trial.iteration,
-                        "predicted_cost": r4(predicted),
-                        "predicted_std": r4(spread),
-                        "observed_cost": r4(trial.observed_total()),
-                        "final_cost": r4(objective.dlo_cost(&s)),
-                        "ends_distance": r4(ends_distance(&s)),
-                        "data": trial.data,
-                        "gp_seconds": r4(trial.gp_seconds),
-                        "policy_seconds": r4(trial.policy_seconds),
-                    }));
+                    ctx.feedback(&RopeFeedback {
+                        phase: "learn".into(),
+                        iteration: Some(trial.iteration),
+                        predicted_cost: Some(r4(predicted)),
+                        predicted_std: Some(r4(spread)),
+                        observed_cost: Some(r4(trial.observed_total())),
+                        final_cost: Some(r4(objective.dlo_cost(&s))),
+                        ends_distance: Some(r4(ends_distance(&s))),
+                        data: Some(trial.data),
+                        gp_seconds: Some(r4(trial.gp_seconds)),
+                        policy_seconds: Some(r4(trial.policy_seconds)),
+                        ..RopeFeedback::default()
+                    });
                     save(&learner).map_err(SkillError::msg)?;
                     let reached = objective.dlo_cost(&s) <= threshold;
                     last = Some((s, trial.observed_total()));

@@ -3,7 +3,7 @@
 
 use mission_sdk::schemars::JsonSchema;
 use mission_sdk::serde::{Deserialize, Serialize};
-use mission_sdk::{Context, Level, NoParams, NoResults, Outcome, Skill, SkillError, export_plugin};
+use mission_sdk::{Context, FeedbackSchema, Level, NoParams, NoResults, Outcome, Skill, SkillError, export_plugin};
 
 /// Counts up to a number, one step per period, reporting progress.
 pub struct Count;
@@ -29,16 +29,26 @@ pub struct CountResults {
     pub counted: u32,
 }
 
+/// What [`Count`] reports after each step (declared, so monitors can plot it).
+#[derive(Serialize, JsonSchema)]
+#[serde(crate = "mission_sdk::serde")]
+#[schemars(crate = "mission_sdk::schemars")]
+pub struct CountFeedback {
+    /// The count so far.
+    pub count: u32,
+}
+
 impl Skill for Count {
     const NAME: &'static str = "Count";
     const DESCRIPTION: &'static str = "Counts to `to`, reporting each step";
     const OUTCOMES: &'static [&'static str] = &["done"];
     type Params = CountParams;
     type Results = CountResults;
+    const FEEDBACK: FeedbackSchema = FeedbackSchema::of::<CountFeedback>();
     fn run(p: CountParams, ctx: &mut Context) -> Result<Outcome<CountResults>, SkillError> {
         for i in 1..=p.to {
             ctx.sleep(std::time::Duration::from_secs_f64(p.period.max(0.0)))?; // returns Err(Halted) on halt
-            ctx.feedback(&mission_sdk::serde_json::json!({ "count": i }));
+            ctx.feedback(&CountFeedback { count: i });
         }
         ctx.log(Level::Info, format!("counted to {}", p.to));
         Ok(Outcome::new("done").with_results(CountResults { counted: p.to }))

@@ -17,7 +17,8 @@ pub type Runner = unsafe fn(args: &RunArgs, host: *const HostApi) -> RunResult;
 /// Builds the manifest entry of one skill.
 pub type ManifestBuilder = fn() -> SkillManifest;
 
-fn schema_of<T: JsonSchema>() -> serde_json::Value {
+/// The JSON Schema of `T` as a value.
+pub fn schema_of<T: JsonSchema>() -> serde_json::Value {
     serde_json::to_value(schemars::schema_for!(T)).unwrap_or(serde_json::Value::Null)
 }
 
@@ -29,6 +30,7 @@ pub fn manifest_for<S: Skill>() -> SkillManifest {
         outcomes: S::OUTCOMES.iter().map(|s| (*s).to_owned()).collect(),
         params: schema_of::<S::Params>(),
         results: schema_of::<S::Results>(),
+        feedback: S::FEEDBACK.schema(),
     }
 }
 

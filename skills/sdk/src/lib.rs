@@ -84,7 +84,7 @@ pub mod testing;
 
 pub use manifest::ERROR_OUTCOME;
 pub use rand_chacha::ChaCha8Rng;
-pub use skill::{Context, Level, NoParams, NoResults, Outcome, Skill, SkillError};
+pub use skill::{Context, FeedbackSchema, Level, NoParams, NoResults, Outcome, Skill, SkillError};
 
 /// Re-exported so a plugin depends on this crate alone: derive with
 /// `#[schemars(crate = "mission_sdk::schemars")]`.

@@ -33,6 +33,9 @@ pub struct SkillManifest {
     pub params: Value,
     /// JSON Schema of the results object.
     pub results: Value,
+    /// JSON Schema of the skill's feedback values (`null`: undeclared).
+    #[serde(default, skip_serializing_if = "Value::is_null")]
+    pub feedback: Value,
 }
 
 /// What one skill run ended with.

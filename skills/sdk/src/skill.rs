@@ -57,11 +57,46 @@ pub trait Skill {
     /// The results the skill can return, written to the blackboard through
     /// the state's `results` mapping. Use [`NoResults`] when there are none.
     type Results: Serialize + JsonSchema;
+    /// The shape of what the skill reports through [`Context::feedback`]:
+    /// `FeedbackSchema::of::<MyFeedback>()` (a `Serialize + JsonSchema`
+    /// struct of the values a monitor should plot), or none. It is part of
+    /// the manifest, so monitors pick the numeric fields to plot without
+    /// knowing the plugin.
+    const FEEDBACK: FeedbackSchema = FeedbackSchema::NONE;
 
     /// Runs the skill to completion. Long-running skills call
     /// [`Context::sleep`], [`Context::check`] or [`Context::is_cancelled`]
     /// often enough to halt promptly.
     fn run(params: Self::Params, ctx: &mut Context) -> Result<Outcome<Self::Results>, SkillError>;
+}
+
+/// The declared feedback of a skill (see [`Skill::FEEDBACK`]).
+#[derive(Clone, Copy)]
+pub struct FeedbackSchema(Option<fn() -> serde_json::Value>);
+
+impl FeedbackSchema {
+    /// The skill reports no feedback, or none worth declaring.
+    pub const NONE: Self = Self(None);
+
+    /// The skill's feedback values have the shape of `T`.
+    pub const fn of<T: JsonSchema>() -> Self {
+        Self(Some(crate::export::schema_of::<T>))
+    }
+
+    /// The JSON Schema (`null` when none is declared).
+    pub fn schema(&self) -> serde_json::Value {
+        self.0.map_or(serde_json::Value::Null, |f| f())
+    }
+}
+
+impl fmt::Debug for FeedbackSchema {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(if self.0.is_some() {
+            "FeedbackSchema(declared)"
+        } else {
+            "FeedbackSchema::NONE"
+        })
+    }
 }
 
 /// Parameters type of a skill that takes none (`params:` may be left out
