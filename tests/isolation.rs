@@ -429,30 +429,24 @@ states:
 
 #[test]
 fn a_host_of_another_protocol_refuses_to_serve() {
-    use mission_runtime::hosting::wire::{ToRuntime, read_to_runtime};
-    let out = std::process::Command::new(mission_e2e::mission_bin())
-        .arg("skill-host")
-        .arg("999")
-        .arg(example_plugin())
-        .arg(example_plugin())
-        .stdin(std::process::Stdio::null())
-        .output()
-        .expect("start a host");
-    match read_to_runtime(&mut out.stdout.as_slice()) {
+    use mission_runtime::hosting::wire::{PROTOCOL, ToRuntime, read_to_runtime};
+    let first_message = |protocol: &str| {
+        let out = std::process::Command::new(mission_e2e::mission_bin())
+            .arg("skill-host")
+            .arg(protocol)
+            .arg(example_plugin())
+            .arg(example_plugin())
+            .stdin(std::process::Stdio::null())
+            .output()
+            .expect("start a host");
+        read_to_runtime(&mut out.stdout.as_slice())
+    };
+    match first_message("999") {
         Ok(Some(ToRuntime::Refused(why))) => assert!(why.contains("protocol"), "{why}"),
         other => panic!("expected a refusal, got {other:?}"),
     }
     // A matching host says hello with the plugin's manifest.
-    let proto = mission_runtime::hosting::wire::PROTOCOL.to_string();
-    let out = std::process::Command::new(mission_e2e::mission_bin())
-        .arg("skill-host")
-        .arg(&proto)
-        .arg(example_plugin())
-        .arg(example_plugin())
-        .stdin(std::process::Stdio::null())
-        .output()
-        .expect("start a host");
-    match read_to_runtime(&mut out.stdout.as_slice()) {
+    match first_message(&PROTOCOL.to_string()) {
         Ok(Some(ToRuntime::Hello(m))) => assert!(String::from_utf8_lossy(&m).contains("\"Sleep\"")),
         other => panic!("expected a hello, got {other:?}"),
     }

@@ -216,19 +216,10 @@ pub fn version_text() -> &'static str {
             env!("CARGO_PKG_VERSION"),
             mission_sdk::abi::ABI_VERSION,
             mission_sdk::abi::SDK_VERSION,
-            sdk_range(mission_sdk::abi::SDK_VERSION),
+            crate::plugin::sdk_range(mission_sdk::abi::SDK_VERSION),
             mission_sdk::abi::RUSTC_VERSION
         )
     })
-}
-
-fn sdk_range(v: &str) -> String {
-    let mut p = v.split('.');
-    match (p.next(), p.next()) {
-        (Some("0"), Some(minor)) => format!("0.{minor}.x"),
-        (Some(major), _) => format!("{major}.x"),
-        _ => v.to_owned(),
-    }
 }
 
 /// Entry point of the binary.

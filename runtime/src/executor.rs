@@ -348,10 +348,9 @@ impl Resume {
     /// Reads where a run stood from its journal's events. Errors when the
     /// run finished or the journal is not a run's.
     pub fn from_journal(events: &[Event]) -> Result<Self, String> {
-        let Some(first) = events.first().filter(|e| e.event == Kind::MissionStarted) else {
+        if !events.first().is_some_and(|e| e.event == Kind::MissionStarted) {
             return Err("it does not begin with mission_started".to_owned());
-        };
-        let _ = first;
+        }
         if events.iter().any(|e| e.event == Kind::MissionFinished) {
             return Err("the run already finished (mission_finished is in it)".to_owned());
         }
@@ -412,6 +411,9 @@ pub struct Executor<'a> {
     options: RunOptions,
     /// Resuming: the states still to enter again, with their attempt.
     resume_at: Mutex<BTreeMap<String, u32>>,
+    /// True while `resume_at` is not empty (keeps its lock off the path
+    /// of every state of an ordinary run).
+    resuming: AtomicBool,
 }
 
 impl<'a> Executor<'a> {
@@ -435,6 +437,7 @@ impl<'a> Executor<'a> {
             shared,
             options,
             resume_at: Mutex::new(BTreeMap::new()),
+            resuming: AtomicBool::new(false),
         }
     }
 
@@ -523,12 +526,7 @@ impl<'a> Executor<'a> {
             }
             e.message = Some(why.clone());
             self.shared.bus.emit(e);
-            let outcome = match self.shared.stop_reason() {
-                Some(Stop::Aborted) => ABORTED,
-                Some(Stop::Estopped) => ESTOPPED,
-                Some(Stop::Interrupted) => INTERRUPTED,
-                None => ERROR_OUTCOME,
-            };
+            let outcome = self.shared.stop_reason().map_or(ERROR_OUTCOME, |s| stop_outcome(s).0);
             let summary = self.finish(outcome.to_owned(), false, Some(why));
             let hook = self.shared.abandon.lock().unwrap_or_else(|e| e.into_inner()).0.take();
             if let Some(h) = hook {
@@ -583,6 +581,7 @@ impl<'a> Executor<'a> {
         self.shared.bus.emit(e);
         *self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner()) = r.blackboard.clone();
         *self.resume_at.lock().unwrap_or_else(|e| e.into_inner()) = r.open.clone();
+        self.resuming.store(!r.open.is_empty(), Ordering::Release);
     }
 
     fn begin(&self) {
@@ -632,11 +631,10 @@ impl<'a> Executor<'a> {
         };
         let (outcome, message) = match exit {
             Exit::Outcome(o, msg) => (o, msg),
-            Exit::Halted(_) => match self.shared.stop_reason() {
-                Some(Stop::Aborted) => (ABORTED.to_owned(), Some("aborted by command".to_owned())),
-                Some(Stop::Estopped) => (ESTOPPED.to_owned(), Some("emergency stop".to_owned())),
-                _ => (INTERRUPTED.to_owned(), Some("interrupted".to_owned())),
-            },
+            Exit::Halted(_) => {
+                let (o, why) = stop_outcome(self.shared.stop_reason().unwrap_or(Stop::Interrupted));
+                (o.to_owned(), Some(why.to_owned()))
+            }
         };
         let success = m.success.contains(&outcome) && self.shared.stop_reason().is_none();
         self.finish(outcome, success, message)
@@ -657,10 +655,10 @@ impl<'a> Executor<'a> {
     /// The state of `m` to start at: the initial one, or, resuming, the
     /// one the dead run was in.
     fn start_of(&self, m: &Machine) -> usize {
-        let plan = self.resume_at.lock().unwrap_or_else(|e| e.into_inner());
-        if plan.is_empty() {
+        if !self.resuming.load(Ordering::Acquire) {
             return m.initial;
         }
+        let plan = self.resume_at.lock().unwrap_or_else(|e| e.into_inner());
         m.states
             .iter()
             .position(|s| plan.contains_key(&s.path))
@@ -699,13 +697,13 @@ impl<'a> Executor<'a> {
     }
 
     fn run_state(&self, st: &State, parent: &Arc<Token>, next_of: &dyn Fn(&str) -> Option<String>) -> Exit {
-        let mut attempt = {
+        let mut attempt = if self.resuming.load(Ordering::Acquire) {
             let mut plan = self.resume_at.lock().unwrap_or_else(|e| e.into_inner());
-            if plan.is_empty() {
-                0
-            } else {
-                plan.remove(&st.path).unwrap_or(0)
-            }
+            let a = plan.remove(&st.path).unwrap_or(0);
+            self.resuming.store(!plan.is_empty(), Ordering::Release);
+            a
+        } else {
+            0
         };
         loop {
             let token = match st.timeout {
@@ -917,39 +915,36 @@ impl<'a> Executor<'a> {
     }
 }
 
+/// The mission outcome and message of a run stopped from outside.
+fn stop_outcome(stop: Stop) -> (&'static str, &'static str) {
+    match stop {
+        Stop::Aborted => (ABORTED, "aborted by command"),
+        Stop::Estopped => (ESTOPPED, "emergency stop"),
+        Stop::Interrupted => (INTERRUPTED, "interrupted"),
+    }
+}
+
 /// The skill of the leaf state at `path` under `m`.
 fn skill_at<'m>(m: &'m Machine, path: &str) -> Option<&'m str> {
-    for st in &m.states {
-        if st.path == path {
-            return match &st.body {
-                Body::Skill(c) => Some(c.skill.as_str()),
-                _ => None,
-            };
-        }
-        if !path.starts_with(&st.path) {
-            continue;
-        }
-        let found = match &st.body {
-            Body::Machine(mm) => skill_at(mm, path),
-            Body::Concurrent(c) => c.branches.iter().find_map(|b| {
-                if b.path == path {
-                    match &b.body {
-                        Body::Skill(sc) => Some(sc.skill.as_str()),
-                        _ => None,
-                    }
-                } else if let Body::Machine(mm) = &b.body {
-                    skill_at(mm, path)
-                } else {
-                    None
-                }
-            }),
-            Body::Skill(_) => None,
-        };
-        if found.is_some() {
-            return found;
-        }
+    fn find<'m>(states: &'m [State], path: &str) -> Option<&'m State> {
+        states.iter().find_map(|st| {
+            if st.path == path {
+                return Some(st);
+            }
+            if !path.starts_with(&st.path) {
+                return None;
+            }
+            match &st.body {
+                Body::Machine(m) => find(&m.states, path),
+                Body::Concurrent(c) => find(&c.branches, path),
+                Body::Skill(_) => None,
+            }
+        })
     }
-    None
+    match &find(&m.states, path)?.body {
+        Body::Skill(c) => Some(c.skill.as_str()),
+        _ => None,
+    }
 }
 
 /// The seed a skill run gets: a mix of the run seed, the state path and the

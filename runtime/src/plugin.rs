@@ -557,6 +557,17 @@ pub fn sdk_compatible(plugin: &str, host: &str) -> bool {
     }
 }
 
+/// The SDK versions [`sdk_compatible`] accepts for a runtime built against
+/// `host`, in words (`0.1.x`).
+pub fn sdk_range(host: &str) -> String {
+    let mut p = host.split('.');
+    match (p.next(), p.next()) {
+        (Some("0"), Some(minor)) => format!("0.{minor}.x"),
+        (Some(major), _) => format!("{major}.x"),
+        _ => host.to_owned(),
+    }
+}
+
 /// An error with its sources (libloading puts the `dlerror` text there).
 fn error_chain(e: &dyn std::error::Error) -> String {
     let mut s = e.to_string();

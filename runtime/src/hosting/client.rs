@@ -294,7 +294,7 @@ impl Drop for HostProc {
     }
 }
 
-/// Why a hosted run was stopped by the runtime.
+/// How a hosted run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Ended {
     Returned,
@@ -428,9 +428,7 @@ impl Hosted {
             }
             Ended::Died => {
                 let how = p.death();
-                let mut r = RunResult::error(format!("the skill's host process died: {how}"));
-                r.halted = false;
-                r
+                RunResult::error(format!("the skill's host process died: {how}"))
             }
         }
     }

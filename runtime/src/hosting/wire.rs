@@ -147,6 +147,10 @@ impl Enc {
         v.extend_from_slice(&[0, 0, 0, 0, tag]);
         Self(v)
     }
+    fn u8(mut self, x: u8) -> Self {
+        self.0.push(x);
+        self
+    }
     fn u32(mut self, x: u32) -> Self {
         self.0.extend_from_slice(&x.to_le_bytes());
         self
@@ -354,13 +358,6 @@ impl ToRuntime {
             7 => ToRuntime::Done(d.bytes()?),
             t => return Err(bad(&format!("unknown message tag {t}"))),
         })
-    }
-}
-
-impl Enc {
-    fn u8(mut self, x: u8) -> Self {
-        self.0.push(x);
-        self
     }
 }
 
