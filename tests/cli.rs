@@ -167,3 +167,16 @@ fn schema_describes_the_format_and_each_skill() {
         serde_json::json!(["value"])
     );
 }
+
+/// With nothing running, `mission ls` says so and succeeds, at once; it
+/// used to wait 3 s for zenoh and exit 2 with a connection timeout.
+#[test]
+fn ls_with_nothing_running_says_no_runs() {
+    let port = mission_e2e::free_port();
+    let t0 = std::time::Instant::now();
+    let out = mission_e2e::mission_out(&["ls", "--connect", &format!("tcp/127.0.0.1:{port}")]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("no runs visible"), "{stdout}");
+    assert!(t0.elapsed() < std::time::Duration::from_secs(2), "{:?}", t0.elapsed());
+}

@@ -4,22 +4,12 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use mission_bus::{Bus, BusOptions};
-use mission_e2e::{free_port, mission_cmd, root, sim_bin};
+use mission_e2e::{Proc, free_port, mission_cmd, root, sim_bin};
 use robot_interface::{self as ri, RobotState};
-
-/// A child process killed (by its own handle) if the test fails early.
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 fn sim(port: u16, clock: &str) -> Proc {
     let mut c = Command::new(sim_bin())
@@ -491,4 +481,62 @@ fn network_mistakes_are_clear_errors() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2));
     assert!(err.contains("run `ghost` is not visible"), "{err}");
+}
+
+/// `missions/RUN/history` answers in pages (at most 1000 events and 256 KiB
+/// per reply), not one reply of the whole run; the client puts the pages
+/// back together in order.
+#[test]
+fn history_comes_in_bounded_pages() {
+    use mission_runtime::events::Bus as Events;
+    use mission_runtime::executor::Executor;
+    use mission_runtime::remote::{PAGE_BYTES, PAGE_EVENTS, Telemetry, history, key};
+    let reg = mission_e2e::registry();
+    let mut yaml = String::from("version: 1\nname: long\noutcomes: [ok]\nsuccess: [ok]\ninitial: s0\nstates:\n");
+    let n = 1500;
+    for i in 0..n {
+        let next = if i + 1 == n {
+            "ok".to_owned()
+        } else {
+            format!("s{}", i + 1)
+        };
+        yaml.push_str(&format!("  s{i}: {{skill: Noop, transitions: {{done: {next}}}}}\n"));
+    }
+    let mission = mission_e2e::mission(&reg, &yaml);
+    let port = free_port();
+    let net = Bus::open(&BusOptions::listen_port(port)).unwrap();
+    let mut opts = mission_e2e::options(1);
+    opts.run_id = "paged".into();
+    let exec = Executor::new(&mission, &reg, Events::new(Vec::new()), opts);
+    let (tel, sink) = Telemetry::start(&net, "paged", &mission, exec.handle()).unwrap();
+    exec.bus().add(sink);
+    let summary = exec.run();
+    assert!(summary.events > 3000, "{}", summary.events);
+    let client = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let replies = client
+        .query(
+            &format!("{}?from=0", key("paged", "history")),
+            None,
+            Duration::from_secs(5),
+        )
+        .unwrap();
+    assert!(replies.len() >= 4, "{} replies", replies.len());
+    for r in &replies {
+        assert!(r.ok && r.payload.len() <= PAGE_BYTES, "{} bytes", r.payload.len());
+        let page: Vec<serde_json::Value> = serde_json::from_slice(&r.payload).unwrap();
+        assert!(page.len() <= PAGE_EVENTS, "{} events", page.len());
+    }
+    let all = history(&client, "paged", 0, None, Duration::from_secs(5)).unwrap();
+    assert_eq!(all.len() as u64, summary.events);
+    assert!(
+        all.iter().enumerate().all(|(i, e)| e.seq == i as u64),
+        "gapless, in order"
+    );
+    let some = history(&client, "paged", 1200, Some(1210), Duration::from_secs(5)).unwrap();
+    assert_eq!(
+        some.iter().map(|e| e.seq).collect::<Vec<_>>(),
+        (1200..=1210).collect::<Vec<_>>()
+    );
+    tel.finish(Duration::ZERO);
 }

@@ -4,21 +4,11 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use mission_e2e::{free_port, mission_cmd, root, sim_bin};
+use mission_e2e::{Proc, free_port, mission_cmd, root, sim_bin};
 use serde_json::Value;
-
-/// Kills its process when dropped (a failed assertion must not leave it).
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 fn events(path: &Path) -> Vec<Value> {
     std::fs::read_to_string(path)

@@ -4,6 +4,9 @@
 #[path = "namo_report.rs"]
 pub mod namo;
 
+#[path = "browser.rs"]
+pub mod browser;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -23,8 +26,13 @@ pub fn root() -> PathBuf {
 /// The build directory of this test (`target/debug`).
 pub fn target_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("test exe");
-    let deps = exe.parent().expect("deps dir");
-    deps.parent().expect("profile dir").to_path_buf()
+    let dir = exe.parent().expect("the exe's directory");
+    // Tests live in `target/debug/deps`, binaries in `target/debug`.
+    if dir.ends_with("deps") {
+        dir.parent().expect("profile dir").to_path_buf()
+    } else {
+        dir.to_path_buf()
+    }
 }
 
 /// The `mission` binary built with this test run.
@@ -129,6 +137,19 @@ pub fn options(seed: u64) -> RunOptions {
         net: None,
         halt_grace: None,
         resume: None,
+        world: None,
+    }
+}
+
+/// A child process that is killed, if still running, when dropped (a
+/// failed assertion must not leave it behind).
+#[derive(Debug)]
+pub struct Proc(pub std::process::Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
     }
 }
 

@@ -38,6 +38,7 @@ fn opts() -> RunOptions {
         net: None,
         halt_grace: None,
         resume: None,
+        world: None,
     }
 }
 

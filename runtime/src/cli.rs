@@ -107,6 +107,41 @@ pub enum Command {
         #[arg(short, long)]
         quiet: bool,
     },
+    /// Serve the browser monitor: every run on the network, live (machine
+    /// graph, timeline, feedback plots, map, blackboard, events), and
+    /// journals to replay. Prints the page's address.
+    Web {
+        /// A journal to replay (repeatable). With journals and no
+        /// --connect, only the journals are shown (no network).
+        #[arg(long, value_name = "FILE")]
+        journal: Vec<PathBuf>,
+        /// Endpoint of a runtime (or a router) to follow runs on
+        /// (repeatable; default tcp/127.0.0.1:7447 unless only journals are
+        /// given). The monitor starts at once and keeps trying.
+        #[arg(long, value_name = "ENDPOINT")]
+        connect: Vec<String>,
+        /// A zenoh JSON5 configuration replacing the default.
+        #[arg(long, value_name = "FILE")]
+        zenoh_config: Option<PathBuf>,
+        /// Address of the web server (port 0: any free port).
+        #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:8080")]
+        http: std::net::SocketAddr,
+        /// Allow an address other than 127.0.0.1 / ::1 for --http. Every
+        /// request must then carry the access token.
+        #[arg(long)]
+        allow_remote: bool,
+        /// The access token (default with --allow-remote: a random one,
+        /// printed in the page's address).
+        #[arg(long, env = "MISSION_WEB_TOKEN", hide_env_values = true)]
+        token: Option<String>,
+        /// Show pause, resume, abort and e-stop on the page and accept them
+        /// (journaled as sent by this web monitor).
+        #[arg(long)]
+        control: bool,
+        /// Stop serving after this long (scripts, tests), e.g. 10min.
+        #[arg(long, value_parser = humantime::parse_duration)]
+        exit_after: Option<std::time::Duration>,
+    },
     /// List the runs visible on the network.
     Ls {
         /// Endpoint of a runtime (or a router) to connect to.
@@ -357,10 +392,50 @@ pub fn run_cli(cli: Cli) -> u8 {
                 }
             }
         }
+        Command::Web {
+            journal,
+            connect,
+            zenoh_config,
+            http,
+            allow_remote,
+            token,
+            control,
+            exit_after,
+        } => {
+            let args = WebArgs {
+                journals: journal,
+                connect,
+                zenoh_config,
+                http: *http,
+                allow_remote: *allow_remote,
+                token: token.clone(),
+                control: *control,
+                exit_after: *exit_after,
+            };
+            web(&args)
+        }
         Command::Ls { connect, zenoh_config } => {
-            let net = match client(connect, zenoh_config) {
+            if let Err(e) = mission_bus::check_endpoint(connect) {
+                eprintln!("mission ls: error: {e}");
+                return EXIT_INVALID;
+            }
+            // Nothing listens there: no runtime, so no runs (not an error).
+            if zenoh_config.is_none() && nobody_listens(connect) {
+                println!("no runs visible on {connect} (nothing listens there)");
+                return EXIT_OK;
+            }
+            let mut o = mission_bus::BusOptions::connect_to(connect.as_str());
+            o.config_file = zenoh_config.clone();
+            let net = match Net::open(&o) {
                 Ok(n) => n,
-                Err(code) => return code,
+                Err(mission_bus::BusError::Open { .. }) => {
+                    println!("no runs visible on {connect} (nothing answers there)");
+                    return EXIT_OK;
+                }
+                Err(e) => {
+                    eprintln!("mission ls: error: {e}");
+                    return EXIT_INVALID;
+                }
             };
             let runs = crate::remote::list_runs(&net, std::time::Duration::from_secs(1)).unwrap_or_default();
             if runs.is_empty() {
@@ -464,6 +539,103 @@ pub fn run_cli(cli: Cli) -> u8 {
             }
         },
     }
+}
+
+struct WebArgs<'a> {
+    journals: &'a [PathBuf],
+    connect: &'a [String],
+    zenoh_config: &'a Option<PathBuf>,
+    http: std::net::SocketAddr,
+    allow_remote: bool,
+    token: Option<String>,
+    control: bool,
+    exit_after: Option<std::time::Duration>,
+}
+
+/// A token nobody can guess: 128 bits from the kernel.
+fn random_token() -> Result<String, String> {
+    let mut b = [0u8; 16];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut b))
+        .map_err(|e| format!("cannot make an access token: {e}"))?;
+    Ok(b.iter().map(|x| format!("{x:02x}")).collect())
+}
+
+fn web(a: &WebArgs<'_>) -> u8 {
+    let fail = |e: String| {
+        eprintln!("mission web: error: {e}");
+        EXIT_INVALID
+    };
+    let net = if a.journals.is_empty() || !a.connect.is_empty() {
+        let connect = if a.connect.is_empty() {
+            vec![format!("tcp/127.0.0.1:{}", mission_bus::DEFAULT_PORT)]
+        } else {
+            a.connect.to_vec()
+        };
+        let o = mission_bus::BusOptions {
+            config_file: a.zenoh_config.clone(),
+            connect,
+            no_listen: true,
+            keep_trying: true,
+            ..mission_bus::BusOptions::default()
+        };
+        match Net::open(&o) {
+            Ok(n) => Some(n),
+            Err(e) => return fail(e.to_string()),
+        }
+    } else {
+        None
+    };
+    let token = match (&a.token, a.allow_remote) {
+        (Some(t), _) => Some(t.clone()),
+        (None, true) => match random_token() {
+            Ok(t) => Some(t),
+            Err(e) => return fail(e),
+        },
+        (None, false) => None,
+    };
+    let mut opts = crate::web::WebOptions {
+        bind: a.http,
+        allow_remote: a.allow_remote,
+        token,
+        control: a.control,
+        journals: a.journals.to_vec(),
+        net: net.clone(),
+    };
+    let server = match crate::web::WebServer::start(opts.clone()) {
+        Ok(s) => s,
+        // The default port is taken (another monitor?): any free one.
+        Err(e) if a.http.port() == 8080 && e.starts_with("cannot listen") => {
+            opts.bind.set_port(0);
+            match crate::web::WebServer::start(opts) {
+                Ok(s) => s,
+                Err(e) => return fail(e),
+            }
+        }
+        Err(e) => return fail(e),
+    };
+    println!("{}", server.url());
+    let _ = std::io::stdout().flush();
+    eprintln!(
+        "mission web: serving {} ({}; control {})",
+        server.url(),
+        match &net {
+            Some(n) => format!("following runs on {}", n.endpoints()),
+            None => format!("{} journal(s)", a.journals.len()),
+        },
+        if a.control { "on" } else { "off" }
+    );
+    match a.exit_after {
+        Some(d) => std::thread::sleep(d),
+        None => loop {
+            std::thread::park();
+        },
+    }
+    server.stop();
+    if let Some(n) = net {
+        n.close();
+    }
+    EXIT_OK
 }
 
 fn count_states(m: &Machine) -> usize {
@@ -634,6 +806,22 @@ impl ResumeFrom {
     }
 }
 
+/// True when `endpoint` is `tcp/IP:PORT` and a connection there is
+/// refused: no zenoh peer or router can be behind it.
+fn nobody_listens(endpoint: &str) -> bool {
+    let Some(addr) = endpoint
+        .strip_prefix("tcp/")
+        .and_then(|a| a.split('#').next())
+        .and_then(|a| a.parse::<std::net::SocketAddr>().ok())
+    else {
+        return false;
+    };
+    matches!(
+        std::net::TcpStream::connect_timeout(&addr, std::time::Duration::from_millis(500)),
+        Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused
+    )
+}
+
 fn client(connect: &str, config: &Option<PathBuf>) -> Result<Net, u8> {
     let mut o = mission_bus::BusOptions::connect_to(connect);
     o.config_file = config.clone();
@@ -651,6 +839,7 @@ fn open_run_session(args: &NetArgs) -> Result<Net, String> {
         listen: args.listen.clone(),
         connect: args.connect.clone(),
         no_listen: false,
+        keep_trying: false,
     };
     // Another run holds the default port: take a free one and say so.
     let defaults = args.listen.is_empty() && args.zenoh_config.is_none();
@@ -783,6 +972,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
             net: Some(net.clone()),
             halt_grace: Some(args.exec.halt_grace),
             resume: args.resume.map(|r| r.state.clone()),
+            world: world.clone(),
         },
     );
     // An inline skill that ignored its halt: the watchdog has journaled the

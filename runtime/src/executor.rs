@@ -328,6 +328,9 @@ pub struct RunOptions {
     pub halt_grace: Option<Duration>,
     /// Go on with a run whose runtime died instead of starting afresh.
     pub resume: Option<Resume>,
+    /// The simulated world the run's robot lives in, when the runtime
+    /// started it (journaled, so a replay can draw its map).
+    pub world: Option<String>,
 }
 
 /// Where a dead run stood, read from its journal (see [`Resume::from_journal`]).
@@ -591,6 +594,7 @@ impl<'a> Executor<'a> {
         e.file = Some(m.file.display().to_string());
         e.seed = Some(self.options.seed);
         e.run = Some(self.options.run_id.clone());
+        e.data = Some(self.described());
         self.shared.bus.emit(e);
         let mut initial: Vec<(String, Value)> = m.blackboard.clone();
         for (k, v) in &self.options.overrides {
@@ -602,6 +606,38 @@ impl<'a> Executor<'a> {
         for (k, v) in initial {
             self.set(&m.name, &k, v);
         }
+    }
+
+    /// What a monitor needs to draw the run without asking anyone: the
+    /// machine tree, each skill's declared feedback schema, the world.
+    fn described(&self) -> Value {
+        let mut skills = BTreeMap::new();
+        fn used<'m>(states: &'m [State], out: &mut Vec<&'m str>) {
+            for s in states {
+                match &s.body {
+                    Body::Skill(c) => out.push(&c.skill),
+                    Body::Machine(mm) => used(&mm.states, out),
+                    Body::Concurrent(c) => used(&c.branches, out),
+                }
+            }
+        }
+        let mut names = Vec::new();
+        used(&self.mission.root.states, &mut names);
+        for n in names {
+            if let Some(entry) = self.registry.skills.get(n)
+                && !entry.manifest.feedback.is_null()
+            {
+                skills.insert(n.to_owned(), entry.manifest.feedback.clone());
+            }
+        }
+        let mut d = serde_json::json!({
+            "machine": crate::remote::structure(&self.mission.root),
+            "feedback": skills,
+        });
+        if let Some(w) = &self.options.world {
+            d["world"] = Value::String(w.clone());
+        }
+        d
     }
 
     fn run_rest(&self) -> RunSummary {

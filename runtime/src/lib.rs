@@ -29,3 +29,4 @@ pub mod plugin;
 pub mod raw;
 pub mod remote;
 pub mod schema;
+pub mod web;

@@ -37,40 +37,48 @@ pub fn key(run: &str, suffix: &str) -> String {
     format!("missions/{run}/{suffix}")
 }
 
-/// The machine tree as JSON: what a monitor draws.
+/// The machine tree as JSON: what a monitor draws. Each state has its
+/// name, path, transitions (outcome -> sibling name or `exit:OUTCOME`), its
+/// timeout and retry when set, and one of `skill`, `machine` (nested, same
+/// shape) or `concurrent` (the branches, each a state without transitions,
+/// plus the `mode`).
 pub fn structure(m: &Machine) -> Value {
-    let states: Vec<Value> = m
-        .states
+    let states: Vec<Value> = m.states.iter().map(|s| state_node(s, Some(m))).collect();
+    json!({ "path": m.path, "initial": m.states[m.initial].name, "outcomes": m.outcomes, "states": states })
+}
+
+fn state_node(s: &crate::mission::State, parent: Option<&Machine>) -> Value {
+    let transitions: BTreeMap<&str, String> = s
+        .transitions
         .iter()
-        .map(|s| {
-            let transitions: BTreeMap<&str, String> = s
-                .transitions
-                .iter()
-                .map(|(o, t)| {
-                    let to = match t {
-                        Target::State(i) => m.states[*i].name.clone(),
-                        Target::Exit(x) => format!("exit:{x}"),
-                    };
-                    (o.as_str(), to)
-                })
-                .collect();
-            let mut v = json!({ "name": s.name, "path": s.path, "transitions": transitions });
-            match &s.body {
-                Body::Skill(c) => v["skill"] = json!(c.skill),
-                Body::Machine(mm) => v["machine"] = structure(mm),
-                Body::Concurrent(c) => {
-                    v["concurrent"] = Value::Array(
-                        c.branches
-                            .iter()
-                            .map(|b| json!({"name": b.name, "path": b.path}))
-                            .collect(),
-                    )
-                }
-            }
-            v
+        .map(|(o, t)| {
+            let to = match (t, parent) {
+                (Target::State(i), Some(m)) => m.states[*i].name.clone(),
+                (Target::State(i), None) => i.to_string(),
+                (Target::Exit(x), _) => format!("exit:{x}"),
+            };
+            (o.as_str(), to)
         })
         .collect();
-    json!({ "path": m.path, "initial": m.states[m.initial].name, "outcomes": m.outcomes, "states": states })
+    let mut v = json!({ "name": s.name, "path": s.path, "transitions": transitions, "outcomes": s.outcomes });
+    if let Some(t) = s.timeout {
+        v["timeout"] = json!(t.as_secs_f64());
+    }
+    if s.retry.attempts > 0 {
+        v["retry"] = json!(s.retry.attempts);
+    }
+    match &s.body {
+        Body::Skill(c) => v["skill"] = json!(c.skill),
+        Body::Machine(mm) => v["machine"] = structure(mm),
+        Body::Concurrent(c) => {
+            v["concurrent"] = Value::Array(c.branches.iter().map(|b| state_node(b, None)).collect());
+            v["mode"] = json!(match c.mode {
+                crate::mission::Mode::First => "first",
+                crate::mission::Mode::All => "all",
+            });
+        }
+    }
+    v
 }
 
 #[derive(Default)]
@@ -184,6 +192,37 @@ fn lock(l: &Mutex<Live>) -> std::sync::MutexGuard<'_, Live> {
     l.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// Most events in one reply of `missions/{run}/history`.
+pub const PAGE_EVENTS: usize = 1000;
+/// Most bytes in one reply of `missions/{run}/history` (an event larger
+/// than this is sent alone).
+pub const PAGE_BYTES: usize = 256 * 1024;
+
+/// Events (JSON texts) as pages: JSON arrays of at most [`PAGE_EVENTS`]
+/// events and [`PAGE_BYTES`] bytes; one empty array when there are none.
+pub fn pages<'a>(events: impl Iterator<Item = &'a str>) -> Vec<Vec<u8>> {
+    let mut out = Vec::new();
+    let mut page = String::from("[");
+    let mut n = 0;
+    for t in events {
+        if n > 0 && (n == PAGE_EVENTS || page.len() + t.len() + 2 > PAGE_BYTES) {
+            page.push(']');
+            out.push(std::mem::replace(&mut page, String::from("[")).into_bytes());
+            n = 0;
+        }
+        if n > 0 {
+            page.push(',');
+        }
+        page.push_str(t);
+        n += 1;
+    }
+    if n > 0 || out.is_empty() {
+        page.push(']');
+        out.push(page.into_bytes());
+    }
+    out
+}
+
 fn history_range(params: &str) -> Result<(u64, u64), String> {
     let mut from = 0;
     let mut to = u64::MAX;
@@ -258,7 +297,7 @@ impl Telemetry {
             Ok(snap.to_string().into_bytes())
         })?);
         let l4 = live.clone();
-        queryables.push(net.queryable(&key(run, "history"), move |req| {
+        queryables.push(net.queryable_pages(&key(run, "history"), move |req| {
             let (from, to) = history_range(&req.parameters)?;
             let l = lock(&l4);
             let first = l.history.front().map_or(0, |h| h.0);
@@ -267,15 +306,13 @@ impl Telemetry {
                     "events before seq {first} are no longer kept; read the journal"
                 ));
             }
-            let mut out = String::from("[");
-            for (i, (_, t)) in l.history.iter().filter(|(s, _)| *s >= from && *s <= to).enumerate() {
-                if i > 0 {
-                    out.push(',');
-                }
-                out.push_str(t);
-            }
-            out.push(']');
-            Ok(out.into_bytes())
+            let start = l.history.partition_point(|(s, _)| *s < from);
+            Ok(pages(
+                l.history
+                    .range(start..)
+                    .take_while(|(s, _)| *s <= to)
+                    .map(|(_, t)| &**t),
+            ))
         })?);
         let (ctx, crx) = flume::unbounded::<ControlRequest>();
         queryables.push(net.queryable(&key(run, "control"), move |req| {
@@ -391,22 +428,36 @@ pub fn history(net: &Net, run: &str, from: u64, to: Option<u64>, timeout: Durati
         None => format!("{}?from={from}", key(run, "history")),
     };
     let replies = net.query(&sel, None, timeout).map_err(|e| e.to_string())?;
-    let r = replies
-        .into_iter()
-        .next()
-        .ok_or_else(|| format!("run `{run}` did not answer its history"))?;
-    if !r.ok {
-        return Err(String::from_utf8_lossy(&r.payload).into_owned());
+    if replies.is_empty() {
+        return Err(format!("run `{run}` did not answer its history"));
     }
-    serde_json::from_slice(&r.payload).map_err(|e| format!("the history of `{run}` does not parse: {e}"))
+    // The answer comes in pages; put them in seq order whatever order
+    // they arrived in.
+    let mut events: Vec<Event> = Vec::new();
+    for r in replies {
+        if !r.ok {
+            return Err(String::from_utf8_lossy(&r.payload).into_owned());
+        }
+        let page: Vec<Event> =
+            serde_json::from_slice(&r.payload).map_err(|e| format!("the history of `{run}` does not parse: {e}"))?;
+        events.extend(page);
+    }
+    events.sort_by_key(|e| e.seq);
+    events.dedup_by_key(|e| e.seq);
+    Ok(events)
 }
 
 /// Sends `command` to `run`. A run that does not answer, or answers with an
 /// error, is an `Err` naming what to do.
 pub fn control(net: &Net, run: &str, command: &str, timeout: Duration) -> Result<Value, String> {
+    control_as(net, run, command, &net.zid(), timeout)
+}
+
+/// [`control`], naming the sender `from` (journaled with the command).
+pub fn control_as(net: &Net, run: &str, command: &str, from: &str, timeout: Duration) -> Result<Value, String> {
     let req = ControlRequest {
         command: command.to_string(),
-        from: net.zid(),
+        from: from.to_string(),
     };
     let body = serde_json::to_vec(&req).unwrap_or_default();
     let replies = net

@@ -254,7 +254,14 @@ impl HandServer {
     pub fn start(bus: &Bus, sim: HandSim, robot: &str, clock: ClockMode) -> Result<Self, BusError> {
         let info = serde_json::to_vec(&sim.info(robot, clock)).map_err(|e| BusError::Zenoh(e.to_string()))?;
         start_world(bus, sim, robot, clock, info, |d| {
-            d.command::<ri::TendonCommand>(ri::CMD_TENDONS, |w, t| w.set_tendons(t), |_| {})?;
+            // An unreadable command leaves both tendons slack (0 N).
+            d.command::<ri::TendonCommand>(
+                ri::CMD_TENDONS,
+                |w, t| w.set_tendons(t),
+                |w| {
+                    w.set_tendons(ri::TendonCommand::default());
+                },
+            )?;
             d.answer_json(ri::OBJECTS, HandSim::objects)
         })
     }

@@ -153,6 +153,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 listen,
                 connect,
                 no_listen: false,
+                keep_trying: false,
             })?;
             let clock = match clock {
                 Clock::Lockstep => ClockMode::Lockstep,

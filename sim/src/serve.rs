@@ -158,7 +158,16 @@ impl<W: Robot> Decls<W> {
     ) -> Result<(), BusError> {
         let (s, b, k) = (self.sim.clone(), self.bad.clone(), self.key(suffix));
         self.subs.push(self.bus.subscribe_with(&k.clone(), move |m| {
-            match serde_json::from_slice::<T>(&m.payload) {
+            // Only a JSON object is a command: serde would also read a
+            // struct from an array (`[0.7, 0.2]`).
+            let parsed = serde_json::from_slice::<serde_json::Value>(&m.payload).and_then(|v| {
+                if v.is_object() {
+                    serde_json::from_value::<T>(v)
+                } else {
+                    Err(serde::de::Error::custom("a command is a JSON object"))
+                }
+            });
+            match parsed {
                 Ok(c) => apply(&mut lock(&s), c),
                 Err(e) => {
                     b.record(&k, e);
@@ -318,8 +327,16 @@ impl Server {
         let info = serde_json::to_vec(&sim.info(robot, clock)).map_err(|e| BusError::Zenoh(e.to_string()))?;
         let map = sim.map();
         start_world(bus, sim, robot, clock, info, |d| {
-            d.command::<Twist>(ri::CMD_TWIST, |w, t| w.set_twist(t), |_| {})?;
-            d.command::<ri::GripperTwists>(ri::CMD_GRIPPERS, |w, g| w.set_grippers(g), |_| {})?;
+            // A command the robot cannot read stops that actuator: the last
+            // good one must not stay in force.
+            d.command::<Twist>(ri::CMD_TWIST, |w, t| w.set_twist(t), |w| w.set_twist(Twist::default()))?;
+            d.command::<ri::GripperTwists>(
+                ri::CMD_GRIPPERS,
+                |w, g| w.set_grippers(g),
+                |w| {
+                    w.set_grippers(ri::GripperTwists::default());
+                },
+            )?;
             d.answer(ri::GRASP, |w, payload| {
                 let g: ri::GraspRequest = serde_json::from_slice(payload)
                     .map_err(|e| format!("a grasp request is {{\"object\": NAME}}: {e}"))?;

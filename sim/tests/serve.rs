@@ -239,3 +239,68 @@ fn the_hand_is_served_and_obeys_the_rules() {
         "ignored during the hold"
     );
 }
+
+/// A robot must fail safe: a twist it cannot read (JSON has no NaN, so
+/// `{"v": NaN}` does not parse) or one in the wrong shape (an array) stops
+/// the base; it does not leave the previous twist in force until the
+/// command timeout. The same holds for the hand's tendons (slack).
+#[test]
+fn an_unreadable_command_stops_its_actuator() {
+    let port = free_port();
+    let host = Bus::open(&BusOptions::listen_port(port)).unwrap();
+    let spec = sim::worlds::build("room", 1).unwrap();
+    let server = sim::Server::start(&host, sim::Sim::new(spec), "base", ri::ClockMode::Lockstep).unwrap();
+    let client = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let twist = ri::key("base", ri::CMD_TWIST);
+    let step = || -> RobotState {
+        let r = client
+            .query(
+                &ri::key("base", ri::STEP),
+                Some(br#"{"periods": 5}"#),
+                Duration::from_secs(3),
+            )
+            .unwrap();
+        serde_json::from_slice(&r[0].payload).unwrap()
+    };
+    let wait_bad = |n: u64| {
+        let end = std::time::Instant::now() + Duration::from_secs(3);
+        while server.bad_messages() < n && std::time::Instant::now() < end {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert_eq!(server.bad_messages(), n);
+    };
+    for (i, bad) in [r#"{"v": NaN, "w": 0.0}"#, r#"{"v": Infinity, "w": 0.0}"#, "[0.5, 0.0]"]
+        .iter()
+        .enumerate()
+    {
+        client.put(&twist, r#"{"v": 0.5, "w": 0.0}"#).unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+        assert!(step().twist.v > 0.4, "driving before `{bad}`");
+        client.put(&twist, *bad).unwrap();
+        wait_bad(i as u64 + 1);
+        let st = step();
+        assert!(st.twist.v.abs() < 1e-6, "`{bad}` stops the base: {st:?}");
+    }
+    drop(server);
+
+    let port = free_port();
+    let host = Bus::open(&BusOptions::listen_port(port)).unwrap();
+    let sim = sim::hand::HandSim::new(sim::hand::hand_world("hand-baseline").expect("a shipped world"));
+    let server = sim::hand::HandServer::start(&host, sim, "hand", ri::ClockMode::Lockstep).unwrap();
+    let client = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let cmd = ri::key("hand", ri::CMD_TENDONS);
+    client.put(&cmd, r#"{"right": -5.0, "left": -5.0}"#).unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    server.with_sim(|s| assert_eq!(s.state().tendons.right, -5.0));
+    client.put(&cmd, r#"{"right": NaN, "left": -5.0}"#).unwrap();
+    let end = std::time::Instant::now() + Duration::from_secs(3);
+    while server.bad_messages() < 1 && std::time::Instant::now() < end {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    server.with_sim(|s| {
+        let st = s.state();
+        assert_eq!((st.tendons.right, st.tendons.left), (0.0, 0.0), "slack: {st:?}");
+    });
+}

@@ -87,6 +87,10 @@ pub struct BusOptions {
     pub connect: Vec<String>,
     /// Listen on nothing (a pure client such as `mission monitor`).
     pub no_listen: bool,
+    /// Open at once even when no peer answers yet, and keep trying the
+    /// connect endpoints in the background (a monitor started before the
+    /// runs it shows).
+    pub keep_trying: bool,
 }
 
 impl BusOptions {
@@ -130,6 +134,18 @@ impl BusOptions {
         }
         if !self.connect.is_empty() {
             set(&mut config, "connect/endpoints", &self.connect)?;
+        }
+        if self.keep_trying {
+            for (k, v) in [
+                ("connect/exit_on_failure", "false"),
+                ("connect/timeout_ms", "-1"),
+                (
+                    "connect/retry",
+                    "{period_init_ms: 100, period_max_ms: 250, period_increase_factor: 2}",
+                ),
+            ] {
+                config.insert_json5(k, v).map_err(zerr)?;
+            }
         }
         Ok(config)
     }
@@ -336,7 +352,13 @@ impl Bus {
     /// Queries `key` with an optional payload and collects every reply
     /// that arrives within `timeout`.
     pub fn query(&self, key: &str, payload: Option<&[u8]>, timeout: Duration) -> Result<Vec<Reply>, BusError> {
-        let mut get = self.session.get(key.to_string()).timeout(timeout);
+        // Every reply counts (a paged answer is several replies on one key,
+        // which the default consolidation would cut to the last).
+        let mut get = self
+            .session
+            .get(key.to_string())
+            .consolidation(zenoh::query::ConsolidationMode::None)
+            .timeout(timeout);
         if let Some(p) = payload {
             get = get.payload(p.to_vec());
         }
@@ -359,12 +381,13 @@ impl Bus {
         Ok(out)
     }
 
-    /// Answers queries on `key` with `handler`: `Ok(bytes)` is a reply,
+    /// Answers queries on `key` with `handler`: each `Ok` page is one
+    /// reply, in order (an answer too big for one reply is sent in pages),
     /// `Err(text)` an error reply. Runs on zenoh's thread; keep it short.
-    pub fn queryable(
+    pub fn queryable_pages(
         &self,
         key: &str,
-        handler: impl Fn(Request) -> Result<Vec<u8>, String> + Send + Sync + 'static,
+        handler: impl Fn(Request) -> Result<Vec<Vec<u8>>, String> + Send + Sync + 'static,
     ) -> Result<Queryable, BusError> {
         let q = self
             .session
@@ -376,8 +399,10 @@ impl Bus {
                     payload: query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default(),
                 };
                 let result = match handler(request) {
-                    Ok(bytes) => query.reply(query.key_expr().clone(), bytes).wait(),
-                    Err(text) => query.reply_err(text).wait(),
+                    Ok(pages) => pages
+                        .into_iter()
+                        .try_for_each(|p| query.reply(query.key_expr().clone(), p).wait()),
+                    Err(text) => query.reply_err(short(&text)).wait(),
                 };
                 if let Err(e) = result {
                     tracing::debug!("could not reply to a query on {}: {e}", query.key_expr());
@@ -388,12 +413,41 @@ impl Bus {
         Ok(Queryable { _q: q })
     }
 
+    /// Answers queries on `key` with `handler`: `Ok(bytes)` is a reply,
+    /// `Err(text)` an error reply. Runs on zenoh's thread; keep it short.
+    pub fn queryable(
+        &self,
+        key: &str,
+        handler: impl Fn(Request) -> Result<Vec<u8>, String> + Send + Sync + 'static,
+    ) -> Result<Queryable, BusError> {
+        self.queryable_pages(key, move |req| handler(req).map(|bytes| vec![bytes]))
+    }
+
     /// Closes the session (also done when the last clone is dropped).
     pub fn close(&self) {
         if let Err(e) = self.session.close().wait() {
             tracing::debug!("closing the zenoh session: {e}");
         }
     }
+}
+
+/// The longest error reply a queryable sends, in bytes: an error message
+/// that quotes a bad request (a serde error does) is cut, so a 1 MiB
+/// request cannot get a 1 MiB answer.
+pub const MAX_ERROR_REPLY: usize = 512;
+
+/// `text` cut to [`MAX_ERROR_REPLY`] bytes (at a character boundary),
+/// saying that it was cut.
+pub fn short(text: &str) -> String {
+    if text.len() <= MAX_ERROR_REPLY {
+        return text.to_string();
+    }
+    const MORE: &str = "... (cut)";
+    let mut end = MAX_ERROR_REPLY - MORE.len();
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}{MORE}", &text[..end])
 }
 
 fn sample(s: &zenoh::sample::Sample) -> Sample {

@@ -105,3 +105,39 @@ fn connecting_to_nobody_is_a_clear_error() {
     let e = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap_err();
     assert!(e.to_string().contains(&port.to_string()), "{e}");
 }
+
+/// A 1 MiB bad request to a queryable whose error quotes it (as the
+/// runtime's control queryable did: ``unknown command `...` ``) gets a short
+/// error reply, not its own megabyte back.
+#[test]
+fn error_replies_quote_only_a_short_prefix_of_the_request() {
+    let port = free_port();
+    let server = Bus::open(&BusOptions::listen_port(port)).unwrap();
+    let _q = server
+        .queryable("t/echo", |req| {
+            Err(format!("unknown command `{}`", String::from_utf8_lossy(&req.payload)))
+        })
+        .unwrap();
+    let client = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let big = "é".repeat(512 * 1024);
+    let replies = client
+        .query("t/echo", Some(big.as_bytes()), Duration::from_secs(5))
+        .unwrap();
+    assert_eq!(replies.len(), 1);
+    let r = &replies[0];
+    assert!(!r.ok);
+    assert!(
+        r.payload.len() <= mission_bus::MAX_ERROR_REPLY,
+        "{} bytes",
+        r.payload.len()
+    );
+    let text = String::from_utf8(r.payload.clone()).expect("cut at a character boundary");
+    assert!(
+        text.starts_with("unknown command `éé") && text.ends_with("(cut)"),
+        "{text}"
+    );
+    // A short error is sent whole.
+    let replies = client.query("t/echo", Some(b"jump"), Duration::from_secs(5)).unwrap();
+    assert_eq!(String::from_utf8_lossy(&replies[0].payload), "unknown command `jump`");
+}

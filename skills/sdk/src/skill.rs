@@ -61,7 +61,11 @@ pub trait Skill {
     /// `FeedbackSchema::of::<MyFeedback>()` (a `Serialize + JsonSchema`
     /// struct of the values a monitor should plot), or none. It is part of
     /// the manifest, so monitors pick the numeric fields to plot without
-    /// knowing the plugin.
+    /// knowing the plugin: `mission web` plots every number and every
+    /// fixed-size array of numbers (`[f64; 3]`: three lines), draws a field
+    /// named `base` or `pose` of three numbers (x m, y m, heading rad, world
+    /// frame) as the robot's path on the map, and a field `path` of `[x, y]`
+    /// pairs as its planned route.
     const FEEDBACK: FeedbackSchema = FeedbackSchema::NONE;
 
     /// Runs the skill to completion. Long-running skills call
