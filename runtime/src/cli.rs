@@ -91,9 +91,10 @@ pub enum Command {
     Monitor {
         /// Run id (default: the only run visible).
         run: Option<String>,
-        /// Endpoint of the runtime (or a router) to connect to.
-        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
-        connect: String,
+        /// Endpoint of the runtime (or a router) to connect to (default:
+        /// the --zenoh-config file's, else tcp/127.0.0.1:7447).
+        #[arg(long)]
+        connect: Option<String>,
         /// A zenoh JSON5 configuration replacing the default.
         #[arg(long, value_name = "FILE")]
         zenoh_config: Option<PathBuf>,
@@ -144,9 +145,10 @@ pub enum Command {
     },
     /// List the runs visible on the network.
     Ls {
-        /// Endpoint of a runtime (or a router) to connect to.
-        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
-        connect: String,
+        /// Endpoint of the runtime (or a router) to connect to (default:
+        /// the --zenoh-config file's, else tcp/127.0.0.1:7447).
+        #[arg(long)]
+        connect: Option<String>,
         /// A zenoh JSON5 configuration replacing the default.
         #[arg(long, value_name = "FILE")]
         zenoh_config: Option<PathBuf>,
@@ -157,12 +159,18 @@ pub enum Command {
         run: String,
         /// pause | resume | abort | estop
         command: String,
-        /// Endpoint of the runtime (or a router) to connect to.
-        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
-        connect: String,
+        /// Endpoint of the runtime (or a router) to connect to (default:
+        /// the --zenoh-config file's, else tcp/127.0.0.1:7447).
+        #[arg(long)]
+        connect: Option<String>,
         /// A zenoh JSON5 configuration replacing the default.
         #[arg(long, value_name = "FILE")]
         zenoh_config: Option<PathBuf>,
+        /// Send as this user (on `missions/RUN/control/USER`); default: the
+        /// configuration's user/password user, else the bare key
+        /// (journaled `anonymous`).
+        #[arg(long = "as", value_name = "USER")]
+        user: Option<String>,
     },
     /// Print the machine as Graphviz DOT (pipe into `dot -Tsvg`).
     Graph {
@@ -177,7 +185,12 @@ pub enum Command {
     },
     /// Print a JSON Schema of the mission format with the loaded skills
     /// (for yaml-language-server).
-    Schema,
+    Schema {
+        /// Print the robot interface's messages' schemas instead, one
+        /// object keyed by message name (docs/robot-interface.md).
+        #[arg(long)]
+        robot_interface: bool,
+    },
     /// Print the timeline of a run from its journal.
     Replay {
         /// Journal file (JSON Lines).
@@ -364,8 +377,7 @@ pub fn run_cli(cli: Cli) -> u8 {
             // The runtime may not be up yet: keep trying for --wait.
             let end = std::time::Instant::now() + *wait;
             let net = loop {
-                let mut o = mission_bus::BusOptions::connect_to(connect.as_str());
-                o.config_file = zenoh_config.clone();
+                let o = mission_bus::BusOptions::client(connect.as_deref(), zenoh_config.clone());
                 match Net::open(&o) {
                     Ok(n) => break n,
                     Err(e) if std::time::Instant::now() >= end || !matches!(e, mission_bus::BusError::Open { .. }) => {
@@ -415,21 +427,21 @@ pub fn run_cli(cli: Cli) -> u8 {
             web(&args)
         }
         Command::Ls { connect, zenoh_config } => {
-            if let Err(e) = mission_bus::check_endpoint(connect) {
+            let o = mission_bus::BusOptions::client(connect.as_deref(), zenoh_config.clone());
+            let ep = o.connect.join(", ");
+            if let Some(Err(e)) = o.connect.first().map(|c| mission_bus::check_endpoint(c)) {
                 eprintln!("mission ls: error: {e}");
                 return EXIT_INVALID;
             }
             // Nothing listens there: no runtime, so no runs (not an error).
-            if zenoh_config.is_none() && nobody_listens(connect) {
-                println!("no runs visible on {connect} (nothing listens there)");
+            if zenoh_config.is_none() && o.connect.first().is_some_and(|c| nobody_listens(c)) {
+                println!("no runs visible on {ep} (nothing listens there)");
                 return EXIT_OK;
             }
-            let mut o = mission_bus::BusOptions::connect_to(connect.as_str());
-            o.config_file = zenoh_config.clone();
             let net = match Net::open(&o) {
                 Ok(n) => n,
                 Err(mission_bus::BusError::Open { .. }) => {
-                    println!("no runs visible on {connect} (nothing answers there)");
+                    println!("no runs visible on {ep} (nothing answers there)");
                     return EXIT_OK;
                 }
                 Err(e) => {
@@ -460,6 +472,7 @@ pub fn run_cli(cli: Cli) -> u8 {
             command,
             connect,
             zenoh_config,
+            user,
         } => {
             if let Err(e) = crate::remote::parse_control(command.as_bytes()) {
                 eprintln!("mission control: error: {e}");
@@ -469,7 +482,15 @@ pub fn run_cli(cli: Cli) -> u8 {
                 Ok(n) => n,
                 Err(code) => return code,
             };
-            match crate::remote::control(&net, run, command, std::time::Duration::from_secs(3)) {
+            let user = user.clone().or_else(|| net.user());
+            match crate::remote::control_as(
+                &net,
+                run,
+                command,
+                user.as_deref(),
+                &net.zid(),
+                std::time::Duration::from_secs(3),
+            ) {
                 Ok(v) => {
                     println!("{run}: {command}: {v}");
                     EXIT_OK
@@ -501,7 +522,15 @@ pub fn run_cli(cli: Cli) -> u8 {
             }
             EXIT_OK
         }
-        Command::Schema => {
+        Command::Schema { robot_interface: true } => {
+            let all: serde_json::Map<String, serde_json::Value> = robot_interface::schemas()
+                .into_iter()
+                .map(|(n, s)| (n.to_string(), s))
+                .collect();
+            println!("{}", serde_json::to_string_pretty(&all).unwrap_or_default());
+            EXIT_OK
+        }
+        Command::Schema { robot_interface: false } => {
             let reg = load_registry(&cli);
             let s = crate::format_schema::mission_schema(&reg);
             println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());
@@ -822,9 +851,8 @@ fn nobody_listens(endpoint: &str) -> bool {
     )
 }
 
-fn client(connect: &str, config: &Option<PathBuf>) -> Result<Net, u8> {
-    let mut o = mission_bus::BusOptions::connect_to(connect);
-    o.config_file = config.clone();
+fn client(connect: &Option<String>, config: &Option<PathBuf>) -> Result<Net, u8> {
+    let o = mission_bus::BusOptions::client(connect.as_deref(), config.clone());
     Net::open(&o).map_err(|e| {
         eprintln!("mission: error: {e}");
         EXIT_INVALID

@@ -100,9 +100,14 @@ pub struct Event {
     /// Whether the final outcome is a success.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub success: Option<bool>,
-    /// Who sent a command.
+    /// Who sent a command: over zenoh, the user the control key names
+    /// (`missions/RUN/control/USER`; `anonymous` on the bare key), which a
+    /// router's access control can bind to the authenticated user.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub from: Option<String>,
+    /// Who the command's payload says sent it: a claim nobody checked.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub claimed: Option<String>,
 }
 
 impl Event {
@@ -130,6 +135,7 @@ impl Event {
             seed: None,
             success: None,
             from: None,
+            claimed: None,
         }
     }
 
@@ -482,9 +488,10 @@ pub fn format_event(e: &Event, verbose: bool) -> Option<String> {
         Kind::Paused => format!("{t} paused{msg}"),
         Kind::Resumed => format!("{t} resumed{msg}"),
         Kind::Command => format!(
-            "{t} command {} from {}",
+            "{t} command {} from {}{}",
             e.message.as_deref().unwrap_or("?"),
-            e.from.as_deref().unwrap_or("?")
+            e.from.as_deref().unwrap_or("?"),
+            e.claimed.as_deref().map(|c| format!(" (claims: {c})")).unwrap_or_default()
         ),
         Kind::MissionFinished => format!(
             "{t} mission finished: {} ({}){msg}",

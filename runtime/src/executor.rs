@@ -206,42 +206,69 @@ impl Shared {
 pub struct ExecutorHandle(Arc<Shared>);
 
 impl ExecutorHandle {
-    fn command(&self, what: &str, from: &str) {
+    fn command(&self, what: &str, from: &str, claimed: Option<&str>) -> Event {
         let mut e = Event::new(Kind::Command);
         e.message = Some(what.to_owned());
         e.from = Some(from.to_owned());
-        self.0.bus.emit(e);
+        e.claimed = claimed.map(str::to_owned);
+        e
     }
 
     /// Holds the executor before it enters its next state; running skills
     /// see `paused` through their context. `from` names the sender.
     pub fn pause(&self, from: &str) {
-        self.command("pause", from);
-        if !self.0.paused.swap(true, Ordering::AcqRel) {
-            self.0.bus.emit(Event::new(Kind::Paused));
-        }
+        self.obey("pause", from, None);
     }
 
     /// Lets a paused executor go on.
     pub fn resume(&self, from: &str) {
-        self.command("resume", from);
-        if self.0.paused.swap(false, Ordering::AcqRel) {
-            self.0.bus.emit(Event::new(Kind::Resumed));
-        }
-        self.0.notify();
+        self.obey("resume", from, None);
     }
 
     /// Halts every running skill and ends the mission with `aborted`.
     pub fn abort(&self, from: &str) {
-        self.command("abort", from);
-        let _ = self.0.stop.compare_exchange(0, 2, Ordering::AcqRel, Ordering::Acquire);
-        self.0.cancel(&self.0.root);
+        self.obey("abort", from, None);
     }
 
     /// Emergency stop: commands every robot on the network to stop at once
     /// (`robots/{robot}/cmd/estop`), then halts every running skill and ends
     /// the mission with `estopped`. Returns the robots told to stop.
     pub fn estop(&self, from: &str) -> Vec<String> {
+        self.obey("estop", from, None)
+    }
+
+    /// Carries out `command` (`pause`, `resume`, `abort` or `estop`; anything
+    /// else is ignored) sent by `from`, journaling `claimed` beside it: who
+    /// the request itself says sent it. Returns the robots an e-stop told to
+    /// stop.
+    pub fn obey(&self, command: &str, from: &str, claimed: Option<&str>) -> Vec<String> {
+        let e = self.command(command, from, claimed);
+        match command {
+            "pause" => {
+                self.0.bus.emit(e);
+                if !self.0.paused.swap(true, Ordering::AcqRel) {
+                    self.0.bus.emit(Event::new(Kind::Paused));
+                }
+            }
+            "resume" => {
+                self.0.bus.emit(e);
+                if self.0.paused.swap(false, Ordering::AcqRel) {
+                    self.0.bus.emit(Event::new(Kind::Resumed));
+                }
+                self.0.notify();
+            }
+            "abort" => {
+                self.0.bus.emit(e);
+                let _ = self.0.stop.compare_exchange(0, 2, Ordering::AcqRel, Ordering::Acquire);
+                self.0.cancel(&self.0.root);
+            }
+            "estop" => return self.estop_robots(e, from),
+            _ => {}
+        }
+        Vec::new()
+    }
+
+    fn estop_robots(&self, mut e: Event, from: &str) -> Vec<String> {
         let mut robots = Vec::new();
         if let Some(net) = &self.0.net {
             let stop = serde_json::json!({ "from": from }).to_string();
@@ -260,9 +287,6 @@ impl ExecutorHandle {
                 robots.push(name.to_string());
             }
         }
-        let mut e = Event::new(Kind::Command);
-        e.message = Some("estop".to_owned());
-        e.from = Some(from.to_owned());
         e.data = Some(serde_json::json!({ "robots": robots }));
         self.0.bus.emit(e);
         let _ = self.0.stop.compare_exchange(0, 3, Ordering::AcqRel, Ordering::Acquire);
@@ -273,7 +297,7 @@ impl ExecutorHandle {
     /// Halts every running skill and ends the mission with `interrupted`
     /// (what Ctrl-C does).
     pub fn interrupt(&self) {
-        self.command("interrupt", "signal");
+        self.0.bus.emit(self.command("interrupt", "signal", None));
         let _ = self.0.stop.compare_exchange(0, 1, Ordering::AcqRel, Ordering::Acquire);
         self.0.cancel(&self.0.root);
     }

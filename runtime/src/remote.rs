@@ -135,9 +135,34 @@ impl Sink for RemoteSink {
 pub struct ControlRequest {
     /// `pause`, `resume`, `abort` or `estop`.
     pub command: String,
-    /// Who sends it (the sender's zenoh id; journaled).
+    /// Who the sender says it is (journaled as `claimed`: nobody checks
+    /// it; the key's user segment is what a router can vouch for).
     #[serde(default)]
     pub from: String,
+}
+
+/// The user a control request came from: the chunk after `control` in its
+/// key (`missions/RUN/control/USER`), `anonymous` on the bare key.
+pub fn control_user(run: &str, key_expr: &str) -> Result<String, String> {
+    let base = key(run, "control");
+    match key_expr.strip_prefix(&base) {
+        Some("") => Ok(ANONYMOUS.to_string()),
+        Some(rest) => match rest.strip_prefix('/') {
+            Some(user) if valid_user(user) => Ok(user.to_string()),
+            _ => Err(format!(
+                "a control key is {base} or {base}/USER (one chunk naming the sender), not {key_expr}"
+            )),
+        },
+        None => Err(format!("not a control key of run `{run}`: {key_expr}")),
+    }
+}
+
+/// The sender journaled for a request on the bare control key.
+pub const ANONYMOUS: &str = "anonymous";
+
+/// A user name usable as one key chunk.
+pub fn valid_user(user: &str) -> bool {
+    !user.is_empty() && !user.contains(['/', '*', '$', '#', '?']) && user.len() <= 64
 }
 
 /// The commands `missions/{run}/control` accepts.
@@ -314,11 +339,14 @@ impl Telemetry {
                     .map(|(_, t)| &**t),
             ))
         })?);
-        let (ctx, crx) = flume::unbounded::<ControlRequest>();
-        queryables.push(net.queryable(&key(run, "control"), move |req| {
+        let (ctx, crx) = flume::unbounded::<(String, ControlRequest)>();
+        let run_id = run.to_string();
+        // `control/**` also matches the bare `control`.
+        queryables.push(net.queryable(&key(run, "control/**"), move |req| {
+            let user = control_user(&run_id, &req.key)?;
             let c = parse_control(&req.payload)?;
-            let reply = json!({"ok": true, "command": c.command});
-            ctx.send(c).map_err(|_| "the run has ended".to_string())?;
+            let reply = json!({"ok": true, "command": c.command, "from": user});
+            ctx.send((user, c)).map_err(|_| "the run has ended".to_string())?;
             Ok(reply.to_string().into_bytes())
         })?);
         // Commands run on their own thread: an e-stop talks to the network,
@@ -328,18 +356,11 @@ impl Telemetry {
             .name("control".into())
             .spawn(move || {
                 while !st2.load(Ordering::Acquire) {
-                    let Ok(c) = crx.recv_timeout(Duration::from_millis(50)) else {
+                    let Ok((user, c)) = crx.recv_timeout(Duration::from_millis(50)) else {
                         continue;
                     };
-                    let from = if c.from.is_empty() { "remote" } else { c.from.as_str() };
-                    match c.command.as_str() {
-                        "pause" => handle.pause(from),
-                        "resume" => handle.resume(from),
-                        "abort" => handle.abort(from),
-                        _ => {
-                            handle.estop(from);
-                        }
-                    }
+                    let claimed = Some(c.from.as_str()).filter(|f| !f.is_empty());
+                    handle.obey(&c.command, &user, claimed);
                 }
             })
             .map_err(|e| BusError::Zenoh(e.to_string()))?;
@@ -447,26 +468,40 @@ pub fn history(net: &Net, run: &str, from: u64, to: Option<u64>, timeout: Durati
     Ok(events)
 }
 
-/// Sends `command` to `run`. A run that does not answer, or answers with an
-/// error, is an `Err` naming what to do.
+/// Sends `command` to `run` as the session's user (its zenoh
+/// configuration's user/password user, else anonymous), claiming its zenoh
+/// id. A run that does not answer, or answers with an error, is an `Err`
+/// naming what to do.
 pub fn control(net: &Net, run: &str, command: &str, timeout: Duration) -> Result<Value, String> {
-    control_as(net, run, command, &net.zid(), timeout)
+    control_as(net, run, command, net.user().as_deref(), &net.zid(), timeout)
 }
 
-/// [`control`], naming the sender `from` (journaled with the command).
-pub fn control_as(net: &Net, run: &str, command: &str, from: &str, timeout: Duration) -> Result<Value, String> {
+/// [`control`] on the key of `user` (`missions/RUN/control/USER`, the bare
+/// key when `None`), claiming to be `claimed` (journaled beside it).
+pub fn control_as(
+    net: &Net,
+    run: &str,
+    command: &str,
+    user: Option<&str>,
+    claimed: &str,
+    timeout: Duration,
+) -> Result<Value, String> {
     let req = ControlRequest {
         command: command.to_string(),
-        from: from.to_string(),
+        from: claimed.to_string(),
+    };
+    let k = match user {
+        Some(u) if valid_user(u) => format!("{}/{u}", key(run, "control")),
+        Some(u) => return Err(format!("`{u}` cannot name a sender: a user is one key chunk, no / * $ # ?")),
+        None => key(run, "control"),
     };
     let body = serde_json::to_vec(&req).unwrap_or_default();
-    let replies = net
-        .query(&key(run, "control"), Some(&body), timeout)
-        .map_err(|e| e.to_string())?;
+    let replies = net.query(&k, Some(&body), timeout).map_err(|e| e.to_string())?;
     let Some(r) = replies.into_iter().next() else {
         let runs = list_runs(net, Duration::from_millis(500)).unwrap_or_default();
         return Err(format!(
-            "no run `{run}` answered on {}; runs visible: {}",
+            "no run `{run}` answered on {k} via {}; runs visible: {} (behind a router, its access control may \
+             deny this user that key)",
             net.endpoints(),
             if runs.is_empty() {
                 "none".to_string()

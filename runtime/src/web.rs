@@ -584,7 +584,7 @@ fn command(ctx: &Ctx, run: &str, mut req: tiny_http::Request) {
     };
     let browser = req.remote_addr().map_or_else(|| "?".to_owned(), ToString::to_string);
     let from = format!("web monitor {} (browser {browser})", net.zid());
-    match remote::control_as(net, run, &command, &from, Duration::from_secs(3)) {
+    match remote::control_as(net, run, &command, net.user().as_deref(), &from, Duration::from_secs(3)) {
         Ok(v) => reply(req, 200, "application/json", v.to_string()),
         Err(e) => error(req, 502, &e),
     }

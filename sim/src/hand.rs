@@ -167,6 +167,7 @@ impl HandSim {
                 radius: self.spec.object.radius,
             },
             goal: Some(self.goal),
+            rejected: Default::default(),
         }
     }
 

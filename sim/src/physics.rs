@@ -640,6 +640,7 @@ impl Sim {
             base: self.spec.base.clone(),
             world: self.spec.name.clone(),
             arms: self.spec.arms.clone(),
+            rejected: Default::default(),
         }
     }
 }

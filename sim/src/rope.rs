@@ -262,6 +262,7 @@ impl RopeSim {
                 detection_noise: p.detection_noise,
             },
             can_reset: true,
+            rejected: Default::default(),
         }
     }
 

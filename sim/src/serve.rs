@@ -139,6 +139,8 @@ pub(crate) struct Decls<W> {
     pub(crate) bus: Bus,
     pub(crate) robot: String,
     queryables: Vec<Queryable>,
+    /// The key suffixes `queryables` answer.
+    served: Vec<String>,
     subs: Vec<CallbackSubscription>,
 }
 
@@ -189,6 +191,7 @@ impl<W: Robot> Decls<W> {
             self.bus
                 .queryable(&self.key(suffix), move |req| f(&mut lock(&s), &req.payload))?,
         );
+        self.served.push(suffix.to_string());
         Ok(())
     }
 
@@ -219,6 +222,7 @@ pub(crate) fn start_world<W: Robot>(
         bus: bus.clone(),
         robot: robot.to_string(),
         queryables: Vec::new(),
+        served: Vec::new(),
         subs: Vec::new(),
     };
     setup(&mut d)?;
@@ -241,12 +245,17 @@ pub(crate) fn start_world<W: Robot>(
         publish(&*g, &pb, &pr);
     })?);
     d.answer(ri::STATE, |w, _| w.state_json())?;
-    d.answer(ri::INFO, move |_, _| Ok(info.clone()))?;
+    let info = info_with_rejected(info, d.bad.clone(), &d.key(""))?;
+    d.answer(ri::INFO, move |_, _| info())?;
     let stop = Arc::new(AtomicBool::new(false));
     let (pb, pr) = (bus.clone(), robot.to_string());
     let out: Publish<W> = Arc::new(move |g: &W| publish(g, &pb, &pr));
     let (step_q, clock_thread) = start_clock(bus, &d.sim, &d.key(ri::STEP), clock, out.clone(), &stop)?;
+    if step_q.is_some() {
+        d.served.push(ri::STEP.to_string());
+    }
     d.queryables.extend(step_q);
+    d.queryables.push(refuse_unserved(bus, robot, clock, d.served.clone())?);
     out(&lock(&d.sim));
     let token = bus.declare_token(&d.key(ri::ALIVE))?;
     Ok(WorldServer {
@@ -255,6 +264,54 @@ pub(crate) fn start_world<W: Robot>(
         clock: clock_thread,
         bad: d.bad,
         _decls: (token, d.queryables, d.subs),
+    })
+}
+
+/// The `info` reply: the world's info with `rejected`, the counts of
+/// refused messages so far by key suffix (keys under `prefix`).
+fn info_with_rejected(
+    info: Vec<u8>,
+    bad: Arc<BadMessages>,
+    prefix: &str,
+) -> Result<impl Fn() -> Result<Vec<u8>, String> + Send + Sync + 'static, BusError> {
+    let value: serde_json::Value =
+        serde_json::from_slice(&info).map_err(|e| BusError::Zenoh(format!("the robot's info is not JSON: {e}")))?;
+    let prefix = prefix.to_string();
+    Ok(move || {
+        let mut v = value.clone();
+        let rejected: serde_json::Map<String, serde_json::Value> = bad
+            .by_key()
+            .into_iter()
+            .map(|(k, n)| (k.strip_prefix(&prefix).unwrap_or(&k).to_string(), n.into()))
+            .collect();
+        if let Some(m) = v.as_object_mut() {
+            m.insert("rejected".into(), rejected.into());
+        }
+        serde_json::to_vec(&v).map_err(|e| e.to_string())
+    })
+}
+
+/// Answers a query on any key of `robots/{robot}/` that the robot does not
+/// serve with an error reply naming those it does (robot interface: Bad
+/// input), so a client asking a real-time robot to `step`, or a misspelt
+/// key, is told instead of waiting out its timeout. Queries with wildcards
+/// and those on served keys get nothing from here.
+fn refuse_unserved(bus: &Bus, robot: &str, clock: ClockMode, served: Vec<String>) -> Result<Queryable, BusError> {
+    let prefix = ri::key(robot, "");
+    let name = robot.to_string();
+    bus.queryable_pages(&ri::key(robot, "**"), move |req| {
+        let suffix = req.key.strip_prefix(&prefix).unwrap_or("");
+        if req.key.contains(['*', '$']) || served.iter().any(|s| s == suffix) {
+            return Ok(Vec::new());
+        }
+        let list = served.join(", ");
+        if suffix == ri::STEP && clock == ClockMode::Realtime {
+            Err(format!(
+                "robot `{name}` runs in real time: it does not answer `step` (lockstep robots only); it serves {list}"
+            ))
+        } else {
+            Err(format!("robot `{name}` does not serve `{suffix}`; it serves {list}"))
+        }
     })
 }
 

@@ -111,6 +111,24 @@ impl BusOptions {
         }
     }
 
+    /// A pure client of the network: listens nowhere and connects to
+    /// `connect`; with no `connect`, to the endpoints of `config_file` when
+    /// one is given (a router's address in a deployment), else to
+    /// [`DEFAULT_PORT`] on loopback.
+    pub fn client(connect: Option<&str>, config_file: Option<PathBuf>) -> Self {
+        let connect = match (connect, &config_file) {
+            (Some(c), _) => vec![c.to_string()],
+            (None, Some(_)) => Vec::new(),
+            (None, None) => vec![format!("tcp/127.0.0.1:{DEFAULT_PORT}")],
+        };
+        Self {
+            config_file,
+            connect,
+            no_listen: true,
+            ..Self::default()
+        }
+    }
+
     /// Builds the zenoh configuration these options describe.
     pub fn config(&self) -> Result<Config, BusError> {
         let mut config = match &self.config_file {
@@ -215,6 +233,7 @@ pub struct Reply {
 pub struct Bus {
     session: zenoh::Session,
     endpoints: String,
+    user: Option<String>,
 }
 
 impl std::fmt::Debug for Bus {
@@ -228,11 +247,25 @@ impl Bus {
     pub fn open(options: &BusOptions) -> Result<Self, BusError> {
         let config = options.config()?;
         let endpoints = describe_endpoints(&config);
+        let user = config
+            .get_json("transport/auth/usrpwd/user")
+            .ok()
+            .and_then(|j| serde_json::from_str::<Option<String>>(&j).ok().flatten());
         let session = zenoh::open(config).wait().map_err(|e| BusError::Open {
             endpoints: endpoints.clone(),
             message: clean(&e.to_string()),
         })?;
-        Ok(Self { session, endpoints })
+        Ok(Self {
+            session,
+            endpoints,
+            user,
+        })
+    }
+
+    /// The user this session authenticates as (its configuration's
+    /// `transport.auth.usrpwd.user`), if any.
+    pub fn user(&self) -> Option<String> {
+        self.user.clone()
     }
 
     /// This session's zenoh id.
@@ -603,19 +636,20 @@ impl std::fmt::Debug for Queryable {
     }
 }
 
-/// Counts messages that did not parse and logs the first one per key, so
-/// a misbehaving peer is visible without flooding the log.
+/// Counts messages that did not parse, per key, and logs the first one per
+/// key, so a misbehaving peer is visible without flooding the log.
 #[derive(Debug, Default)]
 pub struct BadMessages {
-    inner: Mutex<(u64, HashSet<String>)>,
+    inner: Mutex<std::collections::BTreeMap<String, u64>>,
 }
 
 impl BadMessages {
     /// Records a message on `key` that failed to parse with `error`.
     pub fn record(&self, key: &str, error: impl std::fmt::Display) {
         let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        g.0 += 1;
-        if g.1.insert(key.to_string()) {
+        let n = g.entry(key.to_string()).or_insert(0);
+        *n += 1;
+        if *n == 1 {
             tracing::warn!(
                 "ignoring a message on {key} that does not parse: {error} (further ones on this key are only counted)"
             );
@@ -624,7 +658,12 @@ impl BadMessages {
 
     /// Messages that did not parse so far.
     pub fn count(&self) -> u64 {
-        self.inner.lock().unwrap_or_else(|p| p.into_inner()).0
+        self.inner.lock().unwrap_or_else(|p| p.into_inner()).values().sum()
+    }
+
+    /// Messages that did not parse so far, per key.
+    pub fn by_key(&self) -> std::collections::BTreeMap<String, u64> {
+        self.inner.lock().unwrap_or_else(|p| p.into_inner()).clone()
     }
 }
 

@@ -9,6 +9,9 @@
 
 #![warn(missing_docs)]
 
+use std::collections::BTreeMap;
+
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Version of this interface. A robot reports it in [`RobotInfo`]; a client
@@ -50,7 +53,7 @@ pub const RELEASE: &str = "release";
 pub const MAP: &str = "map";
 
 /// How a robot's time advances.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ClockMode {
     /// Wall-clock time: the robot runs its control loop on its own.
@@ -60,7 +63,7 @@ pub enum ClockMode {
 }
 
 /// Limits and shape of a differential-drive base.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct BaseInfo {
     /// Radius of the circular footprint (m).
     pub radius: f64,
@@ -71,7 +74,7 @@ pub struct BaseInfo {
 }
 
 /// What a robot says about itself (reply of `robots/{robot}/info`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RobotInfo {
     /// [`INTERFACE_VERSION`] the robot implements.
     pub interface: u32,
@@ -89,13 +92,22 @@ pub struct RobotInfo {
     pub base: BaseInfo,
     /// Name of the world (simulator) or site (real robot).
     pub world: String,
-    /// The two planar arms, if the robot has them.
-    #[serde(default)]
+    /// The two planar arms, if the robot has them (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arms: Option<ArmsInfo>,
+    /// Messages refused so far, per key suffix (`cmd/twist`, ...): see
+    /// [`Rejected`].
+    #[serde(default)]
+    pub rejected: Rejected,
 }
 
+/// Messages a robot refused (did not parse, wrong shape, unknown fields),
+/// counted per key suffix relative to `robots/{robot}/` since it started;
+/// every `info` reply carries the counts so far.
+pub type Rejected = BTreeMap<String, u64>;
+
 /// Two planar grippers with a bounded reach.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ArmsInfo {
     /// Reach forward of each gripper, base frame (m): min, max.
     pub reach_x: (f64, f64),
@@ -109,7 +121,8 @@ pub struct ArmsInfo {
 }
 
 /// Gripper velocities, each `[vx, vy, w]` in the base frame (m/s, rad/s).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct GripperTwists {
     /// Left gripper.
     pub left: [f64; 3],
@@ -118,16 +131,18 @@ pub struct GripperTwists {
 }
 
 /// Grasp `object` with both grippers where they are.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct GraspRequest {
     /// The object's name (as in [`Objects`]).
     pub object: String,
 }
 
 /// The answer to a grasp or release.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct GraspReply {
-    /// The object now held, if any.
+    /// The object now held (absent when none: a release's reply).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grasped: Option<String>,
     /// Grasp points in the object frame (m), left then right.
     #[serde(default)]
@@ -136,7 +151,7 @@ pub struct GraspReply {
 
 /// What a wrist force/torque sensor reads: the wrench the gripper applies
 /// to the object, in the object frame.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Wrist {
     /// Force along the object's x (N).
     pub fx: f64,
@@ -147,7 +162,7 @@ pub struct Wrist {
 }
 
 /// A planar pose.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Pose {
     /// x (m).
     pub x: f64,
@@ -158,7 +173,8 @@ pub struct Pose {
 }
 
 /// Base velocity of a differential-drive robot.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct Twist {
     /// Forward speed (m/s).
     pub v: f64,
@@ -167,7 +183,7 @@ pub struct Twist {
 }
 
 /// Emergency stop request.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Estop {
     /// Who asked (a zenoh id or an operator name).
     #[serde(default)]
@@ -175,7 +191,7 @@ pub struct Estop {
 }
 
 /// The robot's state, published every control period.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RobotState {
     /// Number of this period, from 0 at start.
     pub seq: u64,
@@ -193,19 +209,21 @@ pub struct RobotState {
     /// True from an e-stop until the next twist command.
     #[serde(default)]
     pub estopped: bool,
-    /// Gripper poses in the base frame, left then right (robots with arms).
-    #[serde(default)]
+    /// Gripper poses in the base frame, left then right (robots with arms;
+    /// absent otherwise).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub grippers: Vec<Pose>,
-    /// The object held, if any.
-    #[serde(default)]
+    /// The object held (absent when none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grasped: Option<String>,
-    /// Wrist readings while grasping, left then right.
-    #[serde(default)]
+    /// Wrist readings while grasping, left then right (absent when not
+    /// grasping).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub wrist: Vec<Wrist>,
 }
 
 /// A tracked object.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ObjectState {
     /// The object's name.
     pub name: String,
@@ -220,7 +238,7 @@ pub struct ObjectState {
 }
 
 /// Poses of tracked objects at robot time `t`.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Objects {
     /// Robot time (s).
     pub t: f64,
@@ -229,7 +247,7 @@ pub struct Objects {
 }
 
 /// Robot time, published every period.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct Clock {
     /// Robot time (s).
     pub t: f64,
@@ -239,7 +257,8 @@ pub struct Clock {
 
 /// Lockstep request: advance this many control periods, then reply with
 /// the state.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct Step {
     /// Periods to advance (at least 1).
     #[serde(default = "one")]
@@ -254,6 +273,39 @@ impl Default for Step {
     fn default() -> Self {
         Self { periods: 1 }
     }
+}
+
+/// Every message of this interface by the name `docs/robot-interface.md`
+/// gives it, with its JSON Schema (draft 2020-12) generated from these
+/// types. A field that may be absent is not `required`; no field is ever
+/// sent as `null`.
+pub fn schemas() -> Vec<(&'static str, serde_json::Value)> {
+    macro_rules! list {
+        ($($t:ty),* $(,)?) => {
+            vec![$((stringify!($t), schemars::schema_for!($t).to_value())),*]
+        };
+    }
+    list![
+        RobotInfo,
+        RobotState,
+        Objects,
+        Clock,
+        Twist,
+        Estop,
+        Step,
+        GripperTwists,
+        GraspRequest,
+        GraspReply,
+        WorldMap,
+        HandInfo,
+        HandState,
+        TendonCommand,
+        RopeArmInfo,
+        GripperMove,
+        ArmState,
+        RopeDetection,
+        RopeReset,
+    ]
 }
 
 #[cfg(test)]
@@ -273,7 +325,7 @@ mod tests {
 }
 
 /// An oriented rectangle on the map (m, rad).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct MapRect {
     /// Centre x.
     pub x: f64,
@@ -288,7 +340,7 @@ pub struct MapRect {
 }
 
 /// The footprint of a movable object; its pose comes from [`Objects`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct MapObject {
     /// The name used in [`Objects`].
     pub name: String,
@@ -298,7 +350,7 @@ pub struct MapObject {
 
 /// Reply of [`MAP`]: what a map server (or a simulator) knows about the
 /// world beyond the robot itself.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct WorldMap {
     /// The mapped area: x min, x max, y min, y max (m).
     pub bounds: (f64, f64, f64, f64),
@@ -306,8 +358,8 @@ pub struct WorldMap {
     pub walls: Vec<MapRect>,
     /// Movable objects.
     pub objects: Vec<MapObject>,
-    /// The task's goal point, when the world defines one.
-    #[serde(default)]
+    /// The task's goal point, when the world defines one (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goal: Option<(f64, f64)>,
 }
 
@@ -316,7 +368,8 @@ pub struct WorldMap {
 pub const CMD_TENDONS: &str = "cmd/tendons";
 
 /// A `[right, left]` pair, one value per finger.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct Fingers<T> {
     /// The right finger (`x > 0` in the hand frame).
     pub right: T,
@@ -331,7 +384,7 @@ pub type TendonCommand = Fingers<f64>;
 
 /// The two-finger hand's geometry (hand frame: origin at the palm centre,
 /// `y` along the fingers' rest direction reversed, metres).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct HandGeometry {
     /// Distance of each finger base from the palm centre (m).
     pub base_x: f64,
@@ -344,7 +397,7 @@ pub struct HandGeometry {
 }
 
 /// The object a hand holds, as the world (or an operator) describes it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct HandObject {
     /// Its name in `objects` messages.
     pub name: String,
@@ -356,7 +409,7 @@ pub struct HandObject {
 
 /// What a two-finger hand says about itself (reply of
 /// `robots/{robot}/info` for `kind: "bata_hand"`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct HandInfo {
     /// [`INTERFACE_VERSION`].
     pub interface: u32,
@@ -374,13 +427,17 @@ pub struct HandInfo {
     pub hand: HandGeometry,
     /// The object in the hand.
     pub object: HandObject,
-    /// The task's goal position in the hand frame (m), when the world has one.
-    #[serde(default)]
+    /// The task's goal position in the hand frame (m), when the world has
+    /// one (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goal: Option<[f64; 2]>,
+    /// Messages refused so far, per key suffix.
+    #[serde(default)]
+    pub rejected: Rejected,
 }
 
 /// The hand's state, every period (`robots/{robot}/state` of a hand).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct HandState {
     /// Period number.
     pub seq: u64,
@@ -415,7 +472,7 @@ pub const RESET: &str = "reset";
 /// One motion of the rope arm's gripper in its own frame (seed 002, eq. 14):
 /// translate by `r` in direction `theta` (from the gripper's heading), then
 /// rotate by `phi`; executed as a smooth motion at bounded speed.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GripperMove {
     /// The client's number for this move; the state reports it back.
@@ -429,7 +486,7 @@ pub struct GripperMove {
 }
 
 /// The rope a rope arm handles, as the world (or an operator) describes it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RopeInfo {
     /// Length (m).
     pub length: f64,
@@ -442,7 +499,7 @@ pub struct RopeInfo {
 /// What a rope arm says about itself (reply of `robots/{robot}/info` for
 /// `kind: "rope_arm"`). Its frame is the gripper's home: the origin at the
 /// gripper, `x` along the handle at home, on the table plane.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RopeArmInfo {
     /// [`INTERFACE_VERSION`].
     pub interface: u32,
@@ -474,10 +531,13 @@ pub struct RopeArmInfo {
     pub rope: RopeInfo,
     /// The robot answers `reset` (a simulator); a real arm's rope is laid out by hand.
     pub can_reset: bool,
+    /// Messages refused so far, per key suffix.
+    #[serde(default)]
+    pub rejected: Rejected,
 }
 
 /// How the last move went.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct MoveReport {
     /// The move's `id`.
     pub id: u64,
@@ -493,7 +553,7 @@ pub struct MoveReport {
 }
 
 /// The rope arm's state, every period (`robots/{robot}/state` of a rope arm).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ArmState {
     /// Period number.
     pub seq: u64,
@@ -503,15 +563,15 @@ pub struct ArmState {
     pub gripper: Pose,
     /// The gripper is moving.
     pub moving: bool,
-    /// The last move received, if any.
-    #[serde(default)]
+    /// The last move received (absent before the first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub last_move: Option<MoveReport>,
     /// An e-stop is in force: the gripper stands and moves are ignored.
     pub estopped: bool,
 }
 
 /// The rope's control points, detected (`robots/{robot}/rope`).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RopeDetection {
     /// Robot time of the image (s).
     pub t: f64,
@@ -521,7 +581,7 @@ pub struct RopeDetection {
 
 /// Lay the rope out again (simulators): the gripper home, the rope continuing
 /// the handle.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RopeReset {
     /// The rope's curvature (rad/m, positive counter-clockwise); default: the

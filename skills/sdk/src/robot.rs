@@ -110,7 +110,7 @@ impl<'c> RobotLink<'c> {
             latest_objects: Objects::default(),
             objects_queryable: false,
         };
-        link.check_alive()?;
+        await_token(&mut link.alive, name, timeout)?;
         let replies = ctx.query(&key(msg::STATE), &[], Duration::from_secs(2))?;
         match replies.iter().find(|r| r.ok) {
             Some(r) => link.state = parse("robot state", &r.payload)?,
@@ -319,6 +319,33 @@ pub(crate) fn ask<T: serde::de::DeserializeOwned>(ctx: &Context, name: &str, wha
     }
 }
 
+/// Waits (up to `timeout`, at least 1 s) until robot `name`'s liveliness
+/// token is seen: a robot that answers queries but never declares it is not
+/// commanded (robot interface: Liveliness).
+pub(crate) fn await_token(alive: &mut Subscriber<'_>, name: &str, timeout: Duration) -> Result<(), LinkError> {
+    let end = Instant::now() + timeout.max(Duration::from_secs(1));
+    loop {
+        let left = end.saturating_duration_since(Instant::now());
+        match alive.recv(left.min(Duration::from_millis(100)))? {
+            Some(s) if s.put => return Ok(()),
+            Some(s) => {
+                return Err(LinkError::Lost(format!(
+                    "robot `{name}` went away (its liveliness token {} is gone)",
+                    s.key
+                )));
+            }
+            None if left.is_zero() => {
+                return Err(LinkError::Failed(format!(
+                    "robot `{name}` answers but holds no liveliness token `{}`: a robot is not commanded until it \
+                     declares one (docs/robot-interface.md, Liveliness)",
+                    msg::key(name, msg::ALIVE)
+                )));
+            }
+            None => {}
+        }
+    }
+}
+
 /// `Err(Lost)` once robot `name`'s liveliness token has gone.
 pub(crate) fn check_alive(alive: &mut Subscriber<'_>, name: &str) -> Result<(), LinkError> {
     while let Some(s) = alive.try_recv()? {
@@ -425,7 +452,7 @@ impl<'c, S: serde::de::DeserializeOwned, O: serde::de::DeserializeOwned> Periodi
         }
         let clock = serde_json::from_value(value.get("clock").cloned().unwrap_or_default())
             .map_err(|e| LinkError::Failed(format!("robot `{name}`'s info has no usable clock: {e}")))?;
-        check_alive(&mut alive, name)?;
+        await_token(&mut alive, name, timeout)?;
         let state = ask(ctx, name, msg::STATE)?;
         let sensed = ask(ctx, name, sensor_key)?;
         Ok((
