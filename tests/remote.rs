@@ -93,8 +93,13 @@ impl Watch {
 }
 
 fn control(listen: u16, run: &str, cmd: &str) -> (i32, String) {
+    control_with(listen, run, cmd, &[])
+}
+
+fn control_with(listen: u16, run: &str, cmd: &str, extra: &[&str]) -> (i32, String) {
     let out = mission_cmd()
         .args(["control", run, cmd, "--connect", &format!("tcp/127.0.0.1:{listen}")])
+        .args(extra)
         .output()
         .unwrap();
     (
@@ -186,7 +191,7 @@ fn pause_resume_estop_and_abort_from_another_process() {
     let ls = String::from_utf8_lossy(&ls.stdout);
     assert!(ls.contains("circle-a  mission circle  running"), "{ls}");
 
-    let (code, out) = control(lp, "circle-a", "pause");
+    let (code, out) = control_with(lp, "circle-a", "pause", &["--as", "alice"]);
     assert_eq!(code, 0, "{out}");
     wait_for("the robot to stop while paused", Duration::from_secs(3), || {
         watch.latest().twist.v.abs() < 0.01
@@ -219,11 +224,19 @@ fn pause_resume_estop_and_abort_from_another_process() {
         .filter_map(|e| e["message"].as_str())
         .collect();
     assert_eq!(cmds, ["pause", "resume", "estop"]);
+    // The sender is the user the key names (`control/alice`, or the bare
+    // key: anonymous); what the request says is kept apart as a claim.
+    let senders: Vec<&str> = ev
+        .iter()
+        .filter(|e| e["event"] == "command")
+        .filter_map(|e| e["from"].as_str())
+        .collect();
+    assert_eq!(senders, ["alice", "anonymous", "anonymous"]);
     for e in ev.iter().filter(|e| e["event"] == "command") {
-        let from = e["from"].as_str().unwrap_or("");
+        let claimed = e["claimed"].as_str().unwrap_or("");
         assert!(
-            from.len() >= 16 && from.chars().all(|c| c.is_ascii_hexdigit()),
-            "sender must be a zenoh id: {from}"
+            claimed.len() >= 16 && claimed.chars().all(|c| c.is_ascii_hexdigit()),
+            "the claim is the sender's zenoh id: {claimed}"
         );
     }
     assert!(ev.iter().any(|e| e["event"] == "paused") && ev.iter().any(|e| e["event"] == "resumed"));

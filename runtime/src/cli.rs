@@ -143,6 +143,18 @@ pub enum Command {
         #[arg(long, value_parser = humantime::parse_duration)]
         exit_after: Option<std::time::Duration>,
     },
+    /// Run a zenoh router (zenohd's routing, without its plugins) for a
+    /// deployment: runtimes, robots and monitors connect to it as clients;
+    /// its configuration carries user/password authentication and access
+    /// control (README: A router deployment).
+    Router {
+        /// The router's zenoh JSON5 configuration (`mode: "router"`).
+        #[arg(long, value_name = "FILE")]
+        zenoh_config: PathBuf,
+        /// Stop after this long (scripts, tests), e.g. 10min.
+        #[arg(long, value_parser = humantime::parse_duration)]
+        exit_after: Option<std::time::Duration>,
+    },
     /// List the runs visible on the network.
     Ls {
         /// Endpoint of the runtime (or a router) to connect to (default:
@@ -272,6 +284,13 @@ pub fn version_text() -> &'static str {
 
 /// Entry point of the binary.
 pub fn main() -> ExitCode {
+    // A closed stdout (`mission monitor RUN | head`) ends the process as it
+    // does any Unix tool, instead of panicking in println!.
+    // SAFETY: setting a signal's disposition to the default, before any
+    // thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,zenoh=error"));
     let _ = tracing_subscriber::fmt()
@@ -426,6 +445,10 @@ pub fn run_cli(cli: Cli) -> u8 {
             };
             web(&args)
         }
+        Command::Router {
+            zenoh_config,
+            exit_after,
+        } => router(zenoh_config, *exit_after),
         Command::Ls { connect, zenoh_config } => {
             let o = mission_bus::BusOptions::client(connect.as_deref(), zenoh_config.clone());
             let ep = o.connect.join(", ");
@@ -440,7 +463,7 @@ pub fn run_cli(cli: Cli) -> u8 {
             }
             let net = match Net::open(&o) {
                 Ok(n) => n,
-                Err(mission_bus::BusError::Open { .. }) => {
+                Err(mission_bus::BusError::Open { .. }) if zenoh_config.is_none() => {
                     println!("no runs visible on {ep} (nothing answers there)");
                     return EXIT_OK;
                 }
@@ -588,6 +611,44 @@ fn random_token() -> Result<String, String> {
         .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut b))
         .map_err(|e| format!("cannot make an access token: {e}"))?;
     Ok(b.iter().map(|x| format!("{x:02x}")).collect())
+}
+
+/// `mission router`: a zenoh session in router mode, served until
+/// `exit_after` (or the process is interrupted).
+fn router(config: &Path, exit_after: Option<std::time::Duration>) -> u8 {
+    let fail = |e: String| {
+        eprintln!("mission router: error: {e}");
+        EXIT_INVALID
+    };
+    let loaded = match mission_bus::load_config(config) {
+        Ok(c) => c,
+        Err(e) => return fail(e.to_string()),
+    };
+    let mode = loaded.get_json("mode").unwrap_or_default();
+    if mode.trim_matches('"') != "router" {
+        return fail(format!(
+            "{}: `mode` is {mode}; a router's configuration says mode: \"router\"",
+            config.display()
+        ));
+    }
+    let o = mission_bus::BusOptions {
+        config_file: Some(config.to_path_buf()),
+        ..Default::default()
+    };
+    let net = match Net::open(&o) {
+        Ok(n) => n,
+        Err(e) => return fail(e.to_string()),
+    };
+    println!("mission router: zenoh router {} on {}", net.zid(), net.endpoints());
+    let _ = std::io::stdout().flush();
+    match exit_after {
+        Some(d) => std::thread::sleep(d),
+        None => loop {
+            std::thread::park();
+        },
+    }
+    net.close();
+    EXIT_OK
 }
 
 fn web(a: &WebArgs<'_>) -> u8 {

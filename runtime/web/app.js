@@ -819,7 +819,7 @@ function line(e) {
   if (e.data && e.event === 'skill_feedback') parts.push(JSON.stringify(e.data));
   if (e.level) parts.push(e.level);
   if (e.message) parts.push(e.message);
-  if (e.from) parts.push('from ' + e.from);
+  if (e.from) parts.push('from ' + e.from + (e.claimed ? ' (claims: ' + e.claimed + ')' : ''));
   return parts.join(' ');
 }
 

@@ -253,7 +253,16 @@ impl Bus {
             .and_then(|j| serde_json::from_str::<Option<String>>(&j).ok().flatten());
         let session = zenoh::open(config).wait().map_err(|e| BusError::Open {
             endpoints: endpoints.clone(),
-            message: clean(&e.to_string()),
+            message: match &user {
+                // A router that refuses the user/password closes the link
+                // during the handshake: zenoh then only says it could not
+                // connect.
+                Some(u) => format!(
+                    "{} (if the router runs there, it may have refused user `{u}`: check the password)",
+                    clean(&e.to_string())
+                ),
+                None => clean(&e.to_string()),
+            },
         })?;
         Ok(Self {
             session,
