@@ -44,7 +44,10 @@ impl Deployment {
                 r#"user: "monitor", password: "CHANGE-ME""#,
                 &format!(r#"user: "{user}", password: "{password}""#),
             );
-        assert!(text.contains(password), "the client template names its user and password");
+        assert!(
+            text.contains(password),
+            "the client template names its user and password"
+        );
         let path = self.dir.path().join(format!("{user}-{password}.json5"));
         std::fs::write(&path, text).unwrap();
         path
@@ -57,7 +60,9 @@ impl Deployment {
 
 fn first_line(child: &mut std::process::Child) -> String {
     let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
     line
 }
 
@@ -115,18 +120,33 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
         .spawn()
         .unwrap();
     let line = first_line(&mut router);
-    assert!(line.contains("zenoh router") && line.contains(&d.port.to_string()), "{line}");
+    assert!(
+        line.contains("zenoh router") && line.contains(&d.port.to_string()),
+        "{line}"
+    );
     let _router = Proc(router);
 
     // A wrong password is refused, and said so.
     let wrong = d.client("monitor", "not-the-password");
-    let out = mission_cmd().args(["ls", "--zenoh-config"]).arg(&wrong).output().unwrap();
+    let out = mission_cmd()
+        .args(["ls", "--zenoh-config"])
+        .arg(&wrong)
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("refused user `monitor`"), "{err}");
 
     let mut sim = Command::new(sim_bin())
-        .args(["serve", "room", "--clock", "realtime", "--max-seconds", "120", "--zenoh-config"])
+        .args([
+            "serve",
+            "room",
+            "--clock",
+            "realtime",
+            "--max-seconds",
+            "120",
+            "--zenoh-config",
+        ])
         .arg(d.client("robot", "robot-pw"))
         .stdout(Stdio::piped())
         .spawn()
@@ -175,7 +195,12 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
     let cmds: Vec<(String, String)> = journal(&j)
         .iter()
         .filter(|e| e["event"] == "command")
-        .map(|e| (e["message"].as_str().unwrap().into(), e["from"].as_str().unwrap().into()))
+        .map(|e| {
+            (
+                e["message"].as_str().unwrap().into(),
+                e["from"].as_str().unwrap().into(),
+            )
+        })
         .collect();
     assert_eq!(
         cmds,
@@ -199,7 +224,10 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
     });
     let took = frozen.elapsed();
     eprintln!("link_lost {took:?} after the robot froze");
-    assert!(took < Duration::from_secs(4), "link_lost {took:?} after the robot froze");
+    assert!(
+        took < Duration::from_secs(4),
+        "link_lost {took:?} after the robot froze"
+    );
     assert_eq!(wait_exit(&mut run, Duration::from_secs(10)), 1);
     assert_eq!(journal(&j).last().unwrap()["outcome"], "robot_lost");
 
@@ -208,6 +236,9 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
     let seen = journal(&rec);
     let all = journal(&j);
     assert_eq!(seen.len(), all.len(), "the monitor missed events");
-    assert!(seen.iter().zip(&all).all(|(a, b)| a == b), "the monitor's events differ from the journal");
+    assert!(
+        seen.iter().zip(&all).all(|(a, b)| a == b),
+        "the monitor's events differ from the journal"
+    );
     drop(sim);
 }

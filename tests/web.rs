@@ -152,7 +152,8 @@ fn the_page_follows_a_live_namo_run_and_its_buttons_pause_and_abort_it() {
         .find(|e| e.event == Kind::Command && e.message.as_deref() == Some("pause"))
         .expect("the pause command is journaled");
     assert!(
-        cmd.from.as_deref() == Some("anonymous") && cmd.claimed.as_deref().is_some_and(|f| f.starts_with("web monitor ")),
+        cmd.from.as_deref() == Some("anonymous")
+            && cmd.claimed.as_deref().is_some_and(|f| f.starts_with("web monitor ")),
         "journaled as from the web monitor: {cmd:?}"
     );
     browser.wait_for(

@@ -491,7 +491,10 @@ pub fn format_event(e: &Event, verbose: bool) -> Option<String> {
             "{t} command {} from {}{}",
             e.message.as_deref().unwrap_or("?"),
             e.from.as_deref().unwrap_or("?"),
-            e.claimed.as_deref().map(|c| format!(" (claims: {c})")).unwrap_or_default()
+            e.claimed
+                .as_deref()
+                .map(|c| format!(" (claims: {c})"))
+                .unwrap_or_default()
         ),
         Kind::MissionFinished => format!(
             "{t} mission finished: {} ({}){msg}",

@@ -492,7 +492,11 @@ pub fn control_as(
     };
     let k = match user {
         Some(u) if valid_user(u) => format!("{}/{u}", key(run, "control")),
-        Some(u) => return Err(format!("`{u}` cannot name a sender: a user is one key chunk, no / * $ # ?")),
+        Some(u) => {
+            return Err(format!(
+                "`{u}` cannot name a sender: a user is one key chunk, no / * $ # ?"
+            ));
+        }
         None => key(run, "control"),
     };
     let body = serde_json::to_vec(&req).unwrap_or_default();

@@ -36,7 +36,10 @@ fn nulls(v: &Value, path: &str, out: &mut Vec<String>) {
     match v {
         Value::Null => out.push(path.to_string()),
         Value::Object(m) => m.iter().for_each(|(k, x)| nulls(x, &format!("{path}/{k}"), out)),
-        Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| nulls(x, &format!("{path}/{i}"), out)),
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .for_each(|(i, x)| nulls(x, &format!("{path}/{i}"), out)),
         _ => {}
     }
 }
@@ -62,11 +65,17 @@ impl Wire {
     fn check(&self, what: &str, message: &str, payload: &[u8]) {
         let v: Value = serde_json::from_slice(payload).unwrap_or_else(|e| panic!("{what}: not JSON: {e}"));
         let validator = jsonschema::validator_for(&self.schemas[message]).unwrap();
-        let errors: Vec<String> = validator.iter_errors(&v).map(|e| format!("{e} at {}", e.instance_path())).collect();
+        let errors: Vec<String> = validator
+            .iter_errors(&v)
+            .map(|e| format!("{e} at {}", e.instance_path()))
+            .collect();
         assert!(errors.is_empty(), "{what} is not a valid {message}: {errors:?}\n{v}");
         let mut n = Vec::new();
         nulls(&v, "", &mut n);
-        assert!(n.is_empty(), "{what} sends null at {n:?}: absent fields are left out\n{v}");
+        assert!(
+            n.is_empty(),
+            "{what} sends null at {n:?}: absent fields are left out\n{v}"
+        );
     }
 
     fn ask(&self, robot: &str, suffix: &str, payload: Option<&[u8]>) -> Vec<mission_bus::Reply> {
@@ -117,7 +126,11 @@ fn every_world_sends_what_the_schemas_say() {
         w.answer(robot, ri::MAP, None, "WorldMap");
         w.published(
             robot,
-            &[(ri::STATE, "RobotState"), (ri::OBJECTS, "Objects"), (ri::CLOCK, "Clock")],
+            &[
+                (ri::STATE, "RobotState"),
+                (ri::OBJECTS, "Objects"),
+                (ri::CLOCK, "Clock"),
+            ],
         );
         w.answer(robot, ri::RELEASE, None, "GraspReply");
     }
@@ -126,15 +139,28 @@ fn every_world_sends_what_the_schemas_say() {
     let info: ri::RobotInfo = serde_json::from_value(w.answer("namo", ri::INFO, None, "RobotInfo")).unwrap();
     assert!(info.arms.is_some(), "the NAMO robot has arms");
     let room: Value = w.answer("base", ri::INFO, None, "RobotInfo");
-    assert!(room.get("arms").is_none(), "a robot without arms leaves `arms` out: {room}");
+    assert!(
+        room.get("arms").is_none(),
+        "a robot without arms leaves `arms` out: {room}"
+    );
 
     w.answer("hand", ri::INFO, None, "HandInfo");
     w.answer("hand", ri::OBJECTS, None, "Objects");
-    w.published("hand", &[(ri::STATE, "HandState"), (ri::OBJECTS, "Objects"), (ri::CLOCK, "Clock")]);
+    w.published(
+        "hand",
+        &[(ri::STATE, "HandState"), (ri::OBJECTS, "Objects"), (ri::CLOCK, "Clock")],
+    );
 
     w.answer("arm", ri::INFO, None, "RopeArmInfo");
     w.answer("arm", ri::ROPE, None, "RopeDetection");
-    w.published("arm", &[(ri::STATE, "ArmState"), (ri::ROPE, "RopeDetection"), (ri::CLOCK, "Clock")]);
+    w.published(
+        "arm",
+        &[
+            (ri::STATE, "ArmState"),
+            (ri::ROPE, "RopeDetection"),
+            (ri::CLOCK, "Clock"),
+        ],
+    );
     w.answer("arm", ri::RESET, Some(b"{}"), "ArmState");
 }
 

@@ -135,16 +135,24 @@ fn the_page_shows_every_message_and_every_field_as_the_types_define_them() {
             let mut nulls = Vec::new();
             keys_and_nulls(example, &mut shown, &mut nulls);
             for n in nulls {
-                problems.push(format!("{name} (line {line}): `{n}` is null; the wire leaves such a field out"));
+                problems.push(format!(
+                    "{name} (line {line}): `{n}` is null; the wire leaves such a field out"
+                ));
             }
         }
         let mut fields = BTreeSet::new();
         property_names(schema, &mut fields);
         for f in fields.difference(&shown) {
-            problems.push(format!("{name}: field `{f}` is in the type but in no example on the page"));
+            problems.push(format!(
+                "{name}: field `{f}` is in the type but in no example on the page"
+            ));
         }
     }
-    assert!(problems.is_empty(), "robot-interface.md disagrees with the types:\n{}", problems.join("\n"));
+    assert!(
+        problems.is_empty(),
+        "robot-interface.md disagrees with the types:\n{}",
+        problems.join("\n")
+    );
 }
 
 #[test]
