@@ -180,3 +180,55 @@ fn ls_with_nothing_running_says_no_runs() {
     assert!(stdout.contains("no runs visible"), "{stdout}");
     assert!(t0.elapsed() < std::time::Duration::from_secs(2), "{:?}", t0.elapsed());
 }
+
+#[test]
+fn concurrent_runs_on_one_machine_are_all_listed_and_each_drives_its_own_robot() {
+    // Three real-time runs with the default network settings: the first on
+    // 7447 (or an earlier test's run there), the others join it. Each has
+    // its own embedded `robots/base`; none may drive another's.
+    let dir = tempfile::tempdir().expect("tmp");
+    let ids = ["concurrent-1", "concurrent-2", "concurrent-3"];
+    let mut runs: Vec<mission_e2e::Proc> = ids
+        .iter()
+        .map(|id| {
+            let p = mission_cmd()
+                .args(["run", "missions/room.yaml", "--sim-clock", "realtime", "-q", "--run-id", id])
+                .arg("--journal")
+                .arg(dir.path().join(format!("{id}.jsonl")))
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .expect("run starts");
+            std::thread::sleep(Duration::from_millis(300));
+            mission_e2e::Proc(p)
+        })
+        .collect();
+    let end = Instant::now() + Duration::from_secs(6);
+    let listed = loop {
+        let ls = String::from_utf8_lossy(&mission_out(&["ls"]).stdout).into_owned();
+        if ids.iter().all(|id| ls.contains(&format!("{id}  mission room"))) || Instant::now() > end {
+            break ls;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    for id in ids {
+        assert!(listed.contains(&format!("{id}  mission room")), "{id} not listed:\n{listed}");
+    }
+    for (p, id) in runs.iter_mut().zip(ids) {
+        let end = Instant::now() + Duration::from_secs(40);
+        let status = loop {
+            if let Some(s) = p.0.try_wait().expect("wait") {
+                break s;
+            }
+            assert!(Instant::now() < end, "{id} did not finish");
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        let events = read_journal(&dir.path().join(format!("{id}.jsonl"))).expect("journal");
+        let last = events.last().expect("events");
+        assert_eq!(
+            (status.code(), last.outcome.as_deref()),
+            (Some(0), Some("done")),
+            "{id}: each run pushes its own box to the goal"
+        );
+    }
+}

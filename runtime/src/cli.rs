@@ -921,8 +921,10 @@ fn client(connect: &Option<String>, config: &Option<PathBuf>) -> Result<Net, u8>
 }
 
 /// Opens the run's session: the given endpoints, or the default port, or
-/// (when that is taken by another run) a free loopback port.
-fn open_run_session(args: &NetArgs) -> Result<Net, String> {
+/// (when that is taken by another run) a free loopback port, connected to
+/// the run on the default port; true in that last case (the run joined
+/// another's network).
+fn open_run_session(args: &NetArgs) -> Result<(Net, bool), String> {
     let mut o = mission_bus::BusOptions {
         config_file: args.zenoh_config.clone(),
         listen: args.listen.clone(),
@@ -938,23 +940,30 @@ fn open_run_session(args: &NetArgs) -> Result<Net, String> {
             .map(|a| a.port())
             .map_err(|e| format!("no free loopback port: {e}"))?;
         o.listen = vec![format!("tcp/127.0.0.1:{port}")];
+        // Join the network of the run that holds the default port, so
+        // `mission ls` and monitors there see this run too.
+        if o.connect.is_empty() {
+            o.connect = vec![format!("tcp/127.0.0.1:{}", mission_bus::DEFAULT_PORT)];
+        }
         eprintln!(
-            "mission: port {} is taken (another run?); monitors connect to tcp/127.0.0.1:{port}",
+            "mission: port {} is taken (another run?): joining it, listening on tcp/127.0.0.1:{port}",
             mission_bus::DEFAULT_PORT
         );
         Ok(())
     };
+    let mut joined = false;
     if defaults && std::net::TcpListener::bind(("127.0.0.1", mission_bus::DEFAULT_PORT)).is_err() {
         use_free_port(&mut o)?;
+        joined = args.connect.is_empty();
     }
     match Net::open(&o) {
-        Ok(n) => Ok(n),
+        Ok(n) => Ok((n, joined)),
         // Lost a race for the default port with another process.
         Err(mission_bus::BusError::Open { message, .. })
             if defaults && o.listen.is_empty() && message.to_lowercase().contains("in use") =>
         {
             use_free_port(&mut o)?;
-            Net::open(&o).map_err(|e| e.to_string())
+            Net::open(&o).map(|n| (n, args.connect.is_empty())).map_err(|e| e.to_string())
         }
         Err(e) => Err(e.to_string()),
     }
@@ -993,7 +1002,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
         eprintln!("mission: error: run id `{run_id}` must be letters, digits, `_` and `-`");
         return EXIT_INVALID;
     }
-    let net = match open_run_session(&args.exec.net) {
+    let (net, joined) = match open_run_session(&args.exec.net) {
         Ok(n) => n,
         Err(e) => {
             eprintln!("mission: error: {e}");
@@ -1006,6 +1015,24 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
     } else {
         None
     };
+    // A run that joined another run's network keeps its embedded world and
+    // its skills on a session of their own (no endpoints): both worlds serve
+    // the same robot names, and one run's skills must not drive the other
+    // run's robot. Its telemetry stays on the shared network.
+    let robot_net = if joined && world.is_some() {
+        match Net::open(&mission_bus::BusOptions {
+            no_listen: true,
+            ..Default::default()
+        }) {
+            Ok(n) => n,
+            Err(e) => {
+                eprintln!("mission: error: {e}");
+                return EXIT_INVALID;
+            }
+        }
+    } else {
+        net.clone()
+    };
     if args.resume.is_some()
         && let Some(w) = &world
     {
@@ -1014,7 +1041,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
         );
     }
     let _server = match &world {
-        Some(w) => match start_embedded(&net, w, seed, args.sim_clock) {
+        Some(w) => match start_embedded(&robot_net, w, seed, args.sim_clock) {
             Ok(s) => Some(s),
             Err(e) => {
                 eprintln!("mission: error: {e}");
@@ -1058,7 +1085,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
             seed,
             run_id: run_id.clone(),
             overrides,
-            net: Some(net.clone()),
+            net: Some(robot_net.clone()),
             halt_grace: Some(args.exec.halt_grace),
             resume: args.resume.map(|r| r.state.clone()),
             world: world.clone(),
@@ -1120,6 +1147,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
     drop(exec);
     telemetry.finish(args.exec.linger);
     drop(_server);
+    robot_net.close();
     net.close();
     println!(
         "{}: {} ({}); journal {}",
