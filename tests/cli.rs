@@ -192,7 +192,15 @@ fn concurrent_runs_on_one_machine_are_all_listed_and_each_drives_its_own_robot()
         .iter()
         .map(|id| {
             let p = mission_cmd()
-                .args(["run", "missions/room.yaml", "--sim-clock", "realtime", "-q", "--run-id", id])
+                .args([
+                    "run",
+                    "missions/room.yaml",
+                    "--sim-clock",
+                    "realtime",
+                    "-q",
+                    "--run-id",
+                    id,
+                ])
                 .arg("--journal")
                 .arg(dir.path().join(format!("{id}.jsonl")))
                 .stdout(Stdio::null())
@@ -212,7 +220,10 @@ fn concurrent_runs_on_one_machine_are_all_listed_and_each_drives_its_own_robot()
         std::thread::sleep(Duration::from_millis(200));
     };
     for id in ids {
-        assert!(listed.contains(&format!("{id}  mission room")), "{id} not listed:\n{listed}");
+        assert!(
+            listed.contains(&format!("{id}  mission room")),
+            "{id} not listed:\n{listed}"
+        );
     }
     for (p, id) in runs.iter_mut().zip(ids) {
         let end = Instant::now() + Duration::from_secs(40);

@@ -7,6 +7,9 @@ pub mod namo;
 #[path = "browser.rs"]
 pub mod browser;
 
+#[path = "schemas.rs"]
+pub mod schemas;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -662,15 +662,25 @@ fn web(a: &WebArgs<'_>) -> u8 {
         } else {
             a.connect.to_vec()
         };
-        let o = mission_bus::BusOptions {
+        let mut o = mission_bus::BusOptions {
             config_file: a.zenoh_config.clone(),
             connect,
             no_listen: true,
-            keep_trying: true,
+            keep_trying: false,
             ..mission_bus::BusOptions::default()
         };
+        // A client of the runs already there (it also sees the runs that
+        // joined the one it connects to); with nothing there yet, a peer
+        // that keeps trying.
         match Net::open(&o) {
             Ok(n) => Some(n),
+            Err(mission_bus::BusError::Open { .. }) => {
+                o.keep_trying = true;
+                match Net::open(&o) {
+                    Ok(n) => Some(n),
+                    Err(e) => return fail(e.to_string()),
+                }
+            }
             Err(e) => return fail(e.to_string()),
         }
     } else {
@@ -963,7 +973,9 @@ fn open_run_session(args: &NetArgs) -> Result<(Net, bool), String> {
             if defaults && o.listen.is_empty() && message.to_lowercase().contains("in use") =>
         {
             use_free_port(&mut o)?;
-            Net::open(&o).map(|n| (n, args.connect.is_empty())).map_err(|e| e.to_string())
+            Net::open(&o)
+                .map(|n| (n, args.connect.is_empty()))
+                .map_err(|e| e.to_string())
         }
         Err(e) => Err(e.to_string()),
     }

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 /// What happened.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Kind {
     /// The run began (carries mission, file, seed, run id).
@@ -41,12 +41,13 @@ pub enum Kind {
 }
 
 /// One journal line. Fields that do not apply are omitted.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Event {
     /// Gapless number, from 0.
     pub seq: u64,
     /// Wall-clock time, RFC 3339.
     #[serde(with = "rfc3339")]
+    #[schemars(with = "String")]
     pub time: SystemTime,
     /// Seconds since the run began.
     pub elapsed: f64,

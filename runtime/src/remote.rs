@@ -86,7 +86,7 @@ struct Live {
     history: VecDeque<(u64, Arc<str>)>,
     last_seq: Option<u64>,
     feedback: BTreeMap<String, Value>,
-    finished: Option<Value>,
+    finished: Option<Finished>,
 }
 
 /// The sink that feeds the network: never blocks the executor (events go
@@ -115,7 +115,10 @@ impl Sink for RemoteSink {
                     }
                 }
                 Kind::MissionFinished => {
-                    l.finished = Some(json!({"outcome": e.outcome, "message": e.message}));
+                    l.finished = Some(Finished {
+                        outcome: e.outcome.clone().unwrap_or_default(),
+                        message: e.message.clone(),
+                    });
                 }
                 _ => {}
             }
@@ -130,8 +133,93 @@ impl Sink for RemoteSink {
     }
 }
 
+/// `missions/{run}/status`, published every [`STATUS_PERIOD`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Status {
+    /// The run id.
+    pub run: String,
+    /// Paths of the states active now.
+    pub active: Vec<String>,
+    /// The executor is paused.
+    pub paused: bool,
+    /// The latest feedback of each active state that reported one, by path.
+    pub feedback: BTreeMap<String, Value>,
+    /// The seq of the newest event (absent before the first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last_seq: Option<u64>,
+    /// How the run ended (absent while it runs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finished: Option<Finished>,
+}
+
+/// The end of a run, in [`Status`] and [`Snapshot`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Finished {
+    /// The mission's outcome.
+    pub outcome: String,
+    /// Why, when the run says.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+}
+
+/// The reply of `missions/{run}/state`: a [`Status`] plus what a late
+/// monitor needs to draw the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Snapshot {
+    /// The run id.
+    pub run: String,
+    /// The mission's name.
+    pub mission: String,
+    /// The machine tree ([`structure`]): `path`, `initial`, `outcomes` and
+    /// `states`, each state with `name`, `path`, `transitions`, `outcomes`,
+    /// and `skill`, `machine` or `concurrent` (+ `mode`), `timeout`, `retry`.
+    pub machine: Value,
+    /// Paths of the states active now.
+    pub active: Vec<String>,
+    /// The executor is paused.
+    pub paused: bool,
+    /// The blackboard.
+    pub blackboard: BTreeMap<String, Value>,
+    /// The seq of the newest event (absent before the first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last_seq: Option<u64>,
+    /// The latest feedback of each active state, by path.
+    pub feedback: BTreeMap<String, Value>,
+    /// How the run ended (absent while it runs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finished: Option<Finished>,
+}
+
+/// The reply to an accepted control request.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ControlReply {
+    /// Always true (a refusal is an error reply).
+    pub ok: bool,
+    /// The command accepted.
+    pub command: String,
+    /// The sender as journaled: the user the key names, or `anonymous`.
+    pub from: String,
+}
+
+/// The messages of `missions/{run}/*` by the name README's "Remote
+/// monitoring" section gives them, with JSON Schemas generated from these
+/// types. A history reply is a JSON array of [`Event`]s.
+pub fn schemas() -> Vec<(&'static str, Value)> {
+    macro_rules! list {
+        ($($t:ty),* $(,)?) => {
+            vec![$((stringify!($t), schemars::schema_for!($t).to_value())),*]
+        };
+    }
+    list![Event, Status, Snapshot, ControlRequest, ControlReply]
+}
+
 /// A request to `missions/{run}/control`.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct ControlRequest {
     /// `pause`, `resume`, `abort` or `estop`.
     pub command: String,
@@ -299,12 +387,16 @@ impl Telemetry {
                 while !st.load(Ordering::Acquire) {
                     let msg = {
                         let l = lock(&l2);
-                        json!({
-                            "run": r2, "active": h2.active(), "paused": h2.is_paused(),
-                            "feedback": l.feedback, "last_seq": l.last_seq, "finished": l.finished,
-                        })
+                        Status {
+                            run: r2.clone(),
+                            active: h2.active(),
+                            paused: h2.is_paused(),
+                            feedback: l.feedback.clone(),
+                            last_seq: l.last_seq,
+                            finished: l.finished.clone(),
+                        }
                     };
-                    let _ = n2.put(&k, msg.to_string());
+                    let _ = n2.put(&k, serde_json::to_vec(&msg).unwrap_or_default());
                     std::thread::sleep(STATUS_PERIOD);
                 }
             })
@@ -315,11 +407,18 @@ impl Telemetry {
         let (l3, h3, r3, name) = (live.clone(), handle.clone(), run.to_string(), mission.name.clone());
         queryables.push(net.queryable(&key(run, "state"), move |_| {
             let l = lock(&l3);
-            let snap = json!({
-                "run": r3, "mission": name, "machine": tree, "active": h3.active(), "paused": h3.is_paused(),
-                "blackboard": h3.blackboard(), "last_seq": l.last_seq, "feedback": l.feedback, "finished": l.finished,
-            });
-            Ok(snap.to_string().into_bytes())
+            let snap = Snapshot {
+                run: r3.clone(),
+                mission: name.clone(),
+                machine: tree.clone(),
+                active: h3.active(),
+                paused: h3.is_paused(),
+                blackboard: h3.blackboard(),
+                last_seq: l.last_seq,
+                feedback: l.feedback.clone(),
+                finished: l.finished.clone(),
+            };
+            serde_json::to_vec(&snap).map_err(|e| e.to_string())
         })?);
         let l4 = live.clone();
         queryables.push(net.queryable_pages(&key(run, "history"), move |req| {
@@ -345,9 +444,13 @@ impl Telemetry {
         queryables.push(net.queryable(&key(run, "control/**"), move |req| {
             let user = control_user(&run_id, &req.key)?;
             let c = parse_control(&req.payload)?;
-            let reply = json!({"ok": true, "command": c.command, "from": user});
+            let reply = ControlReply {
+                ok: true,
+                command: c.command.clone(),
+                from: user.clone(),
+            };
             ctx.send((user, c)).map_err(|_| "the run has ended".to_string())?;
-            Ok(reply.to_string().into_bytes())
+            serde_json::to_vec(&reply).map_err(|e| e.to_string())
         })?);
         // Commands run on their own thread: an e-stop talks to the network,
         // which must not happen inside zenoh's callback.

@@ -145,10 +145,12 @@ impl BusOptions {
         for e in self.listen.iter().chain(&self.connect) {
             check_endpoint(e)?;
         }
-        if self.no_listen && self.config_file.is_none() && !self.connect.is_empty() {
+        if self.no_listen && self.config_file.is_none() && !self.connect.is_empty() && !self.keep_trying {
             // A pure client (a monitor, `mission ls`): the peer it connects
             // to routes for it, so it also reaches the runs that peer is
             // connected to (a second run on the machine joins the first).
+            // zenoh cannot open a client session before a peer answers, so
+            // one that keeps trying stays a peer.
             config.insert_json5("mode", "\"client\"").map_err(zerr)?;
         }
         if self.no_listen {

@@ -322,6 +322,16 @@ mod tests {
         assert_eq!(c, ClockMode::Lockstep);
         assert_eq!(key("r1", CMD_TWIST), "robots/r1/cmd/twist");
     }
+
+    #[test]
+    fn commands_are_refused_when_their_shape_is_not_the_documented_one() {
+        assert!(serde_json::from_str::<Twist>(r#"{"v": 0.3, "w": 0.1}"#).is_ok());
+        // A misspelt field is not silently zero.
+        assert!(serde_json::from_str::<Twist>(r#"{"v": 0.3, "omega": 0.1}"#).is_err());
+        assert!(serde_json::from_str::<TendonCommand>(r#"{"right": -1, "left": -1, "thumb": -1}"#).is_err());
+        assert!(serde_json::from_str::<Step>(r#"{"periods": 2, "dt": 0.1}"#).is_err());
+        assert_eq!(schemas().len(), 19);
+    }
 }
 
 /// An oriented rectangle on the map (m, rad).

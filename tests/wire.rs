@@ -12,42 +12,13 @@ use mission_bus::{Bus, BusOptions};
 use robot_interface::{self as ri, ClockMode};
 use serde_json::Value;
 
-mod common;
-use common::free_port;
-
-fn strict(mut v: Value) -> Value {
-    fn walk(v: &mut Value) {
-        match v {
-            Value::Object(m) => {
-                if m.contains_key("properties") && !m.contains_key("additionalProperties") {
-                    m.insert("additionalProperties".into(), Value::Bool(false));
-                }
-                m.values_mut().for_each(walk);
-            }
-            Value::Array(a) => a.iter_mut().for_each(walk),
-            _ => {}
-        }
-    }
-    walk(&mut v);
-    v
-}
-
-fn nulls(v: &Value, path: &str, out: &mut Vec<String>) {
-    match v {
-        Value::Null => out.push(path.to_string()),
-        Value::Object(m) => m.iter().for_each(|(k, x)| nulls(x, &format!("{path}/{k}"), out)),
-        Value::Array(a) => a
-            .iter()
-            .enumerate()
-            .for_each(|(i, x)| nulls(x, &format!("{path}/{i}"), out)),
-        _ => {}
-    }
-}
+use mission_e2e::free_port;
+use mission_e2e::schemas::check;
 
 struct Wire {
     host: Bus,
     client: Bus,
-    schemas: BTreeMap<&'static str, Value>,
+    schemas: Vec<(&'static str, Value)>,
 }
 
 impl Wire {
@@ -58,24 +29,12 @@ impl Wire {
         Self {
             host,
             client,
-            schemas: ri::schemas().into_iter().map(|(n, s)| (n, strict(s))).collect(),
+            schemas: ri::schemas(),
         }
     }
 
     fn check(&self, what: &str, message: &str, payload: &[u8]) {
-        let v: Value = serde_json::from_slice(payload).unwrap_or_else(|e| panic!("{what}: not JSON: {e}"));
-        let validator = jsonschema::validator_for(&self.schemas[message]).unwrap();
-        let errors: Vec<String> = validator
-            .iter_errors(&v)
-            .map(|e| format!("{e} at {}", e.instance_path()))
-            .collect();
-        assert!(errors.is_empty(), "{what} is not a valid {message}: {errors:?}\n{v}");
-        let mut n = Vec::new();
-        nulls(&v, "", &mut n);
-        assert!(
-            n.is_empty(),
-            "{what} sends null at {n:?}: absent fields are left out\n{v}"
-        );
+        check(&self.schemas, message, what, payload);
     }
 
     fn ask(&self, robot: &str, suffix: &str, payload: Option<&[u8]>) -> Vec<mission_bus::Reply> {
@@ -221,4 +180,77 @@ fn keys_a_robot_does_not_serve_get_an_error_reply() {
     assert!(ok.len() == 1 && ok[0].ok, "{ok:?}");
     let ok = w.ask("base", ri::STATE, None);
     assert!(ok.len() == 1 && ok[0].ok, "{ok:?}");
+}
+
+#[test]
+fn a_run_sends_what_the_mission_interface_schemas_say() {
+    let schemas = mission_runtime::remote::schemas();
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let run = "wire-run";
+    let _m = mission_e2e::Proc(
+        mission_e2e::mission_cmd()
+            .args([
+                "run",
+                "missions/room.yaml",
+                "--sim-clock",
+                "realtime",
+                "-q",
+                "--run-id",
+                run,
+            ])
+            .args(["--listen", &format!("tcp/127.0.0.1:{port}"), "--journal"])
+            .arg(dir.path().join("j.jsonl"))
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let bus = Bus::open(&BusOptions {
+        keep_trying: true,
+        ..BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))
+    })
+    .unwrap();
+    let events = bus.subscribe(&format!("missions/{run}/events"), 4096).unwrap();
+    let status = bus.subscribe(&format!("missions/{run}/status"), 4096).unwrap();
+    let key = |s: &str| format!("missions/{run}/{s}");
+    let end = Instant::now() + Duration::from_secs(20);
+    let snapshot = loop {
+        let r = bus.query(&key("state"), None, Duration::from_secs(1)).unwrap();
+        if let Some(r) = r.into_iter().find(|r| r.ok) {
+            break r.payload;
+        }
+        assert!(Instant::now() < end, "the run never answered");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    check(&schemas, "Snapshot", "the state snapshot", &snapshot);
+    for cmd in ["pause", "resume"] {
+        let body = serde_json::json!({"command": cmd, "from": "wire test"}).to_string();
+        let r = bus
+            .query(&key("control/tester"), Some(body.as_bytes()), Duration::from_secs(3))
+            .unwrap();
+        assert!(r.len() == 1 && r[0].ok, "{r:?}");
+        let reply = check(&schemas, "ControlReply", "a control reply", &r[0].payload);
+        assert_eq!(reply["from"], "tester");
+    }
+    let mut seen = 0;
+    let mut finished = false;
+    while !finished {
+        let e = events.recv_timeout(Duration::from_secs(20)).expect("the run's events");
+        let v = check(&schemas, "Event", "an event", &e.payload);
+        finished = v["event"] == "mission_finished";
+        seen += 1;
+    }
+    let mut statuses = 0;
+    while let Some(s) = status.try_recv() {
+        check(&schemas, "Status", "a status", &s.payload);
+        statuses += 1;
+    }
+    assert!(seen > 10 && statuses > 10, "{seen} events, {statuses} statuses");
+    let page = bus
+        .query(&format!("{}?from=0", key("history")), None, Duration::from_secs(3))
+        .unwrap();
+    let events: Vec<Value> = serde_json::from_slice(&page[0].payload).unwrap();
+    for e in &events {
+        check(&schemas, "Event", "a history event", e.to_string().as_bytes());
+    }
 }
