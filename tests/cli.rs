@@ -226,19 +226,12 @@ fn concurrent_runs_on_one_machine_are_all_listed_and_each_drives_its_own_robot()
         );
     }
     for (p, id) in runs.iter_mut().zip(ids) {
-        let end = Instant::now() + Duration::from_secs(40);
-        let status = loop {
-            if let Some(s) = p.0.try_wait().expect("wait") {
-                break s;
-            }
-            assert!(Instant::now() < end, "{id} did not finish");
-            std::thread::sleep(Duration::from_millis(50));
-        };
+        let code = mission_e2e::wait_exit(p, Duration::from_secs(40));
         let events = read_journal(&dir.path().join(format!("{id}.jsonl"))).expect("journal");
         let last = events.last().expect("events");
         assert_eq!(
-            (status.code(), last.outcome.as_deref()),
-            (Some(0), Some("done")),
+            (code, last.outcome.as_deref()),
+            (0, Some("done")),
             "{id}: each run pushes its own box to the goal"
         );
     }

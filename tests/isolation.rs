@@ -451,3 +451,31 @@ fn a_host_of_another_protocol_refuses_to_serve() {
         other => panic!("expected a hello, got {other:?}"),
     }
 }
+
+/// A plugin snapshot that happens to be descriptor 3, the number hosts find
+/// it on, still reaches its host (dup2 onto itself keeps close-on-exec; the
+/// host then hung in dlopen of whatever took the number). Runs in a child
+/// of this test binary, whose descriptor 3 it may take over.
+#[test]
+fn a_snapshot_on_descriptor_3_still_reaches_its_host() {
+    const CHILD: &str = "ISOLATION_FD3_CHILD";
+    if std::env::var_os(CHILD).is_some() {
+        use mission_runtime::hosting::client::{Hosted, Snapshot};
+        let snap = Snapshot::take(&example_plugin()).unwrap().renumber(3).unwrap();
+        assert_eq!(snap.proc_path(), Path::new("/proc/self/fd/3"));
+        let (_hosted, manifest) = Hosted::probe(&mission_e2e::mission_bin(), snap).expect("the host loads it");
+        assert!(String::from_utf8_lossy(&manifest).contains("Noop"));
+        return;
+    }
+    let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "a_snapshot_on_descriptor_3_still_reaches_its_host",
+            "--nocapture",
+        ])
+        .env(CHILD, "1")
+        .spawn()
+        .unwrap();
+    let status = wait_exit(&mut child, Duration::from_secs(90), "the descriptor-3 child");
+    assert!(status.success(), "the host did not get its plugin on descriptor 3");
+}

@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use mission_bus::{Bus, BusOptions};
-use mission_e2e::{Proc, free_port, mission_cmd, root, sim_bin};
+use mission_e2e::{Proc, free_port, journal_json as journal, mission_cmd, root, sim_bin, wait_exit, wait_for};
 use robot_interface::{self as ri, RobotState};
 
 fn sim(port: u16, clock: &str) -> Proc {
@@ -37,33 +37,6 @@ fn run(mission: &str, sim_port: u16, listen: u16, run_id: &str, journal: &Path, 
         .spawn()
         .expect("mission starts");
     Proc(c)
-}
-
-fn journal(path: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(path)
-        .unwrap_or_default()
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect()
-}
-
-fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
-    let end = Instant::now() + timeout;
-    while !f() {
-        assert!(Instant::now() < end, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn wait_exit(p: &mut Proc, timeout: Duration) -> i32 {
-    let end = Instant::now() + timeout;
-    loop {
-        if let Some(s) = p.0.try_wait().unwrap() {
-            return s.code().unwrap_or(-1);
-        }
-        assert!(Instant::now() < end, "process did not exit in {timeout:?}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// Watches the robot's state topic from the test process.
@@ -552,4 +525,38 @@ fn history_comes_in_bounded_pages() {
         (1200..=1210).collect::<Vec<_>>()
     );
     tel.finish(Duration::ZERO);
+}
+
+#[test]
+fn a_robot_without_a_liveliness_token_is_not_commanded() {
+    // A driver that answers info and state but never declares
+    // robots/base/alive: skills must refuse it, saying why, and never
+    // send it a twist.
+    let dir = tempfile::tempdir().unwrap();
+    let (sp, lp) = (free_port(), free_port());
+    let host = Bus::open(&BusOptions::listen_port(sp)).unwrap();
+    let sim = sim::Sim::new(sim::worlds::build("room", 1).unwrap());
+    let info = serde_json::to_vec(&sim.info("base", ri::ClockMode::Realtime)).unwrap();
+    let state = serde_json::to_vec(&sim.state()).unwrap();
+    let _info = host
+        .queryable(&ri::key("base", ri::INFO), move |_| Ok(info.clone()))
+        .unwrap();
+    let _state = host
+        .queryable(&ri::key("base", ri::STATE), move |_| Ok(state.clone()))
+        .unwrap();
+    let twists = host.subscribe(&ri::key("base", ri::CMD_TWIST), 64).unwrap();
+    let j = dir.path().join("t.jsonl");
+    let mut m = run("tests/missions/remote-circle.yaml", sp, lp, "no-token", &j, &[]);
+    assert_eq!(wait_exit(&mut m, Duration::from_secs(20)), 1);
+    let ev = journal(&j);
+    let failed = ev
+        .iter()
+        .find(|e| e["event"] == "state_exited")
+        .expect("the state ends");
+    let msg = failed["message"].as_str().unwrap_or("");
+    assert!(
+        msg.contains("holds no liveliness token `robots/base/alive`"),
+        "the state says why: {failed}"
+    );
+    assert!(twists.try_recv().is_none(), "a robot without a token got a twist");
 }

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use mission_e2e::{Proc, free_port, mission_cmd, root, sim_bin};
+use mission_e2e::{Proc, free_port, journal_json as journal, mission_cmd, root, sim_bin, wait_exit, wait_for};
 
 struct Deployment {
     dir: tempfile::TempDir,
@@ -64,33 +64,6 @@ fn first_line(child: &mut std::process::Child) -> String {
         .read_line(&mut line)
         .unwrap();
     line
-}
-
-fn journal(path: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(path)
-        .unwrap_or_default()
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect()
-}
-
-fn wait_for(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
-    let end = Instant::now() + timeout;
-    while !f() {
-        assert!(Instant::now() < end, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn wait_exit(p: &mut Proc, timeout: Duration) -> i32 {
-    let end = Instant::now() + timeout;
-    loop {
-        if let Some(s) = p.0.try_wait().unwrap() {
-            return s.code().unwrap_or(-1);
-        }
-        assert!(Instant::now() < end, "process did not exit in {timeout:?}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 fn control(config: &Path, cmd: &str, extra: &[&str]) -> (i32, String) {

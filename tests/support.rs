@@ -181,3 +181,36 @@ pub fn state_exits(events: &[serde_json::Value]) -> Vec<(String, String)> {
         })
         .collect()
 }
+
+/// A journal's lines as JSON, as far as they are written (a run still
+/// going, or a line cut by a kill, reads as what parses).
+pub fn journal_json(path: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+/// Polls `f` every 20 ms until it is true; panics naming `what` after
+/// `timeout`.
+pub fn wait_for(what: &str, timeout: std::time::Duration, mut f: impl FnMut() -> bool) {
+    let end = std::time::Instant::now() + timeout;
+    while !f() {
+        assert!(std::time::Instant::now() < end, "timed out waiting for {what}");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// Waits for `p` to exit; its exit code (-1 for a signal). Panics after
+/// `timeout`.
+pub fn wait_exit(p: &mut Proc, timeout: std::time::Duration) -> i32 {
+    let end = std::time::Instant::now() + timeout;
+    loop {
+        if let Some(s) = p.0.try_wait().expect("wait") {
+            return s.code().unwrap_or(-1);
+        }
+        assert!(std::time::Instant::now() < end, "process did not exit in {timeout:?}");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}

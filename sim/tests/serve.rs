@@ -79,12 +79,7 @@ fn lockstep_server_steps_only_when_asked_and_obeys_twists() {
 
 #[test]
 fn garbage_commands_are_counted_not_obeyed_and_estop_stops_at_once() {
-    let port = free_port();
-    let host = Bus::open(&BusOptions::listen_port(port)).unwrap();
-    let spec = sim::worlds::build("room", 1).unwrap();
-    let server = sim::Server::start(&host, sim::Sim::new(spec), "base", ri::ClockMode::Lockstep).unwrap();
-    let client = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    let (_host, server, client) = common::served_room();
     let twist = ri::key("base", ri::CMD_TWIST);
     client.put(&twist, "{\"v\": \"fast\"}").unwrap();
     client.put(&twist, "not json").unwrap();
@@ -246,12 +241,7 @@ fn the_hand_is_served_and_obeys_the_rules() {
 /// command timeout. The same holds for the hand's tendons (slack).
 #[test]
 fn an_unreadable_command_stops_its_actuator() {
-    let port = free_port();
-    let host = Bus::open(&BusOptions::listen_port(port)).unwrap();
-    let spec = sim::worlds::build("room", 1).unwrap();
-    let server = sim::Server::start(&host, sim::Sim::new(spec), "base", ri::ClockMode::Lockstep).unwrap();
-    let client = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    let (_host, server, client) = common::served_room();
     let twist = ri::key("base", ri::CMD_TWIST);
     let step = || -> RobotState {
         let r = client

@@ -72,6 +72,25 @@ impl Snapshot {
         })
     }
 
+    /// The same snapshot on descriptor `fd` (close-on-exec, as every
+    /// snapshot is), replacing whatever `fd` was.
+    pub fn renumber(self, fd: i32) -> std::io::Result<Self> {
+        let old = self.file.as_raw_fd();
+        if old == fd {
+            return Ok(self);
+        }
+        // SAFETY: dup3 onto a descriptor number the caller hands over.
+        if unsafe { libc::dup3(old, fd, libc::O_CLOEXEC) } < 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        // SAFETY: `fd` now is our own copy of the memfd.
+        let file = unsafe { <File as std::os::fd::FromRawFd>::from_raw_fd(fd) };
+        Ok(Self {
+            file,
+            shown: self.shown,
+        })
+    }
+
     /// A path this process can `dlopen` the snapshot by.
     pub fn proc_path(&self) -> PathBuf {
         PathBuf::from(format!("/proc/self/fd/{}", self.file.as_raw_fd()))
@@ -172,12 +191,21 @@ impl HostProc {
             // Its own process group: the terminal's Ctrl-C goes to the
             // runtime, which halts the skill; the host is not killed by it.
             .process_group(0);
-        // SAFETY: dup2 is async-signal-safe; it runs in the child between
-        // fork and exec and gives the snapshot a fixed descriptor (dup2
-        // clears close-on-exec on the copy).
+        // SAFETY: dup2 and fcntl are async-signal-safe; they run in the
+        // child between fork and exec and give the snapshot a fixed
+        // descriptor that survives exec. dup2 clears close-on-exec on the
+        // copy, but when the snapshot already is that descriptor it does
+        // nothing at all: the flag must then be cleared by hand, or exec
+        // closes it and the host's dlopen of /proc/self/fd/3 opens whatever
+        // takes the number next (seen: a pipe, and a host hung in dlopen).
         unsafe {
             cmd.pre_exec(move || {
-                if libc::dup2(src, SNAPSHOT_FD) < 0 {
+                let r = if src == SNAPSHOT_FD {
+                    libc::fcntl(src, libc::F_SETFD, 0)
+                } else {
+                    libc::dup2(src, SNAPSHOT_FD)
+                };
+                if r < 0 {
                     return Err(std::io::Error::last_os_error());
                 }
                 Ok(())

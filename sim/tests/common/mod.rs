@@ -8,3 +8,17 @@ pub fn free_port() -> u16 {
         .unwrap()
         .port()
 }
+
+/// The `room` world served in lockstep as robot `base` on a fresh loopback
+/// port: the host's session, the server, and a client connected to it.
+#[allow(dead_code)] // each test file compiles this module; not all use it
+pub fn served_room() -> (mission_bus::Bus, sim::Server, mission_bus::Bus) {
+    use mission_bus::{Bus, BusOptions};
+    let port = free_port();
+    let host = Bus::open(&BusOptions::listen_port(port)).unwrap();
+    let spec = sim::worlds::build("room", 1).unwrap();
+    let server = sim::Server::start(&host, sim::Sim::new(spec), "base", robot_interface::ClockMode::Lockstep).unwrap();
+    let client = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    (host, server, client)
+}
