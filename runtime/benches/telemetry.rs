@@ -9,6 +9,9 @@
 //!   executor can; criterion times each run until the monitor has received
 //!   the last event, and the bench prints events/s and events lost.
 //!
+//! Skills run inline (in the runtime process), so the figures are the
+//! telemetry path's, not the skill hosts'.
+//!
 //! Run: `cargo build --release -p mission-plugin-example`, then
 //! `cargo bench -p mission-runtime --bench telemetry`.
 
@@ -160,10 +163,16 @@ fn main() {
         assert!(Instant::now() < end, "the monitor process did not come up");
     }
     std::thread::sleep(Duration::from_millis(300));
-    let reg = Registry::load(&Search {
-        paths: vec![plugin()],
-        workspace: false,
-    });
+    // Inline skills: this bench measures event delivery, not the pipe to
+    // a skill host (benches/executor.rs times that; hosted, a Noop chain
+    // emits about 25 k events/s, which would be all this bench saw).
+    let reg = Registry::load_with(
+        &Search {
+            paths: vec![plugin()],
+            workspace: false,
+        },
+        mission_runtime::plugin::Isolation::Inline,
+    );
     report(&net);
 
     // Paced: Sleep 1.8 ms per state, two events per state (enter, exit).

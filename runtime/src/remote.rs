@@ -364,13 +364,19 @@ impl Telemetry {
         let live = Arc::new(Mutex::new(Live::default()));
         let (tx, rx) = flume::unbounded::<Arc<str>>();
         let published = Arc::new(AtomicU64::new(0));
-        let publisher = net.publisher(&key(run, "events"))?;
+        // The last event of a burst leaves at once (express), flushing the
+        // batch before it; events with more queued behind them share
+        // batches. A paced run then gets low latency, a flat-out one the
+        // batched throughput.
+        let batched = net.publisher(&key(run, "events"))?;
+        let express = net.express_publisher(&key(run, "events"))?;
         let p2 = published.clone();
         let publisher = std::thread::Builder::new()
             .name("telemetry".into())
             .spawn(move || {
-                for text in rx {
-                    if let Err(e) = publisher.put(text.as_bytes().to_vec()) {
+                for text in rx.iter() {
+                    let p = if rx.is_empty() { &express } else { &batched };
+                    if let Err(e) = p.put(text.as_bytes().to_vec()) {
                         tracing::debug!("publishing an event: {e}");
                     }
                     p2.fetch_add(1, Ordering::Relaxed);

@@ -307,10 +307,23 @@ impl Bus {
 
     /// Declares a publisher on `key`, reliable and in Block mode.
     pub fn publisher(&self, key: &str) -> Result<Publisher, BusError> {
+        self.publisher_with(key, false)
+    }
+
+    /// [`Bus::publisher`], express: each message leaves at once instead of
+    /// waiting (up to zenoh's 1 ms batching limit) for others to share its
+    /// batch, flushing what was batched before it on the same link, so
+    /// order holds between an express and a batched publisher on one key.
+    pub fn express_publisher(&self, key: &str) -> Result<Publisher, BusError> {
+        self.publisher_with(key, true)
+    }
+
+    fn publisher_with(&self, key: &str, express: bool) -> Result<Publisher, BusError> {
         let p = self
             .session
             .declare_publisher(key.to_string())
             .congestion_control(CongestionControl::Block)
+            .express(express)
             .wait()
             .map_err(zerr)?;
         Ok(Publisher { inner: p })
