@@ -75,14 +75,7 @@ fn control_with(listen: u16, run: &str, cmd: &str, extra: &[&str]) -> (i32, Stri
         .args(extra)
         .output()
         .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ),
-    )
+    mission_e2e::code_and_text(&out)
 }
 
 #[test]

@@ -73,14 +73,7 @@ fn control(config: &Path, cmd: &str, extra: &[&str]) -> (i32, String) {
         .args(extra)
         .output()
         .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ),
-    )
+    mission_e2e::code_and_text(&out)
 }
 
 #[test]

@@ -214,3 +214,16 @@ pub fn wait_exit(p: &mut Proc, timeout: std::time::Duration) -> i32 {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
+
+/// A finished command's exit code (-1 for a signal) and its stdout and
+/// stderr together, for asserting on what a user would see.
+pub fn code_and_text(out: &Output) -> (i32, String) {
+    (
+        out.status.code().unwrap_or(-1),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}

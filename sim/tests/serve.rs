@@ -167,12 +167,7 @@ fn scene_draws_the_world_and_a_journal_path() {
 
 #[test]
 fn the_hand_is_served_and_obeys_the_rules() {
-    let port = free_port();
-    let host = Bus::open(&BusOptions::listen_port(port)).unwrap();
-    let sim = sim::hand::HandSim::new(sim::hand::hand_world("hand-baseline").expect("a shipped world"));
-    let server = sim::hand::HandServer::start(&host, sim, "hand", ri::ClockMode::Lockstep).unwrap();
-    let client = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    let (_host, server, client) = common::served_hand();
     let q = |k: &str, p: Option<&[u8]>| {
         let r = client.query(&ri::key("hand", k), p, Duration::from_secs(3)).unwrap();
         assert!(r.len() == 1 && r[0].ok, "{k}: {r:?}");
@@ -274,12 +269,7 @@ fn an_unreadable_command_stops_its_actuator() {
     }
     drop(server);
 
-    let port = free_port();
-    let host = Bus::open(&BusOptions::listen_port(port)).unwrap();
-    let sim = sim::hand::HandSim::new(sim::hand::hand_world("hand-baseline").expect("a shipped world"));
-    let server = sim::hand::HandServer::start(&host, sim, "hand", ri::ClockMode::Lockstep).unwrap();
-    let client = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{port}"))).unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    let (_host, server, client) = common::served_hand();
     let cmd = ri::key("hand", ri::CMD_TENDONS);
     client.put(&cmd, r#"{"right": -5.0, "left": -5.0}"#).unwrap();
     std::thread::sleep(Duration::from_millis(100));
