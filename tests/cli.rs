@@ -157,6 +157,12 @@ fn schema_describes_the_format_and_each_skill() {
         .find(|c| c["if"]["properties"]["skill"]["const"] == "Sleep")
         .expect("Sleep condition");
     assert!(sleep["then"]["properties"]["params"]["properties"]["seconds"].is_object());
+    // The robot interface's messages, by the names the page uses.
+    let out = mission_out(&["schema", "--robot-interface"]);
+    assert_eq!(out.status.code(), Some(0));
+    let ri: serde_json::Value = serde_json::from_slice(&out.stdout).expect("schemas are JSON");
+    assert_eq!(ri.as_object().map(|o| o.len()), Some(robot_interface::schemas().len()));
+    assert!(ri["Twist"]["properties"]["v"].is_object() && ri["HandState"]["properties"]["joints"].is_object());
     // The editor schema and the validator agree on which results exist.
     let random = conds
         .iter()

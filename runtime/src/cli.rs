@@ -452,10 +452,6 @@ pub fn run_cli(cli: Cli) -> u8 {
         Command::Ls { connect, zenoh_config } => {
             let o = mission_bus::BusOptions::client(connect.as_deref(), zenoh_config.clone());
             let ep = o.connect.join(", ");
-            if let Some(Err(e)) = o.connect.first().map(|c| mission_bus::check_endpoint(c)) {
-                eprintln!("mission ls: error: {e}");
-                return EXIT_INVALID;
-            }
             // Nothing listens there: no runtime, so no runs (not an error).
             if zenoh_config.is_none() && o.connect.first().is_some_and(|c| nobody_listens(c)) {
                 println!("no runs visible on {ep} (nothing listens there)");
@@ -505,15 +501,7 @@ pub fn run_cli(cli: Cli) -> u8 {
                 Ok(n) => n,
                 Err(code) => return code,
             };
-            let user = user.clone().or_else(|| net.user());
-            match crate::remote::control_as(
-                &net,
-                run,
-                command,
-                user.as_deref(),
-                &net.zid(),
-                std::time::Duration::from_secs(3),
-            ) {
+            match crate::remote::control(&net, run, command, user.as_deref(), std::time::Duration::from_secs(3)) {
                 Ok(v) => {
                     println!("{run}: {command}: {v}");
                     EXIT_OK

@@ -164,33 +164,21 @@ pub struct Finished {
     pub message: Option<String>,
 }
 
-/// The reply of `missions/{run}/state`: a [`Status`] plus what a late
-/// monitor needs to draw the run.
+/// The reply of `missions/{run}/state`: the [`Status`] fields plus what a
+/// late monitor needs to draw the run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
-#[serde(deny_unknown_fields)]
 pub struct Snapshot {
-    /// The run id.
-    pub run: String,
     /// The mission's name.
     pub mission: String,
     /// The machine tree ([`structure`]): `path`, `initial`, `outcomes` and
     /// `states`, each state with `name`, `path`, `transitions`, `outcomes`,
     /// and `skill`, `machine` or `concurrent` (+ `mode`), `timeout`, `retry`.
     pub machine: Value,
-    /// Paths of the states active now.
-    pub active: Vec<String>,
-    /// The executor is paused.
-    pub paused: bool,
     /// The blackboard.
     pub blackboard: BTreeMap<String, Value>,
-    /// The seq of the newest event (absent before the first).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub last_seq: Option<u64>,
-    /// The latest feedback of each active state, by path.
-    pub feedback: BTreeMap<String, Value>,
-    /// How the run ended (absent while it runs).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub finished: Option<Finished>,
+    /// The run as its status says it.
+    #[serde(flatten)]
+    pub status: Status,
 }
 
 /// The reply to an accepted control request.
@@ -305,6 +293,19 @@ fn lock(l: &Mutex<Live>) -> std::sync::MutexGuard<'_, Live> {
     l.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// Run `run`'s status now.
+fn status_now(run: &str, handle: &ExecutorHandle, live: &Mutex<Live>) -> Status {
+    let l = lock(live);
+    Status {
+        run: run.to_string(),
+        active: handle.active(),
+        paused: handle.is_paused(),
+        feedback: l.feedback.clone(),
+        last_seq: l.last_seq,
+        finished: l.finished.clone(),
+    }
+}
+
 /// Most events in one reply of `missions/{run}/history`.
 pub const PAGE_EVENTS: usize = 1000;
 /// Most bytes in one reply of `missions/{run}/history` (an event larger
@@ -391,17 +392,7 @@ impl Telemetry {
             .spawn(move || {
                 let k = key(&r2, "status");
                 while !st.load(Ordering::Acquire) {
-                    let msg = {
-                        let l = lock(&l2);
-                        Status {
-                            run: r2.clone(),
-                            active: h2.active(),
-                            paused: h2.is_paused(),
-                            feedback: l.feedback.clone(),
-                            last_seq: l.last_seq,
-                            finished: l.finished.clone(),
-                        }
-                    };
+                    let msg = status_now(&r2, &h2, &l2);
                     let _ = n2.put(&k, serde_json::to_vec(&msg).unwrap_or_default());
                     std::thread::sleep(STATUS_PERIOD);
                 }
@@ -412,17 +403,11 @@ impl Telemetry {
         let tree = structure(&mission.root);
         let (l3, h3, r3, name) = (live.clone(), handle.clone(), run.to_string(), mission.name.clone());
         queryables.push(net.queryable(&key(run, "state"), move |_| {
-            let l = lock(&l3);
             let snap = Snapshot {
-                run: r3.clone(),
                 mission: name.clone(),
                 machine: tree.clone(),
-                active: h3.active(),
-                paused: h3.is_paused(),
                 blackboard: h3.blackboard(),
-                last_seq: l.last_seq,
-                feedback: l.feedback.clone(),
-                finished: l.finished.clone(),
+                status: status_now(&r3, &h3, &l3),
             };
             serde_json::to_vec(&snap).map_err(|e| e.to_string())
         })?);
@@ -577,12 +562,13 @@ pub fn history(net: &Net, run: &str, from: u64, to: Option<u64>, timeout: Durati
     Ok(events)
 }
 
-/// Sends `command` to `run` as the session's user (its zenoh
-/// configuration's user/password user, else anonymous), claiming its zenoh
-/// id. A run that does not answer, or answers with an error, is an `Err`
-/// naming what to do.
-pub fn control(net: &Net, run: &str, command: &str, timeout: Duration) -> Result<Value, String> {
-    control_as(net, run, command, net.user().as_deref(), &net.zid(), timeout)
+/// Sends `command` to `run` as `user`, else as the session's user (its
+/// zenoh configuration's user/password user), else anonymously, claiming
+/// the session's zenoh id. A run that does not answer, or answers with an
+/// error, is an `Err` naming what to do.
+pub fn control(net: &Net, run: &str, command: &str, user: Option<&str>, timeout: Duration) -> Result<Value, String> {
+    let user = user.map(str::to_owned).or_else(|| net.user());
+    control_as(net, run, command, user.as_deref(), &net.zid(), timeout)
 }
 
 /// [`control`] on the key of `user` (`missions/RUN/control/USER`, the bare

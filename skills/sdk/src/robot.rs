@@ -328,12 +328,7 @@ pub(crate) fn await_token(alive: &mut Subscriber<'_>, name: &str, timeout: Durat
         let left = end.saturating_duration_since(Instant::now());
         match alive.recv(left.min(Duration::from_millis(100)))? {
             Some(s) if s.put => return Ok(()),
-            Some(s) => {
-                return Err(LinkError::Lost(format!(
-                    "robot `{name}` went away (its liveliness token {} is gone)",
-                    s.key
-                )));
-            }
+            Some(s) => return Err(gone(name, &s.key)),
             None if left.is_zero() => {
                 return Err(LinkError::Failed(format!(
                     "robot `{name}` answers but holds no liveliness token `{}`: a robot is not commanded until it \
@@ -350,13 +345,16 @@ pub(crate) fn await_token(alive: &mut Subscriber<'_>, name: &str, timeout: Durat
 pub(crate) fn check_alive(alive: &mut Subscriber<'_>, name: &str) -> Result<(), LinkError> {
     while let Some(s) = alive.try_recv()? {
         if !s.put {
-            return Err(LinkError::Lost(format!(
-                "robot `{name}` went away (its liveliness token {} is gone)",
-                s.key
-            )));
+            return Err(gone(name, &s.key));
         }
     }
     Ok(())
+}
+
+fn gone(name: &str, token: &str) -> LinkError {
+    LinkError::Lost(format!(
+        "robot `{name}` went away (its liveliness token {token} is gone)"
+    ))
 }
 
 /// Asks a lockstep robot to advance `periods` periods; its reply (the
