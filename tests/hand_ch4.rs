@@ -41,10 +41,10 @@ struct Args {
     /// MPPI noise (normalised action).
     #[arg(long, default_value_t = MppiConfig::default().noise)]
     noise: f64,
-    /// Roll the samples out on the linearised world instead of clones of
-    /// the full one (then use about 1000 samples, horizon 40, lambda 0.5).
+    /// Roll the samples out on clones of the full rapier world instead of
+    /// the reduced model (about 20 times slower; use about 48 samples).
     #[arg(long)]
-    linearized: bool,
+    full: bool,
     /// Steps per episode.
     #[arg(long, default_value_t = EPISODE_STEPS)]
     steps: u32,
@@ -102,7 +102,7 @@ fn main() -> anyhow::Result<()> {
         lambda: a.lambda,
         noise: a.noise,
         seed: 0,
-        model: if a.linearized { Model::Linearized } else { Model::Full },
+        model: if a.full { Model::Full } else { Model::Reduced },
     };
     let grid: Vec<_> = GRID
         .iter()

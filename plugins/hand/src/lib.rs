@@ -201,12 +201,13 @@ fn default_noise() -> f64 {
 #[derive(Debug, Clone, Copy, Default, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum RolloutModel {
-    /// A clone of the hand world per sample (exact; the default).
+    /// The reduced model of the hand (joint coordinates, about 2 us per
+    /// step; the default).
     #[default]
+    Reduced,
+    /// A clone of the rapier hand world per sample (exact, about 20 times
+    /// slower).
     Full,
-    /// The hand world linearised along the nominal sequence each period
-    /// (2 n + 1 full rollouts; use about 1000 samples, horizon 40, lambda 0.5).
-    Linearized,
 }
 
 /// The weights `w_1..w_4` of eq. (3.1).
@@ -367,8 +368,8 @@ impl Skill for RollObject {
             noise: p.noise,
             seed: ctx.seed(),
             model: match p.model {
+                RolloutModel::Reduced => Model::Reduced,
                 RolloutModel::Full => Model::Full,
-                RolloutModel::Linearized => Model::Linearized,
             },
         };
         let mut ctl = Mppi::new(cfg, pulls.map(action_of_pull));

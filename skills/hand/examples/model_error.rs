@@ -1,95 +1,151 @@
-//! How well the linearised rollout model predicts the rapier hand world.
+//! How well MPPI's cheaper rollout models predict the rapier hand world.
 //!
-//! `cargo run --release -p hand --example model_error`: along a baseline
-//! episode (MPPI, seed 0), at every 10th control period, 200 perturbed
-//! control sequences (MPPI's noise) are rolled out on the full world and
-//! predicted by the linearisation; the error of the predicted object
-//! position after the horizon (20 steps) is compared with how far the
-//! perturbations move the object.
+//! `cargo run --release -p hand --example model_error [-- WORLD...]`:
+//! along a closed-loop episode (MPPI on the full world, seed 0) of each
+//! condition (`baseline`, `r3`, `r5`, `r6`, `m20`, `m50`, `m150`, `m200`;
+//! default all), at every 5th control period, 100 control sequences with
+//! MPPI's noise are rolled out for the horizon (20 steps) on the full
+//! world and on the reduced model. Printed: the error of the reduced
+//! model's object position after the horizon, how often its fingertip
+//! pinch at the end agrees with the full world's, and the time per
+//! rollout; beside them, how far the perturbations move the object from
+//! where the unperturbed sequence takes it (what the model must resolve).
 
 use hand::episode::{EpisodeConfig, run};
-use hand::mppi::{Linearization, MppiConfig};
+use hand::mppi::MppiConfig;
 use hand::params::{CONTROL_EVERY, HandParams, ObjectParams};
+use hand::reduced::ReducedHand;
 use hand::task::{Goal, Weights, pinched_world};
+use hand::world::HandWorld;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
+use std::time::Instant;
+
+const PROBES: usize = 100;
+
+fn condition(name: &str) -> ObjectParams {
+    let (mass, radius) = match name {
+        "r3" => (0.1, 0.03),
+        "r5" => (0.1, 0.05),
+        "r6" => (0.1, 0.06),
+        "m20" => (0.02, 0.04),
+        "m50" => (0.05, 0.04),
+        "m150" => (0.15, 0.04),
+        "m200" => (0.2, 0.04),
+        _ => (0.1, 0.04),
+    };
+    ObjectParams {
+        mass,
+        radius,
+        ..ObjectParams::default()
+    }
+}
+
+fn quantile(v: &mut [f64], f: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * f) as usize]
+}
 
 fn main() {
-    let p = HandParams::default();
-    let o = ObjectParams::default();
-    let start = pinched_world(&p, &o, -0.015, [3.0, 3.0]);
-    let y = start.state().object[1];
-    let goal = Goal {
-        position: [-start.state().object[0], y],
-        orientation: None,
-    };
-    let mut w = start.clone();
-    let cfg = MppiConfig::default();
-    let ep = run(
-        &mut w,
-        &goal,
-        &Weights::default(),
-        cfg,
-        &EpisodeConfig {
-            steps: 1000,
-            tolerance: 0.01,
-        },
-        |_| {},
-    );
-    // Replay to the probed states.
-    let mut replay = start.clone();
-    let normal = Normal::new(0.0, cfg.noise).expect("a normal");
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let (mut errs, mut moves) = (Vec::new(), Vec::new());
-    let mut lin_time = 0.0;
-    for s in &ep.samples {
-        if s.step % (10 * CONTROL_EVERY) == 0 {
-            // The nominal sequence holds the action being applied.
-            let nominal = vec![s.pull.map(hand::params::action_of_pull); cfg.horizon.div_ceil(CONTROL_EVERY as usize)];
-            let t1 = std::time::Instant::now();
-            let lin = Linearization::new(&replay, &nominal, cfg.horizon);
-            lin_time += t1.elapsed().as_secs_f64();
-            let base = lin.final_object(&vec![[0.0; 2]; nominal.len()]);
-            for _ in 0..200 {
-                let deltas: Vec<[f64; 2]> = nominal
-                    .iter()
-                    .map(|u| {
-                        let d = [normal.sample(&mut rng), normal.sample(&mut rng)];
-                        [
-                            (u[0] + d[0]).clamp(-1.0, 1.0) - u[0],
-                            (u[1] + d[1]).clamp(-1.0, 1.0) - u[1],
-                        ]
-                    })
-                    .collect();
-                let pred = lin.final_object(&deltas);
-                let mut full = replay.clone();
-                for t in 0..cfg.horizon {
-                    let i = t / CONTROL_EVERY as usize;
-                    full.set_action([nominal[i][0] + deltas[i][0], nominal[i][1] + deltas[i][1]]);
-                    full.step();
-                }
-                let f = full.state().object;
-                errs.push((pred[0] - f[0]).hypot(pred[1] - f[1]) * 1e3);
-                moves.push((base[0] - f[0]).hypot(base[1] - f[1]) * 1e3);
-            }
-        }
-        replay.set_pull(s.pull);
-        replay.step();
+    let mut names: Vec<String> = std::env::args().skip(1).collect();
+    if names.is_empty() {
+        names = ["baseline", "r3", "r5", "r6", "m20", "m50", "m150", "m200"].map(String::from).to_vec();
     }
-    errs.sort_by(f64::total_cmp);
-    moves.sort_by(f64::total_cmp);
-    let q = |v: &[f64], f: f64| v[((v.len() - 1) as f64 * f) as usize];
+    println!("| condition | probes | reduced: error median / p90 / max (mm) | pinch agrees | perturbations move the object median / p90 (mm) |");
+    println!("|---|---|---|---|---|");
+    let (mut t_full, mut t_reduced, mut n_roll) = (0.0, 0.0, 0usize);
+    for name in &names {
+        let p = HandParams::default();
+        let o = condition(name);
+        let start = pinched_world(&p, &o, -0.015, [3.0, 3.0]);
+        let s0 = start.state();
+        let goal = Goal {
+            position: [-s0.object[0], s0.object[1]],
+            orientation: None,
+        };
+        let cfg = MppiConfig::default();
+        let mut w = start.clone();
+        let ep = run(
+            &mut w,
+            &goal,
+            &Weights::default(),
+            cfg,
+            &EpisodeConfig {
+                steps: 1000,
+                tolerance: 0.01,
+            },
+            |_| {},
+        );
+        let normal = Normal::new(0.0, cfg.noise).expect("a normal");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let (mut red, mut moves) = (Vec::new(), Vec::new());
+        let (mut agree, mut total) = (0usize, 0usize);
+        let mut replay: HandWorld = start.clone();
+        let knots = cfg.horizon.div_ceil(CONTROL_EVERY as usize);
+        for s in &ep.samples {
+            if s.step % (5 * CONTROL_EVERY) == 0 {
+                let nominal = vec![s.pull.map(hand::params::action_of_pull); knots];
+                let mut unperturbed = replay.clone();
+                for t in 0..cfg.horizon {
+                    unperturbed.set_action(nominal[t / CONTROL_EVERY as usize]);
+                    unperturbed.step();
+                }
+                let base = unperturbed.state().object;
+                let template = ReducedHand::from_world(&replay);
+                for _ in 0..PROBES {
+                    let u: Vec<[f64; 2]> = nominal
+                        .iter()
+                        .map(|u| {
+                            [
+                                (u[0] + normal.sample(&mut rng)).clamp(-1.0, 1.0),
+                                (u[1] + normal.sample(&mut rng)).clamp(-1.0, 1.0),
+                            ]
+                        })
+                        .collect();
+                    let t0 = Instant::now();
+                    let mut full = replay.clone();
+                    for t in 0..cfg.horizon {
+                        full.set_action(u[t / CONTROL_EVERY as usize]);
+                        full.step();
+                    }
+                    let t1 = Instant::now();
+                    let mut r = template.clone();
+                    for t in 0..cfg.horizon {
+                        r.set_action(u[t / CONTROL_EVERY as usize]);
+                        r.step();
+                    }
+                    let t2 = Instant::now();
+                    t_full += (t1 - t0).as_secs_f64();
+                    t_reduced += (t2 - t1).as_secs_f64();
+                    n_roll += 1;
+                    let f = full.state().object;
+                    let rs = r.state().object;
+                    red.push((rs[0] - f[0]).hypot(rs[1] - f[1]) * 1e3);
+                    moves.push((base[0] - f[0]).hypot(base[1] - f[1]) * 1e3);
+                    total += 1;
+                    if full.contacts().pinched() == r.contacts().pinched() {
+                        agree += 1;
+                    }
+                }
+            }
+            replay.set_pull(s.pull);
+            replay.step();
+        }
+        println!(
+            "| {name} | {total} | {:.2} / {:.2} / {:.2} | {:.0}% | {:.2} / {:.2} |",
+            quantile(&mut red, 0.5),
+            quantile(&mut red, 0.9),
+            quantile(&mut red, 1.0),
+            100.0 * agree as f64 / total as f64,
+            quantile(&mut moves, 0.5),
+            quantile(&mut moves, 0.9),
+        );
+    }
     println!(
-        "{} predictions over {} states: object position error after {} steps: median {:.2} mm, p90 {:.2} mm, max {:.2} mm; \
-         the perturbations move the object by median {:.2} mm, p90 {:.2} mm (from the nominal); {:.1} ms per linearisation",
-        errs.len(),
-        errs.len() / 200,
-        cfg.horizon,
-        q(&errs, 0.5),
-        q(&errs, 0.9),
-        q(&errs, 1.0),
-        q(&moves, 0.5),
-        q(&moves, 0.9),
-        lin_time * 1e3 / (errs.len() / 200) as f64
+        "one rollout of {} steps: full world {:.0} us, reduced model {:.1} us ({:.0}x faster)",
+        MppiConfig::default().horizon,
+        t_full * 1e6 / n_roll as f64,
+        t_reduced * 1e6 / n_roll as f64,
+        t_full / t_reduced
     );
 }

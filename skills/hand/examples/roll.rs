@@ -1,6 +1,6 @@
 //! One rolling episode in process, with a line of progress every 0.5 s.
 //!
-//! `cargo run --release -p hand --example roll -- START_X GOAL_X K PULL LAMBDA NOISE HORIZON [full]`,
+//! `cargo run --release -p hand --example roll -- START_X GOAL_X K PULL LAMBDA NOISE HORIZON [full] [RADIUS MASS]`,
 //! e.g. `-- -0.015 0.013 1000 3 0.5 0.25 20`: the object pinched with
 //! PULL N near START_X, rolled to GOAL_X at the same height by MPPI.
 
@@ -21,11 +21,16 @@ fn main() {
         model: if args.get(7).is_some_and(|m| m == "full") {
             Model::Full
         } else {
-            Model::Linearized
+            Model::Reduced
         },
         ..MppiConfig::default()
     };
-    let mut w = pinched_world(&HandParams::default(), &ObjectParams::default(), x0, [pull, pull]);
+    let o = ObjectParams {
+        radius: num(8, 0.04),
+        mass: num(9, 0.1),
+        ..ObjectParams::default()
+    };
+    let mut w = pinched_world(&HandParams::default(), &o, x0, [pull, pull]);
     let st = w.state();
     println!("start ({:.4}, {:.4}), {cfg:?}", st.object[0], st.object[1]);
     let goal = Goal {

@@ -8,10 +8,12 @@
 //! - [`params`]: every number of the hand, from the thesis or chosen.
 //! - [`world`]: the rapier2d hand world: fingers, tendons, springs, object.
 //! - [`task`]: the rolling MDP: start pinch, goal, cost (eq. 3.1), drops.
+//! - [`reduced`]: the same hand in joint coordinates, a fast rollout model.
 //! - [`mppi`]: MPPI, Algorithm 2 with eq. (3.9), rollouts on rayon.
 //! - [`episode`]: one closed-loop episode in process (the experiments).
 pub mod episode;
 pub mod mppi;
 pub mod params;
+pub mod reduced;
 pub mod task;
 pub mod world;

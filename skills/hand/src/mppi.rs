@@ -3,8 +3,9 @@
 //! The nominal control sequence holds one action per control period
 //! (0.05 s, [`CONTROL_EVERY`] MDP steps), over a horizon of `horizon` MDP
 //! steps. Each call samples `samples` perturbed sequences, rolls each out
-//! on a copy of the model set to the observed state (the hand world
-//! itself, as the thesis rolls out MuJoCo), scores them with eq. (3.1),
+//! on a copy of the model set to the observed state (the reduced model of
+//! the hand by default, or the hand world itself, as the thesis rolls out
+//! MuJoCo), scores them with eq. (3.1),
 //! and moves the nominal sequence by the softmax-weighted mean of the
 //! perturbations. Rollouts run in parallel (rayon); every rollout's noise
 //! comes from its own stream of a generator seeded by `(seed, call)`, and
@@ -19,25 +20,71 @@ use serde::{Deserialize, Serialize};
 
 use crate::params::CONTROL_EVERY;
 use crate::task::{DropWatch, Goal, Weights, cost};
-use crate::world::{HandState, HandWorld};
+use crate::params::{HandParams, ObjectParams};
+use crate::reduced::ReducedHand;
+use crate::world::{Contacts, HandState, HandWorld};
+
+/// What a sample is rolled out on: the hand world or a model of it.
+pub trait Rollout: Clone + Sync {
+    /// Sets the normalised action (`[-1, 1]` per finger).
+    fn set_action(&mut self, a: [f64; 2]);
+    /// Advances one MDP step.
+    fn step(&mut self);
+    /// The state after the last step.
+    fn state(&self) -> HandState;
+    /// What touched the object during the last step.
+    fn contacts(&self) -> &Contacts;
+    /// The tendon pulls (N).
+    fn pull(&self) -> [f64; 2];
+    /// The hand.
+    fn params(&self) -> &HandParams;
+    /// The object.
+    fn object(&self) -> &ObjectParams;
+}
+
+macro_rules! rollout_for {
+    ($t:ty) => {
+        impl Rollout for $t {
+            fn set_action(&mut self, a: [f64; 2]) {
+                <$t>::set_action(self, a)
+            }
+            fn step(&mut self) {
+                <$t>::step(self)
+            }
+            fn state(&self) -> HandState {
+                <$t>::state(self)
+            }
+            fn contacts(&self) -> &Contacts {
+                <$t>::contacts(self)
+            }
+            fn pull(&self) -> [f64; 2] {
+                <$t>::pull(self)
+            }
+            fn params(&self) -> &HandParams {
+                <$t>::params(self)
+            }
+            fn object(&self) -> &ObjectParams {
+                <$t>::object(self)
+            }
+        }
+    };
+}
+rollout_for!(HandWorld);
+rollout_for!(ReducedHand);
 
 /// What the samples are rolled out on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Model {
     /// Every sample on its own clone of the rapier hand world (what the
-    /// thesis does with MuJoCo): exact, about 50 us per 0.01 s step.
-    #[default]
+    /// thesis does with MuJoCo): exact, about 40 us per 0.01 s step.
     Full,
-    /// The rapier world linearised along the nominal sequence each control
-    /// period: one nominal rollout and one per action input (2 per control
-    /// period of the horizon) on the full world give the response of the
-    /// object pose and the joints to each input; every sample is then that
-    /// linear response, its fingertip contacts found from the predicted
-    /// joints by forward kinematics. `2 n + 1` full rollouts instead of `K`:
-    /// a thousand samples fit in a control period, but in closed loop it
-    /// reaches the goal less often than [`Model::Full`] (README).
-    Linearized,
+    /// Every sample on the reduced model of the same hand
+    /// ([`ReducedHand`]: joint coordinates, a contact solver for this one
+    /// scene), about 2 us per step; its object position after a 20-step
+    /// horizon is within about a millimetre of the full world's (README).
+    #[default]
+    Reduced,
 }
 
 /// MPPI settings.
@@ -46,9 +93,7 @@ pub enum Model {
 pub struct MppiConfig {
     /// `K`: sampled control sequences per control period.
     pub samples: usize,
-    /// `T`: horizon in MDP steps (0.01 s each), 20 as in the thesis. With
-    /// the linearised model 40 does better (20 drifts back from the goal;
-    /// 60 is past what the linearisation predicts well).
+    /// `T`: horizon in MDP steps (0.01 s each), 20 as in the thesis.
     pub horizon: usize,
     /// `lambda`: softmax temperature, in units of trajectory cost.
     pub lambda: f64,
@@ -70,7 +115,7 @@ impl Default for MppiConfig {
             lambda: 0.05,
             noise: 0.25,
             seed: 0,
-            model: Model::Full,
+            model: Model::Reduced,
         }
     }
 }
@@ -161,13 +206,14 @@ impl Mppi {
                     (rollout(template, nominal, &deltas, horizon, goal, weights), deltas)
                 })
                 .collect(),
-            Model::Linearized => {
-                let lin = Linearization::new(template, nominal, horizon);
+            Model::Reduced => {
+                let mut reduced = ReducedHand::from_world(template);
+                reduced.set_state(state);
                 (0..samples)
                     .into_par_iter()
                     .map(|k| {
                         let deltas = sample(k);
-                        (lin.cost(&deltas, goal, weights), deltas)
+                        (rollout(&reduced, nominal, &deltas, horizon, goal, weights), deltas)
                     })
                     .collect()
             }
@@ -205,8 +251,8 @@ impl Mppi {
 }
 
 /// The cost of one sampled sequence rolled out on a copy of `template`.
-fn rollout(
-    template: &HandWorld,
+fn rollout<R: Rollout>(
+    template: &R,
     nominal: &[[f64; 2]],
     deltas: &[[f64; 2]],
     horizon: usize,
@@ -231,136 +277,3 @@ fn rollout(
     }
     total
 }
-
-/// Values of the state the cost needs: object x, y, rotation, then the
-/// six joint angles (right, left; proximal to tip).
-const REDUCED: usize = 9;
-
-fn reduced(st: &HandState) -> [f64; REDUCED] {
-    let mut r = [0.0; REDUCED];
-    r[..3].copy_from_slice(&st.object);
-    r[3..6].copy_from_slice(&st.q[0]);
-    r[6..].copy_from_slice(&st.q[1]);
-    r
-}
-
-/// Finite-difference step for the input sensitivities (normalised action).
-const FD_STEP: f64 = 0.1;
-
-/// The hand world linearised along a nominal control sequence: the
-/// reduced state of every step of the nominal rollout and its sensitivity
-/// to each action input.
-#[derive(Debug, Clone)]
-pub struct Linearization {
-    params: crate::params::HandParams,
-    radius: f64,
-    reach: f64,
-    nominal_u: Vec<[f64; 2]>,
-    /// Per step: the nominal reduced state.
-    x: Vec<[f64; REDUCED]>,
-    /// Per step, per input (knot-major, then right/left): d x / d u.
-    s: Vec<Vec<[f64; REDUCED]>>,
-}
-
-impl Linearization {
-    /// Rolls out `nominal` and one sequence per perturbed input on clones
-    /// of `template` (in parallel) and keeps the differences.
-    pub fn new(template: &HandWorld, nominal: &[[f64; 2]], horizon: usize) -> Self {
-        let inputs = nominal.len() * 2;
-        let runs: Vec<(f64, Vec<[f64; REDUCED]>)> = (0..=inputs)
-            .into_par_iter()
-            .map(|j| {
-                let mut u = nominal.to_vec();
-                let mut h = 0.0;
-                if j > 0 {
-                    let (i, d) = ((j - 1) / 2, (j - 1) % 2);
-                    h = if u[i][d] + FD_STEP <= 1.0 { FD_STEP } else { -FD_STEP };
-                    u[i][d] += h;
-                }
-                let mut w = template.clone();
-                let xs = (0..horizon)
-                    .map(|t| {
-                        w.set_action(u[(t / CONTROL_EVERY as usize).min(u.len() - 1)]);
-                        w.step();
-                        reduced(&w.state())
-                    })
-                    .collect();
-                (h, xs)
-            })
-            .collect();
-        let x = runs[0].1.clone();
-        let s = (0..horizon)
-            .map(|t| {
-                runs[1..]
-                    .iter()
-                    .map(|(h, xs)| {
-                        let mut d = [0.0; REDUCED];
-                        for (k, v) in d.iter_mut().enumerate() {
-                            *v = (xs[t][k] - x[t][k]) / h;
-                        }
-                        d
-                    })
-                    .collect()
-            })
-            .collect();
-        Self {
-            params: template.params().clone(),
-            radius: template.object().radius,
-            reach: template.params().reach(),
-            nominal_u: nominal.to_vec(),
-            x,
-            s,
-        }
-    }
-
-    /// The predicted reduced state at step `t` for input offsets `deltas`.
-    fn predict(&self, t: usize, deltas: &[[f64; 2]]) -> [f64; REDUCED] {
-        let mut x = self.x[t];
-        for (j, sens) in self.s[t].iter().enumerate() {
-            let d = deltas[j / 2][j % 2];
-            if d != 0.0 {
-                for k in 0..REDUCED {
-                    x[k] += sens[k] * d;
-                }
-            }
-        }
-        x
-    }
-
-    /// The predicted object pose (x, y, rotation) at the end of the
-    /// horizon for input offsets `deltas`.
-    pub fn final_object(&self, deltas: &[[f64; 2]]) -> [f64; 3] {
-        let x = self.predict(self.x.len() - 1, deltas);
-        [x[0], x[1], x[2]]
-    }
-
-    /// The trajectory cost of eq. (3.1) for input offsets `deltas`.
-    pub fn cost(&self, deltas: &[[f64; 2]], goal: &Goal, weights: &Weights) -> f64 {
-        let mut total = 0.0;
-        for t in 0..self.x.len() {
-            let x = self.predict(t, deltas);
-            let i = (t / CONTROL_EVERY as usize).min(self.nominal_u.len() - 1);
-            let u = [self.nominal_u[i][0] + deltas[i][0], self.nominal_u[i][1] + deltas[i][1]];
-            let st = HandState {
-                object: [x[0], x[1], x[2]],
-                q: [[x[3], x[4], x[5]], [x[6], x[7], x[8]]],
-                ..HandState::default()
-            };
-            let mut contacts = crate::world::Contacts::default();
-            for side in crate::params::Side::BOTH {
-                let gap = crate::world::tip_gap(&self.params, side, &st.q[side.index()], [x[0], x[1]], self.radius);
-                contacts.links[side.index()][2] = gap < CONTACT_GAP;
-            }
-            let c = cost(weights, goal, &st, u.map(crate::params::pull_of_action), &contacts);
-            if x[0].hypot(x[1]) > self.reach + self.radius {
-                total += (c + weights.no_contact + weights.distance * 0.1) * (self.x.len() - t) as f64;
-                break;
-            }
-            total += c;
-        }
-        total
-    }
-}
-
-/// A predicted fingertip closer to the object than this touches it (m).
-const CONTACT_GAP: f64 = 0.001;

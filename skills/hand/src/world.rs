@@ -136,6 +136,11 @@ impl Clone for HandWorld {
     }
 }
 
+/// Rapier's length unit for the hand (m): the size of its bodies.
+const LENGTH_UNIT: f32 = 0.1;
+/// Angular damping of the object (1/s).
+const OBJECT_ANGULAR_DAMPING: f64 = 0.05;
+
 fn v2(p: [f64; 2]) -> Vector {
     Vector::new(p[0] as f32, p[1] as f32)
 }
@@ -229,7 +234,7 @@ impl HandWorld {
         let body = bodies.insert(
             RigidBodyBuilder::dynamic()
                 .translation(v2(at))
-                .angular_damping(0.05)
+                .angular_damping(OBJECT_ANGULAR_DAMPING as f32)
                 .build(),
         );
         let body_collider = colliders.insert_with_parent(
@@ -243,6 +248,16 @@ impl HandWorld {
         );
         let integration = IntegrationParameters {
             dt: (STEP / f64::from(params.substeps.max(1))) as f32,
+            // Rapier's tolerances scale with the size of the bodies: the
+            // default (1 m) lets contacts overlap by 5 mm and counts
+            // bodies 2 cm apart as in contact, on links 12 mm thick.
+            length_unit: LENGTH_UNIT,
+            // One Gauss-Seidel sweep per internal substep (the default)
+            // leaves a chain of three joints unconverged: a free finger
+            // held by its tendon settled up to 0.25 rad from the angles
+            // where tendon and springs balance. Four sweeps settle it
+            // within 0.01 rad.
+            num_internal_pgs_iterations: 4,
             ..IntegrationParameters::default()
         };
         Self {
@@ -362,12 +377,16 @@ impl HandWorld {
             for side in Side::BOTH {
                 let i = side.index();
                 for j in 0..3 {
-                    if let Some(pair) = self.narrow.contact_pair(self.body_collider, self.link_colliders[i][j])
-                        && pair.has_any_active_contact()
-                    {
-                        contacts.links[i][j] = true;
-                        if j == 2 {
-                            contacts.tip_force[i] += f64::from(pair.total_impulse_magnitude()) / dt / f64::from(n);
+                    // Touching is pushing: a contact the solver put an
+                    // impulse through (a speculative one within the
+                    // prediction distance carries none).
+                    if let Some(pair) = self.narrow.contact_pair(self.body_collider, self.link_colliders[i][j]) {
+                        let impulse = f64::from(pair.total_impulse_magnitude());
+                        if impulse > 0.0 {
+                            contacts.links[i][j] = true;
+                            if j == 2 {
+                                contacts.tip_force[i] += impulse / dt / f64::from(n);
+                            }
                         }
                     }
                 }
@@ -402,6 +421,24 @@ impl HandWorld {
     /// What touched the object during the last step.
     pub fn contacts(&self) -> &Contacts {
         &self.contacts
+    }
+
+    /// The masses and inertias rapier gives the bodies: link masses and
+    /// inertias about their centres of mass (proximal to tip, the same for
+    /// both fingers), then the object's mass and inertia.
+    pub fn inertias(&self) -> ([f64; 3], [f64; 3], f64, f64) {
+        let props = |h: RigidBodyHandle| {
+            let m = &self.bodies[h].mass_properties().local_mprops;
+            (f64::from(m.mass()), f64::from(m.principal_inertia()))
+        };
+        let links = [0, 1, 2].map(|j| props(self.links[0][j]));
+        let (m, i) = props(self.body);
+        (links.map(|l| l.0), links.map(|l| l.1), m, i)
+    }
+
+    /// The object's angular damping (1/s).
+    pub fn object_angular_damping(&self) -> f64 {
+        OBJECT_ANGULAR_DAMPING
     }
 
     fn angle(&self, h: RigidBodyHandle) -> f64 {
