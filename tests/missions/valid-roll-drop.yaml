@@ -16,7 +16,6 @@ states:
     params:
       x: 0.0
       y: -0.3
-      samples: 32
       time_limit: 10.0
       weights: {distance: 10.0, effort: 0.02, orientation: 0.0, no_contact: 0.0}
     transitions: {reached: kept, dropped: dropped, timeout: kept, link_lost: kept}

@@ -1,15 +1,16 @@
 //! MPPI's cost per control period and the physics step behind it.
 //!
 //! `cargo bench -p hand --bench mppi`: `hand/step` is one MDP step (0.01 s,
-//! two physics substeps) of the hand world, `hand/clone` a copy of it;
-//! `mppi/full/K/threads` is one control period of Algorithm 2 (K rollouts
-//! of 20 steps, each on a clone of the world) on a rayon pool of 1 or 2
-//! threads; `mppi/linearized/K-T/threads` the same with the linearised
-//! model (horizon T).
+//! two physics substeps) of the rapier hand world, `hand/clone` a copy of
+//! it, `reduced/step` one step of the reduced model; `mppi/MODEL/KxT/N` is
+//! one control period of Algorithm 2 (K rollouts of T steps, each on a copy
+//! of the model, costs and the update included) on a rayon pool of N
+//! threads. The target: 1000 x 20 within the 50 ms period.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use hand::mppi::{Model, Mppi, MppiConfig};
 use hand::params::{HandParams, ObjectParams};
+use hand::reduced::ReducedHand;
 use hand::task::{Goal, Weights, pinched_world};
 
 fn bench(c: &mut Criterion) {
@@ -26,13 +27,16 @@ fn bench(c: &mut Criterion) {
         b.iter(|| w.step())
     });
     c.bench_function("hand/clone", |b| b.iter(|| std::hint::black_box(world.clone())));
+    c.bench_function("reduced/step", |b| {
+        let mut r = ReducedHand::from_world(&world);
+        b.iter(|| r.step())
+    });
     let mut g = c.benchmark_group("mppi");
     g.sample_size(10);
     let runs = [
         ("full", Model::Full, 48usize, 20usize),
-        ("full", Model::Full, 256, 20),
-        ("linearized", Model::Linearized, 1000, 20),
-        ("linearized", Model::Linearized, 1000, 40),
+        ("reduced", Model::Reduced, 1000, 20),
+        ("reduced", Model::Reduced, 1000, 40),
     ];
     for (name, model, k, horizon) in runs {
         for threads in [1usize, 2] {

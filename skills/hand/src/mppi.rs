@@ -95,7 +95,14 @@ pub struct MppiConfig {
     pub samples: usize,
     /// `T`: horizon in MDP steps (0.01 s each), 20 as in the thesis.
     pub horizon: usize,
-    /// `lambda`: softmax temperature, in units of trajectory cost.
+    /// `lambda`: softmax temperature, in units of the standard deviation
+    /// of the sampled trajectory costs of the period (eq. 3.9's `lambda`
+    /// is that times the spread). The spread changes by an order of
+    /// magnitude across objects and along a roll (a heavy object moves
+    /// less within a horizon, so its samples differ less): a fixed
+    /// temperature was too greedy for light objects or too flat for heavy
+    /// ones; on the Chapter 4 grid this reaches 43 of 45 trials, the best
+    /// fixed one 40 (README).
     pub lambda: f64,
     /// `Sigma`: standard deviation of the perturbations, in normalised
     /// action units (1.0 is half the tendon range).
@@ -110,10 +117,10 @@ pub struct MppiConfig {
 impl Default for MppiConfig {
     fn default() -> Self {
         Self {
-            samples: 48,
+            samples: 1000,
             horizon: 20,
-            lambda: 0.05,
-            noise: 0.25,
+            lambda: 0.03,
+            noise: 0.1,
             seed: 0,
             model: Model::Reduced,
         }
@@ -220,7 +227,9 @@ impl Mppi {
         };
         let best = rollouts.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);
         let mean = rollouts.iter().map(|r| r.0).sum::<f64>() / rollouts.len() as f64;
-        let lambda = self.cfg.lambda.max(1e-12);
+        // The temperature is relative to the spread of this period's costs.
+        let spread = (rollouts.iter().map(|r| (r.0 - mean).powi(2)).sum::<f64>() / rollouts.len() as f64).sqrt();
+        let lambda = self.cfg.lambda.max(1e-12) * spread.max(1e-12);
         let weights_k: Vec<f64> = rollouts.iter().map(|r| (-(r.0 - best) / lambda).exp()).collect();
         let total: f64 = weights_k.iter().sum();
         let mut effective = 0.0;

@@ -19,7 +19,7 @@
 //! --example model_error` (README); the speed it buys by the `mppi` bench.
 
 use crate::params::{HandParams, ObjectParams, STEP, Side, TENDON_MAX, pull_of_action};
-use crate::world::{Contacts, HandState, HandWorld, finger_points};
+use crate::world::{Contacts, HandState, HandWorld, TOUCH, finger_points};
 
 /// Contact slots: link `j` of finger `f` is `3 f + j`, the palm is 6.
 const CONTACTS: usize = 7;
@@ -421,7 +421,7 @@ impl ReducedHand {
             let f = side.index();
             for j in 0..3 {
                 let slot = 3 * f + j;
-                if lambda[2 * slot] > 0.0 || gaps[slot] < 0.0 {
+                if lambda[2 * slot] > 0.0 || gaps[slot] < TOUCH {
                     contacts.links[f][j] = true;
                 }
             }

@@ -136,6 +136,11 @@ impl Clone for HandWorld {
     }
 }
 
+/// A link closer to the object than this touches it (m): a light contact
+/// carries an impulse in some substeps and none in others, and the
+/// no-contact term of the cost must not flicker with it.
+pub const TOUCH: f64 = 0.001;
+
 /// Rapier's length unit for the hand (m): the size of its bodies.
 const LENGTH_UNIT: f32 = 0.1;
 /// Angular damping of the object (1/s).
@@ -377,16 +382,16 @@ impl HandWorld {
             for side in Side::BOTH {
                 let i = side.index();
                 for j in 0..3 {
-                    // Touching is pushing: a contact the solver put an
-                    // impulse through (a speculative one within the
-                    // prediction distance carries none).
+                    // Touching: pushing, or closer than TOUCH (rapier
+                    // keeps contact points out to its prediction distance).
                     if let Some(pair) = self.narrow.contact_pair(self.body_collider, self.link_colliders[i][j]) {
                         let impulse = f64::from(pair.total_impulse_magnitude());
-                        if impulse > 0.0 {
+                        let near = pair.find_deepest_contact().is_some_and(|(_, c)| f64::from(c.dist) < TOUCH);
+                        if impulse > 0.0 || near {
                             contacts.links[i][j] = true;
-                            if j == 2 {
-                                contacts.tip_force[i] += impulse / dt / f64::from(n);
-                            }
+                        }
+                        if j == 2 {
+                            contacts.tip_force[i] += impulse / dt / f64::from(n);
                         }
                     }
                 }

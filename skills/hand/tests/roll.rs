@@ -1,5 +1,6 @@
-//! MPPI rolls the object between the fingertips on the rapier hand world
-//! (closed loop, lockstep, seeded): the baseline, the goal swap, a drop,
+//! MPPI (its defaults: 1000 samples on the reduced model) rolls the object
+//! between the fingertips of the rapier hand world (closed loop, lockstep,
+//! seeded): the baseline, the goal swap, a drop,
 //! and the same seed giving the same run.
 
 use hand::episode::{Ending, EpisodeConfig, run};
@@ -17,7 +18,6 @@ fn episode(start_x: f64, goal: [f64; 2], steps: u32, seed: u64, weights: Weights
         orientation: None,
     };
     let cfg = MppiConfig {
-        samples: 32,
         seed,
         ..MppiConfig::default()
     };
