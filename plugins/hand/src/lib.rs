@@ -8,10 +8,10 @@
 //! | `RollObject` | `robot`, `x`, `y`, `orientation`, `tolerance`, `time_limit`, MPPI (`samples`, `horizon`, `lambda`, `noise`, `model`), `weights` | `reached`, `dropped`, `timeout`, `link_lost` | `error`, `steps`, `min_contact_margin`, `x`, `y` |
 //!
 //! `RollObject` runs [`hand::mppi::Mppi`] at 20 Hz: each control period it
-//! sets its model (the hand crate's world, with the geometry and object
-//! the hand reports) to the observed joints and object, rolls out the
-//! samples, sends the first action as tendon forces and advances five
-//! 0.01 s periods. While the mission is paused the tendons stay as they
+//! sets its model (the hand crate's reduced model by default, or its
+//! rapier world, with the geometry and object the hand reports) to the
+//! observed joints and object, rolls out the samples, sends the first
+//! action as tendon forces and advances five 0.01 s periods. While the mission is paused the tendons stay as they
 //! are (the object stays held); on a halt they are left as they are too.
 
 use std::time::Duration;

@@ -101,8 +101,7 @@ pub struct MppiConfig {
     /// magnitude across objects and along a roll (a heavy object moves
     /// less within a horizon, so its samples differ less): a fixed
     /// temperature was too greedy for light objects or too flat for heavy
-    /// ones; on the Chapter 4 grid this reaches 43 of 45 trials, the best
-    /// fixed one 40 (README).
+    /// ones (README, Chapter 4 in simulation).
     pub lambda: f64,
     /// `Sigma`: standard deviation of the perturbations, in normalised
     /// action units (1.0 is half the tendon range).
