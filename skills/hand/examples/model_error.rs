@@ -49,9 +49,13 @@ fn quantile(v: &mut [f64], f: f64) -> f64 {
 fn main() {
     let mut names: Vec<String> = std::env::args().skip(1).collect();
     if names.is_empty() {
-        names = ["baseline", "r3", "r5", "r6", "m20", "m50", "m150", "m200"].map(String::from).to_vec();
+        names = ["baseline", "r3", "r5", "r6", "m20", "m50", "m150", "m200"]
+            .map(String::from)
+            .to_vec();
     }
-    println!("| condition | probes | reduced: error median / p90 / max (mm) | pinch agrees | perturbations move the object median / p90 (mm) |");
+    println!(
+        "| condition | probes | reduced: error median / p90 / max (mm) | pinch agrees | perturbations move the object median / p90 (mm) |"
+    );
     println!("|---|---|---|---|---|");
     let (mut t_full, mut t_reduced, mut n_roll) = (0.0, 0.0, 0usize);
     for name in &names {

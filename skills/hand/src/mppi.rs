@@ -19,9 +19,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::params::CONTROL_EVERY;
-use crate::task::{DropWatch, Goal, Weights, cost};
 use crate::params::{HandParams, ObjectParams};
 use crate::reduced::ReducedHand;
+use crate::task::{DropWatch, Goal, Weights, cost};
 use crate::world::{Contacts, HandState, HandWorld};
 
 /// What a sample is rolled out on: the hand world or a model of it.

@@ -103,9 +103,21 @@ fn inverse3(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     let det = m[0][0] * c00 + m[0][1] * c01 + m[0][2] * c02;
     let inv = 1.0 / det;
     [
-        [c00 * inv, (m[0][2] * m[2][1] - m[0][1] * m[2][2]) * inv, (m[0][1] * m[1][2] - m[0][2] * m[1][1]) * inv],
-        [c01 * inv, (m[0][0] * m[2][2] - m[0][2] * m[2][0]) * inv, (m[0][2] * m[1][0] - m[0][0] * m[1][2]) * inv],
-        [c02 * inv, (m[0][1] * m[2][0] - m[0][0] * m[2][1]) * inv, (m[0][0] * m[1][1] - m[0][1] * m[1][0]) * inv],
+        [
+            c00 * inv,
+            (m[0][2] * m[2][1] - m[0][1] * m[2][2]) * inv,
+            (m[0][1] * m[1][2] - m[0][2] * m[1][1]) * inv,
+        ],
+        [
+            c01 * inv,
+            (m[0][0] * m[2][2] - m[0][2] * m[2][0]) * inv,
+            (m[0][2] * m[1][0] - m[0][0] * m[1][2]) * inv,
+        ],
+        [
+            c02 * inv,
+            (m[0][1] * m[2][0] - m[0][0] * m[2][1]) * inv,
+            (m[0][0] * m[1][1] - m[0][1] * m[1][0]) * inv,
+        ],
     ]
 }
 
@@ -230,7 +242,11 @@ impl ReducedHand {
         let mut active = [false; ROWS];
         let mut minv = [[[0.0; 3]; 3]; 2];
         let mut gaps = [f64::INFINITY; CONTACTS];
-        let inv_m = [1.0 / self.object_mass, 1.0 / self.object_mass, 1.0 / self.object_inertia];
+        let inv_m = [
+            1.0 / self.object_mass,
+            1.0 / self.object_mass,
+            1.0 / self.object_inertia,
+        ];
         for side in Side::BOTH {
             let f = side.index();
             let s = side.sign();
@@ -238,7 +254,12 @@ impl ReducedHand {
             let qd = self.qd[f];
             let (pts, phi) = finger_points(p, side, &q);
             let dir = [0, 1, 2].map(|j| [phi[j].sin(), -phi[j].cos()]);
-            let com = [0, 1, 2].map(|j| [pts[j][0] + self.link_com[j] * dir[j][0], pts[j][1] + self.link_com[j] * dir[j][1]]);
+            let com = [0, 1, 2].map(|j| {
+                [
+                    pts[j][0] + self.link_com[j] * dir[j][0],
+                    pts[j][1] + self.link_com[j] * dir[j][1],
+                ]
+            });
             // Mass matrix and centripetal forces of the chain.
             let mut m = [[0.0; 3]; 3];
             let mut bias = [0.0; 3];
@@ -264,7 +285,8 @@ impl ReducedHand {
                     let ja = [-s * rel[a_][1], s * rel[a_][0]];
                     bias[a_] += self.link_mass[j] * (ja[0] * a[0] + ja[1] * a[1]);
                     for b_ in 0..=j {
-                        m[a_][b_] += self.link_mass[j] * (rel[a_][0] * rel[b_][0] + rel[a_][1] * rel[b_][1]) + self.link_inertia[j];
+                        m[a_][b_] += self.link_mass[j] * (rel[a_][0] * rel[b_][0] + rel[a_][1] * rel[b_][1])
+                            + self.link_inertia[j];
                     }
                 }
             }
@@ -326,7 +348,11 @@ impl ReducedHand {
             for j in 0..3 {
                 let (lo, hi) = p.joint_limits[j];
                 let r = 2 * CONTACTS + 3 * f + j;
-                let (gap, sign) = if q[j] - lo < hi - q[j] { (q[j] - lo, 1.0) } else { (hi - q[j], -1.0) };
+                let (gap, sign) = if q[j] - lo < hi - q[j] {
+                    (q[j] - lo, 1.0)
+                } else {
+                    (hi - q[j], -1.0)
+                };
                 if gap >= 0.05 {
                     continue;
                 }
@@ -439,13 +465,12 @@ impl ReducedHand {
 
     fn apply(&mut self, row: &Row, impulse: f64) {
         if row.finger < 2 {
-            let qd = &mut self.qd[row.finger];
-            for j in 0..3 {
-                qd[j] += row.bf[j] * impulse;
+            for (q, b) in self.qd[row.finger].iter_mut().zip(&row.bf) {
+                *q += b * impulse;
             }
         }
-        for i in 0..3 {
-            self.v[i] += row.bo[i] * impulse;
+        for (v, b) in self.v.iter_mut().zip(&row.bo) {
+            *v += b * impulse;
         }
     }
 }

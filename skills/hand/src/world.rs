@@ -386,7 +386,9 @@ impl HandWorld {
                     // keeps contact points out to its prediction distance).
                     if let Some(pair) = self.narrow.contact_pair(self.body_collider, self.link_colliders[i][j]) {
                         let impulse = f64::from(pair.total_impulse_magnitude());
-                        let near = pair.find_deepest_contact().is_some_and(|(_, c)| f64::from(c.dist) < TOUCH);
+                        let near = pair
+                            .find_deepest_contact()
+                            .is_some_and(|(_, c)| f64::from(c.dist) < TOUCH);
                         if impulse > 0.0 || near {
                             contacts.links[i][j] = true;
                         }
