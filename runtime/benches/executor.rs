@@ -6,6 +6,8 @@
 //! - `transitions/noop_chain_journal`: the same with the JSON Lines journal
 //!   written (to /dev/null), flushed per event as in a real run.
 //! - `plugin_call/noop`: one call across the plugin boundary alone.
+//! - `load/N`: parsing and validating a chain of N `Noop` states
+//!   (`load_str` with the registry: YAML, structure, skills, parameters).
 //!
 //! Each is measured with the skills inline (in the bench process: the
 //! fastest path) and hosted (in a skill host process, the default
@@ -55,6 +57,15 @@ fn bench(c: &mut Criterion) {
         workspace: false,
     });
     assert!(reg.problems.is_empty(), "{:?}", reg.problems);
+    let mut g = c.benchmark_group("load");
+    g.sample_size(10);
+    for n in [1000usize, 10_000] {
+        let text = chain("Noop", "{}", n);
+        g.bench_function(format!("{n}"), |b| {
+            b.iter(|| load_str(Path::new("bench.yaml"), &text, Some(&reg)).expect("valid"))
+        });
+    }
+    g.finish();
     let m = load_str(Path::new("bench.yaml"), &chain("Noop", "{}", STATES), Some(&reg))
         .expect("valid")
         .mission;

@@ -1,7 +1,7 @@
 //! The checked mission: what the executor runs, built from the raw file by
 //! [`load_str`] / [`load_file`], which report every problem with its place.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -15,6 +15,9 @@ use serde_saphyr::Spanned;
 use crate::diag::{Diagnostic, Pos, Report, did_you_mean, list};
 use crate::raw::{RawConcurrent, RawMachine, RawMission, RawState, SValue, SpannedMap, pos};
 use crate::schema::{Checker, RefUse, as_reference, type_fits};
+
+/// A state's machine: its state names, their indices, its outcomes.
+type Siblings<'a> = (&'a Vec<String>, &'a HashMap<&'a str, usize>, &'a Vec<String>);
 
 /// The mission format version this runtime reads.
 pub const FORMAT_VERSION: i64 = 1;
@@ -464,8 +467,14 @@ impl Builder<'_> {
             }
         }
         let state_names: Vec<String> = states.value.keys().map(str::to_owned).collect();
+        // Names to indices, the first of a name winning: transitions are
+        // resolved through it, so loading stays linear in the states.
+        let mut index: HashMap<&str, usize> = HashMap::with_capacity(state_names.len());
+        for (i, n) in state_names.iter().enumerate() {
+            index.entry(n.as_str()).or_insert(i);
+        }
         for o in &outcomes.value {
-            if state_names.contains(&o.value) {
+            if index.contains_key(o.value.as_str()) {
                 self.err(
                     pos(o),
                     &yp("outcomes"),
@@ -477,8 +486,8 @@ impl Builder<'_> {
         if states.value.0.is_empty() {
             self.err(pos(states), &yp("states"), "a machine needs at least one state");
         }
-        let initial_idx = match state_names.iter().position(|n| *n == initial.value) {
-            Some(i) => i,
+        let initial_idx = match index.get(initial.value.as_str()) {
+            Some(&i) => i,
             None => {
                 let d = self.err(
                     pos(initial),
@@ -497,7 +506,7 @@ impl Builder<'_> {
         let mut built = Vec::new();
         for (k, st) in &states.value.0 {
             let sp = format!("{}.{}", yp("states"), k.value);
-            let state = self.state(path, &sp, k, st, Some((&state_names, &outs)));
+            let state = self.state(path, &sp, k, st, Some((&state_names, &index, &outs)));
             built.push(state);
         }
         // Reachability over transitions, from the initial state.
@@ -555,15 +564,15 @@ impl Builder<'_> {
         }
     }
 
-    /// Builds a state. `siblings` is `(state names, machine outcomes)` for a
-    /// state in a machine, `None` for a branch of a concurrent state.
+    /// Builds a state. `siblings` is its machine's states and outcomes for
+    /// a state in a machine, `None` for a branch of a concurrent state.
     fn state(
         &mut self,
         parent: &str,
         ypath: &str,
         key: &Spanned<String>,
         st: &Spanned<RawState>,
-        siblings: Option<(&Vec<String>, &Vec<String>)>,
+        siblings: Option<Siblings<'_>>,
     ) -> State {
         let name = key.value.clone();
         let path = format!("{parent}/{name}");
@@ -659,7 +668,7 @@ impl Builder<'_> {
                 .help = Some("the concurrent state's own transitions decide what happens next".to_owned());
             }
             (None, None) => {}
-            (Some((states, machine_outcomes)), t) => {
+            (Some((states, index, machine_outcomes)), t) => {
                 let empty = SpannedMap::default();
                 let tmap = t.as_ref().map_or(&empty, |t| &t.value);
                 for (o, target) in &tmap.0 {
@@ -676,7 +685,7 @@ impl Builder<'_> {
                         });
                         continue;
                     }
-                    if let Some(i) = states.iter().position(|s| *s == target.value) {
+                    if let Some(&i) = index.get(target.value.as_str()) {
                         transitions.push((o.value.clone(), Target::State(i)));
                     } else if machine_outcomes.contains(&target.value) {
                         transitions.push((o.value.clone(), Target::Exit(target.value.clone())));

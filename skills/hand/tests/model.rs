@@ -43,7 +43,11 @@ fn a_free_finger_settles_where_tendon_and_springs_balance() {
             }
             // The slack finger rests on its lower limits.
             for (j, lim) in p.joint_limits.iter().enumerate() {
-                assert!((q[1][j] - lim.0).abs() < 0.02, "{name}: slack joint {j} at {:.3}", q[1][j]);
+                assert!(
+                    (q[1][j] - lim.0).abs() < 0.02,
+                    "{name}: slack joint {j} at {:.3}",
+                    q[1][j]
+                );
             }
         }
     }
@@ -83,7 +87,11 @@ fn the_reduced_model_predicts_the_pinched_object() {
     errors.sort_by(f64::total_cmp);
     moves.sort_by(f64::total_cmp);
     let (e, m) = (errors[errors.len() / 2], moves[moves.len() / 2]);
-    assert!(e < 0.0005, "median error of the predicted object position {:.2} mm", e * 1e3);
+    assert!(
+        e < 0.0005,
+        "median error of the predicted object position {:.2} mm",
+        e * 1e3
+    );
     assert!(
         e < 0.5 * m,
         "the model's error ({:.2} mm) must be well below what the perturbations change ({:.2} mm)",
