@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use mission_e2e::{Proc, free_port, mission_cmd, root, sim_bin};
+use mission_e2e::{Proc, example_plugin, free_port, mission_cmd, root, sim_bin};
 use serde_json::Value;
 
 fn events(path: &Path) -> Vec<Value> {
@@ -158,4 +158,58 @@ fn a_journal_cut_mid_line_resumes_and_a_finished_run_is_refused() {
         "{}",
         String::from_utf8_lossy(&again.stderr)
     );
+}
+
+#[test]
+fn a_run_killed_with_sigkill_keeps_every_exit_before_the_state_it_was_in() {
+    // Four hundred states that end at once, then one that waits: the
+    // journal buffers exits and writes each with the next entry, so what
+    // a kill -9 leaves must still hold every exit and the last entry.
+    const N: usize = 400;
+    let dir = tempfile::tempdir().unwrap();
+    let mut yaml = String::from("version: 1\nname: chain\noutcomes: [ok]\nsuccess: [ok]\ninitial: s0\nstates:\n");
+    for i in 0..N {
+        yaml += &format!("  s{i}: {{skill: Noop, transitions: {{done: s{}}}}}\n", i + 1);
+    }
+    yaml +=
+        &format!("  s{N}: {{skill: Sleep, params: {{seconds: 60, report_every: 30}}, transitions: {{done: ok}}}}\n");
+    let mission = dir.path().join("chain.yaml");
+    std::fs::write(&mission, yaml).unwrap();
+    let journal = dir.path().join("chain.jsonl");
+    let run = mission_cmd()
+        .args(["--no-workspace-plugins", "--plugins"])
+        .arg(example_plugin())
+        .arg("run")
+        .arg(&mission)
+        .args(["-q", "--listen", &format!("tcp/127.0.0.1:{}", free_port()), "--journal"])
+        .arg(&journal)
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("mission starts");
+    let mut run = Proc(run);
+    let last = format!("chain/s{N}");
+    wait_for(&journal, |ev| {
+        ev.iter().any(|e| e["event"] == "state_entered" && e["state"] == last)
+    });
+    let killed = Command::new("kill")
+        .args(["-KILL", &run.0.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(killed.success());
+    let _ = run.0.wait();
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let all: Vec<Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("whole lines"))
+        .collect();
+    assert_gapless(&all);
+    for i in 0..N {
+        let state = format!("chain/s{i}");
+        assert!(
+            all.iter()
+                .any(|e| e["event"] == "state_exited" && e["state"] == state && e["outcome"] == "done"),
+            "the exit of {state} is missing"
+        );
+    }
+    assert!(!all.iter().any(|e| e["event"] == "mission_finished"));
 }

@@ -241,13 +241,68 @@ fn round6(d: Duration) -> f64 {
     (d.as_secs_f64() * 1e6).round() / 1e6
 }
 
-/// The JSON Lines journal: one event per line, written through to the
-/// operating system after each event, so a killed process loses at most
-/// the line being written.
+/// How long an event may wait in the journal's buffer before the flusher
+/// thread writes it.
+pub const JOURNAL_FLUSH_EVERY: Duration = Duration::from_millis(50);
+
+/// The JSON Lines journal: one event per line.
+///
+/// Events are written through to the operating system at the points a
+/// resume depends on, and in between at most [`JOURNAL_FLUSH_EVERY`]
+/// late:
+/// - a state's entry, the start and end of the run, pause, resume and
+///   control commands are written before the event returns, together with
+///   everything buffered before them, in one write: a state's exit (with
+///   the blackboard entries of its results) and the next state's entry go
+///   to the file together, before the next skill is called;
+/// - feedback, log lines, blackboard writes and exits are buffered, and a
+///   thread writes them out within [`JOURNAL_FLUSH_EVERY`].
+///
+/// A process killed with SIGKILL keeps every event up to the last
+/// state entry, and everything older than [`JOURNAL_FLUSH_EVERY`]; the
+/// file may end in half a line (`mission resume` removes it). Nothing is
+/// fsynced: a power cut loses what the kernel had not written back (on
+/// Linux up to about 30 s of it).
 #[derive(Debug)]
 pub struct Journal {
-    out: BufWriter<File>,
+    shared: std::sync::Arc<JournalShared>,
+    /// Whether the flusher thread runs (if it could not be started, every
+    /// event is written at once).
+    flusher: bool,
+}
+
+#[derive(Debug)]
+struct JournalShared {
+    out: Mutex<JournalOut>,
+    stop: std::sync::Condvar,
+}
+
+#[derive(Debug)]
+struct JournalOut {
+    w: BufWriter<File>,
+    /// Buffered bytes not yet written.
+    dirty: bool,
     failed: bool,
+    stopping: bool,
+}
+
+impl JournalOut {
+    fn flush(&mut self) {
+        if self.dirty {
+            let r = self.w.flush();
+            self.dirty = false;
+            self.check(r);
+        }
+    }
+
+    fn check(&mut self, r: io::Result<()>) {
+        if let Err(err) = r
+            && !self.failed
+        {
+            self.failed = true;
+            tracing::error!("journal write failed: {err}; the run goes on, later events may be missing");
+        }
+    }
 }
 
 impl Journal {
@@ -256,14 +311,9 @@ impl Journal {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)?;
         }
-        Ok(Self {
-            out: BufWriter::new(File::create(path)?),
-            failed: false,
-        })
+        Ok(Self::over(File::create(path)?))
     }
-}
 
-impl Journal {
     /// Opens an existing journal to go on writing it (`mission resume`).
     /// A last line cut short by the dead process is removed first, so the
     /// file stays one JSON object per line.
@@ -274,24 +324,69 @@ impl Journal {
         f.set_len(keep as u64)?;
         drop(f);
         let f = std::fs::OpenOptions::new().append(true).open(path)?;
-        Ok(Self {
-            out: BufWriter::new(f),
-            failed: false,
-        })
+        Ok(Self::over(f))
+    }
+
+    fn over(f: File) -> Self {
+        let shared = std::sync::Arc::new(JournalShared {
+            out: Mutex::new(JournalOut {
+                w: BufWriter::with_capacity(64 * 1024, f),
+                dirty: false,
+                failed: false,
+                stopping: false,
+            }),
+            stop: std::sync::Condvar::new(),
+        });
+        let s = shared.clone();
+        let flusher = std::thread::Builder::new()
+            .name("journal-flush".into())
+            .spawn(move || {
+                let mut g = s.out.lock().unwrap_or_else(|e| e.into_inner());
+                while !g.stopping {
+                    g = s
+                        .stop
+                        .wait_timeout(g, JOURNAL_FLUSH_EVERY)
+                        .unwrap_or_else(|e| e.into_inner())
+                        .0;
+                    g.flush();
+                }
+            })
+            .is_ok();
+        Self { shared, flusher }
+    }
+
+    fn out(&self) -> std::sync::MutexGuard<'_, JournalOut> {
+        self.shared.out.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Drop for Journal {
+    /// Writes what is buffered; the flusher thread ends on its own (not
+    /// joined: on a busy machine waiting for it to be scheduled took
+    /// milliseconds).
+    fn drop(&mut self) {
+        let mut g = self.out();
+        g.stopping = true;
+        g.flush();
+        drop(g);
+        self.shared.stop.notify_all();
     }
 }
 
 impl Sink for Journal {
     fn event(&mut self, e: &Event) {
-        let r = serde_json::to_writer(&mut self.out, e)
+        let mut g = self.out();
+        let r = serde_json::to_writer(&mut g.w, e)
             .map_err(io::Error::other)
-            .and_then(|()| self.out.write_all(b"\n"))
-            .and_then(|()| self.out.flush());
-        if let Err(err) = r
-            && !self.failed
-        {
-            self.failed = true;
-            tracing::error!("journal write failed: {err}; the run goes on, later events may be missing");
+            .and_then(|()| g.w.write_all(b"\n"));
+        g.dirty = true;
+        g.check(r);
+        let durable = !matches!(
+            e.event,
+            Kind::SkillFeedback | Kind::SkillLog | Kind::BlackboardSet | Kind::StateExited
+        );
+        if durable || !self.flusher {
+            g.flush();
         }
     }
 }
