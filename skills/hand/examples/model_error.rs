@@ -74,10 +74,7 @@ fn main() {
             &goal,
             &Weights::default(),
             cfg,
-            &EpisodeConfig {
-                steps: 1000,
-                tolerance: 0.01,
-            },
+            &EpisodeConfig::default(),
             |_| {},
         );
         let normal = Normal::new(0.0, cfg.noise).expect("a normal");

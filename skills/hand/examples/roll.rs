@@ -43,10 +43,7 @@ fn main() {
         &goal,
         &Weights::default(),
         cfg,
-        &EpisodeConfig {
-            steps: 1000,
-            tolerance: 0.01,
-        },
+        &EpisodeConfig::default(),
         |s| {
             if s.step % 50 == 0 && std::env::var_os("QUIET").is_none() {
                 println!(

@@ -65,6 +65,16 @@ pub struct EpisodeConfig {
     pub tolerance: f64,
 }
 
+impl Default for EpisodeConfig {
+    /// The thesis' episode: 1000 steps; reached within 1 cm.
+    fn default() -> Self {
+        Self {
+            steps: crate::params::EPISODE_STEPS,
+            tolerance: 0.01,
+        }
+    }
+}
+
 /// Runs MPPI on `world` towards `goal` for `cfg.steps` MDP steps, a new
 /// action every control period; `on_step` sees every step (progress).
 pub fn run(
