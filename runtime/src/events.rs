@@ -217,7 +217,8 @@ impl Bus {
     }
 
     /// Numbers, stamps and delivers an event; returns its seq. When this
-    /// returns, every sink has handled it (the journal has written it).
+    /// returns, every sink has handled it (the journal has buffered it, and
+    /// written it through if it is one the journal does not hold back).
     pub fn emit(&self, mut e: Event) -> u64 {
         let mut g = self.lock();
         let elapsed = self.start.elapsed();
