@@ -18,8 +18,7 @@ use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::params::CONTROL_EVERY;
-use crate::params::{HandParams, ObjectParams};
+use crate::params::{CONTROL_EVERY, HandParams, ObjectParams};
 use crate::reduced::ReducedHand;
 use crate::task::{DropWatch, Goal, Weights, cost};
 use crate::world::{Contacts, HandState, HandWorld};
@@ -77,12 +76,13 @@ rollout_for!(ReducedHand);
 #[serde(rename_all = "snake_case")]
 pub enum Model {
     /// Every sample on its own clone of the rapier hand world (what the
-    /// thesis does with MuJoCo): exact, about 40 us per 0.01 s step.
+    /// thesis does with MuJoCo): exact, about 35 us per 0.01 s step.
     Full,
     /// Every sample on the reduced model of the same hand
     /// ([`ReducedHand`]: joint coordinates, a contact solver for this one
-    /// scene), about 2 us per step; its object position after a 20-step
-    /// horizon is within about a millimetre of the full world's (README).
+    /// scene), about 1.3 us per step; its object position after a 20-step
+    /// horizon is within 0.75 mm of the full world's nine times in ten
+    /// (README).
     #[default]
     Reduced,
 }
