@@ -9,18 +9,22 @@
 //!
 //! ```sh
 //! cargo run --release -p mission-e2e --bin hand-ch4 -- --trials 5
+//! # and MPPI against the PPO policies ppo-train wrote (the thesis' comparison):
+//! cargo run --release -p mission-e2e --bin hand-ch4 -- --trials 5 --ppo models/ppo
 //! ```
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Parser;
-use hand::episode::{Ending, Episode, EpisodeConfig, run};
+use hand::episode::{Ending, Episode, EpisodeConfig, run, run_with};
 use hand::mppi::{Model, MppiConfig};
 use hand::params::{EPISODE_STEPS, Side};
 use hand::task::{Goal, Weights};
 use hand::world::{HandState, finger_points};
 use plotters::prelude::*;
+use ppo::env::observe;
+use ppo::policy::Policy;
 use sim::hand::{HandSim, hand_world};
 
 #[derive(Parser)]
@@ -51,10 +55,28 @@ struct Args {
     /// Conditions (hand worlds) to run; default: the whole grid.
     #[arg(long, value_delimiter = ',')]
     conditions: Vec<String>,
+    /// Also run the PPO policies in this directory (`seed-*.safetensors`,
+    /// as `ppo-train` writes them) on every condition, one trial per
+    /// policy, and print and plot MPPI against PPO (Figs. 4.4-4.7).
+    #[arg(long)]
+    ppo: Option<PathBuf>,
     /// Where the figures and `roll-ch4.json` go.
     #[arg(long, default_value = "docs/figures")]
     out: PathBuf,
 }
+
+/// What the thesis found for PPO (Section 4.1), per world.
+const THESIS_PPO: &[(&str, &str)] = &[
+    ("hand-r3", "links, not fingertips, move it"),
+    ("hand-baseline", "3.8 cm, cumulative cost 51.08"),
+    ("hand-r5", "good only near the trained radius"),
+    ("hand-r6", "good only near the trained radius"),
+    ("hand-m20", "drops the object"),
+    ("hand-m50", "-"),
+    ("hand-m150", "generalises well"),
+    ("hand-m200", "generalises well"),
+    ("hand-swap", "fails: repeats the memorised roll"),
+];
 
 /// The grid: world, label, the thesis' finding for it.
 const GRID: &[(&str, &str, &str)] = &[
@@ -73,6 +95,8 @@ const GRID: &[(&str, &str, &str)] = &[
 #[derive(serde::Serialize)]
 struct Trial {
     world: String,
+    /// `mppi`, or `ppo` (then `seed` is the policy's training seed).
+    method: &'static str,
     seed: u64,
     ending: Ending,
     terminal_error: f64,
@@ -83,6 +107,45 @@ struct Trial {
     /// Distance to the goal at every step (m); written every 10th, in mm.
     #[serde(rename = "error_mm_every_10_steps", serialize_with = "every_10")]
     errors: Vec<f64>,
+    /// Cumulative cost after every step.
+    #[serde(skip)]
+    cumulative: Vec<f64>,
+}
+
+impl Trial {
+    fn of(world: &str, method: &'static str, seed: u64, ep: &Episode, wall: f64) -> Self {
+        let pinched = ep.samples.last().is_some_and(|s| s.pinched);
+        let mut total = 0.0;
+        Trial {
+            world: world.to_string(),
+            method,
+            seed,
+            ending: ep.ending,
+            terminal_error: ep.terminal_error,
+            pinched_at_end: pinched,
+            // Reached: within 1 cm at the end, both fingertips on the object, never dropped.
+            success: ep.ending == Ending::Reached,
+            cumulative_cost: ep.cumulative_cost,
+            wall_s: wall,
+            errors: ep.samples.iter().map(|s| s.error).collect(),
+            cumulative: ep
+                .samples
+                .iter()
+                .map(|s| {
+                    total += s.cost;
+                    total
+                })
+                .collect(),
+        }
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 fn every_10<S: serde::Serializer>(errors: &[f64], s: S) -> Result<S::Ok, S::Error> {
@@ -115,6 +178,8 @@ fn main() -> anyhow::Result<()> {
         );
     }
     std::fs::create_dir_all(&a.out)?;
+    // Read the policies first: a bad checkpoint fails before the MPPI trials.
+    let policies = a.ppo.as_deref().map(load_policies).transpose()?;
     let total = grid.len() as u64 * a.trials;
     let mut trials = Vec::new();
     let mut frames_run: Option<(HandSim, Episode)> = None;
@@ -143,30 +208,61 @@ fn main() -> anyhow::Result<()> {
                 |_| {},
             );
             let wall = t0.elapsed().as_secs_f64();
-            let pinched = ep.samples.last().is_some_and(|s| s.pinched);
-            // Reached: within 1 cm at the end, both fingertips on the object, never dropped.
-            let success = ep.ending == Ending::Reached;
+            let trial = Trial::of(world, "mppi", seed, &ep, wall);
             println!(
                 "[{n}/{total}] {world} seed {seed}: {:?}, terminal error {:.1} mm, pinch at the end {}, {:.1} s",
                 ep.ending,
                 ep.terminal_error * 1e3,
-                if pinched { "kept" } else { "lost" },
+                if trial.pinched_at_end { "kept" } else { "lost" },
                 wall
             );
             if *world == "hand-baseline" && seed == 0 {
                 frames_run = Some((hs, ep.clone()));
             }
-            trials.push(Trial {
-                world: world.to_string(),
-                seed,
-                ending: ep.ending,
-                terminal_error: ep.terminal_error,
-                pinched_at_end: pinched,
-                success,
-                cumulative_cost: ep.cumulative_cost,
-                wall_s: wall,
-                errors: ep.samples.iter().map(|s| s.error).collect(),
-            });
+            trials.push(trial);
+        }
+    }
+    if let Some(policies) = &policies {
+        for (world, _, _) in &grid {
+            for (seed, policy) in policies {
+                let spec = hand_world(world).ok_or_else(|| anyhow::anyhow!("unknown world {world}"))?;
+                let hs = HandSim::new(spec);
+                let mut w = hs.world().clone();
+                let goal = Goal {
+                    position: hs.goal(),
+                    orientation: None,
+                };
+                let cfg = EpisodeConfig {
+                    steps: a.steps,
+                    tolerance: 0.01,
+                };
+                let t0 = Instant::now();
+                let mut failed = None;
+                let ep = run_with(
+                    &mut w,
+                    &goal,
+                    &Weights::default(),
+                    &cfg,
+                    |st| {
+                        policy.act(&observe(st)).unwrap_or_else(|e| {
+                            failed.get_or_insert(e);
+                            [-1.0, -1.0]
+                        })
+                    },
+                    |_| {},
+                );
+                if let Some(e) = failed {
+                    anyhow::bail!("policy seed {seed}: {e}");
+                }
+                let trial = Trial::of(world, "ppo", *seed, &ep, t0.elapsed().as_secs_f64());
+                println!(
+                    "[ppo] {world} policy {seed}: {:?}, terminal error {:.1} mm, cumulative cost {:.1}",
+                    ep.ending,
+                    ep.terminal_error * 1e3,
+                    ep.cumulative_cost
+                );
+                trials.push(trial);
+            }
         }
     }
     println!();
@@ -177,11 +273,17 @@ fn main() -> anyhow::Result<()> {
     for (world, label, thesis) in &grid {
         let mut e: Vec<f64> = trials
             .iter()
-            .filter(|t| t.world == *world)
+            .filter(|t| t.world == *world && t.method == "mppi")
             .map(|t| t.terminal_error * 1e3)
             .collect();
         e.sort_by(f64::total_cmp);
-        let ok = trials.iter().filter(|t| t.world == *world && t.success).count();
+        if e.is_empty() {
+            continue;
+        }
+        let ok = trials
+            .iter()
+            .filter(|t| t.world == *world && t.method == "mppi" && t.success)
+            .count();
         println!(
             "| {label} | {} | {ok} | {:.1} / {:.1} | {thesis} |",
             e.len(),
@@ -189,12 +291,15 @@ fn main() -> anyhow::Result<()> {
             e[e.len() - 1]
         );
     }
-    let ok = trials.iter().filter(|t| t.success).count();
+    let mppi_trials = trials.iter().filter(|t| t.method == "mppi").count();
+    let ok = trials.iter().filter(|t| t.method == "mppi" && t.success).count();
     println!(
-        "\nall: {ok} of {} trials reached the goal within 1 cm with the pinch kept ({:.0}%)",
-        trials.len(),
-        100.0 * ok as f64 / trials.len() as f64
+        "\nall: {ok} of {mppi_trials} MPPI trials reached the goal within 1 cm with the pinch kept ({:.0}%)",
+        100.0 * ok as f64 / mppi_trials.max(1) as f64
     );
+    if a.ppo.is_some() {
+        compare(&a.out, &grid, &trials)?;
+    }
     let json = a.out.join("roll-ch4.json");
     std::fs::write(&json, serde_json::to_string(&trials)?)?;
     let radius = ["hand-r3", "hand-baseline", "hand-r5", "hand-r6"];
@@ -238,30 +343,35 @@ fn label(world: &str) -> &'static str {
     GRID.iter().find(|g| g.0 == world).map_or("?", |g| g.1)
 }
 
-/// Box plots of terminal error (mm) per condition.
+/// Box plots of MPPI's terminal error (mm) per condition.
 fn boxes(path: &std::path::Path, title: &str, worlds: &[&str], trials: &[Trial]) -> anyhow::Result<()> {
-    let worlds: Vec<&str> = worlds
-        .iter()
-        .copied()
-        .filter(|w| trials.iter().any(|t| t.world == *w))
-        .collect();
-    if worlds.is_empty() {
-        return Ok(());
-    }
-    let data: Vec<Vec<f64>> = worlds
+    let groups: Vec<(String, Vec<f64>)> = worlds
         .iter()
         .map(|w| {
-            trials
+            let e = trials
                 .iter()
-                .filter(|t| t.world == *w)
+                .filter(|t| t.world == *w && t.method == "mppi")
                 .map(|t| t.terminal_error * 1e3)
-                .collect()
+                .collect();
+            (label(w).to_string(), e)
         })
+        .filter(|g: &(String, Vec<f64>)| !g.1.is_empty())
         .collect();
+    box_plot(path, title, &groups)
+}
+
+/// Box plots of terminal error (mm), one per labelled group, with every
+/// trial as a dot and the 1 cm line.
+fn box_plot(path: &std::path::Path, title: &str, groups: &[(String, Vec<f64>)]) -> anyhow::Result<()> {
+    let groups: Vec<&(String, Vec<f64>)> = groups.iter().filter(|g| !g.1.is_empty()).collect();
+    if groups.is_empty() {
+        return Ok(());
+    }
+    let labels: Vec<String> = groups.iter().map(|g| g.0.clone()).collect();
+    let data: Vec<Vec<f64>> = groups.iter().map(|g| g.1.clone()).collect();
     let top = data.iter().flatten().copied().fold(10.0_f64, f64::max) * 1.1;
-    let root = SVGBackend::new(path, (760, 420)).into_drawing_area();
+    let root = SVGBackend::new(path, (120 + 80 * labels.len() as u32, 420)).into_drawing_area();
     root.fill(&WHITE)?;
-    let labels: Vec<String> = worlds.iter().map(|w| label(w).to_string()).collect();
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 18))
         .margin(12)
@@ -296,6 +406,128 @@ fn boxes(path: &std::path::Path, title: &str, worlds: &[&str], trials: &[Trial])
         RED.mix(0.5),
     )))?;
     root.present()?;
+    Ok(())
+}
+
+/// The PPO checkpoints of `dir` (`seed-N.safetensors`), by seed.
+fn load_policies(dir: &std::path::Path) -> anyhow::Result<Vec<(u64, Policy)>> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))? {
+        let path = entry?.path();
+        let seed = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(|n| n.strip_prefix("seed-")?.strip_suffix(".safetensors")?.parse().ok());
+        if let Some(seed) = seed {
+            out.push((seed, Policy::load(&path)?));
+        }
+    }
+    if out.is_empty() {
+        anyhow::bail!(
+            "{}: no seed-N.safetensors (train them with `cargo run --release -p ppo --bin ppo-train`)",
+            dir.display()
+        );
+    }
+    out.sort_by_key(|p| p.0);
+    Ok(out)
+}
+
+/// MPPI against PPO: the table, terminal errors side by side
+/// (`roll-compare-error.svg`) and the cumulative cost on the baseline
+/// against the step (`roll-compare-cost.svg`, Fig. 4.7).
+fn compare(out: &std::path::Path, grid: &[&(&str, &str, &str)], trials: &[Trial]) -> anyhow::Result<()> {
+    let of = |w: &str, m: &str| -> Vec<&Trial> { trials.iter().filter(|t| t.world == w && t.method == m).collect() };
+    println!(
+        "\n| condition | MPPI reached | MPPI error (mm) | MPPI cost | PPO reached | PPO error (mm) | PPO cost | PPO dropped | thesis, PPO |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    let mut groups = Vec::new();
+    for (world, label, _) in grid {
+        let (m, p) = (of(world, "mppi"), of(world, "ppo"));
+        let reached = |v: &[&Trial]| format!("{}/{}", v.iter().filter(|t| t.success).count(), v.len());
+        let err = |v: &[&Trial]| median(v.iter().map(|t| t.terminal_error * 1e3).collect());
+        let cost = |v: &[&Trial]| median(v.iter().map(|t| t.cumulative_cost).collect());
+        let thesis = THESIS_PPO.iter().find(|t| t.0 == *world).map_or("-", |t| t.1);
+        println!(
+            "| {label} | {} | {:.1} | {:.1} | {} | {:.1} | {:.1} | {} | {thesis} |",
+            reached(&m),
+            err(&m),
+            cost(&m),
+            reached(&p),
+            err(&p),
+            cost(&p),
+            p.iter().filter(|t| t.ending == Ending::Dropped).count()
+        );
+        groups.push((
+            format!("{label} MPPI"),
+            m.iter().map(|t| t.terminal_error * 1e3).collect(),
+        ));
+        groups.push((
+            format!("{label} PPO"),
+            p.iter().map(|t| t.terminal_error * 1e3).collect(),
+        ));
+    }
+    println!("(errors and costs are medians; cost: eq. 3.1 summed over the episode, which a drop ends)");
+    box_plot(
+        &out.join("roll-compare-error.svg"),
+        "Terminal error, MPPI against PPO (trained on the baseline)",
+        &groups,
+    )?;
+    let base = |m: &str| of("hand-baseline", m);
+    let (m, p) = (base("mppi"), base("ppo"));
+    if m.is_empty() || p.is_empty() {
+        return Ok(());
+    }
+    let steps = trials.iter().map(|t| t.cumulative.len()).max().unwrap_or(1);
+    let top = trials
+        .iter()
+        .filter(|t| t.world == "hand-baseline")
+        .filter_map(|t| t.cumulative.last())
+        .copied()
+        .fold(1.0_f64, f64::max)
+        * 1.05;
+    let cost_svg = out.join("roll-compare-cost.svg");
+    let root = SVGBackend::new(&cost_svg, (760, 420)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Cumulative cost on the baseline (Fig. 4.7): every trial",
+            ("sans-serif", 18),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(52)
+        .build_cartesian_2d(0..steps, 0.0..top)?;
+    chart
+        .configure_mesh()
+        .x_desc("step (0.01 s)")
+        .y_desc("cumulative cost")
+        .light_line_style(WHITE)
+        .draw()?;
+    for (runs, colour, name) in [(&m, BLUE, "MPPI"), (&p, RED, "PPO")] {
+        for (i, t) in runs.iter().enumerate() {
+            let series = chart.draw_series(LineSeries::new(
+                t.cumulative.iter().copied().enumerate(),
+                colour.mix(0.6).stroke_width(1),
+            ))?;
+            if i == 0 {
+                series
+                    .label(format!("{name} ({} trials)", runs.len()))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
+            }
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    println!(
+        "wrote {} and {}",
+        out.join("roll-compare-error.svg").display(),
+        out.join("roll-compare-cost.svg").display()
+    );
     Ok(())
 }
 

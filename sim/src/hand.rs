@@ -3,7 +3,7 @@
 //! The physics is [`hand::world::HandWorld`], the same world MPPI rolls out.
 
 use hand::params::{HandParams, ObjectParams, STEP, TENDON_MAX};
-use hand::task::pinched_world;
+use hand::task::{Condition, START_PINCH, pinched_world};
 use hand::world::HandWorld;
 use mission_bus::{Bus, BusError};
 use robot_interface::{self as ri, ClockMode, Fingers, ObjectState, Objects, Pose};
@@ -30,44 +30,18 @@ pub struct HandSpec {
     pub pinch: f64,
 }
 
-/// The shipped hand worlds: name, description, mass (kg), radius (m),
-/// start x (m).
-pub const HAND_WORLDS: &[(&str, &str, f64, f64, f64)] = &[
-    (
-        "hand-baseline",
-        "BATA hand, 100 g cylinder of 4 cm radius pinched left of centre, goal mirrored to the right (Section 4.1.1)",
-        0.1,
-        0.04,
-        -0.015,
-    ),
-    (
-        "hand-swap",
-        "BATA hand, the baseline with start and goal swapped: right to left",
-        0.1,
-        0.04,
-        0.015,
-    ),
-    ("hand-r3", "BATA hand, 100 g, radius 3 cm", 0.1, 0.03, -0.015),
-    ("hand-r5", "BATA hand, 100 g, radius 5 cm", 0.1, 0.05, -0.015),
-    ("hand-r6", "BATA hand, 100 g, radius 6 cm", 0.1, 0.06, -0.015),
-    ("hand-m20", "BATA hand, 20 g, radius 4 cm", 0.02, 0.04, -0.015),
-    ("hand-m50", "BATA hand, 50 g, radius 4 cm", 0.05, 0.04, -0.015),
-    ("hand-m150", "BATA hand, 150 g, radius 4 cm", 0.15, 0.04, -0.015),
-    ("hand-m200", "BATA hand, 200 g, radius 4 cm", 0.2, 0.04, -0.015),
-];
+/// The shipped hand worlds: Chapter 4's conditions
+/// ([`hand::task::CONDITIONS`]).
+pub use hand::task::CONDITIONS as HAND_WORLDS;
 
 /// The hand world `name`, if it is one.
 pub fn hand_world(name: &str) -> Option<HandSpec> {
-    HAND_WORLDS.iter().find(|w| w.0 == name).map(|w| HandSpec {
-        name: w.0.to_string(),
+    Condition::named(name).map(|c| HandSpec {
+        name: c.name.to_string(),
         params: HandParams::default(),
-        object: ObjectParams {
-            mass: w.2,
-            radius: w.3,
-            ..ObjectParams::default()
-        },
-        start_x: w.4,
-        pinch: 3.0,
+        object: c.object(),
+        start_x: c.start_x,
+        pinch: START_PINCH,
     })
 }
 

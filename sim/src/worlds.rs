@@ -30,7 +30,7 @@ pub fn list() -> Vec<(&'static str, &'static str)> {
     WORLDS
         .iter()
         .copied()
-        .chain(crate::hand::HAND_WORLDS.iter().map(|w| (w.0, w.1)))
+        .chain(crate::hand::HAND_WORLDS.iter().map(|w| (w.name, w.description)))
         .chain(crate::rope::ROPE_WORLDS.iter().map(|w| (w.0, w.1)))
         .collect()
 }

@@ -6,6 +6,7 @@
 //! |---|---|---|---|
 //! | `Pinch` | `robot`, `force`, `settle`, `max_time` | `pinched`, `missed`, `dropped`, `link_lost` | `x`, `y` |
 //! | `RollObject` | `robot`, `x`, `y`, `orientation`, `tolerance`, `time_limit`, MPPI (`samples`, `horizon`, `lambda`, `noise`, `model`), `weights` | `reached`, `dropped`, `timeout`, `link_lost` | `error`, `steps`, `min_contact_margin`, `x`, `y` |
+//! | `RollObjectLearned` | `robot`, `policy` (a `ppo-train` checkpoint), `x`, `y`, `tolerance`, `time_limit` | as `RollObject` | as `RollObject` |
 //!
 //! `RollObject` runs [`hand::mppi::Mppi`] at 20 Hz: each control period it
 //! sets its model (the hand crate's reduced model by default, or its
@@ -23,6 +24,8 @@ use hand::world::{Contacts, HandState, HandWorld};
 use mission_sdk::hand::HandLink;
 use mission_sdk::robot::{LINK_LOST, LinkError};
 use mission_sdk::{Context, FeedbackSchema, Outcome, Skill, SkillError, export_plugin};
+use ppo::env::observe as observe_policy;
+use ppo::policy::Policy;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -291,8 +294,9 @@ pub struct RollResults {
 /// What [`RollObject`] reports every half second of hand time.
 #[derive(Debug, Serialize, JsonSchema)]
 pub struct RollFeedback {
-    /// The best rollout's cost in the last MPPI solve.
-    pub best_cost: f64,
+    /// The best rollout's cost in the last MPPI solve (`RollObject` only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub best_cost: Option<f64>,
     /// Distance of the object to the goal, m.
     pub error: f64,
     /// Whether both fingertips touch the object.
@@ -333,20 +337,8 @@ impl Skill for RollObject {
         };
         let (params, object) = model_of(&link);
         let (st0, _) = observe(&link)?;
-        let world_goal = link.info().goal;
-        let gx =
-            p.x.or(world_goal.map(|g| g[0]))
-                .ok_or_else(|| SkillError::msg("no goal: the hand's world has none, so give `x` (and `y`)"))?;
-        // A goal x alone is a roll across the fingers at the object's height.
-        let gy = match (p.x, p.y) {
-            (_, Some(y)) => y,
-            (Some(_), None) => st0.object[1],
-            (None, None) => world_goal.map_or(st0.object[1], |g| g[1]),
-        };
-        let goal = Goal {
-            position: [gx, gy],
-            orientation: p.orientation,
-        };
+        let goal = goal_of(&link, p.x, p.y, p.orientation, &st0)?;
+        let (gx, gy) = (goal.position[0], goal.position[1]);
         ctx.log(
             mission_sdk::Level::Info,
             format!(
@@ -375,69 +367,207 @@ impl Skill for RollObject {
         let mut ctl = Mppi::new(cfg, pulls.map(action_of_pull));
         // Every rollout sets its own pulls, so the model needs only the state.
         let mut model = HandWorld::new(&params, &object, st0.q, [st0.object[0], st0.object[1]]);
-        let mut watch = DropWatch::default();
-        let dt = STEP * f64::from(CONTROL_EVERY);
-        let (mut steps, mut margin, mut n) = (0u64, f64::INFINITY, 0u64);
-        loop {
-            if let Err(e) = link.hold_while_paused(CONTROL_EVERY) {
-                return lost(e);
-            }
-            let (st, c) = observe(&link)?;
-            let error = (goal.position[0] - st.object[0]).hypot(goal.position[1] - st.object[1]);
-            margin = margin.min(if c.pinched() {
-                c.tip_force[0].min(c.tip_force[1])
-            } else {
-                0.0
-            });
-            let results = |error: f64| RollResults {
+        let task = Task {
+            params,
+            object,
+            goal,
+            tolerance: p.tolerance,
+            time_limit: p.time_limit,
+        };
+        roll(ctx, &mut link, &task, |st| {
+            let plan = ctl.plan(&mut model, st, &goal, &weights);
+            Ok((plan.action, Some(plan.best_cost)))
+        })
+    }
+}
+
+/// What a roll is asked for.
+struct Task {
+    params: HandParams,
+    object: ObjectParams,
+    goal: Goal,
+    tolerance: f64,
+    time_limit: f64,
+}
+
+/// The goal of a roll: `x`, `y` as given, else the world's goal; a goal
+/// `x` alone is a roll across the fingers at the object's height.
+fn goal_of(
+    link: &HandLink<'_>,
+    x: Option<f64>,
+    y: Option<f64>,
+    orientation: Option<f64>,
+    st0: &HandState,
+) -> Result<Goal, SkillError> {
+    let world_goal = link.info().goal;
+    let gx = x
+        .or(world_goal.map(|g| g[0]))
+        .ok_or_else(|| SkillError::msg("no goal: the hand's world has none, so give `x` (and `y`)"))?;
+    let gy = match (x, y) {
+        (_, Some(y)) => y,
+        (Some(_), None) => st0.object[1],
+        (None, None) => world_goal.map_or(st0.object[1], |g| g[1]),
+    };
+    Ok(Goal {
+        position: [gx, gy],
+        orientation,
+    })
+}
+
+/// The control loop both rolling skills share: every control period it
+/// checks for a drop, the goal and the time limit, asks `steer` for the
+/// normalised action (and the best cost it saw, if it plans), sends it
+/// as tendon forces and advances five 0.01 s periods. While the mission
+/// is paused the tendons stay as they are.
+fn roll(
+    ctx: &Context,
+    link: &mut HandLink<'_>,
+    task: &Task,
+    mut steer: impl FnMut(&HandState) -> Result<([f64; 2], Option<f64>), SkillError>,
+) -> Result<Outcome<RollResults>, SkillError> {
+    let goal = &task.goal;
+    let mut watch = DropWatch::default();
+    let dt = STEP * f64::from(CONTROL_EVERY);
+    let (mut steps, mut margin, mut n) = (0u64, f64::INFINITY, 0u64);
+    loop {
+        if let Err(e) = link.hold_while_paused(CONTROL_EVERY) {
+            return lost(e);
+        }
+        let (st, c) = observe(link)?;
+        let error = (goal.position[0] - st.object[0]).hypot(goal.position[1] - st.object[1]);
+        margin = margin.min(if c.pinched() {
+            c.tip_force[0].min(c.tip_force[1])
+        } else {
+            0.0
+        });
+        let results = |error: f64| RollResults {
+            error: r4(error),
+            steps,
+            min_contact_margin: if margin.is_finite() { r4(margin) } else { 0.0 },
+            x: r4(st.object[0]),
+            y: r4(st.object[1]),
+        };
+        if steps > 0 && watch.observe(&task.params, &task.object, &st, &c, dt) {
+            return Ok(Outcome::new("dropped").with_results(results(error)));
+        }
+        // Reached: at the goal, pinched, and at rest there (not passing
+        // through it).
+        let speed = st.object_vel[0].hypot(st.object_vel[1]);
+        if error <= task.tolerance && c.pinched() && speed < SETTLED {
+            return Ok(Outcome::new("reached").with_results(results(error)));
+        }
+        if steps as f64 * STEP >= task.time_limit - 1e-9 {
+            return Ok(Outcome::new("timeout")
+                .with_results(results(error))
+                .with_message(format!(
+                    "{:.1} mm from the goal after {:.1} s",
+                    error * 1e3,
+                    task.time_limit
+                )));
+        }
+        ctx.check()?;
+        let (action, best_cost) = steer(&st)?;
+        let pull = action.map(pull_of_action);
+        let sent = link
+            .tendons(-pull[0], -pull[1])
+            .and_then(|()| link.tick(CONTROL_EVERY).map(drop));
+        if let Err(e) = sent {
+            return lost(e);
+        }
+        steps += u64::from(CONTROL_EVERY);
+        n += 1;
+        if n.is_multiple_of(10) {
+            ctx.feedback(&RollFeedback {
+                best_cost: best_cost.map(r4),
                 error: r4(error),
-                steps,
-                min_contact_margin: if margin.is_finite() { r4(margin) } else { 0.0 },
+                pinched: c.pinched(),
+                tendons: [r4(-pull[0]), r4(-pull[1])],
+                tip_force: [r4(c.tip_force[0]), r4(c.tip_force[1])],
                 x: r4(st.object[0]),
                 y: r4(st.object[1]),
-            };
-            if steps > 0 && watch.observe(&params, &object, &st, &c, dt) {
-                return Ok(Outcome::new("dropped").with_results(results(error)));
-            }
-            // Reached: at the goal, pinched, and at rest there (not passing
-            // through it).
-            let speed = st.object_vel[0].hypot(st.object_vel[1]);
-            if error <= p.tolerance && c.pinched() && speed < SETTLED {
-                return Ok(Outcome::new("reached").with_results(results(error)));
-            }
-            if steps as f64 * STEP >= p.time_limit - 1e-9 {
-                return Ok(Outcome::new("timeout")
-                    .with_results(results(error))
-                    .with_message(format!(
-                        "{:.1} mm from the goal after {:.1} s",
-                        error * 1e3,
-                        p.time_limit
-                    )));
-            }
-            ctx.check()?;
-            let plan = ctl.plan(&mut model, &st, &goal, &weights);
-            let pull = plan.action.map(pull_of_action);
-            let sent = link
-                .tendons(-pull[0], -pull[1])
-                .and_then(|()| link.tick(CONTROL_EVERY).map(drop));
-            if let Err(e) = sent {
-                return lost(e);
-            }
-            steps += u64::from(CONTROL_EVERY);
-            n += 1;
-            if n.is_multiple_of(10) {
-                ctx.feedback(&RollFeedback {
-                    best_cost: r4(plan.best_cost),
-                    error: r4(error),
-                    pinched: c.pinched(),
-                    tendons: [r4(-pull[0]), r4(-pull[1])],
-                    tip_force: [r4(c.tip_force[0]), r4(c.tip_force[1])],
-                    x: r4(st.object[0]),
-                    y: r4(st.object[1]),
-                });
-            }
+            });
         }
     }
 }
 
-export_plugin!(Pinch, RollObject);
+/// Rolls the pinched object with a policy PPO learned (`ppo-train`): the
+/// thesis' model-free controller, at the same 20 Hz as [`RollObject`] and
+/// with the same outcomes. The policy sees the joints and the object
+/// (`ppo::env::observe`), not the goal: the goal only decides `reached`,
+/// and a policy reaches only the goal it was trained for.
+#[derive(Debug)]
+pub struct RollObjectLearned;
+
+/// Parameters of [`RollObjectLearned`].
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LearnedParams {
+    /// The hand's name.
+    #[serde(default = "default_robot")]
+    pub robot: String,
+    /// The checkpoint (`ppo-train` writes `models/ppo/seed-N.safetensors`);
+    /// a relative path is taken from the runtime's working directory.
+    pub policy: String,
+    /// Goal x (m) that counts as reached; default: the world's goal.
+    #[serde(default)]
+    pub x: Option<f64>,
+    /// Goal y (m); default as for `RollObject`.
+    #[serde(default)]
+    pub y: Option<f64>,
+    /// Distance to the goal that counts as reached (m), pinched and at rest.
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+    /// End with `timeout` after this long (s, robot time).
+    #[serde(default = "default_time_limit")]
+    pub time_limit: f64,
+}
+
+impl Skill for RollObjectLearned {
+    const NAME: &'static str = "RollObjectLearned";
+    const DESCRIPTION: &'static str =
+        "Rolls the pinched object with a learned PPO policy (a ppo-train checkpoint, 20 Hz)";
+    const OUTCOMES: &'static [&'static str] = &["reached", "dropped", "timeout", LINK_LOST];
+    type Params = LearnedParams;
+    type Results = RollResults;
+    const FEEDBACK: FeedbackSchema = FeedbackSchema::of::<RollFeedback>();
+
+    fn run(p: LearnedParams, ctx: &mut Context) -> Result<Outcome<RollResults>, SkillError> {
+        if !(p.tolerance.is_finite() && p.time_limit.is_finite() && p.tolerance > 0.0 && p.time_limit > 0.0) {
+            return Err(SkillError::msg("tolerance and time_limit must be positive"));
+        }
+        let path = std::path::absolute(&p.policy).unwrap_or_else(|_| p.policy.clone().into());
+        let policy = Policy::load(&path).map_err(SkillError::msg)?;
+        let mut link = match HandLink::connect(ctx, &p.robot, Duration::from_secs(5)) {
+            Ok(l) => l,
+            Err(e) => return lost(e),
+        };
+        let (params, object) = model_of(&link);
+        let (st0, _) = observe(&link)?;
+        let goal = goal_of(&link, p.x, p.y, None, &st0)?;
+        ctx.log(
+            mission_sdk::Level::Info,
+            format!(
+                "policy {} (trained on {}, seed {}, {} steps); rolling to ({:.4}, {:.4})",
+                path.display(),
+                policy.info.condition,
+                policy.info.seed,
+                policy.info.timesteps,
+                goal.position[0],
+                goal.position[1]
+            ),
+        );
+        let task = Task {
+            params,
+            object,
+            goal,
+            tolerance: p.tolerance,
+            time_limit: p.time_limit,
+        };
+        roll(ctx, &mut link, &task, |st| {
+            let a = policy.act(&observe_policy(st)).map_err(SkillError::msg)?;
+            Ok((a, None))
+        })
+    }
+}
+
+export_plugin!(Pinch, RollObject, RollObjectLearned);

@@ -83,11 +83,32 @@ pub fn run(
     weights: &Weights,
     mppi: MppiConfig,
     cfg: &EpisodeConfig,
-    mut on_step: impl FnMut(&Sample),
+    on_step: impl FnMut(&Sample),
 ) -> Episode {
     let init = world.pull().map(action_of_pull);
     let mut ctl = Mppi::new(mppi, init);
     let mut model = world.clone();
+    run_with(
+        world,
+        goal,
+        weights,
+        cfg,
+        |st| ctl.plan(&mut model, st, goal, weights).action,
+        on_step,
+    )
+}
+
+/// Runs any controller on `world` as [`run`] runs MPPI: `act` gives the
+/// normalised action for the observed state every control period (a
+/// learned policy, a baseline).
+pub fn run_with(
+    world: &mut HandWorld,
+    goal: &Goal,
+    weights: &Weights,
+    cfg: &EpisodeConfig,
+    mut act: impl FnMut(&crate::world::HandState) -> [f64; 2],
+    mut on_step: impl FnMut(&Sample),
+) -> Episode {
     let mut watch = DropWatch::default();
     let mut samples = Vec::with_capacity(cfg.steps as usize);
     let mut ending = Ending::Timeout;
@@ -95,8 +116,7 @@ pub fn run(
     for step in 0..cfg.steps {
         if step % CONTROL_EVERY == 0 {
             let st = world.state();
-            let plan = ctl.plan(&mut model, &st, goal, weights);
-            world.set_action(plan.action);
+            world.set_action(act(&st));
         }
         world.step();
         let st = world.state();

@@ -109,3 +109,123 @@ pub fn pinched_world(params: &HandParams, object: &ObjectParams, x: f64, pull: [
     }
     w
 }
+
+/// A condition of Chapter 4's experiments: the object and where it is
+/// pinched. The goal is the mirror image (`x -> -x`) of where the object
+/// settles, so every condition asks for the same roll across the fingers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Condition {
+    /// Name (also the simulator's world name).
+    pub name: &'static str,
+    /// One line for listings.
+    pub description: &'static str,
+    /// Object mass (kg).
+    pub mass: f64,
+    /// Object radius (m).
+    pub radius: f64,
+    /// Where the object is placed between the open fingers (m).
+    pub start_x: f64,
+}
+
+/// Pull on both tendons while the fingers close on the object at the start
+/// of every condition (N).
+pub const START_PINCH: f64 = 3.0;
+
+/// The conditions of Chapter 4: the baseline (Section 4.1.1), the goal
+/// swap, radius 3-6 cm and mass 20-200 g.
+pub const CONDITIONS: &[Condition] = &[
+    Condition {
+        name: "hand-baseline",
+        description: "BATA hand, 100 g cylinder of 4 cm radius pinched left of centre, goal mirrored to the right (Section 4.1.1)",
+        mass: 0.1,
+        radius: 0.04,
+        start_x: -0.015,
+    },
+    Condition {
+        name: "hand-swap",
+        description: "BATA hand, the baseline with start and goal swapped: right to left",
+        mass: 0.1,
+        radius: 0.04,
+        start_x: 0.015,
+    },
+    Condition {
+        name: "hand-r3",
+        description: "BATA hand, 100 g, radius 3 cm",
+        mass: 0.1,
+        radius: 0.03,
+        start_x: -0.015,
+    },
+    Condition {
+        name: "hand-r5",
+        description: "BATA hand, 100 g, radius 5 cm",
+        mass: 0.1,
+        radius: 0.05,
+        start_x: -0.015,
+    },
+    Condition {
+        name: "hand-r6",
+        description: "BATA hand, 100 g, radius 6 cm",
+        mass: 0.1,
+        radius: 0.06,
+        start_x: -0.015,
+    },
+    Condition {
+        name: "hand-m20",
+        description: "BATA hand, 20 g, radius 4 cm",
+        mass: 0.02,
+        radius: 0.04,
+        start_x: -0.015,
+    },
+    Condition {
+        name: "hand-m50",
+        description: "BATA hand, 50 g, radius 4 cm",
+        mass: 0.05,
+        radius: 0.04,
+        start_x: -0.015,
+    },
+    Condition {
+        name: "hand-m150",
+        description: "BATA hand, 150 g, radius 4 cm",
+        mass: 0.15,
+        radius: 0.04,
+        start_x: -0.015,
+    },
+    Condition {
+        name: "hand-m200",
+        description: "BATA hand, 200 g, radius 4 cm",
+        mass: 0.2,
+        radius: 0.04,
+        start_x: -0.015,
+    },
+];
+
+impl Condition {
+    /// The condition called `name`, if there is one.
+    pub fn named(name: &str) -> Option<&'static Condition> {
+        CONDITIONS.iter().find(|c| c.name == name)
+    }
+
+    /// Its object.
+    pub fn object(&self) -> ObjectParams {
+        ObjectParams {
+            mass: self.mass,
+            radius: self.radius,
+            ..ObjectParams::default()
+        }
+    }
+
+    /// The start: the object pinched with [`START_PINCH`] on both tendons.
+    pub fn start(&self, params: &HandParams) -> HandWorld {
+        pinched_world(params, &self.object(), self.start_x, [START_PINCH; 2])
+    }
+}
+
+/// The goal of a condition started in `world`: the mirror image of where
+/// the object settled.
+pub fn mirrored_goal(world: &HandWorld) -> Goal {
+    let s = world.state();
+    Goal {
+        position: [-s.object[0], s.object[1]],
+        orientation: None,
+    }
+}
