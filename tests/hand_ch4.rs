@@ -21,7 +21,7 @@ use hand::episode::{Ending, Episode, EpisodeConfig, run, run_with};
 use hand::mppi::{Model, MppiConfig};
 use hand::params::{EPISODE_STEPS, Side};
 use hand::task::{Goal, Weights};
-use hand::world::{HandState, finger_points};
+use hand::world::{HandState, HandWorld, finger_points};
 use plotters::prelude::*;
 use ppo::env::observe;
 use ppo::policy::Policy;
@@ -187,17 +187,7 @@ fn main() -> anyhow::Result<()> {
     for (world, _, _) in &grid {
         for seed in 0..a.trials {
             n += 1;
-            let spec = hand_world(world).ok_or_else(|| anyhow::anyhow!("unknown world {world}"))?;
-            let hs = HandSim::new(spec);
-            let mut w = hs.world().clone();
-            let goal = Goal {
-                position: hs.goal(),
-                orientation: None,
-            };
-            let cfg = EpisodeConfig {
-                steps: a.steps,
-                tolerance: 0.01,
-            };
+            let (hs, mut w, goal, cfg) = start(world, a.steps)?;
             let t0 = Instant::now();
             let ep = run(
                 &mut w,
@@ -225,17 +215,7 @@ fn main() -> anyhow::Result<()> {
     if let Some(policies) = &policies {
         for (world, _, _) in &grid {
             for (seed, policy) in policies {
-                let spec = hand_world(world).ok_or_else(|| anyhow::anyhow!("unknown world {world}"))?;
-                let hs = HandSim::new(spec);
-                let mut w = hs.world().clone();
-                let goal = Goal {
-                    position: hs.goal(),
-                    orientation: None,
-                };
-                let cfg = EpisodeConfig {
-                    steps: a.steps,
-                    tolerance: 0.01,
-                };
+                let (_, mut w, goal, cfg) = start(world, a.steps)?;
                 let t0 = Instant::now();
                 let mut failed = None;
                 let ep = run_with(
@@ -339,6 +319,19 @@ fn main() -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A trial's start: the served world, its physics, the goal and the
+/// episode (`steps` long, reached within 1 cm).
+fn start(world: &str, steps: u32) -> anyhow::Result<(HandSim, HandWorld, Goal, EpisodeConfig)> {
+    let spec = hand_world(world).ok_or_else(|| anyhow::anyhow!("unknown world {world}"))?;
+    let hs = HandSim::new(spec);
+    let w = hs.world().clone();
+    let goal = Goal {
+        position: hs.goal(),
+        orientation: None,
+    };
+    Ok((hs, w, goal, EpisodeConfig { steps, tolerance: 0.01 }))
+}
+
 fn label(world: &str) -> &'static str {
     GRID.iter().find(|g| g.0 == world).map_or("?", |g| g.1)
 }
@@ -438,25 +431,34 @@ fn load_policies(dir: &std::path::Path) -> anyhow::Result<Vec<(u64, Policy)>> {
 fn compare(out: &std::path::Path, grid: &[&(&str, &str, &str)], trials: &[Trial]) -> anyhow::Result<()> {
     let of = |w: &str, m: &str| -> Vec<&Trial> { trials.iter().filter(|t| t.world == w && t.method == m).collect() };
     println!(
-        "\n| condition | MPPI reached | MPPI error (mm) | MPPI cost | PPO reached | PPO error (mm) | PPO cost | PPO dropped | thesis, PPO |"
+        "\n| condition | MPPI reached | MPPI error (mm) | MPPI cost | MPPI pinch kept | PPO reached | PPO error (mm) | PPO cost | PPO pinch kept | thesis, PPO |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut groups = Vec::new();
     for (world, label, _) in grid {
         let (m, p) = (of(world, "mppi"), of(world, "ppo"));
         let reached = |v: &[&Trial]| format!("{}/{}", v.iter().filter(|t| t.success).count(), v.len());
         let err = |v: &[&Trial]| median(v.iter().map(|t| t.terminal_error * 1e3).collect());
         let cost = |v: &[&Trial]| median(v.iter().map(|t| t.cumulative_cost).collect());
+        // Kept: never dropped, both fingertips on the object at the end.
+        let kept = |v: &[&Trial]| {
+            let k = v
+                .iter()
+                .filter(|t| t.ending != Ending::Dropped && t.pinched_at_end)
+                .count();
+            format!("{k}/{}", v.len())
+        };
         let thesis = THESIS_PPO.iter().find(|t| t.0 == *world).map_or("-", |t| t.1);
         println!(
-            "| {label} | {} | {:.1} | {:.1} | {} | {:.1} | {:.1} | {} | {thesis} |",
+            "| {label} | {} | {:.1} | {:.1} | {} | {} | {:.1} | {:.1} | {} | {thesis} |",
             reached(&m),
             err(&m),
             cost(&m),
+            kept(&m),
             reached(&p),
             err(&p),
             cost(&p),
-            p.iter().filter(|t| t.ending == Ending::Dropped).count()
+            kept(&p)
         );
         groups.push((
             format!("{label} MPPI"),

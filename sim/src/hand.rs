@@ -96,14 +96,8 @@ impl HandSim {
         if self.estopped() {
             return;
         }
-        let pull = |f: f64| {
-            if f.is_finite() {
-                (-f).clamp(0.0, TENDON_MAX)
-            } else {
-                0.0
-            }
-        };
-        self.world.set_pull([pull(cmd.right), pull(cmd.left)]);
+        // Commands are negative pulls; the world clamps and zeroes bad ones.
+        self.world.set_pull([-cmd.right, -cmd.left]);
     }
 
     /// Emergency stop: both tendons slack at once, commands ignored for

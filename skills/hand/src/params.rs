@@ -161,6 +161,16 @@ impl Default for ObjectParams {
     }
 }
 
+/// A commanded tendon pull made safe (N): clamped to `0..=TENDON_MAX`;
+/// a non-finite one is slack.
+pub fn clamp_pull(pull: f64) -> f64 {
+    if pull.is_finite() {
+        pull.clamp(0.0, TENDON_MAX)
+    } else {
+        0.0
+    }
+}
+
 /// Converts a normalised action in `[-1, 1]` to a tendon pull (N, `>= 0`);
 /// non-finite actions are slack.
 pub fn pull_of_action(a: f64) -> f64 {

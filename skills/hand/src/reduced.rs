@@ -18,7 +18,7 @@
 //! apart over MPPI's horizon is measured by `cargo run --release -p hand
 //! --example model_error` (README); the speed it buys by the `mppi` bench.
 
-use crate::params::{HandParams, ObjectParams, STEP, Side, TENDON_MAX, pull_of_action};
+use crate::params::{HandParams, ObjectParams, STEP, Side, pull_of_action};
 use crate::world::{Contacts, HandState, HandWorld, TOUCH, finger_points};
 
 /// Contact slots: link `j` of finger `f` is `3 f + j`, the palm is 6.
@@ -184,9 +184,7 @@ impl ReducedHand {
 
     /// Sets the tendon pulls (N), as [`HandWorld::set_pull`].
     pub fn set_pull(&mut self, pull: [f64; 2]) {
-        for (p, v) in self.pull.iter_mut().zip(pull) {
-            *p = if v.is_finite() { v.clamp(0.0, TENDON_MAX) } else { 0.0 };
-        }
+        self.pull = pull.map(crate::params::clamp_pull);
     }
 
     /// Sets the normalised action, as [`HandWorld::set_action`].

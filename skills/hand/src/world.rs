@@ -307,13 +307,7 @@ impl HandWorld {
     /// Sets the tendon pulls (N, clamped to `0..=10`; non-finite is slack),
     /// `[right, left]`, held until changed.
     pub fn set_pull(&mut self, pull: [f64; 2]) {
-        for (p, v) in self.pull.iter_mut().zip(pull) {
-            *p = if v.is_finite() {
-                v.clamp(0.0, crate::params::TENDON_MAX)
-            } else {
-                0.0
-            };
-        }
+        self.pull = pull.map(crate::params::clamp_pull);
     }
 
     /// Sets the normalised action of the MDP (`[-1, 1]` per finger).

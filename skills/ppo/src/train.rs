@@ -158,6 +158,17 @@ impl Trainer {
     /// A trainer on `cfg.envs` copies of `env`, seeded by `seed` (weights,
     /// exploration noise and minibatch order).
     pub fn new(env: RollEnv, cfg: PpoConfig, seed: u64) -> Result<Self, PolicyError> {
+        Self::on(vec![env; cfg.envs.max(1)], cfg, seed)
+    }
+
+    /// A trainer on the given environments (`cfg.envs` is their number):
+    /// several conditions at once, each environment one of them.
+    pub fn on(mut envs: Vec<RollEnv>, mut cfg: PpoConfig, seed: u64) -> Result<Self, PolicyError> {
+        if envs.is_empty() {
+            envs.push(RollEnv::of(&hand::task::CONDITIONS[0]));
+        }
+        cfg.envs = envs.len();
+        let env = &envs[0];
         let policy = Policy::new(seed, cfg.log_std_init, env.world().pull().map(action_of_pull))?;
         let opt = AdamW::new(
             policy.vars(),
@@ -169,7 +180,6 @@ impl Trainer {
                 weight_decay: 0.0,
             },
         )?;
-        let mut envs = vec![env; cfg.envs.max(1)];
         let obs = envs.iter_mut().map(RollEnv::reset).collect();
         Ok(Self {
             cfg,
@@ -397,9 +407,9 @@ impl Trainer {
                 let loss = ((&policy_loss + (&value_loss * self.cfg.vf_coef)?)? - (entropy * self.cfg.ent_coef)?)?;
                 let mut grads = loss.backward()?;
                 // Clip the gradient norm of the actor and of the critic
-                // separately: the critic's loss is larger by orders of
-                // magnitude early on, and one global norm would leave the
-                // actor almost no step.
+                // separately, so the critic's loss (the larger one while
+                // the values are far off) cannot take the actor's share of
+                // one global norm.
                 let (actor, critic) = self.policy.var_groups();
                 for group in [actor, critic] {
                     let mut sq = 0.0f64;

@@ -28,9 +28,11 @@ struct Args {
     /// MDP steps (0.01 s) of experience per seed (the thesis: 1 M).
     #[arg(long, default_value_t = 1_000_000)]
     steps: u64,
-    /// Condition trained on (a hand world).
-    #[arg(long, default_value = "hand-baseline")]
-    condition: String,
+    /// Conditions trained on (hand worlds, comma-separated): the thesis
+    /// trains on the baseline only; with several, the environments are
+    /// shared out among them in turn.
+    #[arg(long, default_value = "hand-baseline", value_delimiter = ',')]
+    condition: Vec<String>,
     /// Environments per seed.
     #[arg(long, default_value_t = PpoConfig::default().envs)]
     envs: usize,
@@ -59,8 +61,8 @@ struct SeedRun {
     seed: u64,
     wall_s: f64,
     steps_per_s: f64,
-    /// Deterministic evaluation of the final policy: cumulative cost,
-    /// dropped, terminal error (m).
+    /// Deterministic evaluation of the final policy on the first
+    /// condition: cumulative cost, dropped, terminal error (m).
     eval_cost: f64,
     eval_dropped: bool,
     eval_terminal_error: f64,
@@ -72,13 +74,19 @@ struct SeedRun {
 
 fn main() -> anyhow::Result<()> {
     let a = Args::parse();
-    let condition = Condition::named(&a.condition).ok_or_else(|| {
-        anyhow::anyhow!(
-            "unknown condition `{}`; known: {}",
-            a.condition,
-            CONDITIONS.iter().map(|c| c.name).collect::<Vec<_>>().join(", ")
-        )
-    })?;
+    let conditions = a
+        .condition
+        .iter()
+        .map(|name| {
+            Condition::named(name).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "unknown condition `{name}`; known: {}",
+                    CONDITIONS.iter().map(|c| c.name).collect::<Vec<_>>().join(", ")
+                )
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let names = conditions.iter().map(|c| c.name).collect::<Vec<_>>().join(",");
     let cfg = PpoConfig {
         envs: a.envs,
         rollout: a.rollout,
@@ -86,16 +94,17 @@ fn main() -> anyhow::Result<()> {
         log_std_init: a.log_std,
         ..PpoConfig::default()
     };
-    if cfg.envs == 0 || cfg.rollout == 0 || !cfg.lr.is_finite() || cfg.lr <= 0.0 {
-        anyhow::bail!("--envs and --rollout must be at least 1 and --lr positive");
+    if cfg.envs == 0 || cfg.rollout == 0 || !cfg.lr.is_finite() || cfg.lr <= 0.0 || conditions.is_empty() {
+        anyhow::bail!("--envs and --rollout must be at least 1, --lr positive, and a --condition given");
     }
     std::fs::create_dir_all(&a.out)?;
-    let env = RollEnv::of(condition);
+    let tasks: Vec<RollEnv> = conditions.iter().map(|c| RollEnv::of(c)).collect();
+    let envs: Vec<RollEnv> = (0..cfg.envs).map(|i| tasks[i % tasks.len()].clone()).collect();
     let t0 = Instant::now();
     println!(
         "training {} seeds on {} for {} steps each: {} envs x {} decisions per update, {} cores",
         a.seeds,
-        condition.name,
+        names,
         a.steps,
         cfg.envs,
         cfg.rollout,
@@ -105,8 +114,8 @@ fn main() -> anyhow::Result<()> {
         .into_par_iter()
         .map(|seed| {
             let started = Instant::now();
-            let mut tr = Trainer::new(env.clone(), cfg, seed)?;
-            tr.policy.info.condition = condition.name.to_string();
+            let mut tr = Trainer::on(envs.clone(), cfg, seed)?;
+            tr.policy.info.condition = names.clone();
             let path = a.out.join(format!("seed-{seed}.safetensors"));
             let mut last = None;
             while tr.timesteps() < a.steps {
@@ -131,7 +140,7 @@ fn main() -> anyhow::Result<()> {
                 last = Some(s);
             }
             tr.policy.save(&path)?;
-            let (eval_cost, eval_dropped, eval_terminal_error) = evaluate(&tr.policy, &mut env.clone())?;
+            let (eval_cost, eval_dropped, eval_terminal_error) = evaluate(&tr.policy, &mut tasks[0].clone())?;
             let curve = tr.curve().to_vec();
             Ok(SeedRun {
                 seed,
@@ -172,7 +181,7 @@ fn main() -> anyhow::Result<()> {
         total_steps as f64 / wall
     );
     std::fs::write(a.out.join("curves.json"), serde_json::to_string(&runs)?)?;
-    plot(&a.out.join("learning-curves.svg"), condition.name, &runs)?;
+    plot(&a.out.join("learning-curves.svg"), &names, &runs)?;
     println!(
         "wrote {}/seed-*.safetensors, curves.json and learning-curves.svg",
         a.out.display()
