@@ -12,7 +12,10 @@
 //! left, then right; poses (2 mm, 3 mrad) and forces (3 N) are noisy and
 //! sampled at 100 Hz.
 //!
-//! Run: `cargo bench -p namo --bench identify`.
+//! Run: `cargo bench -p namo --bench identify`. Harder conditions:
+//! `IDENTIFY_FORCE_NOISE=5 IDENTIFY_SECS=1.5 cargo bench -p namo --bench
+//! identify` (force noise in N, seconds of data; the turns come at the
+//! same fractions of it).
 
 use std::time::Instant;
 
@@ -74,10 +77,35 @@ fn gauss(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
 }
 
-/// 4 s of a push (from the -x face) or a pull (from the +x face, towards
-/// -x), 35 degrees off the face normal: straight, then turning left, then
-/// right.
-fn record(case: &Case, rng: &mut ChaCha8Rng) -> Recording {
+/// How the data are taken: force noise (N, standard deviation per axis)
+/// and length (s).
+#[derive(Clone, Copy)]
+struct Conditions {
+    force_noise: f64,
+    secs: f64,
+}
+
+impl Conditions {
+    /// The defaults (3 N, 4 s), or `IDENTIFY_FORCE_NOISE` and `IDENTIFY_SECS`.
+    fn from_env() -> Self {
+        let var = |k: &str, d: f64| {
+            std::env::var(k)
+                .ok()
+                .map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{k}={v} is not a number")))
+                .unwrap_or(d)
+        };
+        Self {
+            force_noise: var("IDENTIFY_FORCE_NOISE", 3.0),
+            secs: var("IDENTIFY_SECS", 4.0),
+        }
+    }
+}
+
+/// `cond.secs` of a push (from the -x face) or a pull (from the +x face,
+/// towards -x), 35 degrees off the face normal: straight, then turning
+/// left, then right (at 1.3 s and 2.6 s of 4 s, and at the same fractions
+/// of other lengths).
+fn record(case: &Case, cond: Conditions, rng: &mut ChaCha8Rng) -> Recording {
     let body = case.body;
     let (hx, hy) = body.half;
     let mut supports = vec![Support {
@@ -116,15 +144,17 @@ fn record(case: &Case, rng: &mut ChaCha8Rng) -> Recording {
             fy: 0.0,
         })
         .collect();
-    for i in 0..4000 {
-        let t = i as f64 * fine;
+    let steps = (cond.secs / fine).round() as u32;
+    let (t1, t2) = (1.3 * cond.secs / 4.0, 2.6 * cond.secs / 4.0);
+    for i in 0..steps {
+        let t = f64::from(i) * fine;
         // Along the face normal and 35 degrees to the side, turning in the
         // second half: every axis is asked to move, so a blocked one shows.
         let (v, w) = (
             0.25,
-            if t > 2.6 {
+            if t > t2 {
                 -0.3
-            } else if t > 1.3 {
+            } else if t > t1 {
                 0.3
             } else {
                 0.0
@@ -160,8 +190,8 @@ fn record(case: &Case, rng: &mut ChaCha8Rng) -> Recording {
             let noisy: Vec<Wrench> = acc
                 .iter()
                 .map(|a| Wrench {
-                    fx: a.fx + 3.0 * gauss(rng),
-                    fy: a.fy + 3.0 * gauss(rng),
+                    fx: a.fx + cond.force_noise * gauss(rng),
+                    fy: a.fy + cond.force_noise * gauss(rng),
                     ..*a
                 })
                 .collect();
@@ -202,6 +232,11 @@ fn position_error(truth: &Joint, est: &Joint, class: Class) -> Option<f64> {
 fn main() {
     let mut rng = ChaCha8Rng::seed_from_u64(2024);
     let opts = Options::default();
+    let cond = Conditions::from_env();
+    println!(
+        "{:.1} s of data per case, force noise {:.1} N, poses 2 mm / 3 mrad",
+        cond.secs, cond.force_noise
+    );
     println!(
         "  # | class (true)  | class (learned) | data | mass true/est | joint true (x,y)  | joint est (x,y)   | mu true (x,y,th) | mu est (x,y,th)  | pos err | time"
     );
@@ -209,7 +244,7 @@ fn main() {
     let mut example = None;
     for i in 0..50 {
         let case = draw(&mut rng, i);
-        let rec = record(&case, &mut rng);
+        let rec = record(&case, cond, &mut rng);
         let t0 = Instant::now();
         let e = identify(&rec, &opts).expect("identify");
         let t = t0.elapsed().as_secs_f64();
