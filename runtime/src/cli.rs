@@ -74,6 +74,39 @@ pub enum Command {
         #[arg(long, value_enum, default_value_t = SimClock::Lockstep)]
         sim_clock: SimClock,
     },
+    /// Run a mission many times (seeds x worlds, several at once, each a
+    /// `mission run` process in lockstep) and write a reliability report:
+    /// success rate with a 95% interval, outcomes per state, durations,
+    /// and the journals of the failures.
+    Sweep {
+        /// Mission file.
+        file: PathBuf,
+        /// Seeds: a count N (0..N), a range A..B, or a list A,B,C.
+        #[arg(long, default_value = "10")]
+        seeds: String,
+        /// Worlds for the embedded simulator (comma-separated names or
+        /// scenario files; default: the mission's `simulator:`).
+        #[arg(long, value_delimiter = ',')]
+        worlds: Vec<String>,
+        /// Every scenario file (`*.yaml`) in this directory is a world too.
+        #[arg(long, value_name = "DIR")]
+        worlds_dir: Option<PathBuf>,
+        /// Runs at a time (default: the cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Where `report.md`, `sweep.svg`, `runs.json` and the journals go.
+        #[arg(long, default_value = "sweep")]
+        out: PathBuf,
+        /// Override an initial blackboard value in every run (YAML), repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Where skills run (passed to every run).
+        #[arg(long, value_enum)]
+        isolation: Option<crate::plugin::Isolation>,
+        /// Keep the journals of successful runs too.
+        #[arg(long)]
+        keep_all: bool,
+    },
     /// Go on with a run whose runtime died (kill -9, power loss), from its
     /// journal: the blackboard is rebuilt, the states it was in are entered
     /// again, the journal continues with the next seq, the run keeps its id.
@@ -363,6 +396,30 @@ pub fn run_cli(cli: Cli) -> u8 {
                 resume: None,
             };
             run_mission(&mut reg, file, &opts)
+        }
+        Command::Sweep {
+            file,
+            seeds,
+            worlds,
+            worlds_dir,
+            jobs,
+            out,
+            set,
+            isolation,
+            keep_all,
+        } => {
+            let args = SweepCli {
+                file,
+                seeds,
+                worlds,
+                worlds_dir: worlds_dir.as_deref(),
+                jobs: *jobs,
+                out,
+                set,
+                isolation: *isolation,
+                keep_all: *keep_all,
+            };
+            sweep(&cli, &args)
         }
         Command::Resume { journal, exec, sim } => {
             let from = match ResumeFrom::read(journal) {
@@ -967,6 +1024,173 @@ fn open_run_session(args: &NetArgs) -> Result<(Net, bool), String> {
         }
         Err(e) => Err(e.to_string()),
     }
+}
+
+/// `mission sweep`'s arguments.
+struct SweepCli<'a> {
+    file: &'a Path,
+    seeds: &'a str,
+    worlds: &'a [String],
+    worlds_dir: Option<&'a Path>,
+    jobs: Option<usize>,
+    out: &'a Path,
+    set: &'a [String],
+    isolation: Option<crate::plugin::Isolation>,
+    keep_all: bool,
+}
+
+/// Parses `N` (0..N), `A..B` or `A,B,C`.
+fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
+    let bad = || format!("--seeds `{s}`: give a count N, a range A..B or a list A,B,C");
+    let num = |t: &str| t.trim().parse::<u64>().map_err(|_| bad());
+    let v: Vec<u64> = if let Some((a, b)) = s.split_once("..") {
+        (num(a)?..num(b)?).collect()
+    } else if s.contains(',') {
+        s.split(',').map(num).collect::<Result<_, _>>()?
+    } else {
+        (0..num(s)?).collect()
+    };
+    if v.is_empty() || v.len() > 100_000 {
+        return Err(format!("--seeds `{s}` gives {} seeds; give 1-100000", v.len()));
+    }
+    Ok(v)
+}
+
+fn sweep(cli: &Cli, a: &SweepCli<'_>) -> u8 {
+    let fail = |m: String| {
+        eprintln!("mission sweep: error: {m}");
+        EXIT_INVALID
+    };
+    let seeds = match parse_seeds(a.seeds) {
+        Ok(s) => s,
+        Err(e) => return fail(e),
+    };
+    // Check the mission once here, rather than fail it in every run.
+    let reg = load_registry(cli);
+    if let Err(report) = load_file(a.file, Some(&reg)) {
+        eprint!("{report}");
+        eprintln!(
+            "{}: {} error(s); nothing was run",
+            a.file.display(),
+            report.error_count()
+        );
+        return EXIT_INVALID;
+    }
+    for s in a.set {
+        if let Err(e) = parse_set(s) {
+            return fail(e);
+        }
+    }
+    let mut worlds: Vec<Option<String>> = a.worlds.iter().map(|w| Some(w.clone())).collect();
+    if let Some(dir) = a.worlds_dir {
+        let mut files: Vec<String> = match std::fs::read_dir(dir) {
+            Ok(d) => d
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "yaml" || x == "yml"))
+                .map(|p| p.display().to_string())
+                .collect(),
+            Err(e) => return fail(format!("--worlds-dir {}: {e}", dir.display())),
+        };
+        if files.is_empty() {
+            return fail(format!("--worlds-dir {}: no *.yaml scenario files", dir.display()));
+        }
+        files.sort();
+        worlds.extend(files.into_iter().map(Some));
+    }
+    for w in worlds.iter().flatten() {
+        if let Err(e) = sim::worlds::build_any(w, 0) {
+            return fail(format!("world `{w}`: {e}"));
+        }
+    }
+    if worlds.is_empty() {
+        worlds.push(None);
+    }
+    let exe = match std::env::current_exe() {
+        Ok(e) => e,
+        Err(e) => return fail(format!("cannot find this executable: {e}")),
+    };
+    let mut global_args = Vec::new();
+    if cli.no_workspace_plugins {
+        global_args.push("--no-workspace-plugins".to_string());
+    }
+    for p in &cli.plugins {
+        global_args.push("--plugins".into());
+        global_args.push(p.display().to_string());
+    }
+    let mut run_args = Vec::new();
+    for s in a.set {
+        run_args.push("--set".to_string());
+        run_args.push(s.clone());
+    }
+    if let Some(i) = a.isolation {
+        run_args.push("--isolation".into());
+        run_args.push(
+            clap::ValueEnum::to_possible_value(&i).map_or_else(|| "process".into(), |v| v.get_name().to_string()),
+        );
+    }
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
+        .max(1);
+    let plan = crate::sweep::SweepPlan {
+        file: a.file.to_path_buf(),
+        seeds,
+        worlds,
+        jobs,
+        out: a.out.to_path_buf(),
+        global_args,
+        run_args,
+        keep_all: a.keep_all,
+    };
+    if let Err(e) = std::fs::create_dir_all(plan.out.join("journals")) {
+        return fail(format!("{}: {e}", plan.out.display()));
+    }
+    let total = plan.seeds.len() * plan.worlds.len();
+    println!(
+        "sweeping {} over {} seeds x {} worlds ({total} runs, {jobs} at a time) into {}",
+        plan.file.display(),
+        plan.seeds.len(),
+        plan.worlds.len(),
+        plan.out.display()
+    );
+    let t0 = std::time::Instant::now();
+    let runs = crate::sweep::run_all(&plan, &exe, |n, total, r| {
+        println!(
+            "[{n}/{total}] {}seed {}: {}{} ({:.1} s)",
+            r.world.as_deref().map_or(String::new(), |w| format!("{w} ")),
+            r.seed,
+            r.outcome.as_deref().unwrap_or("no outcome"),
+            if r.success { "" } else { " (failure)" },
+            r.duration
+        );
+        if let Some(p) = &r.problem {
+            println!("    {p}");
+        }
+    });
+    let wall = t0.elapsed().as_secs_f64();
+    let md = crate::sweep::report(&plan, &runs, wall);
+    let written = std::fs::write(plan.out.join("report.md"), &md)
+        .and_then(|()| std::fs::write(plan.out.join("sweep.svg"), crate::sweep::figure(&plan, &runs)))
+        .and_then(|()| {
+            std::fs::write(
+                plan.out.join("runs.json"),
+                serde_json::to_string_pretty(&runs).unwrap_or_default(),
+            )
+        });
+    if let Err(e) = written {
+        return fail(format!("{}: {e}", plan.out.display()));
+    }
+    let k = runs.iter().filter(|r| r.success).count();
+    let (lo, hi) = crate::sweep::wilson(k, runs.len());
+    println!(
+        "success {k} of {} ({:.1}%, 95% interval {:.1}-{:.1}%); report {}",
+        runs.len(),
+        100.0 * k as f64 / runs.len().max(1) as f64,
+        100.0 * lo,
+        100.0 * hi,
+        plan.out.join("report.md").display()
+    );
+    EXIT_OK
 }
 
 fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {

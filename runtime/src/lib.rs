@@ -29,4 +29,5 @@ pub mod plugin;
 pub mod raw;
 pub mod remote;
 pub mod schema;
+pub mod sweep;
 pub mod web;
