@@ -266,7 +266,7 @@ pub fn report(plan: &SweepPlan, runs: &[RunRecord], wall: f64) -> String {
     d.sort_by(f64::total_cmp);
     let _ = writeln!(
         md,
-        "\n## Durations\n\nmedian {:.2} s, p90 {:.2} s, max {:.2} s (from each journal: the run's own clock).",
+        "\n## Durations\n\nmedian {:.2} s, p90 {:.2} s, max {:.2} s of wall time per run (the journal's `elapsed` at its end).",
         quantile(&d, 0.5),
         quantile(&d, 0.9),
         d.last().copied().unwrap_or(f64::NAN)
@@ -378,6 +378,11 @@ pub fn figure(plan: &SweepPlan, runs: &[RunRecord]) -> String {
             y0 + ph * (1.0 - hi)
         );
         let label = world.as_deref().unwrap_or("mission's world");
+        // Two hundred scenes leave no room for names: the table has them.
+        if groups > 12 {
+            continue;
+        }
+        let label = label.rsplit('/').next().unwrap_or(label);
         let _ = writeln!(
             s,
             "<text x=\"{cx:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
