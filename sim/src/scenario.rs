@@ -20,7 +20,12 @@
 //! swivels and rolls (rolling resistance 0.03 in every direction); a
 //! `locked` one neither swivels nor rolls (braked rubber, 2.5 in both
 //! directions, 0.2 against turning on the spot): two of them hold a 33 kg
-//! table against 400 N, more than the robot's arms give (2 x 150 N). This is the simulator's
+//! table against 400 N, more than the robot's arms give (2 x 150 N).
+//! A directional caster is a fixed wheel: `rolls_x` rolls along the
+//! table's x axis (0.03) and holds sideways, along its y (2.5, as a locked
+//! one); `rolls_y` the other way round. A cart on four `rolls_x` wheels
+//! moves along its x and not across it, and turns only as far as its
+//! wheels can scrub: the anisotropic class of the seed's Section V-B. This is the simulator's
 //! ground truth; the robot's belief is one joint per table (the `namo`
 //! crate), and it is never told the casters.
 
@@ -41,6 +46,10 @@ pub enum Caster {
     Free,
     /// Braked: neither swivels nor rolls.
     Locked,
+    /// A fixed wheel rolling along the table's x axis, holding along its y.
+    RollsX,
+    /// A fixed wheel rolling along the table's y axis, holding along its x.
+    RollsY,
 }
 
 #[derive(Debug, Deserialize)]
@@ -115,16 +124,18 @@ pub struct Scenario {
 
 /// Load weight and coefficients of one caster at corner `(x, y)`.
 pub fn caster_support(c: Caster, x: f64, y: f64) -> Support {
-    let (mu, mt) = match c {
-        Caster::Free => (0.03, 0.0),
-        Caster::Locked => (2.5, 0.2),
+    let (mu_x, mu_y, mt) = match c {
+        Caster::Free => (0.03, 0.03, 0.0),
+        Caster::Locked => (2.5, 2.5, 0.2),
+        Caster::RollsX => (0.03, 2.5, 0.0),
+        Caster::RollsY => (2.5, 0.03, 0.0),
     };
     Support {
         joint: Joint {
             wx: x,
             wy: y,
-            mu_x: mu,
-            mu_y: mu,
+            mu_x,
+            mu_y,
             mu_theta: mt,
         },
         load: 0.25,
@@ -235,7 +246,7 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
                 file,
                 &tb.casters.referenced,
                 format!("a table has 4 casters, this one lists {}", tb.casters.value.len()),
-                "list them as [+x+y, +x-y, -x+y, -x-y], each `free` or `locked`",
+                "list them as [+x+y, +x-y, -x+y, -x-y], each `free`, `locked`, `rolls_x` or `rolls_y`",
             ));
         }
         let [x, y, th] = tb.pose;

@@ -200,3 +200,41 @@ fn the_map_gives_walls_footprints_and_the_goal() {
     // Worlds without a task have no goal.
     assert_eq!(world("room").map().goal, None);
 }
+
+#[test]
+fn a_cart_on_directional_casters_rolls_along_its_axis_only() {
+    // The square table of Exp. 1 on four wheels that roll along its x.
+    let text = SHIPPED[0].1.replace(
+        "casters: [locked, locked, free, free]",
+        "casters: [rolls_x, rolls_x, rolls_x, rolls_x]",
+    );
+    let sc = parse("cart.yaml", &text).unwrap();
+    assert!(sc.casters[0].1.iter().all(|c| *c == Caster::RollsX));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cart.yaml");
+    std::fs::write(&path, &text).unwrap();
+    let build = || Sim::new(sim::worlds::build(path.to_str().unwrap(), 0).unwrap());
+    // Along its axis (away from the wall), 60 N for half a second: it rolls.
+    let mut s = build();
+    let p0 = pose(&s, "square");
+    push(&mut s, "square", (0.0, 0.0), (-60.0, 0.0), 0.5);
+    let p1 = pose(&s, "square");
+    assert!(p0.0 - p1.0 > 0.1, "rolled {:.3} m along x", p0.0 - p1.0);
+    assert!((p1.1 - p0.1).abs() < 0.005, "drifted {:.3} m across", p1.1 - p0.1);
+    // Across it, 200 N (more than both arms give together): it holds.
+    let mut s = build();
+    push(&mut s, "square", (0.0, 0.0), (0.0, 200.0), 0.5);
+    let p2 = pose(&s, "square");
+    assert!(
+        (p2.1 - p0.1).abs() < 0.005,
+        "moved {:.3} m across its wheels",
+        p2.1 - p0.1
+    );
+    // `rolls_y` is the other way round.
+    let text_y = text.replace("rolls_x", "rolls_y");
+    std::fs::write(&path, &text_y).unwrap();
+    let mut s = build();
+    push(&mut s, "square", (0.0, 0.0), (0.0, 60.0), 0.5);
+    let p3 = pose(&s, "square");
+    assert!(p3.1 - p0.1 > 0.1, "rolled {:.3} m along y", p3.1 - p0.1);
+}
