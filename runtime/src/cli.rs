@@ -975,6 +975,12 @@ fn client(connect: &Option<String>, config: &Option<PathBuf>) -> Result<Net, u8>
     })
 }
 
+/// A free TCP port on 127.0.0.1 (bound and released; another process may
+/// take it before it is used, which zenoh then reports).
+pub(crate) fn free_loopback_port() -> std::io::Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
 /// Opens the run's session: the given endpoints, or the default port, or
 /// (when that is taken by another run) a free loopback port, connected to
 /// the run on the default port; true in that last case (the run joined
@@ -990,10 +996,7 @@ fn open_run_session(args: &NetArgs) -> Result<(Net, bool), String> {
     // Another run holds the default port: take a free one and say so.
     let defaults = args.listen.is_empty() && args.zenoh_config.is_none();
     let use_free_port = |o: &mut mission_bus::BusOptions| -> Result<(), String> {
-        let port = std::net::TcpListener::bind("127.0.0.1:0")
-            .and_then(|l| l.local_addr())
-            .map(|a| a.port())
-            .map_err(|e| format!("no free loopback port: {e}"))?;
+        let port = free_loopback_port().map_err(|e| format!("no free loopback port: {e}"))?;
         o.listen = vec![format!("tcp/127.0.0.1:{port}")];
         // Join the network of the run that holds the default port, so
         // `mission ls` and monitors there see this run too.

@@ -56,11 +56,6 @@ pub struct RunRecord {
     pub problem: Option<String>,
 }
 
-/// A free TCP port on 127.0.0.1 (bound and released).
-fn free_port() -> std::io::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
-}
-
 fn safe(s: &str) -> String {
     s.chars()
         .map(|c| {
@@ -101,7 +96,7 @@ fn one_run(plan: &SweepPlan, exe: &Path, world: Option<&str>, seed: u64) -> RunR
         journal: journal.clone(),
         problem: None,
     };
-    let out = match free_port() {
+    let out = match crate::cli::free_loopback_port() {
         Ok(port) => cmd.args(["--listen", &format!("tcp/127.0.0.1:{port}")]).output(),
         Err(e) => Err(e),
     };

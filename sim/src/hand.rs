@@ -3,7 +3,7 @@
 //! The physics is [`hand::world::HandWorld`], the same world MPPI rolls out.
 
 use hand::params::{HandParams, ObjectParams, STEP, TENDON_MAX};
-use hand::task::{Condition, START_PINCH, pinched_world};
+use hand::task::{Condition, START_PINCH, mirrored_goal, pinched_world};
 use hand::world::HandWorld;
 use mission_bus::{Bus, BusError};
 use robot_interface::{self as ri, ClockMode, Fingers, ObjectState, Objects, Pose};
@@ -60,8 +60,7 @@ impl HandSim {
     /// Builds the world: the fingers closed on the object at its start.
     pub fn new(spec: HandSpec) -> Self {
         let world = pinched_world(&spec.params, &spec.object, spec.start_x, [spec.pinch; 2]);
-        let s = world.state();
-        let goal = [-s.object[0], s.object[1]];
+        let goal = mirrored_goal(&world).position;
         Self {
             spec,
             world,

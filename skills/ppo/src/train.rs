@@ -123,6 +123,8 @@ pub struct Trainer {
     /// The policy being trained.
     pub policy: Policy,
     opt: AdamW,
+    /// The actor's and the critic's variables, each clipped by its own norm.
+    groups: [Vec<candle_core::Var>; 2],
     envs: Vec<RollEnv>,
     obs: Vec<[f32; OBS]>,
     rng: ChaCha8Rng,
@@ -181,10 +183,12 @@ impl Trainer {
             },
         )?;
         let obs = envs.iter_mut().map(RollEnv::reset).collect();
+        let (actor, critic) = policy.var_groups();
         Ok(Self {
             cfg,
             policy,
             opt,
+            groups: [actor, critic],
             envs,
             obs,
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15),
@@ -410,10 +414,9 @@ impl Trainer {
                 // separately, so the critic's loss (the larger one while
                 // the values are far off) cannot take the actor's share of
                 // one global norm.
-                let (actor, critic) = self.policy.var_groups();
-                for group in [actor, critic] {
+                for group in &self.groups {
                     let mut sq = 0.0f64;
-                    for v in &group {
+                    for v in group {
                         if let Some(g) = grads.get(v) {
                             sq += f64::from(g.sqr()?.sum_all()?.to_scalar::<f32>()?);
                         }
@@ -421,7 +424,7 @@ impl Trainer {
                     let norm = sq.sqrt();
                     if norm > self.cfg.max_grad_norm {
                         let f = self.cfg.max_grad_norm / (norm + 1e-6);
-                        for v in &group {
+                        for v in group {
                             if let Some(g) = grads.remove(v) {
                                 grads.insert(v, (g * f)?);
                             }

@@ -3,7 +3,7 @@
 //! same actions, and a bad checkpoint is an error that names the file.
 
 use hand::task::Condition;
-use ppo::env::{OBS, RollEnv, observe};
+use ppo::env::RollEnv;
 use ppo::policy::Policy;
 use ppo::train::{PpoConfig, Trainer, evaluate};
 
@@ -69,12 +69,18 @@ fn a_saved_checkpoint_reloads_to_the_same_actions() {
     assert_eq!(back.info, tr.policy.info);
     let mut e = env.clone();
     let mut obs = e.reset();
+    let mut seen = Vec::new();
     for _ in 0..30 {
         let a = tr.policy.act(&obs).expect("an action");
         assert_eq!(a, back.act(&obs).expect("an action"));
+        seen.push(a[0]);
         obs = e.step(a).obs;
     }
-    assert_eq!(observe(&e.world().state()).len(), OBS);
+    // The actions follow the observations (not only the output bias), so
+    // the comparison covers every layer and the normalisation.
+    let spread =
+        seen.iter().copied().fold(f64::NEG_INFINITY, f64::max) - seen.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(spread > 1e-6, "the policy's actions did not change over 30 decisions");
 }
 
 #[test]
