@@ -138,6 +138,75 @@ fn a_third_table_behind_a_second_door_is_cleared_after_the_first() {
     assert!(first > 100.0);
 }
 
+/// The long table's last belief in a journal: the learned joint `(wx, wy)`.
+fn learned_joint(events: &[serde_json::Value], object: &str) -> Option<(f64, f64)> {
+    events
+        .iter()
+        .filter(|e| e["event"] == "blackboard_set" && e["key"] == "namo")
+        .filter_map(|e| e["value"]["beliefs"].as_array())
+        .flat_map(|bs| bs.iter().filter(|b| b["name"] == object))
+        .filter(|b| b["updates"].as_u64().unwrap_or(0) > 0)
+        .next_back()
+        .and_then(|b| Some((b["joint"]["wx"].as_f64()?, b["joint"]["wy"].as_f64()?)))
+}
+
+/// The twists of the manipulations the mission executed, in order.
+fn executed_twists(events: &[serde_json::Value]) -> Vec<(String, f64)> {
+    let mut out = Vec::new();
+    let mut planned = None;
+    for e in events {
+        if e["event"] == "blackboard_set" && e["key"] == "action" {
+            planned = Some((
+                e["value"]["kind"].as_str().unwrap_or_default().to_string(),
+                e["value"]["twist"][2].as_f64().unwrap_or(f64::NAN),
+            ));
+        }
+        if e["event"] == "state_exited"
+            && e["skill"] == "Clear"
+            && let Some(p) = planned.clone()
+        {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// The fixed-point class wherever the joint lies: a long table across a
+/// door, one wheel locked at each of its four corners in turn (casters at
+/// 0.9 of the half extents). Each run learns the pivot within 5 cm and
+/// turns the table about it out of the door, the far end swinging away
+/// from the wall: clockwise about a north corner, anticlockwise about a
+/// south one, the grasp on the face the robot reaches.
+#[test]
+fn a_pivot_at_each_corner_of_the_long_table_is_turned_out_of_the_door() {
+    for (corner, (sx, sy), turn) in [
+        ("ne", (1.0, 1.0), -1.0),
+        ("se", (1.0, -1.0), 1.0),
+        ("nw", (-1.0, 1.0), -1.0),
+        ("sw", (-1.0, -1.0), 1.0),
+    ] {
+        let (r, events) = run(&format!("tests/scenarios/namo-pivot-{corner}.yaml"), 0);
+        assert_eq!(
+            r.updates.last().map(|(o, c)| format!("{o} {c}")).as_deref(),
+            Some("long fixed_point"),
+            "{corner}: {r:?}"
+        );
+        let (wx, wy) = learned_joint(&events, "long").expect("a learned belief");
+        let err = (wx - 0.9 * 0.35 * sx).hypot(wy - 0.9 * 0.7 * sy);
+        assert!(err < 0.05, "{corner}: joint at ({wx:.3}, {wy:.3}), {err:.3} m off");
+        let last = r.actions.last().expect("an action");
+        assert_eq!(
+            (last.kind.as_str(), last.outcome.as_str()),
+            ("rotate", "opened"),
+            "{corner}: {r:?}"
+        );
+        let twists = executed_twists(&events);
+        let (kind, w) = twists.last().cloned().expect("a twist");
+        assert_eq!(kind, "rotate");
+        assert!(w * turn > 0.0, "{corner}: turned {w} rad/s, expected sign {turn}");
+    }
+}
+
 #[test]
 fn the_same_seed_gives_the_same_journal_outcomes() {
     let outcomes = |events: &[serde_json::Value]| -> Vec<(String, String)> {

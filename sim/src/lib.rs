@@ -13,6 +13,7 @@
 //! - [`render`]: the world (and paths over it) as SVG.
 
 pub mod hand;
+pub mod offices;
 pub mod physics;
 pub mod render;
 pub mod rope;

@@ -74,6 +74,23 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
+    /// Write COUNT generated NAMO offices (scenario files) into DIR: one or
+    /// two doorways, two or three tables with random sizes, masses, poses,
+    /// casters and wrist noise (`sim::offices`).
+    Offices {
+        /// How many.
+        #[arg(long, default_value_t = 200)]
+        count: usize,
+        /// The family's seed: the same seed writes the same offices.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where the files go (`office-NNN.yaml`).
+        #[arg(long, default_value = "offices")]
+        out: PathBuf,
+        /// Also draw each office as `office-NNN.svg`.
+        #[arg(long)]
+        svg: bool,
+    },
 }
 
 fn main() -> ExitCode {
@@ -94,6 +111,24 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Offices { count, seed, out, svg } => {
+            std::fs::create_dir_all(&out).map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+            for i in 0..count {
+                let office = sim::offices::Office::generate(seed, i);
+                let file = out.join(format!("{}.yaml", office.name));
+                let text = office.to_yaml(seed);
+                // Every generated office must load as a user's file would.
+                let scenario = sim::scenario::parse(&file.to_string_lossy(), &text).map_err(anyhow::Error::msg)?;
+                std::fs::write(&file, text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+                if svg {
+                    let pic = out.join(format!("{}.svg", office.name));
+                    std::fs::write(&pic, sim::render::scene_svg(&scenario.spec, &[]))
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", pic.display()))?;
+                }
+            }
+            println!("wrote {count} offices to {}", out.display());
+            Ok(())
+        }
         Command::Worlds => {
             for (name, about) in sim::worlds::list() {
                 println!("{name:<14} {about}");

@@ -177,6 +177,7 @@ impl Skill for NavToPt {
             let mut replans = 0;
             let mut len = 0.0;
             let mut path: Vec<(f64, f64)> = Vec::new();
+            let mut free = rm.free(&[]);
             let (mut best, mut best_t) = (f64::INFINITY, link.state().t);
             let mut seg = 1;
             let mut ticks = 0u64;
@@ -202,7 +203,7 @@ impl Skill for NavToPt {
                     }
                     let mut now = current_map(&link, &wm);
                     now.radius += p.margin;
-                    let free = rm.free(&now.rects());
+                    free = rm.free(&now.rects());
                     let here = base_pose(&link);
                     let Some(route) = rm.route(&free, (here.x, here.y), (p.x, p.y)) else {
                         return Ok(Outcome::new("no_path")
@@ -224,8 +225,14 @@ impl Skill for NavToPt {
                     break;
                 }
                 // Pure pursuit on the path: the carrot is the first
-                // waypoint farther than the look-ahead.
-                while seg + 1 < path.len() && (path[seg].0 - b.x).hypot(path[seg].1 - b.y) < 0.12 {
+                // waypoint farther than the look-ahead, unless the straight
+                // line to the one after it is not clear (a waypoint at a
+                // door's jamb: skipping it early would cut the corner);
+                // a waypoint reached (4 cm) is passed in any case.
+                while seg + 1 < path.len() && {
+                    let d = (path[seg].0 - b.x).hypot(path[seg].1 - b.y);
+                    d < 0.04 || (d < 0.12 && rm.clear(&free, (b.x, b.y), path[seg + 1]))
+                } {
                     seg += 1;
                 }
                 // Progress is measured along the path, which may lead away

@@ -83,8 +83,10 @@ const STILL: f64 = 0.008;
 /// turning object counts as a pivot.
 const PIVOT_RMS: f64 = 0.006;
 /// Arc (m) a point one diagonal from the pivot must sweep before the point
-/// it turned about is trusted as a pivot.
-const TURN_ARC: f64 = 0.02;
+/// it turned about is trusted as a pivot: six times the smoothed pose
+/// noise, and what a pull stopped by an unexpected force after half a
+/// second sweeps (1.4 cm for the long table turning about a corner).
+const TURN_ARC: f64 = 0.012;
 /// A joint point that travelled less than this (m, smoothed poses) along
 /// an axis was held along it.
 const STUCK: f64 = 0.01;
@@ -468,17 +470,28 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
     })
 }
 
-/// Poses averaged over a centred window of 11 samples (pose noise down by
-/// about 3x), for the kinematic decisions.
+/// Poses smoothed by a local linear fit over a window of 11 samples (pose
+/// noise down by about 3x), for the kinematic decisions. In the interior
+/// that is the centred mean; near the ends the window is one-sided and the
+/// line is evaluated at the sample, so a motion that speeds up towards the
+/// end of the recording (a pull stopped by an unexpected force) is not
+/// flattened, as a one-sided mean would flatten it.
 fn smoothed(p: &[(f64, f64, f64)]) -> Vec<(f64, f64, f64)> {
     (0..p.len())
         .map(|i| {
             let (a, b) = (i.saturating_sub(5), (i + 5).min(p.len() - 1));
             let n = (b - a + 1) as f64;
-            let s = p[a..=b]
-                .iter()
-                .fold((0.0, 0.0, 0.0), |acc, q| (acc.0 + q.0, acc.1 + q.1, acc.2 + q.2));
-            (s.0 / n, s.1 / n, s.2 / n)
+            let tm = (a + b) as f64 / 2.0;
+            let stt: f64 = (a..=b).map(|k| (k as f64 - tm).powi(2)).sum();
+            let fit = |f: fn(&(f64, f64, f64)) -> f64| {
+                let mean = p[a..=b].iter().map(f).sum::<f64>() / n;
+                if stt <= 0.0 {
+                    return mean;
+                }
+                let slope = (a..=b).map(|k| (k as f64 - tm) * f(&p[k])).sum::<f64>() / stt;
+                mean + slope * (i as f64 - tm)
+            };
+            (fit(|q| q.0), fit(|q| q.1), fit(|q| q.2))
         })
         .collect()
 }

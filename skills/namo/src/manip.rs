@@ -331,22 +331,7 @@ pub fn policy(b: &Belief, speeds: &[f64]) -> (Vec<f64>, Vec<[f64; 3]>) {
             }
         }
         Class::FixedPoint => {
-            // Footnote 6: w, h the long and short extents; the long axis
-            // pointing away from the anchor.
-            let (long_x, (w, h)) = if b.half.0 >= b.half.1 {
-                (true, (2.0 * b.half.0, 2.0 * b.half.1))
-            } else {
-                (false, (2.0 * b.half.1, 2.0 * b.half.0))
-            };
-            let a = (3.0_f64.sqrt() / 2.0).atan2(w / (2.0 * h));
-            let away = if long_x {
-                if j.wx > 0.0 { PI } else { 0.0 }
-            } else if j.wy > 0.0 {
-                -FRAC_PI_2
-            } else {
-                FRAC_PI_2
-            };
-            angles = vec![away + a, away - a];
+            angles = pivot_grasp_angles(b.half, (j.wx, j.wy));
             for &v in speeds {
                 let w = v / r_max(j.wx, j.wy);
                 twists.extend([about(j.wx, j.wy, w), about(j.wx, j.wy, -w)]);
@@ -354,6 +339,60 @@ pub fn policy(b: &Belief, speeds: &[f64]) -> (Vec<f64>, Vec<[f64; 3]>) {
         }
     }
     (angles, twists)
+}
+
+/// Grasp angles for turning an object of `half` about `anchor` (object
+/// frame), wherever the anchor lies: footnote 6's pair, generalised (on the
+/// long axis, the side away from the anchor; `+-atan2(sqrt(3)/2, w / 2h)`
+/// with `w`, `h` the long and short extents), and on every face the point
+/// farthest from the anchor, provided its lever is at least half the
+/// farthest corner's (a grasp near the anchor cannot turn the object). The
+/// search keeps the grasps the robot can reach and the turning direction
+/// the walls allow; which one is best is the reward's to say.
+pub fn pivot_grasp_angles(half: (f64, f64), anchor: (f64, f64)) -> Vec<f64> {
+    let (wx, wy) = anchor;
+    let (long_x, (w, h)) = if half.0 >= half.1 {
+        (true, (2.0 * half.0, 2.0 * half.1))
+    } else {
+        (false, (2.0 * half.1, 2.0 * half.0))
+    };
+    let a = (3.0_f64.sqrt() / 2.0).atan2(w / (2.0 * h));
+    let away = if long_x {
+        if wx > 0.0 { PI } else { 0.0 }
+    } else if wy > 0.0 {
+        -FRAC_PI_2
+    } else {
+        FRAC_PI_2
+    };
+    let mut angles = vec![away + a, away - a];
+    let lever = |p: (f64, f64)| (p.0 - wx).hypot(p.1 - wy);
+    let r_max = [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
+        .iter()
+        .map(|(sx, sy)| lever((sx * half.0, sy * half.1)))
+        .fold(0.0, f64::max);
+    // Each face's far end from the anchor: the face's corner farther from
+    // it, as an angle from the centre (the grasp is clamped onto the face
+    // so both grippers fit).
+    for (n, t, face, len) in [
+        ((1.0, 0.0), (0.0, 1.0), half.0, half.1),
+        ((-1.0, 0.0), (0.0, 1.0), half.0, half.1),
+        ((0.0, 1.0), (1.0, 0.0), half.1, half.0),
+        ((0.0, -1.0), (1.0, 0.0), half.1, half.0),
+    ] {
+        let ends = [1.0, -1.0].map(|s: f64| (n.0 * face + s * len * t.0 * 0.999, n.1 * face + s * len * t.1 * 0.999));
+        let far = if lever(ends[0]) >= lever(ends[1]) {
+            ends[0]
+        } else {
+            ends[1]
+        };
+        if lever(far) >= 0.5 * r_max {
+            let ang = far.1.atan2(far.0);
+            if angles.iter().all(|x| wrap(x - ang).abs() > 1e-6) {
+                angles.push(ang);
+            }
+        }
+    }
+    angles
 }
 
 /// Kind of twist `t` for a grasp whose face has outward normal `n`.
@@ -777,20 +816,53 @@ mod tests {
             mu_theta: 0.2,
         };
         let (a, t) = policy(&b, &[0.2]);
-        assert_eq!((a.len(), t.len()), (2, 2));
+        assert_eq!(t.len(), 2);
         // Rotation about the anchor: the anchor's velocity is zero.
         for tw in t {
             let (vx, vy) = (tw[0] - tw[2] * 0.63, tw[1] + tw[2] * -0.315);
             assert!(vx.abs() < 1e-12 && vy.abs() < 1e-12);
         }
-        // Footnote 6 angles about -y (away from the anchor at +y): both on
-        // the long faces near the south end.
-        for ang in a {
+        // Footnote 6's pair about -y (away from the anchor at +y): both on
+        // the long faces near the south end; then each face's far end.
+        for &ang in &a[..2] {
             let (p, n) = boundary(b.half, ang);
             assert!(n.1 == 0.0 && (p.1 + 0.404).abs() < 1e-3, "{p:?} {n:?}");
         }
+        let far: Vec<_> = a[2..].iter().map(|&ang| boundary(b.half, ang)).collect();
+        assert!(
+            far.iter().all(|(p, _)| (p.0 + 0.315).hypot(p.1 - 0.63) > 0.7),
+            "{far:?}"
+        );
+        assert!(
+            far.iter().any(|(_, n)| *n == (0.0, -1.0)),
+            "the far short face: {far:?}"
+        );
         b.joint.mu_theta = 2.5;
         assert!(policy(&b, &[0.2]).1.is_empty(), "static: no manipulation");
+    }
+
+    #[test]
+    fn pivot_grasps_lie_away_from_the_anchor_at_every_corner() {
+        let half = (0.35, 0.7);
+        for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            let anchor = (0.9 * sx * half.0, 0.9 * sy * half.1);
+            let angles = pivot_grasp_angles(half, anchor);
+            assert!(angles.len() >= 4, "{anchor:?}: {angles:?}");
+            for ang in angles {
+                let (p, _) = boundary(half, ang);
+                // Every grasp is on the half of the table away from the
+                // anchor along the long axis.
+                assert!(p.1 * sy < 0.0, "{anchor:?}: grasp at {p:?}");
+            }
+        }
+        // A pivot at the centre: grasps on all four faces.
+        let faces: Vec<_> = pivot_grasp_angles(half, (0.0, 0.0))
+            .into_iter()
+            .map(|a| boundary(half, a).1)
+            .collect();
+        for n in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
+            assert!(faces.contains(&n), "{n:?} missing from {faces:?}");
+        }
     }
 
     #[test]
