@@ -145,8 +145,7 @@ fn learned_joint(events: &[serde_json::Value], object: &str) -> Option<(f64, f64
         .filter(|e| e["event"] == "blackboard_set" && e["key"] == "namo")
         .filter_map(|e| e["value"]["beliefs"].as_array())
         .flat_map(|bs| bs.iter().filter(|b| b["name"] == object))
-        .filter(|b| b["updates"].as_u64().unwrap_or(0) > 0)
-        .next_back()
+        .rfind(|b| b["updates"].as_u64().unwrap_or(0) > 0)
         .and_then(|b| Some((b["joint"]["wx"].as_f64()?, b["joint"]["wy"].as_f64()?)))
 }
 
