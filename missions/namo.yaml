@@ -69,6 +69,7 @@ states:
           timeout: 120
           transitions:
             opened: release_opened
+            probed: update_probed
             unexpected_force: update_model
             stalled: update_model
             timeout: update_model
@@ -82,6 +83,16 @@ states:
             fixed_point: release_replan_manipulation
             anisotropic: release_replan_manipulation
             unconstrained: release_replan_manipulation
+        update_probed:
+          description: a probe opened the way; what it showed updates the belief
+          skill: UpdateModel
+          params: {data: $data, store: $namo, object: $object}
+          results: {store: namo, class: learned_class}
+          transitions:
+            static: release_opened
+            fixed_point: release_opened
+            anisotropic: release_opened
+            unconstrained: release_opened
         release_replan:
           skill: Release
           params: {object: $object}

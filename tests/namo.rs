@@ -206,6 +206,43 @@ fn a_pivot_at_each_corner_of_the_long_table_is_turned_out_of_the_door() {
     }
 }
 
+/// The anisotropic class in a mission: a cart on fixed wheels that roll
+/// only along the wall stands across the door. Pulled away from the door it
+/// holds (static, but along one axis only); before the way is called
+/// blocked the planner tries it along the other axis, the try rolls it
+/// along the wall out of the door, and the update learns it anisotropic,
+/// free along its y, held along its x.
+#[test]
+fn a_cart_on_fixed_wheels_is_learned_anisotropic_and_rolled_along_its_free_axis() {
+    let (r, events) = run("tests/scenarios/namo-cart.yaml", 0);
+    let classes: Vec<String> = classes(&r);
+    assert_eq!(classes, ["cart static", "cart anisotropic"], "{r:?}");
+    let belief = events
+        .iter()
+        .filter(|e| e["event"] == "blackboard_set" && e["key"] == "namo")
+        .filter_map(|e| e["value"]["beliefs"].as_array())
+        .flat_map(|bs| bs.iter().filter(|b| b["name"] == "cart"))
+        .next_back()
+        .cloned()
+        .expect("a belief about the cart");
+    let (mu_x, mu_y) = (
+        belief["joint"]["mu_x"].as_f64().unwrap_or(0.0),
+        belief["joint"]["mu_y"].as_f64().unwrap_or(1.0),
+    );
+    assert!(mu_y < 0.1 && mu_x > 0.3, "free along y, held along x: {mu_x} / {mu_y}");
+    // Where the cart went: the last object pose Clear reported.
+    let last = events
+        .iter()
+        .filter(|e| e["event"] == "skill_feedback" && e["data"]["object"].is_array())
+        .next_back()
+        .map(|e| e["data"]["object"].clone())
+        .expect("Clear's feedback");
+    let (x, y) = (last[0].as_f64().unwrap_or(0.0), last[1].as_f64().unwrap_or(0.0));
+    assert!((x + 0.43).abs() < 0.05, "it did not move across its wheels: x = {x}");
+    assert!((y - 0.05).abs() > 0.4, "it rolled along them out of the door: y = {y}");
+    assert_eq!(r.actions.last().map(|a| a.outcome.as_str()), Some("probed"), "{r:?}");
+}
+
 #[test]
 fn the_same_seed_gives_the_same_journal_outcomes() {
     let outcomes = |events: &[serde_json::Value]| -> Vec<(String, String)> {

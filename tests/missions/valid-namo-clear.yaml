@@ -38,6 +38,7 @@ states:
     results: {recording: data}
     transitions:
       opened: opened
+      probed: opened
       unexpected_force: unexpected_force
       stalled: stalled
       timeout: timeout

@@ -116,7 +116,8 @@ impl Skill for Clear {
     const NAME: &'static str = "Clear";
     const DESCRIPTION: &'static str =
         "Runs a planned manipulation, comparing wrist forces with the expected ones and checking for an opening";
-    const OUTCOMES: &'static [&'static str] = &["opened", "unexpected_force", "stalled", "timeout", LINK_LOST];
+    const OUTCOMES: &'static [&'static str] =
+        &["opened", "probed", "unexpected_force", "stalled", "timeout", LINK_LOST];
     type Params = ClearParams;
     type Results = ClearResult;
     const FEEDBACK: mission_sdk::FeedbackSchema = mission_sdk::FeedbackSchema::of::<ClearFeedback>();
@@ -276,6 +277,9 @@ impl Skill for Clear {
             link.tick()?;
             let params = RewardParams::default();
             let opened = outcome == "opened";
+            // A probe that opened the way: the same ending, told apart so
+            // the mission can learn from its recording (see `Plan::probe`).
+            let outcome = if opened && plan.probe { "probed" } else { outcome };
             let observed = manipulation_reward(&params, totals) + if opened { params.gamma * plan.value } else { 0.0 };
             let recording = Recording {
                 half,

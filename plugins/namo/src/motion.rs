@@ -93,12 +93,17 @@ fn escape(link: &mut RobotLink<'_>, wm: &robot_interface::WorldMap) -> Result<()
         }
         let map = current_map(link, wm);
         let b = base_pose(link);
-        // The nearest point of a touched obstacle (walls have no name).
+        // The nearest point of a touched obstacle; the simulator names a
+        // wall `wallN` in its own order, so a touched wall is the nearest
+        // wall of the map.
+        let wall = touched.iter().any(|n| n.starts_with("wall"));
         let away = map
             .obstacles
             .iter()
             .filter(|(n, _)| touched.contains(n))
-            .map(|(_, r)| {
+            .map(|(_, r)| r)
+            .chain(map.walls.iter().filter(|_| wall))
+            .map(|r| {
                 let (c, s) = (r.theta.cos(), r.theta.sin());
                 let (dx, dy) = (b.x - r.x, b.y - r.y);
                 let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);

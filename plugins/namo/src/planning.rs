@@ -108,7 +108,49 @@ impl Skill for NamoPlan {
         let here = base_pose(&link);
         let only = (!p.only.is_empty()).then_some(p.only.as_str());
         let t0 = Instant::now();
-        let d = plan(&map, &beliefs, (here.x, here.y), goal, &cfg, only, &store.cache).map_err(SkillError::msg)?;
+        let mut d = plan(&map, &beliefs, (here.x, here.y), goal, &cfg, only, &store.cache).map_err(SkillError::msg)?;
+        // Before the way is called blocked: a table believed static from
+        // one try along one axis (it did not move at all) is tried once
+        // along the other, planned as if it rolled that way; the try's
+        // model update then says which it is.
+        let mut probing = String::new();
+        if !d.open && d.chosen.is_none() && only.is_none() {
+            let heavy = namo::learn::Options::default().mass.1;
+            for (k, b) in beliefs.iter().enumerate() {
+                let Some(probe) = b.probe(heavy) else { continue };
+                let mut tried = beliefs.clone();
+                tried[k] = probe;
+                let d2 = plan(&map, &tried, (here.x, here.y), goal, &cfg, Some(&b.name), &store.cache)
+                    .map_err(SkillError::msg)?;
+                let (searched, rollouts) = (d.searched + d2.searched, d.rollouts + d2.rollouts);
+                if d2.chosen.is_some() {
+                    probing = format!(
+                        "; probing {} along its {} (it held along its {} only)",
+                        b.name,
+                        if b.held[0] { "y" } else { "x" },
+                        if b.held[0] { "x" } else { "y" }
+                    );
+                    let actions = d.actions.clone();
+                    d = d2;
+                    if let Some(c) = d.chosen.as_mut() {
+                        c.probe = true;
+                    }
+                    // Report every object, the probed one's entry replaced.
+                    d.actions = actions
+                        .into_iter()
+                        .filter(|a| a.object != b.name)
+                        .chain(d.actions.iter().filter(|a| a.object == b.name).cloned())
+                        .collect();
+                    // The probe's cached plan is not the static belief's.
+                    d.cache.retain(|c| c.object != b.name);
+                }
+                d.searched = searched;
+                d.rollouts = rollouts;
+                if !probing.is_empty() {
+                    break;
+                }
+            }
+        }
         let planning_time = t0.elapsed().as_secs_f64();
         ctx.check()?;
         // Keep the cache entries of objects this call did not look at.
@@ -156,7 +198,7 @@ impl Skill for NamoPlan {
         };
         results.store = serde_json::to_value(&store).map_err(SkillError::msg)?;
         let msg = format!(
-            "{} regions; {summary}; {} searches, {} rollouts, {:.3} s",
+            "{} regions; {summary}; {} searches, {} rollouts, {:.3} s{probing}",
             d.regions.len(),
             d.searched,
             d.rollouts,

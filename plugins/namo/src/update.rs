@@ -57,19 +57,65 @@ impl Skill for UpdateModel {
         let rec: Recording = parse_param("data", &p.data)?;
         let mut store = Store::from_value(&p.store)?;
         let opts = Options::default();
-        let e = identify(&rec, &opts).map_err(SkillError::msg)?;
+        let mut e = identify(&rec, &opts).map_err(SkillError::msg)?;
         ctx.check()?;
+        // What an earlier try showed is kept where this one says nothing:
+        // an axis the object held (it did not move at all under a pull
+        // along it) stays held unless this recording pushed along it too.
+        if let Some(old) = store.beliefs.iter().find(|b| b.name == p.object) {
+            let th = rec.poses.first().map_or(0.0, |q| q.2);
+            let (mut fx, mut fy) = (0.0f64, 0.0f64);
+            for ws in &rec.wrenches {
+                let (x, y) = ws.iter().fold((0.0, 0.0), |a, w| (a.0 + w.fx, a.1 + w.fy));
+                fx = fx.max((th.cos() * x + th.sin() * y).abs());
+                fy = fy.max((-th.sin() * x + th.cos() * y).abs());
+            }
+            let enough = namo::model::THRESHOLD * e.mass * namo::model::G;
+            if old.held[0] && fx < enough {
+                e.joint.mu_x = e.joint.mu_x.max(old.joint.mu_x);
+            }
+            if old.held[1] && fy < enough {
+                e.joint.mu_y = e.joint.mu_y.max(old.joint.mu_y);
+            }
+            e.class = namo::model::Class::of(&e.joint);
+        }
         let spread = e.spread.map(|s| if s.is_finite() { s } else { 0.0 });
-        // A mass at the edge of the searched range (or of a static object,
-        // which did not move) is one the data did not determine: the
-        // belief keeps its mass and that uncertainty.
+        // A mass at the lower edge of the searched range (or of a static
+        // object, which did not move) is one the data did not determine:
+        // the belief keeps its mass and that uncertainty. At the upper
+        // edge the data say "at least this heavy": the belief takes the
+        // edge (keeping the prior there, 35 kg, had the robot pull an 80 kg
+        // table again and again with the forces of a light one, each pull
+        // stopped as unexpected).
         let (lo, hi) = opts.mass;
-        let undetermined =
-            e.class == namo::model::Class::Static || e.mass < lo + 0.02 * (hi - lo) || e.mass > hi - 0.02 * (hi - lo);
+        let at_top = e.mass > hi - 0.02 * (hi - lo);
+        let undetermined = e.class == namo::model::Class::Static || e.mass < lo + 0.02 * (hi - lo) || at_top;
+        // An object that did not move at all (the learner's spread is NaN
+        // then) was held along the axis the robot pulled or pushed it:
+        // the net force's larger component, in the object's frame.
+        let still = e.spread.iter().all(|s| s.is_nan());
+        let axis = {
+            let th = rec.poses.first().map_or(0.0, |q| q.2);
+            let (fx, fy) = rec
+                .wrenches
+                .iter()
+                .flatten()
+                .fold((0.0, 0.0), |a, w| (a.0 + w.fx, a.1 + w.fy));
+            let (ox, oy) = (th.cos() * fx + th.sin() * fy, -th.sin() * fx + th.cos() * fy);
+            usize::from(oy.abs() > ox.abs())
+        };
         let updated = |b: &mut Belief| {
+            if still {
+                b.held[axis] = true;
+            } else {
+                b.held = [false; 2];
+            }
             if !undetermined {
                 b.mass = e.mass;
                 b.spread[0] = spread[0];
+            } else if at_top && e.class != namo::model::Class::Static {
+                b.mass = b.mass.max(e.mass);
+                b.spread[0] = b.spread[0].max(0.1 * e.mass);
             }
             b.joint = e.joint;
             b.spread[1..].copy_from_slice(&spread[1..]);

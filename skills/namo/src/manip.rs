@@ -41,6 +41,12 @@ pub struct Belief {
     pub spread: [f64; 6],
     /// How many model updates it has had (0: the prior).
     pub updates: u32,
+    /// The object-frame axes (x, y) along which a manipulation met
+    /// resistance and the object did not move at all: a static belief
+    /// resting on one held axis only is worth one try along the other
+    /// before the way is called blocked ([`Belief::probe`]).
+    #[serde(default)]
+    pub held: [bool; 2],
 }
 
 impl Belief {
@@ -60,7 +66,37 @@ impl Belief {
             },
             spread: [8.0, 0.05, 0.05, 0.01, 0.01, 0.0],
             updates: 0,
+            held: [false; 2],
         }
+    }
+
+    /// A static belief that rests on one held axis only, as a belief worth
+    /// one try along the other: free to roll along it (the prior's 0.03),
+    /// held along the tried one and against turning, with the heaviest
+    /// plausible mass (`heavy`), so the try expects the forces of a heavy
+    /// object, not a light one's. `None` when the belief is not static or
+    /// both axes were tried.
+    pub fn probe(&self, heavy: f64) -> Option<Self> {
+        if self.class() != Class::Static || self.held == [true, true] || self.held == [false, false] {
+            return None;
+        }
+        let mut b = self.clone();
+        let free = 0.03;
+        let held = self.joint.mu_x.max(self.joint.mu_y).max(1.5 * crate::model::THRESHOLD);
+        let (mu_x, mu_y) = if self.held[0] { (held, free) } else { (free, held) };
+        b.joint = Joint {
+            wx: 0.0,
+            wy: 0.0,
+            mu_x,
+            mu_y,
+            mu_theta: self.joint.mu_theta,
+        };
+        b.mass = heavy;
+        b.spread = [0.0; 6];
+        // Its own planner cache key: the static belief's (no plan) must
+        // not answer for it.
+        b.updates = self.updates.wrapping_add(1_000_000);
+        Some(b)
     }
 
     /// Its model class.
@@ -522,6 +558,11 @@ pub struct Plan {
     /// That region's id in the planner call that chose the plan.
     #[serde(default)]
     pub region: usize,
+    /// A probe: planned on a hypothetical belief (a table believed static
+    /// from one held axis, tried along the other), so its recording must
+    /// update the belief even when it opens the way.
+    #[serde(default)]
+    pub probe: bool,
 }
 
 /// Twist `t` at time `at` of a manipulation that ramps up over `ramp`.
@@ -578,7 +619,17 @@ fn rects_overlap(a: &Rect, b: &Rect) -> bool {
 /// `check_every`: valid while the table clears the walls and `others` and
 /// the base clears them too; open once the base reaches the target with
 /// the table where it is (`fixed`: the roadmap with `others` in place).
-fn score(scene: &Scene<'_>, fixed: &Free, others: &[Rect], half: (f64, f64), r: Rollout, s: &Search) -> Scored {
+/// Validity is checked on past the opening for `slack` periods, as far as
+/// a plan's slack could take the robot.
+fn score(
+    scene: &Scene<'_>,
+    fixed: &Free,
+    others: &[Rect],
+    half: (f64, f64),
+    r: Rollout,
+    s: &Search,
+    slack: usize,
+) -> Scored {
     let every = ((s.check_every / s.dt).round() as usize).max(1);
     let periods = r.wrist.len();
     let mut valid_until = periods;
@@ -597,10 +648,15 @@ fn score(scene: &Scene<'_>, fixed: &Free, others: &[Rect], half: (f64, f64), r: 
             valid_until = k.saturating_sub(every);
             break;
         }
-        let free = scene.roadmap.free_with(fixed, &o);
-        if scene.roadmap.connected(&free, (b.x, b.y), scene.target) {
-            opens = Some(k);
-            break;
+        match opens {
+            None => {
+                let free = scene.roadmap.free_with(fixed, &o);
+                if scene.roadmap.connected(&free, (b.x, b.y), scene.target) {
+                    opens = Some(k);
+                }
+            }
+            Some(at) if k >= at + slack => break,
+            Some(_) => {}
         }
         k += every;
     }
@@ -662,11 +718,15 @@ pub fn search(
             continue;
         }
         let at = (g.base.x, g.base.y);
+        // A centimetre to spare: `GetGraspPoint` checks the stance again on
+        // the object where it stands then, and a stance at exactly the
+        // footprint's distance from a wall passes one check and fails the
+        // other.
         let clear = scene
             .walls
             .iter()
             .chain(scene.rects)
-            .all(|w| w.distance(at) >= robot.radius);
+            .all(|w| w.distance(at) >= robot.radius + 0.01);
         if clear && scene.roadmap.route(&here, scene.robot_at, at).is_some() {
             grasps.push(g);
         }
@@ -689,12 +749,14 @@ pub fn search(
     };
     let mut rollouts = 0;
     // Stage 1: every proposal under the mean belief.
-    let mut ranked: Vec<(f64, Proposal, usize)> = Vec::new();
+    let slack = (s.slack / s.dt).round() as usize;
+    // (reward, proposal, periods to the opening, periods it stays valid).
+    let mut ranked: Vec<(f64, Proposal, usize, usize)> = Vec::new();
     for g in &grasps {
         for &t in &twists {
             let r = rollout(&make(g, t, b.mass, b.joint, periods));
             rollouts += 1;
-            let sc = score(scene, &fixed, &others, b.half, r, s);
+            let sc = score(scene, &fixed, &others, b.half, r, s, slack);
             let Some(n) = sc.opens else { continue };
             let reward = manipulation_reward(p, totals_until(&sc.rollout, &g.points, n, s.dt));
             let mid = (
@@ -709,6 +771,7 @@ pub fn search(
                     kind: kind_of(t, g.normal, mid),
                 },
                 n,
+                sc.valid_until,
             ));
         }
     }
@@ -717,15 +780,15 @@ pub fn search(
     // Stage 2: Monte Carlo over the belief for the finalists.
     let mut rng = ChaCha8Rng::seed_from_u64(s.seed ^ (obstacle as u64).wrapping_mul(0x9e37_79b9));
     let models = b.samples(s.samples.max(1), &mut rng);
-    let slack = (s.slack / s.dt).round() as usize;
     let mut best: Option<Plan> = None;
-    for (_, prop, n_mean) in ranked {
-        let n_plan = (n_mean + slack).min(periods);
+    for (_, prop, n_mean, valid) in ranked {
+        // The slack stops where the predicted motion would hit something.
+        let n_plan = (n_mean + slack).min(periods).min(valid.max(n_mean));
         let (mut reward_sum, mut opened, mut mean_rollout) = (0.0, 0usize, None);
         for (i, &(mass, joint)) in models.iter().enumerate() {
             let r = rollout(&make(&prop.grasp, prop.twist, mass, joint, n_plan));
             rollouts += 1;
-            let sc = score(scene, &fixed, &others, b.half, r, s);
+            let sc = score(scene, &fixed, &others, b.half, r, s, 0);
             let n = sc.opens.unwrap_or(sc.valid_until.min(n_plan));
             reward_sum += manipulation_reward(p, totals_until(&sc.rollout, &prop.grasp.points, n, s.dt));
             if sc.opens.is_some() {
@@ -766,6 +829,7 @@ pub fn search(
             value: scene.value,
             target: scene.target,
             region: 0,
+            probe: false,
         });
     }
     (best, rollouts)
