@@ -233,8 +233,7 @@ fn a_cart_on_fixed_wheels_is_learned_anisotropic_and_rolled_along_its_free_axis(
     // Where the cart went: the last object pose Clear reported.
     let last = events
         .iter()
-        .filter(|e| e["event"] == "skill_feedback" && e["data"]["object"].is_array())
-        .next_back()
+        .rfind(|e| e["event"] == "skill_feedback" && e["data"]["object"].is_array())
         .map(|e| e["data"]["object"].clone())
         .expect("Clear's feedback");
     let (x, y) = (last[0].as_f64().unwrap_or(0.0), last[1].as_f64().unwrap_or(0.0));
