@@ -116,38 +116,53 @@ impl Skill for NamoPlan {
         let mut probing = String::new();
         if !d.open && d.chosen.is_none() && only.is_none() {
             let heavy = namo::learn::Options::default().mass.1;
-            for (k, b) in beliefs.iter().enumerate() {
-                let Some(probe) = b.probe(heavy) else { continue };
-                let mut tried = beliefs.clone();
-                tried[k] = probe;
-                let d2 = plan(&map, &tried, (here.x, here.y), goal, &cfg, Some(&b.name), &store.cache)
-                    .map_err(SkillError::msg)?;
-                let (searched, rollouts) = (d.searched + d2.searched, d.rollouts + d2.rollouts);
-                if d2.chosen.is_some() {
-                    probing = format!(
-                        "; probing {} along its {} (it held along its {} only)",
-                        b.name,
-                        if b.held[0] { "y" } else { "x" },
-                        if b.held[0] { "x" } else { "y" }
-                    );
-                    let actions = d.actions.clone();
-                    d = d2;
-                    if let Some(c) = d.chosen.as_mut() {
-                        c.probe = true;
+            'beliefs: for (k, b) in beliefs.iter().enumerate() {
+                // Its axes in turn, until one has a plan.
+                let mut next = b.clone();
+                while let Some((axis, probe)) = next.probe(heavy) {
+                    next.held[axis] = 2;
+                    let mut tried = beliefs.clone();
+                    tried[k] = probe;
+                    let d2 = plan(&map, &tried, (here.x, here.y), goal, &cfg, Some(&b.name), &store.cache)
+                        .map_err(SkillError::msg)?;
+                    let (searched, rollouts) = (d.searched + d2.searched, d.rollouts + d2.rollouts);
+                    if d2.chosen.is_some() {
+                        let name = ["x", "y"];
+                        probing = if b.held[axis] == 0 {
+                            format!(
+                                "; probing {} along its {} (it held along its {} only)",
+                                b.name,
+                                name[axis],
+                                name[1 - axis]
+                            )
+                        } else {
+                            format!(
+                                "; probing {} along its {} again, with a heavy table's forces",
+                                b.name, name[axis]
+                            )
+                        };
+                        if let Some(sb) = store.beliefs.iter_mut().find(|s| s.name == b.name) {
+                            sb.probing = true;
+                        }
+                        let actions = d.actions.clone();
+                        d = d2;
+                        if let Some(c) = d.chosen.as_mut() {
+                            c.probe = true;
+                        }
+                        // Report every object, the probed one's entry replaced.
+                        d.actions = actions
+                            .into_iter()
+                            .filter(|a| a.object != b.name)
+                            .chain(d.actions.iter().filter(|a| a.object == b.name).cloned())
+                            .collect();
+                        // The probe's cached plan is not the static belief's.
+                        d.cache.retain(|c| c.object != b.name);
                     }
-                    // Report every object, the probed one's entry replaced.
-                    d.actions = actions
-                        .into_iter()
-                        .filter(|a| a.object != b.name)
-                        .chain(d.actions.iter().filter(|a| a.object == b.name).cloned())
-                        .collect();
-                    // The probe's cached plan is not the static belief's.
-                    d.cache.retain(|c| c.object != b.name);
-                }
-                d.searched = searched;
-                d.rollouts = rollouts;
-                if !probing.is_empty() {
-                    break;
+                    d.searched = searched;
+                    d.rollouts = rollouts;
+                    if !probing.is_empty() {
+                        break 'beliefs;
+                    }
                 }
             }
         }

@@ -71,10 +71,10 @@ impl Skill for UpdateModel {
                 fy = fy.max((-th.sin() * x + th.cos() * y).abs());
             }
             let enough = namo::model::THRESHOLD * e.mass * namo::model::G;
-            if old.held[0] && fx < enough {
+            if old.held[0] > 0 && fx < enough {
                 e.joint.mu_x = e.joint.mu_x.max(old.joint.mu_x);
             }
-            if old.held[1] && fy < enough {
+            if old.held[1] > 0 && fy < enough {
                 e.joint.mu_y = e.joint.mu_y.max(old.joint.mu_y);
             }
             e.class = namo::model::Class::of(&e.joint);
@@ -106,10 +106,12 @@ impl Skill for UpdateModel {
         };
         let updated = |b: &mut Belief| {
             if still {
-                b.held[axis] = true;
+                // Held against a probe's heavy forces, or the plan's.
+                b.held[axis] = b.held[axis].max(if b.probing { 2 } else { 1 });
             } else {
-                b.held = [false; 2];
+                b.held = [0; 2];
             }
+            b.probing = false;
             if !undetermined {
                 b.mass = e.mass;
                 b.spread[0] = spread[0];

@@ -41,12 +41,16 @@ pub struct Belief {
     pub spread: [f64; 6],
     /// How many model updates it has had (0: the prior).
     pub updates: u32,
-    /// The object-frame axes (x, y) along which a manipulation met
-    /// resistance and the object did not move at all: a static belief
-    /// resting on one held axis only is worth one try along the other
-    /// before the way is called blocked ([`Belief::probe`]).
+    /// Per object-frame axis (x, y): 0 when untried (or the object moved),
+    /// 1 when a manipulation along it met resistance and the object did
+    /// not move at all, 2 when it held against a probe too (the forces of
+    /// a heavy object). A static belief resting on such evidence is tried
+    /// again before the way is called blocked ([`Belief::probe`]).
     #[serde(default)]
-    pub held: [bool; 2],
+    pub held: [u8; 2],
+    /// The next model update is a probe's ([`Belief::probe`]).
+    #[serde(default)]
+    pub probing: bool,
 }
 
 impl Belief {
@@ -66,24 +70,30 @@ impl Belief {
             },
             spread: [8.0, 0.05, 0.05, 0.01, 0.01, 0.0],
             updates: 0,
-            held: [false; 2],
+            held: [0; 2],
+            probing: false,
         }
     }
 
-    /// A static belief that rests on one held axis only, as a belief worth
-    /// one try along the other: free to roll along it (the prior's 0.03),
-    /// held along the tried one and against turning, with the heaviest
-    /// plausible mass (`heavy`), so the try expects the forces of a heavy
-    /// object, not a light one's. `None` when the belief is not static or
-    /// both axes were tried.
-    pub fn probe(&self, heavy: f64) -> Option<Self> {
-        if self.class() != Class::Static || self.held == [true, true] || self.held == [false, false] {
+    /// A static belief that rests on the object not moving under a
+    /// manipulation (`held`), as a belief worth one more try: rolling
+    /// along an axis not yet tried, or else along one that held only
+    /// against the forces of a light object, with the heaviest plausible
+    /// mass (`heavy`) so the try expects (and is allowed) a heavy object's
+    /// forces. Returns the axis (0: x, 1: y) and the belief; `None` when
+    /// the belief is not static, was not learned from an object that did
+    /// not move, or both axes held against a probe.
+    pub fn probe(&self, heavy: f64) -> Option<(usize, Self)> {
+        if self.class() != Class::Static || self.held == [0, 0] {
             return None;
         }
+        let axis = (0..2)
+            .find(|&k| self.held[k] == 0)
+            .or_else(|| (0..2).find(|&k| self.held[k] == 1))?;
         let mut b = self.clone();
         let free = 0.03;
         let held = self.joint.mu_x.max(self.joint.mu_y).max(1.5 * crate::model::THRESHOLD);
-        let (mu_x, mu_y) = if self.held[0] { (held, free) } else { (free, held) };
+        let (mu_x, mu_y) = if axis == 0 { (free, held) } else { (held, free) };
         b.joint = Joint {
             wx: 0.0,
             wy: 0.0,
@@ -96,7 +106,7 @@ impl Belief {
         // Its own planner cache key: the static belief's (no plan) must
         // not answer for it.
         b.updates = self.updates.wrapping_add(1_000_000);
-        Some(b)
+        Some((axis, b))
     }
 
     /// Its model class.
