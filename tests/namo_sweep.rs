@@ -6,7 +6,7 @@
 //! truly is), or failed otherwise, each failure given its kind.
 //!
 //! ```sh
-//! cargo build --release --workspace && cargo run --release -p mission-e2e --bin namo-sweep -- --offices 200
+//! cargo build --workspace && cargo run -p mission-e2e --bin namo-sweep -- --offices 200
 //! ```
 //!
 //! Writes `OUT/offices/` (the scenario files), `OUT/sweep/` (the sweep's
@@ -82,32 +82,54 @@ fn blockers(events: &[Value]) -> Vec<String> {
         .collect()
 }
 
-/// Why a movable table was learned static, from its truth and the action
-/// that met resistance.
+/// Whether a `NamoPlan` probed `table` along `axis` ("x" or "y").
+fn probed_along(events: &[Value], table: &str, axis: &str) -> bool {
+    let needle = format!("probing {table} along its {axis}");
+    events.iter().any(|e| {
+        e["event"] == "state_exited"
+            && e["skill"] == "NamoPlan"
+            && e["message"].as_str().is_some_and(|m| m.contains(&needle))
+    })
+}
+
+/// Why a movable table was learned static, from its truth and what the
+/// robot tried.
 fn static_cause(table: &sim::offices::Table, events: &[Value]) -> String {
-    // The last action on it before its update.
-    let mut kind = String::new();
-    let mut heading_x = None;
-    for e in events {
-        if e["event"] == "blackboard_set" && e["key"] == "action" && e["value"]["object"] == table.name.as_str() {
-            kind = e["value"]["kind"].as_str().unwrap_or_default().to_string();
-            let t = &e["value"]["twist"];
-            if let (Some(vx), Some(vy)) = (t[0].as_f64(), t[1].as_f64()) {
-                heading_x = Some(vx.abs() >= vy.abs());
+    match table.casters {
+        Casters::Cart(along_x) => {
+            let free = if along_x { "x" } else { "y" };
+            if probed_along(events, &table.name, free) {
+                "a cart, tried along its wheels too: it did not move that way either".into()
+            } else {
+                "a cart pulled across its wheels; the planner found no way to move it along them".into()
             }
         }
-    }
-    match table.casters {
-        Casters::Cart(along_x) if heading_x.is_some_and(|hx| hx != along_x) => {
-            format!("a {kind} across a cart's wheels (it holds that way) was taken as static")
-        }
-        Casters::Cart(_) => format!("a cart's {kind} met more force than expected and it was taken as static"),
         _ if table.mass > 55.0 => format!(
-            "heavy ({} kg): the {kind} met 1.5x the force the 35 kg prior expects before the table moved",
-            table.mass.round()
+            "heavy ({} kg), {}: it did not move under the probes' forces",
+            table.mass.round(),
+            table.casters.describe()
         ),
-        c => format!("{}: the {kind} did not move it before the force limit", c.describe()),
+        c => format!("{}: it did not move under the probes' forces", c.describe()),
     }
+}
+
+/// The learned joint of `table` (its last belief with an update).
+fn learned_joint(events: &[Value], table: &str) -> Option<(f64, f64)> {
+    events
+        .iter()
+        .filter(|e| e["event"] == "blackboard_set" && e["key"] == "namo")
+        .filter_map(|e| e["value"]["beliefs"].as_array())
+        .flat_map(|bs| bs.iter().filter(|b| b["name"] == table))
+        .rfind(|b| b["updates"].as_u64().unwrap_or(0) > 0)
+        .and_then(|b| Some((b["joint"]["wx"].as_f64()?, b["joint"]["wy"].as_f64()?)))
+}
+
+/// The locked wheel of a pivot table (table frame; casters sit at 0.9 of
+/// the half extents).
+fn wheel(t: &sim::offices::Table) -> Option<(f64, f64)> {
+    let Casters::Pivot(k) = t.casters else { return None };
+    let (sx, sy) = [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)][k];
+    Some((0.45 * sx * t.size.0, 0.45 * sy * t.size.1))
 }
 
 fn verdict(office: &Office, record: &Value, dir: &Path) -> Verdict {
@@ -140,13 +162,10 @@ fn verdict(office: &Office, record: &Value, dir: &Path) -> Verdict {
     }
     let movable: Vec<&String> = names.iter().filter(|n| learned[n.as_str()] != "static").collect();
     if let Some(n) = movable.first() {
+        let truth = office.tables.iter().find(|t| &&t.name == n);
         return Verdict::Failed(format!(
-            "no_solution: {} learned {}, no manipulation of it opens the way",
-            office
-                .tables
-                .iter()
-                .find(|t| &&t.name == n)
-                .map_or("a table".into(), |t| t.casters.describe()),
+            "no_solution: {} learned {}; no manipulation of it (every grasp, both ways) opens the way in the planner's belief world",
+            truth.map_or("a table".into(), |t| t.casters.describe()),
             learned[n.as_str()]
         ));
     }
@@ -182,11 +201,17 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
         }
+        // Relative to the workspace (where `mission` runs), so the report
+        // and runs.json name the files as the repository does.
+        let rel = |p: &Path| {
+            p.strip_prefix(root())
+                .map_or_else(|_| p.to_path_buf(), Path::to_path_buf)
+        };
         let mut cmd = mission_cmd();
         cmd.args(["sweep", "missions/namo.yaml", "--seeds", "1", "--worlds-dir"])
-            .arg(&offices_dir)
+            .arg(rel(&offices_dir))
             .arg("--out")
-            .arg(&sweep_dir);
+            .arg(rel(&sweep_dir));
         if let Some(j) = args.jobs {
             cmd.args(["--jobs", &j.to_string()]);
         }
@@ -213,6 +238,7 @@ fn main() -> ExitCode {
         }
     };
     let mut rows = Vec::new();
+    let mut joint_errors: Vec<f64> = Vec::new();
     for r in &runs {
         let world = r["world"].as_str().unwrap_or_default();
         let Some(index) = Path::new(world)
@@ -225,6 +251,26 @@ fn main() -> ExitCode {
         };
         let office = Office::generate(args.seed, index);
         let v = verdict(&office, r, &root());
+        // Identification in the missions: each pivot table learned
+        // fixed-point, its joint against the locked wheel (journals of
+        // failures only; successful runs' journals are not kept).
+        let events = r["journal"]
+            .as_str()
+            .and_then(|j| read_journal(&root().join(j)).ok())
+            .unwrap_or_default();
+        for t in &office.tables {
+            if let (Some(w), Some(j)) = (wheel(t), learned_joint(&events, &t.name)) {
+                let updates = analyse(&events).updates;
+                if updates
+                    .iter()
+                    .rev()
+                    .find(|(o, _)| o == &t.name)
+                    .is_some_and(|(_, c)| c == "fixed_point")
+                {
+                    joint_errors.push((w.0 - j.0).hypot(w.1 - j.1));
+                }
+            }
+        }
         rows.push((office, v));
     }
     let n = rows.len();
@@ -241,7 +287,7 @@ fn main() -> ExitCode {
     let (lo, hi) = mission_runtime::sweep::wilson(reached + proven + wrongly, n);
     let mut md = String::new();
     md.push_str(&format!(
-        "# NAMO over {n} generated offices\n\n`cargo run --release -p mission-e2e --bin namo-sweep -- --offices {} --seed {}` \
+        "# NAMO over {n} generated offices\n\n`cargo build --workspace && cargo run -p mission-e2e --bin namo-sweep -- --offices {} --seed {}` \
          (offices: `sim offices --count {} --seed {}`; the sweep's own report: [sweep/report.md](sweep/report.md)).\n\n",
         args.offices, args.seed, args.offices, args.seed
     ));
@@ -266,6 +312,18 @@ fn main() -> ExitCode {
         reached + proven,
         pct(reached + proven)
     ));
+    joint_errors.sort_by(f64::total_cmp);
+    if !joint_errors.is_empty() {
+        let within = joint_errors.iter().filter(|e| **e < 0.05).count();
+        md.push_str(&format!(
+            "\nPivot tables learned fixed-point in the kept journals (the runs that did not reach the goal): {} of {} \
+             joints within 5 cm of the locked wheel (median {:.1} cm, worst {:.1} cm).\n",
+            within,
+            joint_errors.len(),
+            100.0 * joint_errors[joint_errors.len() / 2],
+            100.0 * joint_errors[joint_errors.len() - 1]
+        ));
+    }
     md.push_str("\n## Every kind of ending\n\n| ending | cause | runs |\n|---|---|---|\n");
     for (v, k) in &groups {
         let cause = match v {

@@ -15,7 +15,9 @@
 //! - `cart`: four fixed wheels rolling along the table's x or y
 //!   (`rolls_x`, `rolls_y`), the anisotropic class.
 //!
-//! Doorways are 1.0-1.5 m wide, or 1.7-2.0 m when two tables share one
+//! Rooms are 7-9 m wide and 4.5-6 m deep (6-7.5 m with two doorways, at
+//! least 1.2 m of wall between them). Doorways are 1.0-1.5 m wide, or
+//! 1.7-2.0 m when two tables share one
 //! (side by side in its mouth, as in the seed's experiments). A third
 //! table stands behind a doorway's table or beside it along the wall.
 //! Tables never overlap each other or a wall, and the robot's start and the
@@ -176,19 +178,29 @@ impl Office {
     /// Office `index` of the family `seed`.
     pub fn generate(seed: u64, index: usize) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ index as u64);
-        loop {
-            if let Some(o) = Self::attempt(&mut rng, index) {
+        // The numbers of doorways and tables are drawn once, so the
+        // placements a crowded office rejects more often do not bias the
+        // family.
+        let n_doors = rng.random_range(1..=2usize);
+        let n_tables = rng.random_range(2..=3usize);
+        for _ in 0..10_000 {
+            if let Some(o) = Self::attempt(&mut rng, index, n_doors, n_tables) {
                 return o;
             }
         }
+        unreachable!("an office is found within a few hundred attempts")
     }
 
-    fn attempt(rng: &mut ChaCha8Rng, index: usize) -> Option<Self> {
+    fn attempt(rng: &mut ChaCha8Rng, index: usize, n_doors: usize, n_tables: usize) -> Option<Self> {
         let r2 = |v: f64| (v * 100.0).round() / 100.0;
-        let room = (r2(rng.random_range(7.0..9.0)), r2(rng.random_range(4.5..6.0)));
+        // Two doorways need a taller wall between them.
+        let height = if n_doors == 1 {
+            rng.random_range(4.5..6.0)
+        } else {
+            rng.random_range(6.0..7.5)
+        };
+        let room = (r2(rng.random_range(7.0..9.0)), r2(height));
         let half_h = room.1 / 2.0;
-        let n_doors = rng.random_range(1..=2usize);
-        let n_tables = rng.random_range(2..=3usize).max(n_doors);
         // Tables per door: each door one, a third (or a second with one
         // door) shares a door or stands behind/beside.
         let mut per_door = vec![1usize; n_doors];
@@ -206,12 +218,13 @@ impl Office {
             } else {
                 rng.random_range(1.0..1.5)
             });
-            let lim = half_h - 0.9 - w / 2.0;
+            let lim = half_h - 0.7 - w / 2.0;
             if lim <= 0.0 {
                 return None;
             }
             let c = r2(rng.random_range(-lim..lim));
-            if doors.iter().any(|(c2, w2)| (c - c2).abs() < (w + w2) / 2.0 + 1.4) {
+            // At least 1.2 m of wall between two doorways.
+            if doors.iter().any(|(c2, w2)| (c - c2).abs() < (w + w2) / 2.0 + 1.2) {
                 return None;
             }
             doors.push((c, w));
@@ -383,5 +396,60 @@ impl Office {
             let _ = writeln!(s, "    casters: [{}]", t.casters.corners().join(", "));
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offices_are_seeded_valid_and_varied() {
+        let a: Vec<Office> = (0..200).map(|i| Office::generate(0, i)).collect();
+        assert_eq!(a[17], Office::generate(0, 17), "a pure function of seed and index");
+        assert_ne!(a[17], Office::generate(1, 17), "another seed, another office");
+        let mut kinds = [0usize; 4];
+        let (mut one_door, mut three) = (0, 0);
+        for o in &a {
+            assert!(
+                (1..=2).contains(&o.doors.len()) && (2..=3).contains(&o.tables.len()),
+                "{o:?}"
+            );
+            one_door += usize::from(o.doors.len() == 1);
+            three += usize::from(o.tables.len() == 3);
+            for (i, t) in o.tables.iter().enumerate() {
+                assert!((20.0..=80.0).contains(&t.mass), "{t:?}");
+                // West of the dividing wall, clear of every other table.
+                assert!(t.aabb(0.0).2 < -WALL / 2.0, "{t:?}");
+                for u in &o.tables[i + 1..] {
+                    assert!(!overlaps(t.aabb(0.0), u.aabb(0.0)), "{t:?} overlaps {u:?}");
+                }
+                kinds[match t.casters {
+                    Casters::Free => 0,
+                    Casters::Pivot(_) => 1,
+                    Casters::Braked(_) => 2,
+                    Casters::Cart(_) => 3,
+                }] += 1;
+            }
+            assert!((1.0..=5.0).contains(&o.wrist_noise));
+            // It loads as a user's scenario file does.
+            let text = o.to_yaml(0);
+            let sc = crate::scenario::parse(&format!("{}.yaml", o.name), &text).expect("a valid scenario");
+            assert_eq!(sc.casters.len(), o.tables.len());
+        }
+        assert!(kinds.iter().all(|&k| k >= 40), "every caster set is common: {kinds:?}");
+        assert!((50..150).contains(&one_door), "one or two doorways: {one_door}");
+        assert!(three >= 40, "three tables in some: {three}");
+    }
+
+    #[test]
+    fn the_wall_leaves_exactly_the_doorways_open() {
+        for i in 0..50 {
+            let o = Office::generate(3, i);
+            let open: f64 = o.doors.iter().map(|d| d.1).sum();
+            let wall: f64 = o.wall_segments().iter().map(|s| s.1).sum();
+            assert!((open + wall - o.room.1).abs() < 1e-9, "{o:?}");
+            assert!(o.wall_segments().iter().all(|s| s.1 > 0.0));
+        }
     }
 }

@@ -255,16 +255,20 @@ pub fn grasp_yawed(half: (f64, f64), pose: &Pose, angle: f64, robot: &Robot, yaw
     // Along the face: its tangent t, the left of a robot facing -n.
     let t = (n.1, -n.0);
     let face_half = if n.0 != 0.0 { half.1 } else { half.0 };
-    let room = face_half - robot.spread;
-    if room < -0.02 {
+    // On a face shorter than the grippers' rest spread (a cart's end) the
+    // grippers close in, 3 cm from its corners, down to 10 cm from the
+    // middle each (their workspace starts at 5 cm).
+    let spread = robot.spread.min(face_half - 0.03);
+    if spread < 0.1 {
         return None;
     }
+    let room = face_half - spread;
     let along = bx * t.0 + by * t.1;
     let s = along.clamp(-room.max(0.0), room.max(0.0));
     let (cx, cy) = (bx - along * t.0 + s * t.0, by - along * t.1 + s * t.1);
     let points = [
-        (cx + robot.spread * t.0, cy + robot.spread * t.1),
-        (cx - robot.spread * t.0, cy - robot.spread * t.1),
+        (cx + spread * t.0, cy + spread * t.1),
+        (cx - spread * t.0, cy - spread * t.1),
     ];
     let heading = (-n.1).atan2(-n.0) + yaw;
     let d = robot.reach + robot.standoff;
@@ -873,8 +877,12 @@ mod tests {
         // Left gripper (y > 0 for a robot facing east) at +spread.
         assert!((g.points[0].1 - r.spread).abs() < 1e-9 && (g.points[1].1 + r.spread).abs() < 1e-9);
         assert!(g.points.iter().all(|p| (p.0 + 0.45).abs() < 1e-9));
-        // A face shorter than the grippers' spread cannot be held.
-        assert!(grasp_at((0.45, 0.2), &Pose::default(), PI, &r).is_none());
+        // A face shorter than the grippers' spread is held with them
+        // closer together, 3 cm from its corners; one under 26 cm cannot be
+        // held.
+        let g = grasp_at((0.45, 0.2), &Pose::default(), PI, &r).expect("a narrow face");
+        assert!((g.points[0].1 - 0.17).abs() < 1e-9 && (g.points[1].1 + 0.17).abs() < 1e-9);
+        assert!(grasp_at((0.45, 0.12), &Pose::default(), PI, &r).is_none());
     }
 
     #[test]
