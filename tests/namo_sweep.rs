@@ -132,6 +132,26 @@ fn wheel(t: &sim::offices::Table) -> Option<(f64, f64)> {
     Some((0.45 * sx * t.size.0, 0.45 * sy * t.size.1))
 }
 
+/// How a table stands to the others: "beside another table" when one is
+/// within 30 cm of it (their bounding boxes).
+fn company(office: &Office, name: &str) -> &'static str {
+    let Some(t) = office.tables.iter().find(|t| t.name == name) else {
+        return "";
+    };
+    let a = t.aabb(0.0);
+    let near = office.tables.iter().filter(|u| u.name != name).any(|u| {
+        let b = u.aabb(0.0);
+        let dx = (b.0 - a.2).max(a.0 - b.2).max(0.0);
+        let dy = (b.1 - a.3).max(a.1 - b.3).max(0.0);
+        dx.hypot(dy) < 0.3
+    });
+    if near {
+        " (another table within 30 cm of it)"
+    } else {
+        " (no other table within 30 cm)"
+    }
+}
+
 fn verdict(office: &Office, record: &Value, dir: &Path) -> Verdict {
     if record["success"].as_bool() == Some(true) {
         return Verdict::Reached;
@@ -164,16 +184,17 @@ fn verdict(office: &Office, record: &Value, dir: &Path) -> Verdict {
     if let Some(n) = movable.first() {
         let truth = office.tables.iter().find(|t| &&t.name == n);
         return Verdict::Failed(format!(
-            "no_solution: {} learned {}; no manipulation of it (every grasp, both ways) opens the way in the planner's belief world",
+            "no_solution: {} learned {}; no manipulation of it (every grasp, both ways) opens the way in the planner's belief world{}",
             truth.map_or("a table".into(), |t| t.casters.describe()),
-            learned[n.as_str()]
+            learned[n.as_str()],
+            company(office, n)
         ));
     }
     for n in &names {
         if let Some(t) = office.tables.iter().find(|t| &t.name == n)
             && !matches!(t.casters, Casters::Braked(_))
         {
-            return Verdict::WronglyStatic(static_cause(t, &events));
+            return Verdict::WronglyStatic(format!("{}{}", static_cause(t, &events), company(office, &t.name)));
         }
     }
     Verdict::ProvenBlocked

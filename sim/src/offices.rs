@@ -108,7 +108,7 @@ pub struct Table {
 
 impl Table {
     /// World-frame bounding box `(x0, y0, x1, y1)` grown by `m`.
-    fn aabb(&self, m: f64) -> (f64, f64, f64, f64) {
+    pub fn aabb(&self, m: f64) -> (f64, f64, f64, f64) {
         let (c, s) = (self.pose.2.cos().abs(), self.pose.2.sin().abs());
         let hx = 0.5 * (self.size.0 * c + self.size.1 * s) + m;
         let hy = 0.5 * (self.size.0 * s + self.size.1 * c) + m;

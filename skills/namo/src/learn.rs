@@ -446,7 +446,10 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
         // nothing; the motion does: it turned under the robot's torque, so
         // it is manipulable, not static (Section V-B).
         let (lo, hi) = opts.mass;
-        let degenerate = mass < lo + 0.02 * (hi - lo) || mass > hi - 0.02 * (hi - lo);
+        // The same when the rotational coefficient ran to the top of its
+        // range (an object turning about a wheel is not held by 4.0).
+        let degenerate =
+            mass < lo + 0.02 * (hi - lo) || mass > hi - 0.02 * (hi - lo) || joint.mu_theta > 0.95 * opts.mu_max;
         let mu_theta = if degenerate {
             joint.mu_theta.min(0.9 * crate::model::THRESHOLD)
         } else {
