@@ -350,34 +350,43 @@ pub fn figure(plan: &SweepPlan, runs: &[RunRecord]) -> String {
             x0 + pw
         );
     }
-    let groups = plan.worlds.len().max(1);
-    let bw = pw / groups as f64;
-    for (i, world) in plan.worlds.iter().enumerate() {
-        let rs: Vec<&RunRecord> = runs.iter().filter(|r| &r.world == world).collect();
+    // One bar per world; past 12 worlds (a generated family) one bar for
+    // them all, the per-world rates being in the report's table.
+    let groups: Vec<(String, Vec<&RunRecord>)> = if plan.worlds.len() > 12 {
+        vec![(format!("all {} worlds", plan.worlds.len()), runs.iter().collect())]
+    } else {
+        plan.worlds
+            .iter()
+            .map(|world| {
+                let label = world.as_deref().unwrap_or("mission's world");
+                let label = label.rsplit('/').next().unwrap_or(label).to_string();
+                (label, runs.iter().filter(|r| &r.world == world).collect())
+            })
+            .collect()
+    };
+    let bw = pw / groups.len().max(1) as f64;
+    for (i, (label, rs)) in groups.iter().enumerate() {
         let k = rs.iter().filter(|r| r.success).count();
         let p = k as f64 / rs.len().max(1) as f64;
         let (lo, hi) = wilson(k, rs.len());
-        let x = x0 + bw * i as f64 + bw * 0.2;
+        let (bx, bwidth) = if groups.len() == 1 {
+            (x0 + pw * 0.35, pw * 0.3)
+        } else {
+            (x0 + bw * i as f64 + bw * 0.2, bw * 0.6)
+        };
         let _ = writeln!(
             s,
-            "<rect x=\"{x:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"#4a7bd0\"/>",
+            "<rect x=\"{bx:.1}\" y=\"{:.1}\" width=\"{bwidth:.1}\" height=\"{:.1}\" fill=\"#4a7bd0\"/>",
             y0 + ph * (1.0 - p),
-            bw * 0.6,
             ph * p
         );
-        let cx = x + bw * 0.3;
+        let cx = bx + bwidth * 0.5;
         let _ = writeln!(
             s,
             "<line x1=\"{cx:.1}\" y1=\"{:.1}\" x2=\"{cx:.1}\" y2=\"{:.1}\" stroke=\"black\" stroke-width=\"1.5\"/>",
             y0 + ph * (1.0 - lo),
             y0 + ph * (1.0 - hi)
         );
-        let label = world.as_deref().unwrap_or("mission's world");
-        // Two hundred scenes leave no room for names: the table has them.
-        if groups > 12 {
-            continue;
-        }
-        let label = label.rsplit('/').next().unwrap_or(label);
         let _ = writeln!(
             s,
             "<text x=\"{cx:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
