@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use mission_e2e::namo::{NamoRun, analyse, read_journal};
+use mission_e2e::namo::{NamoRun, analyse, last_belief, learned_joint, read_journal};
 use mission_e2e::{cdylib, free_port, mission_cmd, root};
 
 /// Runs the NAMO mission on `world` and returns what the journal says.
@@ -138,17 +138,6 @@ fn a_third_table_behind_a_second_door_is_cleared_after_the_first() {
     assert!(first > 100.0);
 }
 
-/// The long table's last belief in a journal: the learned joint `(wx, wy)`.
-fn learned_joint(events: &[serde_json::Value], object: &str) -> Option<(f64, f64)> {
-    events
-        .iter()
-        .filter(|e| e["event"] == "blackboard_set" && e["key"] == "namo")
-        .filter_map(|e| e["value"]["beliefs"].as_array())
-        .flat_map(|bs| bs.iter().filter(|b| b["name"] == object))
-        .rfind(|b| b["updates"].as_u64().unwrap_or(0) > 0)
-        .and_then(|b| Some((b["joint"]["wx"].as_f64()?, b["joint"]["wy"].as_f64()?)))
-}
-
 /// The twists of the manipulations the mission executed, in order.
 fn executed_twists(events: &[serde_json::Value]) -> Vec<(String, f64)> {
     let mut out = Vec::new();
@@ -217,14 +206,7 @@ fn a_cart_on_fixed_wheels_is_learned_anisotropic_and_rolled_along_its_free_axis(
     let (r, events) = run("tests/scenarios/namo-cart.yaml", 0);
     let classes: Vec<String> = classes(&r);
     assert_eq!(classes, ["cart static", "cart anisotropic"], "{r:?}");
-    let belief = events
-        .iter()
-        .filter(|e| e["event"] == "blackboard_set" && e["key"] == "namo")
-        .filter_map(|e| e["value"]["beliefs"].as_array())
-        .flat_map(|bs| bs.iter().filter(|b| b["name"] == "cart"))
-        .next_back()
-        .cloned()
-        .expect("a belief about the cart");
+    let belief = last_belief(&events, "cart").expect("a belief about the cart");
     let (mu_x, mu_y) = (
         belief["joint"]["mu_x"].as_f64().unwrap_or(0.0),
         belief["joint"]["mu_y"].as_f64().unwrap_or(1.0),
@@ -240,6 +222,35 @@ fn a_cart_on_fixed_wheels_is_learned_anisotropic_and_rolled_along_its_free_axis(
     assert!((x + 0.43).abs() < 0.05, "it did not move across its wheels: x = {x}");
     assert!((y - 0.05).abs() > 0.4, "it rolled along them out of the door: y = {y}");
     assert_eq!(r.actions.last().map(|a| a.outcome.as_str()), Some("probed"), "{r:?}");
+}
+
+/// A door two carts block together: the heavy one has no room to roll
+/// along its wheels until the light one, which separates nothing, is
+/// moved away; `NamoPlan` makes that room, then rolls the heavy cart out.
+#[test]
+fn a_table_that_hems_another_in_is_moved_first() {
+    let (r, events) = run("tests/scenarios/namo-make-room.yaml", 0);
+    let plans: Vec<&str> = events
+        .iter()
+        .filter(|e| e["event"] == "state_exited" && e["skill"] == "NamoPlan")
+        .filter_map(|e| e["message"].as_str())
+        .collect();
+    let made_room = plans
+        .iter()
+        .position(|m| m.contains("making room: pull table2 away from desk1"));
+    let probed = plans.iter().position(|m| m.contains("probing desk1 along its y"));
+    assert!(
+        made_room.is_some() && probed > made_room,
+        "room made, then the heavy cart rolled: {plans:#?}"
+    );
+    assert_eq!(
+        r.updates.last().map(|(o, c)| format!("{o} {c}")).as_deref(),
+        Some("desk1 anisotropic")
+    );
+    assert_eq!(
+        r.actions.last().map(|a| (a.object.as_str(), a.outcome.as_str())),
+        Some(("desk1", "probed"))
+    );
 }
 
 #[test]

@@ -76,6 +76,28 @@ pub fn read_journal(path: &std::path::Path) -> Result<Vec<Value>, String> {
         .collect()
 }
 
+/// The last belief about `object` in a journal's `namo` store (the
+/// prior's included).
+pub fn last_belief<'a>(events: &'a [Value], object: &str) -> Option<&'a Value> {
+    last_belief_where(events, object, |_| true)
+}
+
+fn last_belief_where<'a>(events: &'a [Value], object: &str, keep: impl Fn(&Value) -> bool) -> Option<&'a Value> {
+    events
+        .iter()
+        .filter(|e| e["event"] == "blackboard_set" && e["key"] == "namo")
+        .filter_map(|e| e["value"]["beliefs"].as_array())
+        .flat_map(|bs| bs.iter().filter(|b| b["name"] == object))
+        .rfind(|b| keep(b))
+}
+
+/// The learned joint `(wx, wy)` of `object` in a journal: its last belief
+/// that has had a model update.
+pub fn learned_joint(events: &[Value], object: &str) -> Option<(f64, f64)> {
+    let b = last_belief_where(events, object, |b| b["updates"].as_u64().unwrap_or(0) > 0)?;
+    Some((b["joint"]["wx"].as_f64()?, b["joint"]["wy"].as_f64()?))
+}
+
 /// The Fig. 7 statistics of a run of `missions/namo.yaml`.
 pub fn analyse(events: &[Value]) -> NamoRun {
     let mut bb: HashMap<String, Value> = HashMap::new();

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Parser;
-use mission_e2e::namo::{analyse, read_journal};
+use mission_e2e::namo::{analyse, learned_joint, read_journal};
 use mission_e2e::{mission_cmd, root};
 use serde_json::Value;
 use sim::offices::{Casters, Office};
@@ -111,17 +111,6 @@ fn static_cause(table: &sim::offices::Table, events: &[Value]) -> String {
         ),
         c => format!("{}: it did not move under the probes' forces", c.describe()),
     }
-}
-
-/// The learned joint of `table` (its last belief with an update).
-fn learned_joint(events: &[Value], table: &str) -> Option<(f64, f64)> {
-    events
-        .iter()
-        .filter(|e| e["event"] == "blackboard_set" && e["key"] == "namo")
-        .filter_map(|e| e["value"]["beliefs"].as_array())
-        .flat_map(|bs| bs.iter().filter(|b| b["name"] == table))
-        .rfind(|b| b["updates"].as_u64().unwrap_or(0) > 0)
-        .and_then(|b| Some((b["joint"]["wx"].as_f64()?, b["joint"]["wy"].as_f64()?)))
 }
 
 /// The locked wheel of a pivot table (table frame; casters sit at 0.9 of

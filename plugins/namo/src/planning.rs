@@ -13,6 +13,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::{Store, base_pose, connect_with_map, current_map, default_robot, object_pose, parse_param, r3};
 
+/// A table this close (m) to a blocker with no manipulation hems it in.
+const MAKE_ROOM_NEAR: f64 = 0.3;
+/// How far (m) making room moves it from the blocker.
+const MAKE_ROOM: f64 = 0.8;
+
 /// Runs the NAMO planner.
 #[derive(Debug)]
 pub struct NamoPlan;
@@ -162,6 +167,71 @@ impl Skill for NamoPlan {
                     d.rollouts = rollouts;
                     if !probing.is_empty() {
                         break 'beliefs;
+                    }
+                }
+            }
+        }
+        // Still nothing: a blocker with no manipulation may be hemmed in
+        // by a table that separates nothing (so the NAMO-MDP never moves
+        // it). Moving that one away first makes room; the replan after it
+        // searches the blocker again.
+        if !d.open && d.chosen.is_none() && only.is_none() {
+            let rects = map.rects();
+            let blockers: Vec<usize> = beliefs
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| d.actions.iter().any(|a| a.object == b.name && a.q.is_none()))
+                .map(|(k, _)| k)
+                .collect();
+            let roadmap = Roadmap::build(&map, &cfg.roadmap);
+            'room: for &k in &blockers {
+                for (q, bq) in beliefs.iter().enumerate() {
+                    if q == k
+                        || blockers.contains(&q)
+                        || namo::manip::rects_distance(&rects[q], &rects[k]) > MAKE_ROOM_NEAR
+                    {
+                        continue;
+                    }
+                    // A static belief from one try is tried as a probe is.
+                    let (bq, probe) = if bq.class() == namo::model::Class::Static {
+                        match bq.probe(namo::learn::Options::default().mass.1) {
+                            Some((_, p)) => (p, true),
+                            None => continue,
+                        }
+                    } else {
+                        (bq.clone(), false)
+                    };
+                    let scene = namo::manip::Scene {
+                        roadmap: &roadmap,
+                        rects: &rects,
+                        walls: &map.walls,
+                        robot_at: (here.x, here.y),
+                        target: goal,
+                        value: 0.0,
+                        make_room: Some((rects[k], MAKE_ROOM)),
+                    };
+                    let pose = namo::control::Pose::new(rects[q].x, rects[q].y, rects[q].theta);
+                    let (found, rollouts) =
+                        namo::manip::search(&scene, q, &bq, &pose, &cfg.robot, &cfg.reward, &cfg.search);
+                    d.searched += 1;
+                    d.rollouts += rollouts;
+                    if let Some(mut p) = found {
+                        // `Clear` checks for an opening to the goal; the
+                        // plan runs its course and the replan follows.
+                        p.target = goal;
+                        p.region = d.goal_region.unwrap_or(0);
+                        p.probe = probe;
+                        if probe && let Some(sb) = store.beliefs.iter_mut().find(|s| s.name == bq.name) {
+                            sb.probing = true;
+                        }
+                        probing = format!(
+                            "{probing}; making room: {} {} away from {}",
+                            p.kind.name(),
+                            bq.name,
+                            beliefs[k].name
+                        );
+                        d.chosen = Some(p);
+                        break 'room;
                     }
                 }
             }

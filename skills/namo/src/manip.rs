@@ -520,6 +520,10 @@ pub struct Scene<'a> {
     pub target: (f64, f64),
     /// Value of that region.
     pub value: f64,
+    /// Instead of opening the way to `target`: move the object until it
+    /// stands this far (m) from this rectangle (another table it hems in),
+    /// making room for that table's own manipulation.
+    pub make_room: Option<(Rect, f64)>,
 }
 
 /// A planned manipulation: what `GetGraspPoint`, `Grasp` and `Clear`
@@ -629,6 +633,20 @@ fn rects_overlap(a: &Rect, b: &Rect) -> bool {
     intersection_test(&pa, &ca, &pb, &cb).map_or(true, |i| i.intersecting)
 }
 
+/// The gap between two rectangles (0 when they touch or overlap).
+pub fn rects_distance(a: &Rect, b: &Rect) -> f64 {
+    use parry2d::math::{Pose as PPose, Vector};
+    use parry2d::shape::Cuboid;
+    let s = |r: &Rect| {
+        (
+            PPose::new(Vector::new(r.x as f32, r.y as f32), r.theta as f32),
+            Cuboid::new(Vector::new(r.hx as f32, r.hy as f32)),
+        )
+    };
+    let ((pa, ca), (pb, cb)) = (s(a), s(b));
+    parry2d::query::distance(&pa, &ca, &pb, &cb).map_or(0.0, |d| f64::from(d.distance))
+}
+
 /// Checks rollout `r` of a table of `half` against the scene every
 /// `check_every`: valid while the table clears the walls and `others` and
 /// the base clears them too; open once the base reaches the target with
@@ -664,8 +682,14 @@ fn score(
         }
         match opens {
             None => {
-                let free = scene.roadmap.free_with(fixed, &o);
-                if scene.roadmap.connected(&free, (b.x, b.y), scene.target) {
+                let done = match &scene.make_room {
+                    Some((other, d)) => rects_distance(&o, other) >= *d,
+                    None => {
+                        let free = scene.roadmap.free_with(fixed, &o);
+                        scene.roadmap.connected(&free, (b.x, b.y), scene.target)
+                    }
+                };
+                if done {
                     opens = Some(k);
                 }
             }

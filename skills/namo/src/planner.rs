@@ -218,6 +218,7 @@ pub fn plan(
                         robot_at: if from == r0 { robot } else { point_of(from) },
                         target,
                         value: values[to],
+                        make_room: None,
                     };
                     let (found, rollouts) = search(&scene, o, b, &pose, &cfg.robot, &cfg.reward, &cfg.search);
                     d.searched += 1;
