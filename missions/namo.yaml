@@ -76,7 +76,7 @@ states:
             link_lost: lost
         update_model:
           skill: UpdateModel
-          params: {data: $data, store: $namo, object: $object}
+          params: {data: $data, store: $namo, object: $object, probe: $action.probe}
           results: {store: namo, class: learned_class}
           transitions:
             static: release_replan
@@ -86,7 +86,7 @@ states:
         update_probed:
           description: a probe opened the way; what it showed updates the belief
           skill: UpdateModel
-          params: {data: $data, store: $namo, object: $object}
+          params: {data: $data, store: $namo, object: $object, probe: $action.probe}
           results: {store: namo, class: learned_class}
           transitions:
             static: release_opened

@@ -167,11 +167,12 @@ fn executed_twists(events: &[serde_json::Value]) -> Vec<(String, f64)> {
 /// south one, the grasp on the face the robot reaches.
 #[test]
 fn a_pivot_at_each_corner_of_the_long_table_is_turned_out_of_the_door() {
-    for (corner, (sx, sy), turn) in [
-        ("ne", (1.0, 1.0), -1.0),
-        ("se", (1.0, -1.0), 1.0),
-        ("nw", (-1.0, 1.0), -1.0),
-        ("sw", (-1.0, -1.0), 1.0),
+    let wheels = sim::scenario::caster_points((0.35, 0.7));
+    for (corner, wheel, turn) in [
+        ("ne", wheels[0], -1.0),
+        ("se", wheels[1], 1.0),
+        ("nw", wheels[2], -1.0),
+        ("sw", wheels[3], 1.0),
     ] {
         let (r, events) = run(&format!("tests/scenarios/namo-pivot-{corner}.yaml"), 0);
         assert_eq!(
@@ -180,7 +181,7 @@ fn a_pivot_at_each_corner_of_the_long_table_is_turned_out_of_the_door() {
             "{corner}: {r:?}"
         );
         let (wx, wy) = learned_joint(&events, "long").expect("a learned belief");
-        let err = (wx - 0.9 * 0.35 * sx).hypot(wy - 0.9 * 0.7 * sy);
+        let err = (wx - wheel.0).hypot(wy - wheel.1);
         assert!(err < 0.05, "{corner}: joint at ({wx:.3}, {wy:.3}), {err:.3} m off");
         let last = r.actions.last().expect("an action");
         assert_eq!(

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Parser;
-use mission_e2e::namo::{analyse, learned_joint, read_journal};
+use mission_e2e::namo::{NamoRun, analyse, learned_joint, read_journal};
 use mission_e2e::{mission_cmd, root};
 use serde_json::Value;
 use sim::offices::{Casters, Office};
@@ -113,27 +113,23 @@ fn static_cause(table: &sim::offices::Table, events: &[Value]) -> String {
     }
 }
 
-/// The locked wheel of a pivot table (table frame; casters sit at 0.9 of
-/// the half extents).
+/// The locked wheel of a pivot table (table frame).
 fn wheel(t: &sim::offices::Table) -> Option<(f64, f64)> {
     let Casters::Pivot(k) = t.casters else { return None };
-    let (sx, sy) = [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)][k];
-    Some((0.45 * sx * t.size.0, 0.45 * sy * t.size.1))
+    Some(sim::scenario::caster_points((t.size.0 / 2.0, t.size.1 / 2.0))[k])
 }
 
 /// How a table stands to the others: "beside another table" when one is
-/// within 30 cm of it (their bounding boxes).
+/// within 30 cm of it.
 fn company(office: &Office, name: &str) -> &'static str {
     let Some(t) = office.tables.iter().find(|t| t.name == name) else {
         return "";
     };
-    let a = t.aabb(0.0);
-    let near = office.tables.iter().filter(|u| u.name != name).any(|u| {
-        let b = u.aabb(0.0);
-        let dx = (b.0 - a.2).max(a.0 - b.2).max(0.0);
-        let dy = (b.1 - a.3).max(a.1 - b.3).max(0.0);
-        dx.hypot(dy) < 0.3
-    });
+    let near = office
+        .tables
+        .iter()
+        .filter(|u| u.name != name)
+        .any(|u| u.rect().gap(&t.rect()) < 0.3);
     if near {
         " (another table within 30 cm of it)"
     } else {
@@ -141,17 +137,13 @@ fn company(office: &Office, name: &str) -> &'static str {
     }
 }
 
-fn verdict(office: &Office, record: &Value, dir: &Path) -> Verdict {
+/// How run `record` on `office` ended; `events` its kept journal (empty
+/// for a success), `run` that journal read back.
+fn verdict(office: &Office, record: &Value, events: &[Value], run: &NamoRun) -> Verdict {
     if record["success"].as_bool() == Some(true) {
         return Verdict::Reached;
     }
     let outcome = record["outcome"].as_str().unwrap_or("none").to_string();
-    let journal = record["journal"].as_str().map(|j| {
-        let p = PathBuf::from(j);
-        if p.is_absolute() { p } else { dir.join(p) }
-    });
-    let events = journal.and_then(|j| read_journal(&j).ok()).unwrap_or_default();
-    let run = analyse(&events);
     if outcome != "no_solution" {
         // The state that failed the mission.
         let last = record["exits"]
@@ -161,7 +153,7 @@ fn verdict(office: &Office, record: &Value, dir: &Path) -> Verdict {
             .unwrap_or_else(|| "no state".into());
         return Verdict::Failed(format!("{outcome}: {last}"));
     }
-    let names = blockers(&events);
+    let names = blockers(events);
     let learned: BTreeMap<&str, &str> = run.updates.iter().map(|(o, c)| (o.as_str(), c.as_str())).collect();
     let untried: Vec<&String> = names.iter().filter(|n| !learned.contains_key(n.as_str())).collect();
     if !untried.is_empty() {
@@ -183,7 +175,7 @@ fn verdict(office: &Office, record: &Value, dir: &Path) -> Verdict {
         if let Some(t) = office.tables.iter().find(|t| &t.name == n)
             && !matches!(t.casters, Casters::Braked(_))
         {
-            return Verdict::WronglyStatic(format!("{}{}", static_cause(t, &events), company(office, &t.name)));
+            return Verdict::WronglyStatic(format!("{}{}", static_cause(t, events), company(office, &t.name)));
         }
     }
     Verdict::ProvenBlocked
@@ -260,25 +252,25 @@ fn main() -> ExitCode {
             continue;
         };
         let office = Office::generate(args.seed, index);
-        let v = verdict(&office, r, &root());
-        // Identification in the missions: each pivot table learned
-        // fixed-point, its joint against the locked wheel (journals of
-        // failures only; successful runs' journals are not kept).
+        // The journal, kept for the failures only (a relative path is the
+        // workspace's, where `mission sweep` ran).
         let events = r["journal"]
             .as_str()
             .and_then(|j| read_journal(&root().join(j)).ok())
             .unwrap_or_default();
+        let run = analyse(&events);
+        let v = verdict(&office, r, &events, &run);
+        // Identification in the missions: each pivot table learned
+        // fixed-point, its joint against the locked wheel.
         for t in &office.tables {
-            if let (Some(w), Some(j)) = (wheel(t), learned_joint(&events, &t.name)) {
-                let updates = analyse(&events).updates;
-                if updates
-                    .iter()
-                    .rev()
-                    .find(|(o, _)| o == &t.name)
-                    .is_some_and(|(_, c)| c == "fixed_point")
-                {
-                    joint_errors.push((w.0 - j.0).hypot(w.1 - j.1));
-                }
+            let last_class = run
+                .updates
+                .iter()
+                .rev()
+                .find(|(o, _)| o == &t.name)
+                .map(|(_, c)| c.as_str());
+            if let (Some(w), Some(j), Some("fixed_point")) = (wheel(t), learned_joint(&events, &t.name), last_class) {
+                joint_errors.push((w.0 - j.0).hypot(w.1 - j.1));
             }
         }
         rows.push((office, v));

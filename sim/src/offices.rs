@@ -107,8 +107,19 @@ pub struct Table {
 }
 
 impl Table {
+    /// Its footprint, as the planner's rectangles are.
+    pub fn rect(&self) -> namo::regions::Rect {
+        namo::regions::Rect {
+            x: self.pose.0,
+            y: self.pose.1,
+            theta: self.pose.2,
+            hx: self.size.0 / 2.0,
+            hy: self.size.1 / 2.0,
+        }
+    }
+
     /// World-frame bounding box `(x0, y0, x1, y1)` grown by `m`.
-    pub fn aabb(&self, m: f64) -> (f64, f64, f64, f64) {
+    fn aabb(&self, m: f64) -> (f64, f64, f64, f64) {
         let (c, s) = (self.pose.2.cos().abs(), self.pose.2.sin().abs());
         let hx = 0.5 * (self.size.0 * c + self.size.1 * s) + m;
         let hy = 0.5 * (self.size.0 * s + self.size.1 * c) + m;

@@ -122,6 +122,14 @@ pub struct Scenario {
     pub casters: Vec<(String, Vec<Caster>)>,
 }
 
+/// Where the four casters of a table of half extents `half` stand (table
+/// frame), in the file's order (+x+y, +x-y, -x+y, -x-y): 0.9 of the way
+/// to each corner.
+pub fn caster_points(half: (f64, f64)) -> [(f64, f64); 4] {
+    let (hx, hy) = (0.9 * half.0, 0.9 * half.1);
+    [(hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy)]
+}
+
 /// Load weight and coefficients of one caster at corner `(x, y)`.
 pub fn caster_support(c: Caster, x: f64, y: f64) -> Support {
     let (mu_x, mu_y, mt) = match c {
@@ -259,13 +267,12 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
             ));
         }
         let (hx, hy) = (sx / 2.0, sy / 2.0);
-        let corners = [(hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy)];
         let supports = tb
             .casters
             .value
             .iter()
-            .zip(corners)
-            .map(|(c, (cx, cy))| caster_support(*c, 0.9 * cx, 0.9 * cy))
+            .zip(caster_points((hx, hy)))
+            .map(|(c, (cx, cy))| caster_support(*c, cx, cy))
             .collect();
         boxes.push(BoxObject {
             name: name.clone(),

@@ -119,8 +119,8 @@ impl Skill for NamoPlan {
         // along the other, planned as if it rolled that way; the try's
         // model update then says which it is.
         let mut probing = String::new();
+        let heavy = namo::learn::Options::default().mass.1;
         if !d.open && d.chosen.is_none() && only.is_none() {
-            let heavy = namo::learn::Options::default().mass.1;
             'beliefs: for (k, b) in beliefs.iter().enumerate() {
                 // Its axes in turn, until one has a plan.
                 let mut next = b.clone();
@@ -128,7 +128,9 @@ impl Skill for NamoPlan {
                     next.held[axis] = 2;
                     let mut tried = beliefs.clone();
                     tried[k] = probe;
-                    let d2 = plan(&map, &tried, (here.x, here.y), goal, &cfg, Some(&b.name), &store.cache)
+                    // No cache: the static belief's entry (no plan) must
+                    // not answer for the probe.
+                    let d2 = plan(&map, &tried, (here.x, here.y), goal, &cfg, Some(&b.name), &[])
                         .map_err(SkillError::msg)?;
                     let (searched, rollouts) = (d.searched + d2.searched, d.rollouts + d2.rollouts);
                     if d2.chosen.is_some() {
@@ -146,9 +148,6 @@ impl Skill for NamoPlan {
                                 b.name, name[axis]
                             )
                         };
-                        if let Some(sb) = store.beliefs.iter_mut().find(|s| s.name == b.name) {
-                            sb.probing = true;
-                        }
                         let actions = d.actions.clone();
                         d = d2;
                         if let Some(c) = d.chosen.as_mut() {
@@ -186,15 +185,12 @@ impl Skill for NamoPlan {
             let roadmap = Roadmap::build(&map, &cfg.roadmap);
             'room: for &k in &blockers {
                 for (q, bq) in beliefs.iter().enumerate() {
-                    if q == k
-                        || blockers.contains(&q)
-                        || namo::manip::rects_distance(&rects[q], &rects[k]) > MAKE_ROOM_NEAR
-                    {
+                    if q == k || blockers.contains(&q) || rects[q].gap(&rects[k]) > MAKE_ROOM_NEAR {
                         continue;
                     }
                     // A static belief from one try is tried as a probe is.
                     let (bq, probe) = if bq.class() == namo::model::Class::Static {
-                        match bq.probe(namo::learn::Options::default().mass.1) {
+                        match bq.probe(heavy) {
                             Some((_, p)) => (p, true),
                             None => continue,
                         }
@@ -221,9 +217,6 @@ impl Skill for NamoPlan {
                         p.target = goal;
                         p.region = d.goal_region.unwrap_or(0);
                         p.probe = probe;
-                        if probe && let Some(sb) = store.beliefs.iter_mut().find(|s| s.name == bq.name) {
-                            sb.probing = true;
-                        }
                         probing = format!(
                             "{probing}; making room: {} {} away from {}",
                             p.kind.name(),

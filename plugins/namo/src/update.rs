@@ -24,6 +24,10 @@ pub struct UpdateModelParams {
     pub store: serde_json::Value,
     /// The object the data is about.
     pub object: String,
+    /// The data come from a probe (the planned action's `probe`): an axis
+    /// the object held then held against a heavy object's forces.
+    #[serde(default)]
+    pub probe: bool,
 }
 
 /// The learned model.
@@ -59,22 +63,18 @@ impl Skill for UpdateModel {
         let opts = Options::default();
         let mut e = identify(&rec, &opts).map_err(SkillError::msg)?;
         ctx.check()?;
+        // The largest force along each of the object's axes (its frame at
+        // each period).
+        let forces = namo::learn::axis_forces(&rec.wrenches, &rec.poses);
         // What an earlier try showed is kept where this one says nothing:
         // an axis the object held (it did not move at all under a pull
         // along it) stays held unless this recording pushed along it too.
         if let Some(old) = store.beliefs.iter().find(|b| b.name == p.object) {
-            let th = rec.poses.first().map_or(0.0, |q| q.2);
-            let (mut fx, mut fy) = (0.0f64, 0.0f64);
-            for ws in &rec.wrenches {
-                let (x, y) = ws.iter().fold((0.0, 0.0), |a, w| (a.0 + w.fx, a.1 + w.fy));
-                fx = fx.max((th.cos() * x + th.sin() * y).abs());
-                fy = fy.max((-th.sin() * x + th.cos() * y).abs());
-            }
-            let enough = namo::model::THRESHOLD * e.mass * namo::model::G;
-            if old.held[0] > 0 && fx < enough {
+            let enough = namo::learn::enough_force(e.mass);
+            if old.held[0] > 0 && forces[0] < enough {
                 e.joint.mu_x = e.joint.mu_x.max(old.joint.mu_x);
             }
-            if old.held[1] > 0 && fy < enough {
+            if old.held[1] > 0 && forces[1] < enough {
                 e.joint.mu_y = e.joint.mu_y.max(old.joint.mu_y);
             }
             e.class = namo::model::Class::of(&e.joint);
@@ -91,27 +91,17 @@ impl Skill for UpdateModel {
         let at_top = e.mass > hi - 0.02 * (hi - lo);
         let undetermined = e.class == namo::model::Class::Static || e.mass < lo + 0.02 * (hi - lo) || at_top;
         // An object that did not move at all (the learner's spread is NaN
-        // then) was held along the axis the robot pulled or pushed it:
-        // the net force's larger component, in the object's frame.
+        // then) was held along the axis the robot pulled or pushed it
+        // hardest.
         let still = e.spread.iter().all(|s| s.is_nan());
-        let axis = {
-            let th = rec.poses.first().map_or(0.0, |q| q.2);
-            let (fx, fy) = rec
-                .wrenches
-                .iter()
-                .flatten()
-                .fold((0.0, 0.0), |a, w| (a.0 + w.fx, a.1 + w.fy));
-            let (ox, oy) = (th.cos() * fx + th.sin() * fy, -th.sin() * fx + th.cos() * fy);
-            usize::from(oy.abs() > ox.abs())
-        };
+        let axis = usize::from(forces[1] > forces[0]);
         let updated = |b: &mut Belief| {
             if still {
                 // Held against a probe's heavy forces, or the plan's.
-                b.held[axis] = b.held[axis].max(if b.probing { 2 } else { 1 });
+                b.held[axis] = b.held[axis].max(if p.probe { 2 } else { 1 });
             } else {
                 b.held = [0; 2];
             }
-            b.probing = false;
             if !undetermined {
                 b.mass = e.mass;
                 b.spread[0] = spread[0];

@@ -506,16 +506,8 @@ fn smoothed(p: &[(f64, f64, f64)]) -> Vec<(f64, f64, f64)> {
 /// constrained for the robot, so its coefficient is raised to at least
 /// 1.5x the threshold (a lower bound, as for a static object).
 fn stuck_axes(rec: &Recording, smooth: &[(f64, f64, f64)], mass: f64, mut j: Joint) -> Joint {
-    // The largest force the robot applied along each of the object's axes.
-    let (mut fx_max, mut fy_max) = (0.0f64, 0.0f64);
-    for (ws, q) in rec.wrenches.iter().zip(smooth) {
-        let (fx, fy) = ws.iter().fold((0.0, 0.0), |a, w| (a.0 + w.fx, a.1 + w.fy));
-        let (c, s) = (q.2.cos(), q.2.sin());
-        fx_max = fx_max.max((c * fx + s * fy).abs());
-        fy_max = fy_max.max((-s * fx + c * fy).abs());
-    }
-    // Enough to move an axis whose coefficient is under the threshold.
-    let enough = crate::model::THRESHOLD * mass * crate::model::G;
+    let [fx_max, fy_max] = axis_forces(&rec.wrenches, smooth);
+    let enough = enough_force(mass);
     let (mut tx, mut ty) = (0.0f64, 0.0f64);
     let a = smooth[0];
     let (ax, ay) = (
@@ -538,6 +530,26 @@ fn stuck_axes(rec: &Recording, smooth: &[(f64, f64, f64)], mass: f64, mut j: Joi
         j.mu_y = j.mu_y.max(floor);
     }
     j
+}
+
+/// The largest net force the robot applied along each of the object's
+/// axes `[x, y]` (N), each period's wrenches turned into the object frame
+/// of that period's pose.
+pub fn axis_forces(wrenches: &[Vec<Wrench>], poses: &[(f64, f64, f64)]) -> [f64; 2] {
+    let mut out = [0.0f64; 2];
+    for (ws, q) in wrenches.iter().zip(poses) {
+        let (fx, fy) = ws.iter().fold((0.0, 0.0), |a, w| (a.0 + w.fx, a.1 + w.fy));
+        let (c, s) = (q.2.cos(), q.2.sin());
+        out[0] = out[0].max((c * fx + s * fy).abs());
+        out[1] = out[1].max((-s * fx + c * fy).abs());
+    }
+    out
+}
+
+/// A force along an axis enough to move an object of `mass` along it if
+/// its coefficient there were under the class threshold (N).
+pub fn enough_force(mass: f64) -> f64 {
+    crate::model::THRESHOLD * mass * crate::model::G
 }
 
 /// The body point that moved least (on poses as recorded): `min sum |R_t a + t_t - b|^2` over a

@@ -48,9 +48,6 @@ pub struct Belief {
     /// again before the way is called blocked ([`Belief::probe`]).
     #[serde(default)]
     pub held: [u8; 2],
-    /// The next model update is a probe's ([`Belief::probe`]).
-    #[serde(default)]
-    pub probing: bool,
 }
 
 impl Belief {
@@ -71,7 +68,6 @@ impl Belief {
             spread: [8.0, 0.05, 0.05, 0.01, 0.01, 0.0],
             updates: 0,
             held: [0; 2],
-            probing: false,
         }
     }
 
@@ -103,9 +99,6 @@ impl Belief {
         };
         b.mass = heavy;
         b.spread = [0.0; 6];
-        // Its own planner cache key: the static belief's (no plan) must
-        // not answer for it.
-        b.updates = self.updates.wrapping_add(1_000_000);
         Some((axis, b))
     }
 
@@ -619,34 +612,6 @@ fn rect_at(half: (f64, f64), p: &Pose) -> Rect {
     }
 }
 
-fn rects_overlap(a: &Rect, b: &Rect) -> bool {
-    use parry2d::math::{Pose as PPose, Vector};
-    use parry2d::query::intersection_test;
-    use parry2d::shape::Cuboid;
-    let s = |r: &Rect| {
-        (
-            PPose::new(Vector::new(r.x as f32, r.y as f32), r.theta as f32),
-            Cuboid::new(Vector::new(r.hx as f32, r.hy as f32)),
-        )
-    };
-    let ((pa, ca), (pb, cb)) = (s(a), s(b));
-    intersection_test(&pa, &ca, &pb, &cb).map_or(true, |i| i.intersecting)
-}
-
-/// The gap between two rectangles (0 when they touch or overlap).
-pub fn rects_distance(a: &Rect, b: &Rect) -> f64 {
-    use parry2d::math::{Pose as PPose, Vector};
-    use parry2d::shape::Cuboid;
-    let s = |r: &Rect| {
-        (
-            PPose::new(Vector::new(r.x as f32, r.y as f32), r.theta as f32),
-            Cuboid::new(Vector::new(r.hx as f32, r.hy as f32)),
-        )
-    };
-    let ((pa, ca), (pb, cb)) = (s(a), s(b));
-    parry2d::query::distance(&pa, &ca, &pb, &cb).map_or(0.0, |d| f64::from(d.distance))
-}
-
 /// Checks rollout `r` of a table of `half` against the scene every
 /// `check_every`: valid while the table clears the walls and `others` and
 /// the base clears them too; open once the base reaches the target with
@@ -670,7 +635,7 @@ fn score(
     while k <= periods {
         let o = rect_at(half, &r.object[k]);
         let b = r.base[k];
-        let hits = scene.walls.iter().chain(others).any(|w| rects_overlap(&o, w))
+        let hits = scene.walls.iter().chain(others).any(|w| o.overlaps(w))
             || scene
                 .walls
                 .iter()
@@ -683,7 +648,7 @@ fn score(
         match opens {
             None => {
                 let done = match &scene.make_room {
-                    Some((other, d)) => rects_distance(&o, other) >= *d,
+                    Some((other, d)) => o.gap(other) >= *d,
                     None => {
                         let free = scene.roadmap.free_with(fixed, &o);
                         scene.roadmap.connected(&free, (b.x, b.y), scene.target)

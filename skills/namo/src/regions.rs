@@ -58,6 +58,18 @@ impl Rect {
         let (ox, oy) = ((lx.abs() - self.hx).max(0.0), (ly.abs() - self.hy).max(0.0));
         ox.hypot(oy)
     }
+
+    /// Whether it overlaps `other` (touching counts).
+    pub fn overlaps(&self, other: &Rect) -> bool {
+        let ((pa, ca), (pb, cb)) = (shape(self), shape(other));
+        parry2d::query::intersection_test(&pa, &ca, &pb, &cb).map_or(true, |i| i.intersecting)
+    }
+
+    /// The gap between it and `other` (0 when they touch or overlap).
+    pub fn gap(&self, other: &Rect) -> f64 {
+        let ((pa, ca), (pb, cb)) = (shape(self), shape(other));
+        parry2d::query::distance(&pa, &ca, &pb, &cb).map_or(0.0, |d| f64::from(d.distance))
+    }
 }
 
 /// The world as the planner sees it.
