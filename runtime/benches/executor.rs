@@ -127,7 +127,7 @@ fn plugin_call(c: &mut Criterion, reg: &Registry, tag: &str) {
                 &sh,
                 std::time::Duration::from_secs(2),
             );
-            assert_eq!(r.outcome, "done");
+            assert_eq!(r.reply().outcome, "done");
         });
     });
 }

@@ -5,10 +5,12 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant, SystemTime};
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use serde_json::value::RawValue;
 
 /// What happened.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
@@ -80,9 +82,10 @@ pub struct Event {
     /// Blackboard value, or other payload.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub value: Option<Value>,
-    /// Feedback data.
+    /// Feedback data, or another payload (a mission's description).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub data: Option<Value>,
+    #[schemars(with = "Option<Value>")]
+    pub data: Option<Data>,
     /// Log level.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub level: Option<String>,
@@ -109,6 +112,65 @@ pub struct Event {
     /// Who the command's payload says sent it: a claim nobody checked.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub claimed: Option<String>,
+}
+
+/// An event's payload: a JSON value, or JSON text encoded once and shared
+/// by every event that carries it (a mission's machine tree, which every
+/// run's `mission_started` holds), or an object of such parts. It is
+/// written as the JSON it stands for; read back, it is always a value.
+#[derive(Debug, Clone)]
+pub enum Data {
+    /// A value.
+    Value(Value),
+    /// Encoded JSON, shared.
+    Encoded(std::sync::Arc<RawValue>),
+    /// An object of parts, in this order.
+    Object(Vec<(&'static str, Data)>),
+}
+
+impl Data {
+    /// The payload as a value (parsed when it is encoded).
+    pub fn value(&self) -> std::borrow::Cow<'_, Value> {
+        match self {
+            Self::Value(v) => std::borrow::Cow::Borrowed(v),
+            other => std::borrow::Cow::Owned(serde_json::to_value(other).unwrap_or(Value::Null)),
+        }
+    }
+}
+
+impl From<Value> for Data {
+    fn from(v: Value) -> Self {
+        Self::Value(v)
+    }
+}
+
+impl PartialEq for Data {
+    fn eq(&self, other: &Self) -> bool {
+        self.value() == other.value()
+    }
+}
+
+impl Serialize for Data {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        match self {
+            Self::Value(v) => v.serialize(s),
+            Self::Encoded(r) => r.serialize(s),
+            Self::Object(parts) => {
+                let mut m = s.serialize_map(Some(parts.len()))?;
+                for (k, v) in parts {
+                    m.serialize_entry(k, v)?;
+                }
+                m.end()
+            }
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Data {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Value::deserialize(d).map(Self::Value)
+    }
 }
 
 impl Event {
@@ -170,8 +232,17 @@ pub trait Sink: Send {
 }
 
 /// Numbers events and hands them to the sinks, one at a time.
+///
+/// With no sink nothing is built: [`Bus::emit_with`] only counts the
+/// event (its seq is taken, so the numbering is the same with or without
+/// listeners), and the executor's events cost an atomic increment.
 pub struct Bus {
     inner: Mutex<Inner>,
+    /// The next seq. Taken under `inner`'s lock when there are sinks (so
+    /// they see events in seq order), by itself when there are none.
+    seq: AtomicU64,
+    /// Whether any sink is attached.
+    listened: AtomicBool,
     start: Instant,
     wall: SystemTime,
 }
@@ -185,7 +256,6 @@ impl std::fmt::Debug for Bus {
 }
 
 struct Inner {
-    seq: u64,
     sinks: Vec<Box<dyn Sink>>,
 }
 
@@ -201,7 +271,9 @@ impl Bus {
         let now = Instant::now();
         let start = now.checked_sub(elapsed).unwrap_or(now);
         Self {
-            inner: Mutex::new(Inner { seq, sinks }),
+            listened: AtomicBool::new(!sinks.is_empty()),
+            inner: Mutex::new(Inner { sinks }),
+            seq: AtomicU64::new(seq),
             start,
             wall: SystemTime::now() - now.duration_since(start),
         }
@@ -209,23 +281,39 @@ impl Bus {
 
     /// Adds a sink.
     pub fn add(&self, sink: Box<dyn Sink>) {
-        self.lock().sinks.push(sink);
+        let mut g = self.lock();
+        g.sinks.push(sink);
+        self.listened.store(true, Ordering::Release);
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {
         self.inner.lock().unwrap_or_else(|e| e.into_inner())
     }
 
+    /// True when a sink is attached (an event built now would be seen).
+    pub fn listened(&self) -> bool {
+        self.listened.load(Ordering::Acquire)
+    }
+
     /// Numbers, stamps and delivers an event; returns its seq. When this
     /// returns, every sink has handled it (the journal has buffered it, and
     /// written it through if it is one the journal does not hold back).
-    pub fn emit(&self, mut e: Event) -> u64 {
+    pub fn emit(&self, e: Event) -> u64 {
+        self.emit_with(|| e)
+    }
+
+    /// As [`Bus::emit`], with the event built by `build` only when a sink
+    /// will see it; without sinks the event is only numbered.
+    pub fn emit_with(&self, build: impl FnOnce() -> Event) -> u64 {
+        if !self.listened() {
+            return self.seq.fetch_add(1, Ordering::AcqRel);
+        }
+        let mut e = build();
         let mut g = self.lock();
         let elapsed = self.start.elapsed();
-        e.seq = g.seq;
+        e.seq = self.seq.fetch_add(1, Ordering::AcqRel);
         e.time = self.wall + elapsed;
         e.elapsed = round6(elapsed);
-        g.seq += 1;
         for s in &mut g.sinks {
             s.event(&e);
         }
@@ -234,7 +322,7 @@ impl Bus {
 
     /// The seq the next event will get.
     pub fn next_seq(&self) -> u64 {
-        self.lock().seq
+        self.seq.load(Ordering::Acquire)
     }
 }
 
@@ -477,7 +565,7 @@ impl<W: Write + Send> Sink for Trace<W> {
 
 /// A feedback event as one readable line: `[t]    state: x=1.2 y=-0.35`.
 pub fn summary_line(e: &Event) -> String {
-    let data = e.data.as_ref().map(summarize).unwrap_or_default();
+    let data = e.data.as_ref().map(|d| summarize(&d.value())).unwrap_or_default();
     format!("[{:>8.3}]    {}: {data}", e.elapsed, e.state.as_deref().unwrap_or(""))
 }
 
@@ -559,7 +647,7 @@ pub fn format_event(e: &Event, verbose: bool) -> Option<String> {
         Kind::SkillFeedback => {
             format!(
                 "{t}    {state}: {}",
-                e.data.as_ref().map(Value::to_string).unwrap_or_default()
+                e.data.as_ref().map(|d| d.value().to_string()).unwrap_or_default()
             )
         }
         Kind::SkillLog => {
@@ -626,9 +714,49 @@ pub fn read_journal(path: &Path) -> Result<Vec<Event>, String> {
 mod tests {
     use super::*;
 
+    /// With no sink an event is numbered, not built; once a sink listens it
+    /// is built and delivered with the next seq.
+    #[test]
+    fn events_are_built_only_when_a_sink_listens() {
+        let bus = Bus::new(Vec::new());
+        let built = std::cell::Cell::new(0);
+        let make = || {
+            built.set(built.get() + 1);
+            Event::new(Kind::Paused)
+        };
+        assert_eq!((bus.emit_with(make), bus.emit_with(make)), (0, 1));
+        assert_eq!(built.get(), 0);
+        let mem = Memory::default();
+        bus.add(Box::new(mem.clone()));
+        assert_eq!(bus.emit_with(make), 2);
+        assert_eq!(built.get(), 1);
+        assert_eq!(mem.events().iter().map(|e| e.seq).collect::<Vec<_>>(), [2]);
+        assert_eq!(bus.next_seq(), 3);
+    }
+
+    /// A shared, encoded payload is written as the JSON it stands for and
+    /// reads back as that value.
+    #[test]
+    fn encoded_data_is_written_verbatim_and_read_back_as_a_value() {
+        let tree = serde_json::value::to_raw_value(&serde_json::json!({"states": [1, 2]})).unwrap();
+        let mut e = Event::new(Kind::MissionStarted);
+        e.data = Some(Data::Object(vec![
+            ("machine", Data::Encoded(tree.into())),
+            ("feedback", Data::Value(serde_json::json!({}))),
+        ]));
+        let line = serde_json::to_string(&e).unwrap();
+        assert!(
+            line.contains(r#""data":{"machine":{"states":[1,2]},"feedback":{}}"#),
+            "{line}"
+        );
+        let back: Event = serde_json::from_str(&line).unwrap();
+        assert_eq!(back.data, e.data);
+        assert_eq!(back.data.unwrap().value()["machine"]["states"][1], 2);
+    }
+
     fn feedback(state: &str, x: f64) -> Event {
         let mut e = Event::new(Kind::SkillFeedback).state(state);
-        e.data = Some(serde_json::json!({"x": x, "pose": {"heading": 0.123456}, "label": "go"}));
+        e.data = Some(serde_json::json!({"x": x, "pose": {"heading": 0.123456}, "label": "go"}).into());
         e
     }
 

@@ -8,6 +8,7 @@
 //! returns, and only then is the next state entered. Other threads (Ctrl-C,
 //! remote control) act through an [`ExecutorHandle`].
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::ffi::c_void;
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
@@ -18,7 +19,7 @@ use mission_sdk::ERROR_OUTCOME;
 use mission_sdk::abi::{HostApi, RBytes, RStr};
 use serde_json::Value;
 
-use crate::events::{Bus, Event, Kind};
+use crate::events::{Bus, Data, Event, Kind};
 use crate::mission::{Body, Concurrent, Machine, Mission, Mode, SkillCall, State, TIMEOUT_OUTCOME, Target};
 use crate::plugin::{Call, Isolation, Registry};
 use mission_bus::Bus as Net;
@@ -121,7 +122,7 @@ pub type AbandonHook = Box<dyn FnOnce(RunSummary) + Send>;
 /// looks after.
 #[derive(Debug)]
 struct Active {
-    path: String,
+    path: Arc<str>,
     attempt: u32,
     token: Arc<Token>,
     /// When the watchdog first saw its token cancelled.
@@ -287,7 +288,7 @@ impl ExecutorHandle {
                 robots.push(name.to_string());
             }
         }
-        e.data = Some(serde_json::json!({ "robots": robots }));
+        e.data = Some(serde_json::json!({ "robots": robots }).into());
         self.0.bus.emit(e);
         let _ = self.0.stop.compare_exchange(0, 3, Ordering::AcqRel, Ordering::Acquire);
         self.0.cancel(&self.0.root);
@@ -315,7 +316,7 @@ impl ExecutorHandle {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .iter()
-            .map(|a| a.path.clone())
+            .map(|a| a.path.to_string())
             .collect()
     }
 
@@ -327,9 +328,10 @@ impl ExecutorHandle {
 
 /// How a state ended, seen from its parent.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Exit {
-    /// It ended by itself with this outcome (and message).
-    Outcome(String, Option<String>),
+pub enum Exit<'m> {
+    /// It ended by itself with this outcome (and message); borrowed from
+    /// the mission when it is one the mission names.
+    Outcome(Cow<'m, str>, Option<String>),
     /// It was halted from above (with what happened to its skill, when
     /// there is something to say: killed, abandoned).
     Halted(Option<String>),
@@ -604,7 +606,7 @@ impl<'a> Executor<'a> {
                 open.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
             }
         ));
-        e.data = Some(serde_json::json!({"after_seq": r.last_seq, "states": open}));
+        e.data = Some(serde_json::json!({"after_seq": r.last_seq, "states": open}).into());
         self.shared.bus.emit(e);
         *self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner()) = r.blackboard.clone();
         *self.resume_at.lock().unwrap_or_else(|e| e.into_inner()) = r.open.clone();
@@ -618,8 +620,10 @@ impl<'a> Executor<'a> {
         e.file = Some(m.file.display().to_string());
         e.seed = Some(self.options.seed);
         e.run = Some(self.options.run_id.clone());
-        e.data = Some(self.described());
-        self.shared.bus.emit(e);
+        self.shared.bus.emit_with(|| {
+            e.data = Some(self.described());
+            e
+        });
         let mut initial: Vec<(String, Value)> = m.blackboard.clone();
         for (k, v) in &self.options.overrides {
             match initial.iter_mut().find(|(key, _)| key == k) {
@@ -634,8 +638,8 @@ impl<'a> Executor<'a> {
 
     /// What a monitor needs to draw the run without asking anyone: the
     /// machine tree, each skill's declared feedback schema, the world.
-    fn described(&self) -> Value {
-        let mut skills = BTreeMap::new();
+    fn described(&self) -> Data {
+        let mut skills = serde_json::Map::new();
         fn used<'m>(states: &'m [State], out: &mut Vec<&'m str>) {
             for s in states {
                 match &s.body {
@@ -648,20 +652,22 @@ impl<'a> Executor<'a> {
         let mut names = Vec::new();
         used(&self.mission.root.states, &mut names);
         for n in names {
-            if let Some(entry) = self.registry.skills.get(n)
+            if !skills.contains_key(n)
+                && let Some(entry) = self.registry.skills.get(n)
                 && !entry.manifest.feedback.is_null()
             {
                 skills.insert(n.to_owned(), entry.manifest.feedback.clone());
             }
         }
-        let mut d = serde_json::json!({
-            "machine": crate::remote::structure(&self.mission.root),
-            "feedback": skills,
-        });
+        // The machine tree is encoded once per loaded mission, not per run.
+        let mut d = vec![
+            ("machine", Data::Encoded(self.mission.structure_encoded())),
+            ("feedback", Data::Value(Value::Object(skills))),
+        ];
         if let Some(w) = &self.options.world {
-            d["world"] = Value::String(w.clone());
+            d.push(("world", Data::Value(Value::String(w.clone()))));
         }
-        d
+        Data::Object(d)
     }
 
     fn run_rest(&self) -> RunSummary {
@@ -690,7 +696,7 @@ impl<'a> Executor<'a> {
             };
         };
         let (outcome, message) = match exit {
-            Exit::Outcome(o, msg) => (o, msg),
+            Exit::Outcome(o, msg) => (o.into_owned(), msg),
             Exit::Halted(_) => {
                 let (o, why) = stop_outcome(self.shared.stop_reason().unwrap_or(Stop::Interrupted));
                 (o.to_owned(), Some(why.to_owned()))
@@ -701,15 +707,21 @@ impl<'a> Executor<'a> {
     }
 
     fn set(&self, state: &str, key: &str, value: Value) {
-        let mut e = Event::new(Kind::BlackboardSet).state(state);
-        e.key = Some(key.to_owned());
-        e.value = Some(value.clone());
+        let e = self.shared.bus.listened().then(|| {
+            let mut e = Event::new(Kind::BlackboardSet).state(state);
+            e.key = Some(key.to_owned());
+            e.value = Some(value.clone());
+            e
+        });
         self.shared
             .blackboard
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .insert(key.to_owned(), value);
-        self.shared.bus.emit(e);
+        match e {
+            Some(e) => self.shared.bus.emit(e),
+            None => self.shared.bus.emit_with(|| Event::new(Kind::BlackboardSet)),
+        };
     }
 
     /// The state of `m` to start at: the initial one, or, resuming, the
@@ -721,21 +733,21 @@ impl<'a> Executor<'a> {
         let plan = self.resume_at.lock().unwrap_or_else(|e| e.into_inner());
         m.states
             .iter()
-            .position(|s| plan.contains_key(&s.path))
+            .position(|s| plan.contains_key(&*s.path))
             .unwrap_or(m.initial)
     }
 
-    fn run_machine(&self, m: &Machine, token: &Arc<Token>) -> Exit {
+    fn run_machine(&self, m: &'a Machine, token: &Arc<Token>) -> Exit<'a> {
         let mut cur = self.start_of(m);
         loop {
             if !self.shared.wait_unpaused(token) || token.is_cancelled() {
                 return Exit::Halted(None);
             }
             let Some(st) = m.states.get(cur) else {
-                return Exit::Outcome(ERROR_OUTCOME.to_owned(), Some(format!("{} has no state {cur}", m.path)));
+                return Exit::Outcome(ERROR_OUTCOME.into(), Some(format!("{} has no state {cur}", m.path)));
             };
             let next_of = |o: &str| match st.target(o) {
-                Some(Target::State(i)) => Some(m.states[*i].path.clone()),
+                Some(Target::State(i)) => Some(m.states[*i].path.to_string()),
                 Some(Target::Exit(name)) => Some(format!("outcome:{name}")),
                 None => Some(format!("outcome:{ERROR_OUTCOME} (unhandled `{o}`)")),
             };
@@ -743,11 +755,11 @@ impl<'a> Executor<'a> {
                 Exit::Halted(m) => return Exit::Halted(m),
                 Exit::Outcome(o, msg) => match st.target(&o) {
                     Some(Target::State(i)) => cur = *i,
-                    Some(Target::Exit(name)) => return Exit::Outcome(name.clone(), msg),
+                    Some(Target::Exit(name)) => return Exit::Outcome(Cow::Borrowed(name), msg),
                     None => {
                         let why = msg.map(|m| format!(": {m}")).unwrap_or_default();
                         return Exit::Outcome(
-                            ERROR_OUTCOME.to_owned(),
+                            ERROR_OUTCOME.into(),
                             Some(format!("`{o}` of {} is not handled{why}", st.path)),
                         );
                     }
@@ -756,10 +768,10 @@ impl<'a> Executor<'a> {
         }
     }
 
-    fn run_state(&self, st: &State, parent: &Arc<Token>, next_of: &dyn Fn(&str) -> Option<String>) -> Exit {
+    fn run_state(&self, st: &'a State, parent: &Arc<Token>, next_of: &dyn Fn(&str) -> Option<String>) -> Exit<'a> {
         let mut attempt = if self.resuming.load(Ordering::Acquire) {
             let mut plan = self.resume_at.lock().unwrap_or_else(|e| e.into_inner());
-            let a = plan.remove(&st.path).unwrap_or(0);
+            let a = plan.remove(&*st.path).unwrap_or(0);
             self.resuming.store(!plan.is_empty(), Ordering::Release);
             a
         } else {
@@ -774,10 +786,12 @@ impl<'a> Executor<'a> {
                 Body::Skill(c) => Some(c.skill.as_str()),
                 _ => None,
             };
-            let mut e = Event::new(Kind::StateEntered).state(&st.path);
-            e.skill = skill.map(str::to_owned);
-            e.attempt = Some(attempt);
-            self.shared.bus.emit(e);
+            self.shared.bus.emit_with(|| {
+                let mut e = Event::new(Kind::StateEntered).state(&st.path);
+                e.skill = skill.map(str::to_owned);
+                e.attempt = Some(attempt);
+                e
+            });
             let leaf = skill.is_some();
             if leaf {
                 self.shared
@@ -798,7 +812,7 @@ impl<'a> Executor<'a> {
             };
             if leaf {
                 let mut a = self.shared.active.lock().unwrap_or_else(|e| e.into_inner());
-                if let Some(i) = a.iter().rposition(|p| p.path == st.path) {
+                if let Some(i) = a.iter().rposition(|p| Arc::ptr_eq(&p.path, &st.path)) {
                     a.remove(i);
                 }
             }
@@ -806,34 +820,36 @@ impl<'a> Executor<'a> {
                 (Exit::Halted(why), Some(t)) if token.own_deadline_passed() && !parent.is_cancelled() => {
                     let why = why.map(|w| format!("; {w}")).unwrap_or_default();
                     Exit::Outcome(
-                        TIMEOUT_OUTCOME.to_owned(),
+                        TIMEOUT_OUTCOME.into(),
                         Some(format!("timed out after {} s{why}", t.as_secs_f64())),
                     )
                 }
                 (e, _) => e,
             };
-            let retry = matches!(&exit, Exit::Outcome(o, _) if st.retry.on.contains(o))
+            let retry = matches!(&exit, Exit::Outcome(o, _) if st.retry.on.iter().any(|r| r == o))
                 && attempt < st.retry.attempts
                 && !parent.is_cancelled();
-            let mut e = Event::new(Kind::StateExited).state(&st.path);
-            e.skill = skill.map(str::to_owned);
-            e.attempt = Some(attempt);
-            match &exit {
-                Exit::Outcome(o, msg) => {
-                    e.outcome = Some(o.clone());
-                    e.message = msg.clone();
-                    e.next = if retry {
-                        Some(format!("{} (retry {} of {})", st.path, attempt + 1, st.retry.attempts))
-                    } else {
-                        next_of(o)
-                    };
+            self.shared.bus.emit_with(|| {
+                let mut e = Event::new(Kind::StateExited).state(&st.path);
+                e.skill = skill.map(str::to_owned);
+                e.attempt = Some(attempt);
+                match &exit {
+                    Exit::Outcome(o, msg) => {
+                        e.outcome = Some(o.to_string());
+                        e.message = msg.clone();
+                        e.next = if retry {
+                            Some(format!("{} (retry {} of {})", st.path, attempt + 1, st.retry.attempts))
+                        } else {
+                            next_of(o)
+                        };
+                    }
+                    Exit::Halted(why) => {
+                        e.halted = Some(true);
+                        e.message = why.clone();
+                    }
                 }
-                Exit::Halted(why) => {
-                    e.halted = Some(true);
-                    e.message = why.clone();
-                }
-            }
-            self.shared.bus.emit(e);
+                e
+            });
             if retry {
                 attempt += 1;
                 continue;
@@ -842,12 +858,9 @@ impl<'a> Executor<'a> {
         }
     }
 
-    fn run_skill(&self, st: &State, c: &SkillCall, token: &Arc<Token>, attempt: u32) -> Exit {
+    fn run_skill(&self, st: &'a State, c: &'a SkillCall, token: &Arc<Token>, attempt: u32) -> Exit<'a> {
         let Some(entry) = self.registry.skills.get(&c.skill) else {
-            return Exit::Outcome(
-                ERROR_OUTCOME.to_owned(),
-                Some(format!("skill `{}` is not loaded", c.skill)),
-            );
+            return Exit::Outcome(ERROR_OUTCOME.into(), Some(format!("skill `{}` is not loaded", c.skill)));
         };
         let resolved;
         let params: &[u8] = match &c.constant_json {
@@ -863,7 +876,7 @@ impl<'a> Executor<'a> {
                     }
                     Err(k) => {
                         return Exit::Outcome(
-                            ERROR_OUTCOME.to_owned(),
+                            ERROR_OUTCOME.into(),
                             Some(format!("blackboard entry `{k}` has no value when {} starts", st.path)),
                         );
                     }
@@ -897,24 +910,33 @@ impl<'a> Executor<'a> {
         let call = Call {
             state: &st.path,
             params,
-            seed: derive_seed(self.options.seed, &st.path, attempt),
+            seed: seed_for(self.options.seed, st.seed_key, attempt),
             attempt,
         };
-        let r = self.registry.run(entry, &call, &api, self.grace());
+        let returned = self.registry.run(entry, &call, &api, self.grace());
+        let r = returned.reply();
         if r.halted || token.is_cancelled() {
-            return Exit::Halted(r.halted.then_some(r.message).flatten());
+            return Exit::Halted(r.halted.then(|| r.message.map(str::to_owned)).flatten());
         }
-        if let Some(Value::Object(results)) = &r.results {
+        // Results are parsed only when the state keeps some.
+        if !c.results.is_empty()
+            && let Some(Value::Object(mut results)) = r.results_value()
+        {
             for (rk, bk) in &c.results {
-                if let Some(v) = results.get(rk) {
-                    self.set(&st.path, bk, v.clone());
+                if let Some(v) = results.remove(rk) {
+                    self.set(&st.path, bk, v);
                 }
             }
         }
-        Exit::Outcome(r.outcome, r.message)
+        // The outcome as the mission spells it (no copy), else as returned.
+        let outcome = match st.outcomes.iter().find(|o| o.as_str() == r.outcome) {
+            Some(o) => Cow::Borrowed(o.as_str()),
+            None => Cow::Owned(r.outcome.to_owned()),
+        };
+        Exit::Outcome(outcome, r.message.map(str::to_owned))
     }
 
-    fn run_concurrent(&self, c: &Concurrent, token: &Arc<Token>) -> Exit {
+    fn run_concurrent(&self, c: &'a Concurrent, token: &Arc<Token>) -> Exit<'a> {
         let group = token.child(None);
         std::thread::scope(|s| {
             let (tx, rx) = mpsc::channel::<(usize, Exit)>();
@@ -951,12 +973,12 @@ impl<'a> Executor<'a> {
                         return Exit::Halted(None);
                     }
                     let outcome_of = |i: usize| match &results[i] {
-                        Some(Exit::Outcome(o, _)) => Some(o.as_str()),
+                        Some(Exit::Outcome(o, _)) => Some(o.as_ref()),
                         _ => None,
                     };
                     for (out, conds) in &c.outcome_map {
                         if conds.iter().all(|(i, want)| outcome_of(*i) == Some(want.as_str())) {
-                            return Exit::Outcome(out.clone(), None);
+                            return Exit::Outcome(Cow::Borrowed(out), None);
                         }
                     }
                     let summary: Vec<String> = c
@@ -966,7 +988,7 @@ impl<'a> Executor<'a> {
                         .map(|(i, b)| format!("{}: {}", b.name, outcome_of(i).unwrap_or("halted")))
                         .collect();
                     Exit::Outcome(
-                        c.otherwise.clone().unwrap_or_else(|| ERROR_OUTCOME.to_owned()),
+                        c.otherwise.as_deref().unwrap_or(ERROR_OUTCOME).into(),
                         Some(summary.join(", ")),
                     )
                 }
@@ -988,10 +1010,10 @@ fn stop_outcome(stop: Stop) -> (&'static str, &'static str) {
 fn skill_at<'m>(m: &'m Machine, path: &str) -> Option<&'m str> {
     fn find<'m>(states: &'m [State], path: &str) -> Option<&'m State> {
         states.iter().find_map(|st| {
-            if st.path == path {
+            if &*st.path == path {
                 return Some(st);
             }
-            if !path.starts_with(&st.path) {
+            if !path.starts_with(&*st.path) {
                 return None;
             }
             match &st.body {
@@ -1010,12 +1032,23 @@ fn skill_at<'m>(m: &'m Machine, path: &str) -> Option<&'m str> {
 /// The seed a skill run gets: a mix of the run seed, the state path and the
 /// attempt, independent of timing and of other states.
 pub fn derive_seed(seed: u64, path: &str, attempt: u32) -> u64 {
+    seed_for(seed, path_key(path), attempt)
+}
+
+/// The state path's part of [`derive_seed`] (FNV-1a), computed once per
+/// state when the mission is loaded ([`State::seed_key`]).
+pub fn path_key(path: &str) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in path.bytes() {
         h ^= u64::from(b);
         h = h.wrapping_mul(0x0100_0000_01b3);
     }
-    splitmix(seed ^ splitmix(h ^ u64::from(attempt).wrapping_mul(0x9e37_79b9_7f4a_7c15)))
+    h
+}
+
+/// [`derive_seed`] from the path's [`path_key`].
+pub fn seed_for(seed: u64, key: u64, attempt: u32) -> u64 {
+    splitmix(seed ^ splitmix(key ^ u64::from(attempt).wrapping_mul(0x9e37_79b9_7f4a_7c15)))
 }
 
 fn splitmix(mut z: u64) -> u64 {
@@ -1262,11 +1295,13 @@ unsafe extern "C" fn h_feedback(ctx: *mut c_void, json: RStr) {
     let h = host(ctx);
     // SAFETY: the plugin keeps json alive during the call.
     let bytes = unsafe { json.as_bytes() };
-    let data =
-        serde_json::from_slice(bytes).unwrap_or_else(|_| Value::String(String::from_utf8_lossy(bytes).into_owned()));
-    let mut e = Event::new(Kind::SkillFeedback).state(h.state);
-    e.data = Some(data);
-    h.shared.bus.emit(e);
+    h.shared.bus.emit_with(|| {
+        let data = serde_json::from_slice(bytes)
+            .unwrap_or_else(|_| Value::String(String::from_utf8_lossy(bytes).into_owned()));
+        let mut e = Event::new(Kind::SkillFeedback).state(h.state);
+        e.data = Some(data.into());
+        e
+    });
 }
 
 unsafe extern "C" fn h_log(ctx: *mut c_void, level: u32, message: RStr) {

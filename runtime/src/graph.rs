@@ -17,7 +17,7 @@ fn esc(s: &str) -> String {
 fn entry(s: &State) -> String {
     match &s.body {
         Body::Machine(_) | Body::Concurrent(_) => format!("{}/__entry", s.path),
-        Body::Skill(_) => s.path.clone(),
+        Body::Skill(_) => s.path.to_string(),
     }
 }
 
@@ -25,7 +25,7 @@ fn entry(s: &State) -> String {
 fn exit(s: &State) -> String {
     match &s.body {
         Body::Machine(_) | Body::Concurrent(_) => format!("{}/__exit", s.path),
-        Body::Skill(_) => s.path.clone(),
+        Body::Skill(_) => s.path.to_string(),
     }
 }
 

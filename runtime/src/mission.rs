@@ -52,6 +52,32 @@ pub struct Mission {
     pub success: Vec<String>,
     /// The top-level machine.
     pub root: Machine,
+    /// [`crate::remote::structure`] of `root`, and its JSON, built on
+    /// first use (every run's `mission_started` event carries it).
+    structure: std::sync::OnceLock<(Value, std::sync::Arc<serde_json::value::RawValue>)>,
+}
+
+impl Mission {
+    fn described(&self) -> &(Value, std::sync::Arc<serde_json::value::RawValue>) {
+        self.structure.get_or_init(|| {
+            let v = crate::remote::structure(&self.root);
+            let text = serde_json::value::to_raw_value(&v)
+                .unwrap_or_else(|_| serde_json::value::RawValue::from_string("null".to_owned()).expect("null is JSON"));
+            (v, text.into())
+        })
+    }
+
+    /// The machine tree as a monitor draws it ([`crate::remote::structure`]
+    /// of the root), built once per loaded mission.
+    pub fn structure(&self) -> &Value {
+        &self.described().0
+    }
+
+    /// [`Mission::structure`] as JSON text, encoded once per loaded mission
+    /// and shared by every run's `mission_started` event.
+    pub fn structure_encoded(&self) -> std::sync::Arc<serde_json::value::RawValue> {
+        self.described().1.clone()
+    }
 }
 
 /// A state machine.
@@ -73,7 +99,10 @@ pub struct State {
     /// Name within its machine.
     pub name: String,
     /// Full path, e.g. `namo/clear_obstacle/Clear`.
-    pub path: String,
+    pub path: std::sync::Arc<str>,
+    /// The path's share of its skill's seed
+    /// ([`crate::executor::path_key`]), computed at load.
+    pub seed_key: u64,
     /// Free text.
     pub description: Option<String>,
     /// What it runs.
@@ -429,6 +458,7 @@ impl Builder<'_> {
             blackboard,
             success,
             root,
+            structure: std::sync::OnceLock::new(),
         }
     }
 
@@ -730,7 +760,8 @@ impl Builder<'_> {
         }
         State {
             name,
-            path,
+            seed_key: crate::executor::path_key(&path),
+            path: path.into(),
             description: raw.description.clone(),
             body,
             transitions,

@@ -15,8 +15,8 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use mission_sdk::abi::{self, EntryFn, HostApi, PluginHeader, PluginVTable, RStr, RunArgs};
-use mission_sdk::manifest::{PluginManifest, RunResult, SkillManifest};
+use mission_sdk::abi::{self, EntryFn, HostApi, PluginHeader, PluginVTable, RBytes, RStr, RunArgs};
+use mission_sdk::manifest::{PluginManifest, Reply, RunResult, SkillManifest};
 
 use crate::hosting::client::{Hosted, Snapshot, host_exe};
 use crate::mission::Catalog;
@@ -100,16 +100,17 @@ pub struct Plugin {
 }
 
 impl Plugin {
-    /// Runs skill `index` in this process and returns its `RunResult` JSON.
-    /// Only for a plugin loaded in this process.
-    pub(crate) fn run_index(&self, index: u32, args: &RunArgs, host: &HostApi) -> Vec<u8> {
+    /// Runs skill `index` in this process and returns its result frame,
+    /// in the plugin's own buffer. Only for a plugin loaded in this process.
+    pub(crate) fn run_index(&self, index: u32, args: &RunArgs, host: &HostApi) -> Returned {
         let Some(vtable) = self.inline.get() else {
-            return serde_json::to_vec(&RunResult::error("the plugin is not loaded in this process"))
-                .unwrap_or_default();
+            return Returned::error("the plugin is not loaded in this process");
         };
         // SAFETY: the vtable was accepted by the handshake; args and host
-        // outlive the call; the reply is freed by the plugin's allocator.
-        unsafe { (vtable.run)(index, args, host).into_vec() }
+        // outlive the call; the buffer is freed by the plugin's allocator
+        // when the `Returned` is dropped.
+        let bytes = unsafe { (vtable.run)(index, args, host) };
+        Returned::checked(Frame::Plugin(bytes), &self.path)
     }
 
     /// Loads the plugin into this process (from its snapshot) so its skills
@@ -361,7 +362,7 @@ impl Registry {
 
     /// Runs a skill through its plugin, blocking until it returns. A hosted
     /// skill that ignores a halt for `grace` is killed with its host.
-    pub fn run(&self, skill: &SkillEntry, call: &Call<'_>, host: &HostApi, grace: Duration) -> RunResult {
+    pub fn run(&self, skill: &SkillEntry, call: &Call<'_>, host: &HostApi, grace: Duration) -> Returned {
         let plugin = &self.plugins[skill.plugin];
         if plugin.isolation == Isolation::Process
             && let Some(h) = &plugin.hosted
@@ -375,13 +376,101 @@ impl Registry {
             state: RStr::new(call.state.as_bytes()),
             params: RStr::new(call.params),
         };
-        let bytes = plugin.run_index(skill.index, &args, host);
-        serde_json::from_slice(&bytes).unwrap_or_else(|e| {
-            RunResult::error(format!(
+        plugin.run_index(skill.index, &args, host)
+    }
+}
+
+/// The bytes of a result frame.
+pub(crate) enum Frame {
+    /// The plugin's buffer (inline): read in place, freed by its allocator.
+    Plugin(RBytes),
+    /// Bytes of this process (from a skill host, or an error made here).
+    Own(Vec<u8>),
+}
+
+impl Frame {
+    fn bytes(&self) -> &[u8] {
+        match self {
+            // SAFETY: the plugin built it with RBytes::from_vec and it is
+            // freed only on drop.
+            Self::Plugin(b) => unsafe { b.as_slice() },
+            Self::Own(v) => v,
+        }
+    }
+}
+
+impl Drop for Frame {
+    fn drop(&mut self) {
+        if let Self::Plugin(b) = self {
+            let b = std::mem::replace(b, RBytes::empty());
+            // SAFETY: as in bytes; freed once.
+            unsafe { b.free() };
+        }
+    }
+}
+
+/// What one skill run returned: its result frame, checked to be readable
+/// (an unreadable one is replaced by an `error` naming the plugin), read
+/// without copying through [`Returned::reply`].
+pub struct Returned(Frame);
+
+impl std::fmt::Debug for Returned {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.reply().fmt(f)
+    }
+}
+
+impl Returned {
+    /// An `error` outcome with `message`, made by the runtime.
+    pub fn error(message: impl AsRef<str>) -> Self {
+        Self(Frame::Own(Reply::error(message.as_ref()).encode()))
+    }
+
+    /// As [`Returned::error`], for a skill stopped by a halt.
+    pub fn halted_error(message: impl AsRef<str>) -> Self {
+        Self(Frame::Own(
+            Reply {
+                halted: true,
+                ..Reply::error(message.as_ref())
+            }
+            .encode(),
+        ))
+    }
+
+    /// A frame from a skill host process, checked.
+    pub(crate) fn from_host(bytes: Vec<u8>, plugin: &Path) -> Self {
+        Self::checked(Frame::Own(bytes), plugin)
+    }
+
+    fn checked(frame: Frame, plugin: &Path) -> Self {
+        match Reply::parse(frame.bytes()) {
+            Ok(_) => Self(frame),
+            Err(e) => Self::error(format!(
                 "plugin {} returned an unreadable result: {e}",
-                plugin.path.display()
-            ))
+                plugin.display()
+            )),
+        }
+    }
+
+    /// The result, borrowed from the frame.
+    pub fn reply(&self) -> Reply<'_> {
+        Reply::parse(self.0.bytes()).unwrap_or(Reply {
+            outcome: mission_sdk::ERROR_OUTCOME,
+            message: Some("unreadable result"),
+            results: None,
+            halted: false,
+            panicked: false,
         })
+    }
+
+    /// The frame's bytes (what a skill host sends back).
+    pub(crate) fn frame_bytes(&self) -> &[u8] {
+        self.0.bytes()
+    }
+
+    /// An owned copy of the result.
+    pub fn to_result(&self) -> RunResult {
+        self.reply().to_result()
     }
 }
 

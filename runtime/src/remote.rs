@@ -43,12 +43,24 @@ pub fn key(run: &str, suffix: &str) -> String {
 /// shape) or `concurrent` (the branches, each a state without transitions,
 /// plus the `mode`).
 pub fn structure(m: &Machine) -> Value {
-    let states: Vec<Value> = m.states.iter().map(|s| state_node(s, Some(m))).collect();
-    json!({ "path": m.path, "initial": m.states[m.initial].name, "outcomes": m.outcomes, "states": states })
+    let mut o = serde_json::Map::new();
+    o.insert("path".into(), Value::String(m.path.clone()));
+    o.insert("initial".into(), Value::String(m.states[m.initial].name.clone()));
+    o.insert("outcomes".into(), strings(&m.outcomes));
+    o.insert(
+        "states".into(),
+        Value::Array(m.states.iter().map(|s| state_node(s, Some(m))).collect()),
+    );
+    Value::Object(o)
 }
 
+fn strings(v: &[String]) -> Value {
+    Value::Array(v.iter().cloned().map(Value::String).collect())
+}
+
+// Built value by value (`json!` would serialise each nested value again).
 fn state_node(s: &crate::mission::State, parent: Option<&Machine>) -> Value {
-    let transitions: BTreeMap<&str, String> = s
+    let transitions: serde_json::Map<String, Value> = s
         .transitions
         .iter()
         .map(|(o, t)| {
@@ -57,28 +69,40 @@ fn state_node(s: &crate::mission::State, parent: Option<&Machine>) -> Value {
                 (Target::State(i), None) => i.to_string(),
                 (Target::Exit(x), _) => format!("exit:{x}"),
             };
-            (o.as_str(), to)
+            (o.clone(), Value::String(to))
         })
         .collect();
-    let mut v = json!({ "name": s.name, "path": s.path, "transitions": transitions, "outcomes": s.outcomes });
+    let mut v = serde_json::Map::new();
+    v.insert("name".into(), Value::String(s.name.clone()));
+    v.insert("path".into(), Value::String(s.path.to_string()));
+    v.insert("transitions".into(), Value::Object(transitions));
+    v.insert("outcomes".into(), strings(&s.outcomes));
     if let Some(t) = s.timeout {
-        v["timeout"] = json!(t.as_secs_f64());
+        v.insert("timeout".into(), json!(t.as_secs_f64()));
     }
     if s.retry.attempts > 0 {
-        v["retry"] = json!(s.retry.attempts);
+        v.insert("retry".into(), json!(s.retry.attempts));
     }
     match &s.body {
-        Body::Skill(c) => v["skill"] = json!(c.skill),
-        Body::Machine(mm) => v["machine"] = structure(mm),
+        Body::Skill(c) => {
+            v.insert("skill".into(), Value::String(c.skill.clone()));
+        }
+        Body::Machine(mm) => {
+            v.insert("machine".into(), structure(mm));
+        }
         Body::Concurrent(c) => {
-            v["concurrent"] = Value::Array(c.branches.iter().map(|b| state_node(b, None)).collect());
-            v["mode"] = json!(match c.mode {
+            v.insert(
+                "concurrent".into(),
+                Value::Array(c.branches.iter().map(|b| state_node(b, None)).collect()),
+            );
+            let mode = match c.mode {
                 crate::mission::Mode::First => "first",
                 crate::mission::Mode::All => "all",
-            });
+            };
+            v.insert("mode".into(), Value::String(mode.into()));
         }
     }
-    v
+    Value::Object(v)
 }
 
 #[derive(Default)]
@@ -106,7 +130,7 @@ impl Sink for RemoteSink {
             match e.event {
                 Kind::SkillFeedback => {
                     if let (Some(s), Some(d)) = (&e.state, &e.data) {
-                        l.feedback.insert(s.clone(), d.clone());
+                        l.feedback.insert(s.clone(), d.value().into_owned());
                     }
                 }
                 Kind::StateExited => {
@@ -400,7 +424,7 @@ impl Telemetry {
             .map_err(|e| BusError::Zenoh(e.to_string()))?;
 
         let mut queryables = Vec::new();
-        let tree = structure(&mission.root);
+        let tree = mission.structure().clone();
         let (l3, h3, r3, name) = (live.clone(), handle.clone(), run.to_string(), mission.name.clone());
         queryables.push(net.queryable(&key(run, "state"), move |_| {
             let snap = Snapshot {

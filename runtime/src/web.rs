@@ -107,7 +107,7 @@ impl RunData {
         match e.event {
             Kind::MissionStarted => {
                 self.mission = e.mission.clone().unwrap_or_default();
-                self.described = e.data.clone().unwrap_or(Value::Null);
+                self.described = e.data.as_ref().map_or(Value::Null, |d| d.value().into_owned());
                 self.started = serde_json::to_value(e)
                     .ok()
                     .and_then(|v| v["time"].as_str().map(str::to_owned));

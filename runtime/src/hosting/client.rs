@@ -12,8 +12,8 @@ use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use crate::plugin::Returned;
 use mission_sdk::abi::{BUS_ERROR, HostApi, RBytes, RStr};
-use mission_sdk::manifest::RunResult;
 
 use super::wire::{self, Op, ToHost, ToRuntime};
 
@@ -372,10 +372,10 @@ impl Hosted {
     /// Runs skill `index` in a host and serves its host calls from `api`
     /// until it returns, dies, or ignores a halt for `grace` (then it is
     /// killed with its host).
-    pub fn run(&self, index: u32, call: &crate::plugin::Call<'_>, api: &HostApi, grace: Duration) -> RunResult {
+    pub fn run(&self, index: u32, call: &crate::plugin::Call<'_>, api: &HostApi, grace: Duration) -> Returned {
         let mut p = match self.checkout() {
             Ok(p) => p,
-            Err(e) => return RunResult::error(format!("{}: {e}", self.snapshot.shown.display())),
+            Err(e) => return Returned::error(format!("{}: {e}", self.snapshot.shown.display())),
         };
         // SAFETY: api comes from the executor for this run; its functions
         // accept its ctx for the run's duration.
@@ -438,25 +438,18 @@ impl Hosted {
             Ended::Returned => {
                 let bytes = result.unwrap_or_default();
                 self.idle.lock().unwrap_or_else(|e| e.into_inner()).push(p);
-                serde_json::from_slice(&bytes).unwrap_or_else(|e| {
-                    RunResult::error(format!(
-                        "plugin {} returned an unreadable result: {e}",
-                        self.snapshot.shown.display()
-                    ))
-                })
+                Returned::from_host(bytes, &self.snapshot.shown)
             }
             Ended::Killed => {
                 let _ = p.death();
-                let mut r = RunResult::error(format!(
+                Returned::halted_error(format!(
                     "killed: the skill did not return within {} s of its halt; its host process was killed",
                     grace.as_secs_f64()
-                ));
-                r.halted = true;
-                r
+                ))
             }
             Ended::Died => {
                 let how = p.death();
-                RunResult::error(format!("the skill's host process died: {how}"))
+                Returned::error(format!("the skill's host process died: {how}"))
             }
         }
     }

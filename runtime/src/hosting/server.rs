@@ -190,7 +190,7 @@ pub fn serve(protocol: &str, file: &Path, shown: &Path) -> ! {
             params: RStr::new(&params),
         };
         let result = plugin.run_index(index, &args, &api);
-        p.send(&ToRuntime::Done(result));
+        p.send(&ToRuntime::Done(result.frame_bytes().to_vec()));
     }
     // SAFETY: see Proxy::send.
     unsafe { libc::_exit(0) }

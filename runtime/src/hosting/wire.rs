@@ -133,7 +133,7 @@ pub enum ToRuntime {
     },
     /// `HostApi::bus_undeclare` (no answer).
     Undeclare(i64),
-    /// The skill returned this `RunResult` (JSON).
+    /// The skill returned this result frame (`mission_sdk::manifest::Reply`).
     Done(Vec<u8>),
 }
 
@@ -463,7 +463,7 @@ mod tests {
                 message: b"hi".to_vec(),
             },
             ToRuntime::Undeclare(3),
-            ToRuntime::Done(b"{\"outcome\":\"done\"}".to_vec()),
+            ToRuntime::Done(mission_sdk::manifest::Reply::outcome("done").encode()),
         ]);
         for m in to_rt {
             let f = m.encode();

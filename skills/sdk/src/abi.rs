@@ -3,7 +3,8 @@
 //! Everything that crosses the boundary is `#[repr(C)]`: plain integers,
 //! borrowed byte strings ([`RStr`]) and owned byte buffers ([`RBytes`]) that
 //! carry the function that frees them, so memory is always released by the
-//! side that allocated it. Parameters, results and manifests cross as JSON.
+//! side that allocated it. Parameters, results and manifests cross as JSON; a run's outcome, flags
+//! and message as a small binary frame around its results.
 //!
 //! A plugin exports exactly one symbol, [`ENTRY_SYMBOL`], a function that
 //! returns a pointer to a static [`PluginHeader`]. The first three fields of
@@ -25,7 +26,9 @@ use std::ffi::c_void;
 /// - 1: lifecycle, feedback, log, generic `call`.
 /// - 2: the zenoh bus calls (`bus_*`). A plugin built for 1 is refused with
 ///   both versions named, and must be rebuilt against this SDK.
-pub const ABI_VERSION: u32 = 2;
+/// - 3: a run returns a binary result frame
+///   ([`crate::manifest::Reply`]) instead of JSON.
+pub const ABI_VERSION: u32 = 3;
 
 /// Version of this SDK crate, compared exactly by the host.
 pub const SDK_VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -205,7 +208,7 @@ unsafe impl Sync for PluginHeader {}
 pub type ManifestFn = unsafe extern "C" fn() -> RBytes;
 
 /// Runs skill number `skill` (its index in the manifest) to completion and
-/// returns its `RunResult` as JSON. Blocks; the host cancels through
+/// returns its result frame ([`crate::manifest::Reply`]). Blocks; the host cancels through
 /// [`HostApi::cancelled`] / [`HostApi::wait`].
 pub type RunFn = unsafe extern "C" fn(skill: u32, args: *const RunArgs, host: *const HostApi) -> RBytes;
 

@@ -1,6 +1,7 @@
 //! The [`Skill`] trait a plugin author implements, and the [`Context`] a
 //! running skill talks to the runtime through.
 
+use std::borrow::Cow;
 use std::fmt;
 use std::time::Duration;
 
@@ -117,14 +118,14 @@ pub struct NoResults {}
 /// How a run ended: the outcome's name, optional results and message.
 #[derive(Debug, Clone)]
 pub struct Outcome<R> {
-    pub(crate) name: String,
+    pub(crate) name: Cow<'static, str>,
     pub(crate) results: Option<R>,
     pub(crate) message: Option<String>,
 }
 
 impl<R> Outcome<R> {
     /// An outcome without results.
-    pub fn new(name: impl Into<String>) -> Self {
+    pub fn new(name: impl Into<Cow<'static, str>>) -> Self {
         Self {
             name: name.into(),
             results: None,
@@ -207,16 +208,20 @@ pub enum Level {
 /// links the host's async runtime or its network stack.
 pub struct Context {
     host: *const HostApi,
-    state: String,
+    /// The state path as the host passed it (valid for the run), or a
+    /// repaired copy when it was not UTF-8.
+    state: RStr,
+    state_repaired: Option<String>,
     seed: u64,
     attempt: u32,
-    rng: ChaCha8Rng,
+    /// Seeded on first use: a skill that draws nothing pays nothing.
+    rng: Option<ChaCha8Rng>,
 }
 
 impl fmt::Debug for Context {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Context")
-            .field("state", &self.state)
+            .field("state", &self.state_path())
             .field("seed", &self.seed)
             .field("attempt", &self.attempt)
             .finish_non_exhaustive()
@@ -230,13 +235,20 @@ impl Context {
     /// # Safety
     /// `host` must point to a valid [`HostApi`] for the whole run.
     #[doc(hidden)]
-    pub unsafe fn from_host(host: *const HostApi, state: String, seed: u64, attempt: u32) -> Self {
+    /// `state` must stay valid for the whole run too.
+    pub unsafe fn from_host(host: *const HostApi, state: RStr, seed: u64, attempt: u32) -> Self {
+        // SAFETY: the caller keeps `state` valid for the run.
+        let bytes = unsafe { state.as_bytes() };
+        let state_repaired = std::str::from_utf8(bytes)
+            .is_err()
+            .then(|| String::from_utf8_lossy(bytes).into_owned());
         Self {
             host,
             state,
+            state_repaired,
             seed,
             attempt,
-            rng: ChaCha8Rng::seed_from_u64(seed),
+            rng: None,
         }
     }
 
@@ -251,7 +263,11 @@ impl Context {
 
     /// Full path of the state running this skill.
     pub fn state_path(&self) -> &str {
-        &self.state
+        match &self.state_repaired {
+            Some(s) => s,
+            // SAFETY: checked to be UTF-8 in from_host; valid for the run.
+            None => unsafe { std::str::from_utf8_unchecked(self.state.as_bytes()) },
+        }
     }
 
     /// The seed of this run's random generator (derived from the mission's
@@ -267,7 +283,8 @@ impl Context {
 
     /// A seeded random generator: the same `--seed` gives the same numbers.
     pub fn rng(&mut self) -> &mut ChaCha8Rng {
-        &mut self.rng
+        let seed = self.seed;
+        self.rng.get_or_insert_with(|| ChaCha8Rng::seed_from_u64(seed))
     }
 
     /// True once the skill has been asked to halt.

@@ -120,7 +120,7 @@ impl TestHost {
         let bytes = unsafe { dispatch(&runners, 0, &args, &api) };
         // SAFETY: built by RBytes::from_vec in dispatch.
         let bytes = unsafe { bytes.into_vec() };
-        serde_json::from_slice(&bytes).unwrap_or_else(|e| RunResult::error(e.to_string()))
+        RunResult::decode(&bytes).unwrap_or_else(RunResult::error)
     }
 }
 
