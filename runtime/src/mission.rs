@@ -1012,8 +1012,10 @@ impl Builder<'_> {
         };
         // Without a catalog (structure only), or for an unknown skill,
         // nothing about parameters, results or outcomes can be checked.
-        let manifest = self.catalog.and_then(|catalog| {
-            let found = catalog.manifest(&skill.value).cloned();
+        let catalog = self.catalog;
+        let manifest = catalog.and_then(|catalog| {
+            // Borrowed from the catalog, not copied (the schemas are large).
+            let found = catalog.manifest(&skill.value);
             if found.is_none() {
                 let names = catalog.skill_names();
                 self.err(
@@ -1103,7 +1105,7 @@ impl Builder<'_> {
                     .push(Provider::Result(schema));
             }
         }
-        (call, Some(m.outcomes))
+        (call, Some(m.outcomes.clone()))
     }
 
     fn check_refs(&mut self) {
