@@ -6,41 +6,16 @@
 //! plugin's own allocations (another binary, its own allocator) are
 //! counted by the SDK's test of the same name.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::fmt::Write as _;
 
 use mission_e2e::{mission, options, registry};
 use mission_runtime::events::Bus;
 use mission_runtime::executor::Executor;
 use mission_runtime::plugin::Isolation;
-
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: defers to the system allocator; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: the caller's contract, passed on.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: as above.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: as above.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+use mission_sdk::testing::{CountingAlloc, allocations};
 
 #[global_allocator]
-static A: Counting = Counting;
+static A: CountingAlloc = CountingAlloc;
 
 fn chain(n: usize) -> String {
     let mut y = String::from("version: 1\nname: chain\noutcomes: [ok]\nsuccess: [ok]\ninitial: s0\nstates:\n");
@@ -62,9 +37,9 @@ fn a_chain_of_instant_skills_allocates_nothing_per_transition() {
     let allocations = |n: usize| {
         let m = mission(&reg, &chain(n));
         let exec = Executor::new(&m, &reg, Bus::new(Vec::new()), options(1));
-        let before = ALLOCS.with(Cell::get);
+        let before = allocations();
         let s = exec.run();
-        let after = ALLOCS.with(Cell::get);
+        let after = allocations();
         assert!(s.success, "{s:?}");
         assert_eq!(s.events, 2 * n as u64 + 2, "every event is numbered, listened or not");
         after - before

@@ -94,26 +94,8 @@ fn bench(c: &mut Criterion) {
 }
 
 fn plugin_call(c: &mut Criterion, reg: &Registry, tag: &str) {
-    use mission_sdk::abi::no_bus;
     let entry = reg.skills.get("Noop").expect("Noop").clone();
-    let sh = mission_sdk::abi::HostApi {
-        size: std::mem::size_of::<mission_sdk::abi::HostApi>(),
-        ctx: std::ptr::null_mut(),
-        cancelled: never,
-        wait: no_wait,
-        time_left: inf,
-        paused: never,
-        feedback: ignore,
-        log: ignore_log,
-        call: no_call,
-        bus_put: no_bus::put,
-        bus_subscribe: no_bus::subscribe,
-        bus_recv: no_bus::recv,
-        bus_query: no_bus::query,
-        bus_token: no_bus::token,
-        bus_alive: no_bus::alive,
-        bus_undeclare: no_bus::undeclare,
-    };
+    let sh = mission_sdk::testing::null_host();
     c.bench_function(&format!("plugin_call/noop{tag}"), |b| {
         b.iter(|| {
             let r = reg.run(
@@ -130,25 +112,6 @@ fn plugin_call(c: &mut Criterion, reg: &Registry, tag: &str) {
             assert_eq!(r.reply().outcome, "done");
         });
     });
-}
-
-unsafe extern "C" fn never(_: *mut std::ffi::c_void) -> bool {
-    false
-}
-unsafe extern "C" fn no_wait(_: *mut std::ffi::c_void, _: f64) -> bool {
-    false
-}
-unsafe extern "C" fn inf(_: *mut std::ffi::c_void) -> f64 {
-    f64::INFINITY
-}
-unsafe extern "C" fn ignore(_: *mut std::ffi::c_void, _: mission_sdk::abi::RStr) {}
-unsafe extern "C" fn ignore_log(_: *mut std::ffi::c_void, _: u32, _: mission_sdk::abi::RStr) {}
-unsafe extern "C" fn no_call(
-    _: *mut std::ffi::c_void,
-    _: mission_sdk::abi::RStr,
-    _: mission_sdk::abi::RStr,
-) -> mission_sdk::abi::RBytes {
-    mission_sdk::abi::RBytes::empty()
 }
 
 criterion_group!(benches, bench);

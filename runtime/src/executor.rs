@@ -718,10 +718,15 @@ impl<'a> Executor<'a> {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .insert(key.to_owned(), value);
-        match e {
-            Some(e) => self.shared.bus.emit(e),
-            None => self.shared.bus.emit_with(|| Event::new(Kind::BlackboardSet)),
-        };
+        // (Built before the insert, which takes the value, when a sink
+        // listens; a sink added in between sees the key only.)
+        self.shared.bus.emit_with(|| {
+            e.unwrap_or_else(|| {
+                let mut e = Event::new(Kind::BlackboardSet).state(state);
+                e.key = Some(key.to_owned());
+                e
+            })
+        });
     }
 
     /// The state of `m` to start at: the initial one, or, resuming, the

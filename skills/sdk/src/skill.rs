@@ -233,9 +233,9 @@ impl Context {
     /// generates.
     ///
     /// # Safety
-    /// `host` must point to a valid [`HostApi`] for the whole run.
+    /// `host` must point to a valid [`HostApi`] for the whole run, and
+    /// `state` to bytes that stay valid for the whole run too.
     #[doc(hidden)]
-    /// `state` must stay valid for the whole run too.
     pub unsafe fn from_host(host: *const HostApi, state: RStr, seed: u64, attempt: u32) -> Self {
         // SAFETY: the caller keeps `state` valid for the run.
         let bytes = unsafe { state.as_bytes() };

@@ -183,3 +183,79 @@ unsafe extern "C" fn t_call(_ctx: *mut c_void, service: RStr, _request: RStr) ->
     let reply = serde_json::json!({"error": format!("the test host offers no service `{s}`")});
     RBytes::from_vec(serde_json::to_vec(&reply).unwrap_or_default())
 }
+
+/// A host table whose calls do nothing: never cancelled or paused, no
+/// deadline, feedback and logs dropped, no services, no bus. For
+/// benchmarks and tests that call a plugin's entry directly.
+pub fn null_host() -> HostApi {
+    unsafe extern "C" fn never(_: *mut c_void) -> bool {
+        false
+    }
+    unsafe extern "C" fn no_wait(_: *mut c_void, _: f64) -> bool {
+        false
+    }
+    unsafe extern "C" fn forever(_: *mut c_void) -> f64 {
+        f64::INFINITY
+    }
+    unsafe extern "C" fn drop_json(_: *mut c_void, _: RStr) {}
+    unsafe extern "C" fn drop_log(_: *mut c_void, _: u32, _: RStr) {}
+    unsafe extern "C" fn no_call(_: *mut c_void, _: RStr, _: RStr) -> RBytes {
+        RBytes::empty()
+    }
+    HostApi {
+        size: std::mem::size_of::<HostApi>(),
+        ctx: std::ptr::null_mut(),
+        cancelled: never,
+        wait: no_wait,
+        time_left: forever,
+        paused: never,
+        feedback: drop_json,
+        log: drop_log,
+        call: no_call,
+        bus_put: no_bus::put,
+        bus_subscribe: no_bus::subscribe,
+        bus_recv: no_bus::recv,
+        bus_query: no_bus::query,
+        bus_token: no_bus::token,
+        bus_alive: no_bus::alive,
+        bus_undeclare: no_bus::undeclare,
+    }
+}
+
+thread_local! {
+    static ALLOCATIONS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// A global allocator that counts allocations (and reallocations) per
+/// thread, for tests that a path allocates nothing: install it with
+/// `#[global_allocator] static A: CountingAlloc = CountingAlloc;` in a
+/// test binary and read [`allocations`] before and after.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CountingAlloc;
+
+/// Allocations this thread has made through [`CountingAlloc`].
+pub fn allocations() -> u64 {
+    ALLOCATIONS.try_with(std::cell::Cell::get).unwrap_or(0)
+}
+
+fn count() {
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+// SAFETY: defers to the system allocator; only counts.
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
+        count();
+        // SAFETY: the caller's contract, passed on.
+        unsafe { std::alloc::System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        // SAFETY: as above.
+        unsafe { std::alloc::System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: std::alloc::Layout, n: usize) -> *mut u8 {
+        count();
+        // SAFETY: as above.
+        unsafe { std::alloc::System.realloc(p, l, n) }
+    }
+}
