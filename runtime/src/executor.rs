@@ -925,11 +925,22 @@ impl<'a> Executor<'a> {
         }
         // Results are parsed only when the state keeps some.
         if !c.results.is_empty()
-            && let Some(Value::Object(mut results)) = r.results_value()
+            && let Some(json) = r.results
         {
-            for (rk, bk) in &c.results {
-                if let Some(v) = results.remove(rk) {
-                    self.set(&st.path, bk, v);
+            match serde_json::from_slice::<Value>(json) {
+                Ok(Value::Object(mut results)) => {
+                    for (rk, bk) in &c.results {
+                        if let Some(v) = results.remove(rk) {
+                            self.set(&st.path, bk, v);
+                        }
+                    }
+                }
+                Ok(_) => {}
+                Err(e) => {
+                    return Exit::Outcome(
+                        ERROR_OUTCOME.into(),
+                        Some(format!("skill `{}` returned results that are not JSON: {e}", c.skill)),
+                    );
                 }
             }
         }
