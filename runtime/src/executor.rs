@@ -1045,14 +1045,8 @@ fn skill_at<'m>(m: &'m Machine, path: &str) -> Option<&'m str> {
     }
 }
 
-/// The seed a skill run gets: a mix of the run seed, the state path and the
-/// attempt, independent of timing and of other states.
-pub fn derive_seed(seed: u64, path: &str, attempt: u32) -> u64 {
-    seed_for(seed, path_key(path), attempt)
-}
-
-/// The state path's part of [`derive_seed`] (FNV-1a), computed once per
-/// state when the mission is loaded ([`State::seed_key`]).
+/// The state path's part of a skill's seed ([`seed_for`]; FNV-1a),
+/// computed once per state when the mission is loaded ([`State::seed_key`]).
 pub fn path_key(path: &str) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in path.bytes() {
@@ -1062,7 +1056,8 @@ pub fn path_key(path: &str) -> u64 {
     h
 }
 
-/// [`derive_seed`] from the path's [`path_key`].
+/// The seed a skill run gets: a mix of the run seed, the state path (its
+/// [`path_key`]) and the attempt, independent of timing and of other states.
 pub fn seed_for(seed: u64, key: u64, attempt: u32) -> u64 {
     splitmix(seed ^ splitmix(key ^ u64::from(attempt).wrapping_mul(0x9e37_79b9_7f4a_7c15)))
 }

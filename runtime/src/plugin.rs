@@ -16,7 +16,7 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use mission_sdk::abi::{self, EntryFn, HostApi, PluginHeader, PluginVTable, RBytes, RStr, RunArgs};
-use mission_sdk::manifest::{PluginManifest, Reply, RunResult, SkillManifest};
+use mission_sdk::manifest::{PluginManifest, Reply, SkillManifest};
 
 use crate::hosting::client::{Hosted, Snapshot, host_exe};
 use crate::mission::Catalog;
@@ -391,8 +391,8 @@ pub(crate) enum Frame {
 impl Frame {
     fn bytes(&self) -> &[u8] {
         match self {
-            // SAFETY: the plugin built it with RBytes::from_vec and it is
-            // freed only on drop.
+            // SAFETY: the plugin's `dispatch` built it from a Vec<u8>, and
+            // it is freed (by the plugin's own `free`) only on drop.
             Self::Plugin(b) => unsafe { b.as_slice() },
             Self::Own(v) => v,
         }
@@ -466,11 +466,6 @@ impl Returned {
     /// The frame's bytes (what a skill host sends back).
     pub(crate) fn frame_bytes(&self) -> &[u8] {
         self.0.bytes()
-    }
-
-    /// An owned copy of the result.
-    pub fn to_result(&self) -> RunResult {
-        self.reply().to_result()
     }
 }
 

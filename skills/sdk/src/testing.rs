@@ -97,8 +97,8 @@ impl TestHost {
             state: RStr::new(state),
             params: RStr::new(&params),
         };
+        // Its own lifecycle, feedback and log calls; no services, no bus.
         let api = HostApi {
-            size: std::mem::size_of::<HostApi>(),
             ctx: self as *const Self as *mut c_void,
             cancelled: t_cancelled,
             wait: t_wait,
@@ -107,18 +107,12 @@ impl TestHost {
             feedback: t_feedback,
             log: t_log,
             call: t_call,
-            bus_put: no_bus::put,
-            bus_subscribe: no_bus::subscribe,
-            bus_recv: no_bus::recv,
-            bus_query: no_bus::query,
-            bus_token: no_bus::token,
-            bus_alive: no_bus::alive,
-            bus_undeclare: no_bus::undeclare,
+            ..null_host()
         };
         let runners: [Runner; 1] = [run_skill::<S>];
         // SAFETY: args and api live until dispatch returns.
         let bytes = unsafe { dispatch(&runners, 0, &args, &api) };
-        // SAFETY: built by RBytes::from_vec in dispatch.
+        // SAFETY: built by dispatch, freed once here by its own `free`.
         let bytes = unsafe { bytes.into_vec() };
         RunResult::decode(&bytes).unwrap_or_else(RunResult::error)
     }
