@@ -17,6 +17,9 @@ use crate::{Store, base_pose, connect_with_map, current_map, default_robot, obje
 const MAKE_ROOM_NEAR: f64 = 0.3;
 /// How far (m) making room moves it from the blocker.
 const MAKE_ROOM: f64 = 0.8;
+/// How far (m) making room moves it from the poses a blocker sweeps
+/// through on its own way out.
+const SWEEP_CLEARANCE: f64 = 0.1;
 
 /// Runs the NAMO planner.
 #[derive(Debug)]
@@ -172,8 +175,10 @@ impl Skill for NamoPlan {
         }
         // Still nothing: a blocker with no manipulation may be hemmed in
         // by a table that separates nothing (so the NAMO-MDP never moves
-        // it). Moving that one away first makes room; the replan after it
-        // searches the blocker again.
+        // it): one beside it, or one in the way the blocker itself would
+        // take out (a table turning about its wheel into a desk). Moving
+        // that one away first makes room; the replan after it searches the
+        // blocker again.
         if !d.open && d.chosen.is_none() && only.is_none() {
             let rects = map.rects();
             let blockers: Vec<usize> = beliefs
@@ -184,10 +189,32 @@ impl Skill for NamoPlan {
                 .collect();
             let roadmap = Roadmap::build(&map, &cfg.roadmap);
             'room: for &k in &blockers {
-                for (q, bq) in beliefs.iter().enumerate() {
-                    if q == k || blockers.contains(&q) || rects[q].gap(&rects[k]) > MAKE_ROOM_NEAR {
+                let scene = namo::manip::Scene {
+                    roadmap: &roadmap,
+                    rects: &rects,
+                    walls: &map.walls,
+                    robot_at: (here.x, here.y),
+                    target: goal,
+                    value: 0.0,
+                    make_room: None,
+                };
+                let pose_k = namo::control::Pose::new(rects[k].x, rects[k].y, rects[k].theta);
+                // (table, what it must stand clear of, how far, why).
+                let mut rooms: Vec<(usize, Vec<namo::regions::Rect>, f64, &str)> =
+                    namo::manip::hemmed_by(&scene, k, &beliefs[k], &pose_k, &cfg.search)
+                        .into_iter()
+                        .map(|(q, swept)| (q, swept, SWEEP_CLEARANCE, "out of the way it turns or moves through"))
+                        .collect();
+                for q in 0..rects.len() {
+                    if q != k && rects[q].gap(&rects[k]) <= MAKE_ROOM_NEAR {
+                        rooms.push((q, vec![rects[k]], MAKE_ROOM, "away from"));
+                    }
+                }
+                for (q, away, margin, why) in rooms {
+                    if blockers.contains(&q) {
                         continue;
                     }
+                    let bq = &beliefs[q];
                     // A static belief from one try is tried as a probe is.
                     let (bq, probe) = if bq.class() == namo::model::Class::Static {
                         match bq.probe(heavy) {
@@ -198,13 +225,8 @@ impl Skill for NamoPlan {
                         (bq.clone(), false)
                     };
                     let scene = namo::manip::Scene {
-                        roadmap: &roadmap,
-                        rects: &rects,
-                        walls: &map.walls,
-                        robot_at: (here.x, here.y),
-                        target: goal,
-                        value: 0.0,
-                        make_room: Some((rects[k], MAKE_ROOM)),
+                        make_room: Some((away, margin)),
+                        ..scene.clone()
                     };
                     let pose = namo::control::Pose::new(rects[q].x, rects[q].y, rects[q].theta);
                     let (found, rollouts) =
@@ -218,7 +240,7 @@ impl Skill for NamoPlan {
                         p.region = d.goal_region.unwrap_or(0);
                         p.probe = probe;
                         probing = format!(
-                            "{probing}; making room: {} {} away from {}",
+                            "{probing}; making room: {} {} {why} {}",
                             p.kind.name(),
                             bq.name,
                             beliefs[k].name
@@ -228,6 +250,38 @@ impl Skill for NamoPlan {
                     }
                 }
             }
+        }
+        // Still nothing: no manipulation from one grasp opens the way.
+        // One that takes a table part of the way out, from which the next
+        // grasp can go on, is the last resort (`Plan::staged`).
+        if !d.open && d.chosen.is_none() {
+            let mut staged_cfg = cfg;
+            staged_cfg.search.staged = true;
+            // No cache: its entries say "no plan" for one grasp.
+            let d2 = plan(&map, &beliefs, (here.x, here.y), goal, &staged_cfg, only, &[]).map_err(SkillError::msg)?;
+            if let Some(c) = &d2.chosen {
+                probing = format!(
+                    "{probing}; staged: {} {} {:.0}% of its way to an opening, to be grasped again",
+                    c.kind.name(),
+                    c.object,
+                    100.0 * c.success
+                );
+                let (searched, rollouts) = (d.searched + d2.searched, d.rollouts + d2.rollouts);
+                d.chosen = d2.chosen;
+                d.actions = d2.actions;
+                d.cache = d2.cache;
+                d.searched = searched;
+                d.rollouts = rollouts;
+            } else {
+                d.searched += d2.searched;
+                d.rollouts += d2.rollouts;
+            }
+        }
+        // Stages in a row per object: bounded (namo::manip::MAX_STAGES).
+        if let Some(c) = &d.chosen
+            && let Some(b) = store.beliefs.iter_mut().find(|b| b.name == c.object)
+        {
+            b.stages = if c.staged { b.stages + 1 } else { 0 };
         }
         let planning_time = t0.elapsed().as_secs_f64();
         ctx.check()?;

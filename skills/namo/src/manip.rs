@@ -48,7 +48,17 @@ pub struct Belief {
     /// again before the way is called blocked ([`Belief::probe`]).
     #[serde(default)]
     pub held: [u8; 2],
+    /// Staged manipulations planned for it in a row (see [`Plan::staged`]);
+    /// after [`MAX_STAGES`] the search offers no more.
+    #[serde(default)]
+    pub stages: u32,
 }
+
+/// Staged manipulations planned for one object in a row before the search
+/// stops offering them: each must take the object at least
+/// [`Search::min_progress`] of the rest of its way to an opening, and this
+/// bounds a run whose object does not follow its model.
+pub const MAX_STAGES: u32 = 6;
 
 impl Belief {
     /// The prior of an unknown table: unconstrained (rolling casters at
@@ -68,6 +78,7 @@ impl Belief {
             spread: [8.0, 0.05, 0.05, 0.01, 0.01, 0.0],
             updates: 0,
             held: [0; 2],
+            stages: 0,
         }
     }
 
@@ -480,6 +491,15 @@ pub struct Search {
     pub slack: f64,
     /// Seed of the model sampler.
     pub seed: u64,
+    /// Offer a staged plan (see [`Plan::staged`]) when no manipulation
+    /// opens the way: off by default, the paper's search, so a caller
+    /// tries everything that opens the way in one grasp first.
+    pub staged: bool,
+    /// A staged plan must cover this share of the way to the pose where
+    /// the object, moved on along its twist, leaves the way open.
+    pub min_progress: f64,
+    /// ... and run at least this long (s).
+    pub min_stage: f64,
 }
 
 impl Default for Search {
@@ -494,6 +514,9 @@ impl Default for Search {
             ramp: 0.4,
             slack: 1.5,
             seed: 7,
+            staged: false,
+            min_progress: 0.1,
+            min_stage: 1.0,
         }
     }
 }
@@ -514,9 +537,10 @@ pub struct Scene<'a> {
     /// Value of that region.
     pub value: f64,
     /// Instead of opening the way to `target`: move the object until it
-    /// stands this far (m) from this rectangle (another table it hems in),
-    /// making room for that table's own manipulation.
-    pub make_room: Option<(Rect, f64)>,
+    /// stands this far (m) from every one of these rectangles (another
+    /// table it hems in, or the poses that table sweeps through on its way
+    /// out, [`hemmed_by`]), making room for that table's own manipulation.
+    pub make_room: Option<(Vec<Rect>, f64)>,
 }
 
 /// A planned manipulation: what `GetGraspPoint`, `Grasp` and `Clear`
@@ -574,6 +598,15 @@ pub struct Plan {
     /// update the belief even when it opens the way.
     #[serde(default)]
     pub probe: bool,
+    /// A staged plan: no manipulation from one grasp opens the way, so this
+    /// one takes the object as far out of it as it can go (until the table
+    /// or the base would hit something, or the arms leave their
+    /// workspace); `Clear` runs it for its whole duration and the replan
+    /// after it grasps again from where the object then stands (a door
+    /// opened in two or three strokes). Its `success` is the share it
+    /// covers of the object's way to an opening.
+    #[serde(default)]
+    pub staged: bool,
 }
 
 /// Twist `t` at time `at` of a manipulation that ramps up over `ramp`.
@@ -648,7 +681,7 @@ fn score(
         match opens {
             None => {
                 let done = match &scene.make_room {
-                    Some((other, d)) => o.gap(other) >= *d,
+                    Some((away, d)) => away.iter().all(|r| o.gap(r) >= *d),
                     None => {
                         let free = scene.roadmap.free_with(fixed, &o);
                         scene.roadmap.connected(&free, (b.x, b.y), scene.target)
@@ -755,12 +788,20 @@ pub fn search(
     let slack = (s.slack / s.dt).round() as usize;
     // (reward, proposal, periods to the opening, periods it stays valid).
     let mut ranked: Vec<(f64, Proposal, usize, usize)> = Vec::new();
+    // Those that open nothing but stay valid long enough to be a stage.
+    let min_stage = (s.min_stage / s.dt).round() as usize;
+    let mut partial: Vec<(Grasp, [f64; 3], Scored)> = Vec::new();
     for g in &grasps {
         for &t in &twists {
             let r = rollout(&make(g, t, b.mass, b.joint, periods));
             rollouts += 1;
             let sc = score(scene, &fixed, &others, b.half, r, s, slack);
-            let Some(n) = sc.opens else { continue };
+            let Some(n) = sc.opens else {
+                if sc.valid_until >= min_stage {
+                    partial.push((*g, t, sc));
+                }
+                continue;
+            };
             let reward = manipulation_reward(p, totals_until(&sc.rollout, &g.points, n, s.dt));
             let mid = (
                 0.5 * (g.points[0].0 + g.points[1].0),
@@ -777,6 +818,12 @@ pub fn search(
                 sc.valid_until,
             ));
         }
+    }
+    if ranked.is_empty() {
+        if s.staged && scene.make_room.is_none() && b.stages < MAX_STAGES {
+            return (staged(scene, &fixed, &others, obstacle, b, pose, partial, p, s), rollouts);
+        }
+        return (None, rollouts);
     }
     ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
     ranked.truncate(s.finalists.max(1));
@@ -833,9 +880,195 @@ pub fn search(
             target: scene.target,
             region: 0,
             probe: false,
+            staged: false,
         });
     }
     (best, rollouts)
+}
+
+/// The pose of an object at `pose` after moving for `tau` seconds with the
+/// constant body twist `t` (object frame): exact, a rotation about the
+/// twist's instantaneous centre, or a translation.
+pub fn moved(pose: &Pose, t: [f64; 3], tau: f64) -> Pose {
+    let [vx, vy, w] = t;
+    let a = w * tau;
+    let (dx, dy) = if w.abs() > 1e-9 {
+        ((vx * a.sin() - vy * (1.0 - a.cos())) / w, (vx * (1.0 - a.cos()) + vy * a.sin()) / w)
+    } else {
+        (vx * tau, vy * tau)
+    };
+    pose.compose(&Pose::new(dx, dy, a))
+}
+
+/// How long (s) the object at `pose` must move with twist `t`, on its own
+/// and the robot left out, until the way from `scene.robot_at` to
+/// `scene.target` is open: `None` when it hits a wall or another table
+/// first, or has not opened it within half a turn or 3 m.
+fn opening_time(scene: &Scene<'_>, fixed: &Free, others: &[Rect], half: (f64, f64), pose: &Pose, t: [f64; 3], s: &Search) -> Option<f64> {
+    let speed = t[0].hypot(t[1]);
+    let horizon = if t[2].abs() > 1e-9 { PI / t[2].abs() } else { 3.0 / speed.max(1e-9) };
+    let step = s.check_every;
+    let mut tau = step;
+    while tau <= horizon {
+        let o = rect_at(half, &moved(pose, t, tau));
+        if scene.walls.iter().chain(others).any(|w| o.overlaps(w)) {
+            return None;
+        }
+        let free = scene.roadmap.free_with(fixed, &o);
+        if scene.roadmap.connected(&free, scene.robot_at, scene.target) {
+            return Some(tau);
+        }
+        tau += step;
+    }
+    None
+}
+
+/// Tables that stand in the way of obstacle `obstacle`'s own way out: for
+/// each twist its policy proposes (believed `b`, now at `pose`), the object
+/// is moved on its own along it ([`moved`]) until the way to
+/// `scene.target` opens, walls stopping it; when it only opens through
+/// other tables, the first of them is returned with the poses the object
+/// sweeps through (`(index into scene.rects, rectangles)`), so that table
+/// can be moved out of them first. A fixed-point table turning about its
+/// wheel into a desk beside it is the common case.
+pub fn hemmed_by(scene: &Scene<'_>, obstacle: usize, b: &Belief, pose: &Pose, s: &Search) -> Vec<(usize, Vec<Rect>)> {
+    let (_, twists) = policy(b, &s.speeds);
+    let mut out: Vec<(usize, Vec<Rect>)> = Vec::new();
+    'twists: for t in twists {
+        let speed = t[0].hypot(t[1]);
+        let horizon = if t[2].abs() > 1e-9 { PI / t[2].abs() } else { 3.0 / speed.max(1e-9) };
+        let mut swept = Vec::new();
+        let mut hit: Vec<usize> = Vec::new();
+        let mut tau = s.check_every;
+        while tau <= horizon {
+            let o = rect_at(b.half, &moved(pose, t, tau));
+            if scene.walls.iter().any(|w| o.overlaps(w)) {
+                continue 'twists;
+            }
+            for (k, r) in scene.rects.iter().enumerate() {
+                if k != obstacle && !hit.contains(&k) && o.overlaps(r) {
+                    hit.push(k);
+                }
+            }
+            swept.push(o);
+            if !hit.is_empty() {
+                let rest: Vec<Rect> = scene
+                    .rects
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| *k != obstacle && !hit.contains(k))
+                    .map(|(_, r)| *r)
+                    .collect();
+                let free = scene.roadmap.free_with(&scene.roadmap.free(&rest), &o);
+                if scene.roadmap.connected(&free, scene.robot_at, scene.target) {
+                    if !out.iter().any(|(k, _)| *k == hit[0]) {
+                        out.push((hit[0], swept));
+                    }
+                    continue 'twists;
+                }
+            }
+            tau += s.check_every;
+        }
+    }
+    out
+}
+
+/// How far along twist `t` (in seconds of it) the object went from `from`
+/// to `to`: the turned angle over the twist's rate, or the displacement
+/// along its velocity over its speed.
+fn progress_along(from: &Pose, to: &Pose, t: [f64; 3]) -> f64 {
+    if t[2].abs() > 1e-9 {
+        wrap(to.theta - from.theta) / t[2]
+    } else {
+        let (c, s) = (from.theta.cos(), from.theta.sin());
+        let v = (c * t[0] - s * t[1], s * t[0] + c * t[1]);
+        ((to.x - from.x) * v.0 + (to.y - from.y) * v.1) / (v.0 * v.0 + v.1 * v.1)
+    }
+}
+
+/// The best stage among the rollouts that open nothing (`partial`): for
+/// each twist, how long the object alone would have to follow it to leave
+/// the way open ([`opening_time`]); a rollout along a twist that opens it
+/// is worth the share of that way it covers before it stops being valid
+/// (the table or the base would hit something, or the arms leave their
+/// workspace). The largest share wins, if it is at least
+/// [`Search::min_progress`]. Planned on the mean belief; the replan after
+/// it corrects what the model got wrong.
+#[allow(clippy::too_many_arguments)]
+fn staged(
+    scene: &Scene<'_>,
+    fixed: &Free,
+    others: &[Rect],
+    obstacle: usize,
+    b: &Belief,
+    pose: &Pose,
+    partial: Vec<(Grasp, [f64; 3], Scored)>,
+    p: &RewardParams,
+    s: &Search,
+) -> Option<Plan> {
+    let mut opening: Vec<([f64; 3], Option<f64>)> = Vec::new();
+    let mut best: Option<(f64, f64, Grasp, [f64; 3], Scored)> = None;
+    for (g, t, sc) in partial {
+        let tau = match opening.iter().find(|(u, _)| *u == t) {
+            Some((_, tau)) => *tau,
+            None => {
+                let tau = opening_time(scene, fixed, others, b.half, pose, t, s);
+                opening.push((t, tau));
+                tau
+            }
+        };
+        let Some(tau) = tau else { continue };
+        let n = sc.valid_until;
+        let share = (progress_along(pose, &sc.rollout.object[n], t) / tau).min(1.0);
+        let reward = manipulation_reward(p, totals_until(&sc.rollout, &g.points, n, s.dt));
+        if share < s.min_progress
+            || best
+                .as_ref()
+                .is_some_and(|(bs, br, ..)| (*bs, *br) >= (share, reward))
+        {
+            continue;
+        }
+        best = Some((share, reward, g, t, sc));
+    }
+    let (share, reward, g, t, sc) = best?;
+    let n = sc.valid_until;
+    let mid = (
+        0.5 * (g.points[0].0 + g.points[1].0),
+        0.5 * (g.points[0].1 + g.points[1].1),
+    );
+    let mut r = sc.rollout;
+    r.object.truncate(n + 1);
+    r.base.truncate(n + 1);
+    r.wrist.truncate(n);
+    let max_force = r.wrist.iter().flatten().map(|w| w.0.hypot(w.1)).fold(0.0, f64::max);
+    Some(Plan {
+        object: b.name.clone(),
+        obstacle,
+        kind: kind_of(t, g.normal, mid),
+        class: b.class(),
+        grasp: g,
+        start: *pose,
+        twist: t,
+        duration: n as f64 * s.dt,
+        opens_at: n as f64 * s.dt,
+        ramp: s.ramp,
+        dt: s.dt,
+        totals: totals_until(&r, &g.points, n, s.dt),
+        max_force,
+        object_path: r.object,
+        base_path: r.base,
+        wrist: r.wrist,
+        reward,
+        // A stage is worth the share of the way it covers, a step further
+        // off than an opening (one more action before the region).
+        q: reward + p.gamma * p.gamma * scene.value * share,
+        success: share,
+        value: scene.value,
+        target: scene.target,
+        region: 0,
+        probe: false,
+        staged: true,
+    })
 }
 
 #[cfg(test)]
