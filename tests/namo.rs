@@ -254,6 +254,73 @@ fn a_table_that_hems_another_in_is_moved_first() {
     );
 }
 
+/// `NamoPlan`'s messages, in order.
+fn plan_messages(events: &[serde_json::Value]) -> Vec<&str> {
+    events
+        .iter()
+        .filter(|e| e["event"] == "state_exited" && e["skill"] == "NamoPlan")
+        .filter_map(|e| e["message"].as_str())
+        .collect()
+}
+
+/// A desk pivoting on a locked wheel fills a doorway with a second pivot
+/// table below it: no single grasp turns the desk out (the base, in its
+/// door-opener stance, would run into the table below first). It is
+/// turned in strokes: staged plans, each taking it part of its way out,
+/// the same way round, grasped again between them, until a last rotation
+/// opens the door.
+#[test]
+fn a_pivot_no_single_grasp_turns_out_is_turned_in_strokes() {
+    let (r, events) = run("tests/scenarios/namo-pivot-strokes.yaml", 0);
+    let plans = plan_messages(&events);
+    let staged = plans.iter().filter(|m| m.contains("staged: rotate desk1")).count();
+    assert!(staged >= 2, "at least two strokes: {plans:#?}");
+    let rotations: Vec<f64> = executed_twists(&events)
+        .into_iter()
+        .filter(|(k, _)| k == "rotate")
+        .map(|(_, w)| w)
+        .collect();
+    assert!(rotations.len() > staged, "strokes, then the rotation that opens: {rotations:?}");
+    assert!(
+        rotations.iter().all(|w| *w > 0.0),
+        "every stroke turns it anticlockwise, away from the wall: {rotations:?}"
+    );
+    let last = r.actions.last().expect("an action");
+    assert_eq!(
+        (last.object.as_str(), last.kind.as_str(), last.outcome.as_str()),
+        ("desk1", "rotate", "opened"),
+        "{r:?}"
+    );
+}
+
+/// A desk pivoting on a locked wheel fills a doorway, and the one way it
+/// can turn out would swing its far end into a free table 0.8 m behind
+/// it, which separates nothing. `NamoPlan` finds that table in the desk's
+/// own way out, moves it out of the sweep, then turns the desk.
+#[test]
+fn a_table_in_the_way_a_pivot_turns_is_moved_out_of_it_first() {
+    let (r, events) = run("tests/scenarios/namo-pivot-sweep.yaml", 0);
+    let plans = plan_messages(&events);
+    let made_room = plans
+        .iter()
+        .position(|m| m.contains("table2 out of the way it turns or moves through desk1"));
+    let turned = plans.iter().rposition(|m| m.contains("desk1 rotate"));
+    assert!(
+        made_room.is_some() && turned > made_room,
+        "room made, then the desk turned: {plans:#?}"
+    );
+    assert_eq!(
+        r.updates.iter().find(|(o, _)| o == "desk1").map(|(_, c)| c.as_str()),
+        Some("fixed_point")
+    );
+    let last = r.actions.last().expect("an action");
+    assert_eq!(
+        (last.object.as_str(), last.kind.as_str(), last.outcome.as_str()),
+        ("desk1", "rotate", "opened"),
+        "{r:?}"
+    );
+}
+
 #[test]
 fn the_same_seed_gives_the_same_journal_outcomes() {
     let outcomes = |events: &[serde_json::Value]| -> Vec<(String, String)> {

@@ -930,7 +930,9 @@ fn opening_time(scene: &Scene<'_>, fixed: &Free, others: &[Rect], half: (f64, f6
 /// other tables, the first of them is returned with the poses the object
 /// sweeps through (`(index into scene.rects, rectangles)`), so that table
 /// can be moved out of them first. A fixed-point table turning about its
-/// wheel into a desk beside it is the common case.
+/// wheel into a desk beside it is the common case. A twist that meets a
+/// table which blocks the way by itself (its removal alone opens it) is
+/// left out: that table is the NAMO-MDP's to move.
 pub fn hemmed_by(scene: &Scene<'_>, obstacle: usize, b: &Belief, pose: &Pose, s: &Search) -> Vec<(usize, Vec<Rect>)> {
     let (_, twists) = policy(b, &s.speeds);
     let mut out: Vec<(usize, Vec<Rect>)> = Vec::new();
@@ -947,6 +949,18 @@ pub fn hemmed_by(scene: &Scene<'_>, obstacle: usize, b: &Belief, pose: &Pose, s:
             }
             for (k, r) in scene.rects.iter().enumerate() {
                 if k != obstacle && !hit.contains(&k) && o.overlaps(r) {
+                    // A table whose removal alone opens the way is a
+                    // blocker in its own right: the NAMO-MDP's to move.
+                    let without: Vec<Rect> = (0..scene.rects.len())
+                        .filter(|&j| j != k)
+                        .map(|j| scene.rects[j])
+                        .collect();
+                    if scene
+                        .roadmap
+                        .connected(&scene.roadmap.free(&without), scene.robot_at, scene.target)
+                    {
+                        continue 'twists;
+                    }
                     hit.push(k);
                 }
             }
@@ -1167,6 +1181,78 @@ mod tests {
         for n in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
             assert!(faces.contains(&n), "{n:?} missing from {faces:?}");
         }
+    }
+
+    #[test]
+    fn a_twist_moves_a_pose_exactly() {
+        let start = Pose::new(1.0, -0.5, 0.4);
+        // About a point (the anchor): it stays where it is.
+        let (wx, wy, w) = (-0.3, 0.6, 0.25);
+        let t = [w * wy, -w * wx, w];
+        let anchor = |p: &Pose| p.compose(&Pose::new(wx, wy, 0.0));
+        let end = moved(&start, t, 3.0);
+        let (a, b) = (anchor(&start), anchor(&end));
+        assert!((a.x - b.x).hypot(a.y - b.y) < 1e-12, "{a:?} {b:?}");
+        assert!((end.theta - start.theta - 0.75).abs() < 1e-12);
+        // The same as small steps of the twist.
+        let mut p = start;
+        for _ in 0..30_000 {
+            p = p.compose(&Pose::new(t[0] * 1e-4, t[1] * 1e-4, t[2] * 1e-4));
+        }
+        assert!((p.x - end.x).hypot(p.y - end.y) < 1e-4, "{p:?} {end:?}");
+        // A translation along the body's x.
+        let end = moved(&start, [0.2, 0.0, 0.0], 2.0);
+        assert!((end.x - (1.0 + 0.4 * 0.4f64.cos())).abs() < 1e-12 && (end.theta - 0.4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_table_in_the_way_a_pivot_turns_out_is_found() {
+        use crate::regions::Settings;
+        let mut map = crate::fixtures::office();
+        let mut b = Belief::prior("rectangular", (0.35, 0.7));
+        b.joint = Joint {
+            wx: -0.315,
+            wy: 0.63,
+            mu_x: 2.5,
+            mu_y: 2.5,
+            mu_theta: 0.2,
+        };
+        let pose = Pose::new(-0.45, -0.6, 0.0);
+        let hemmed = |map: &crate::regions::Map| {
+            let roadmap = Roadmap::build(map, &Settings::default());
+            let rects = map.rects();
+            let scene = Scene {
+                roadmap: &roadmap,
+                rects: &rects,
+                walls: &map.walls,
+                robot_at: (-3.0, 0.0),
+                target: (3.0, 0.0),
+                value: 0.0,
+                make_room: None,
+            };
+            hemmed_by(&scene, 1, &b, &pose, &Search::default())
+        };
+        // Exp. 1: turning about its wheel (clockwise) opens the door on
+        // its own; anticlockwise it meets the wall. Nothing hems it in.
+        assert!(hemmed(&map).is_empty());
+        // A small table where its south end swings: that one, with the
+        // poses the long table sweeps through until the door opens.
+        map.obstacles.push((
+            "stool".into(),
+            Rect {
+                x: -1.2,
+                y: -1.0,
+                theta: 0.0,
+                hx: 0.2,
+                hy: 0.2,
+            },
+        ));
+        let found = hemmed(&map);
+        assert_eq!(found.len(), 1, "{found:?}");
+        let (k, swept) = &found[0];
+        assert_eq!(*k, 2);
+        assert!(swept.iter().any(|r| r.overlaps(&map.obstacles[2].1)));
+        assert!(swept.iter().all(|r| map.walls.iter().all(|w| !r.overlaps(w))));
     }
 
     #[test]
