@@ -280,7 +280,10 @@ fn a_pivot_no_single_grasp_turns_out_is_turned_in_strokes() {
         .filter(|(k, _)| k == "rotate")
         .map(|(_, w)| w)
         .collect();
-    assert!(rotations.len() > staged, "strokes, then the rotation that opens: {rotations:?}");
+    assert!(
+        rotations.len() > staged,
+        "strokes, then the rotation that opens: {rotations:?}"
+    );
     assert!(
         rotations.iter().all(|w| *w > 0.0),
         "every stroke turns it anticlockwise, away from the wall: {rotations:?}"

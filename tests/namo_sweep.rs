@@ -51,6 +51,11 @@ enum Verdict {
     /// `no_solution`, every blocker learned static, one of them movable in
     /// truth: the cause.
     WronglyStatic(String),
+    /// `no_solution`, every blocker learned static and truly braked, or a
+    /// pivot table (truly one) that the planner showed boxed in: turned
+    /// about its learned wheel either way it meets a wall or a static
+    /// table before the way opens. What boxes it in.
+    BoxedIn(String),
     /// Anything else: the kind.
     Failed(String),
 }
@@ -61,19 +66,39 @@ impl Verdict {
             Self::Reached => "reached the goal",
             Self::ProvenBlocked => "proven blocked (every blocking table learned static, truly braked)",
             Self::WronglyStatic(_) => "ended `no_solution` with every blocker learned static, one of them movable",
+            Self::BoxedIn(_) => {
+                "proven blocked (a pivot table boxed in by walls and static tables, the others learned static)"
+            }
             Self::Failed(_) => "failed otherwise",
         }
     }
 }
 
-/// The blockers the last `NamoPlan` named without a plan (`name: none`).
-fn blockers(events: &[Value]) -> Vec<String> {
-    let msg = events
+/// The last `NamoPlan`'s message.
+fn last_plan(events: &[Value]) -> &str {
+    events
         .iter()
         .rev()
         .find(|e| e["event"] == "state_exited" && e["skill"] == "NamoPlan")
         .and_then(|e| e["message"].as_str())
-        .unwrap_or_default();
+        .unwrap_or_default()
+}
+
+/// What the last `NamoPlan` said boxes `table` in (`boxed in: NAME (CLASS)
+/// meets WHAT whichever way it moves`), if it said so.
+fn boxed_in<'e>(events: &'e [Value], table: &str) -> Option<&'e str> {
+    let needle = format!("boxed in: {table} (");
+    let msg = last_plan(events);
+    let at = msg.find(&needle)? + needle.len();
+    let rest = &msg[at..];
+    let met = rest.find(" meets ")? + " meets ".len();
+    let end = rest.find(" whichever way")?;
+    rest.get(met..end)
+}
+
+/// The blockers the last `NamoPlan` named without a plan (`name: none`).
+fn blockers(events: &[Value]) -> Vec<String> {
+    let msg = last_plan(events);
     let middle = msg.split("; ").nth(1).unwrap_or_default();
     middle
         .split(", ")
@@ -161,7 +186,18 @@ fn verdict(office: &Office, record: &Value, events: &[Value], run: &NamoRun) -> 
             "no_solution: a blocker never grasped (no reachable grasp or no opening under the prior)".into(),
         );
     }
-    let movable: Vec<&String> = names.iter().filter(|n| learned[n.as_str()] != "static").collect();
+    // A pivot table shown boxed in is settled, if it truly is one.
+    let truth = |n: &str| office.tables.iter().find(|t| t.name == n);
+    let boxed: Vec<(&String, &str)> = names
+        .iter()
+        .filter(|n| learned[n.as_str()] == "fixed_point")
+        .filter(|n| truth(n).is_some_and(|t| matches!(t.casters, Casters::Pivot(_))))
+        .filter_map(|n| boxed_in(events, n).map(|m| (n, m)))
+        .collect();
+    let movable: Vec<&String> = names
+        .iter()
+        .filter(|n| learned[n.as_str()] != "static" && !boxed.iter().any(|(b, _)| b == n))
+        .collect();
     if let Some(n) = movable.first() {
         let truth = office.tables.iter().find(|t| &&t.name == n);
         return Verdict::Failed(format!(
@@ -177,6 +213,10 @@ fn verdict(office: &Office, record: &Value, events: &[Value], run: &NamoRun) -> 
         {
             return Verdict::WronglyStatic(format!("{}{}", static_cause(t, events), company(office, &t.name)));
         }
+    }
+    if let Some((n, met)) = boxed.first() {
+        let what = truth(n).map_or("a table".into(), |t| t.casters.describe());
+        return Verdict::BoxedIn(format!("{what}: turned about it either way, it meets {met} first"));
     }
     Verdict::ProvenBlocked
 }
@@ -284,9 +324,12 @@ fn main() -> ExitCode {
     let reached = count(&|v| *v == Verdict::Reached);
     let proven = count(&|v| *v == Verdict::ProvenBlocked);
     let wrongly = count(&|v| matches!(v, Verdict::WronglyStatic(_)));
-    let failed = n - reached - proven - wrongly;
+    let boxed = count(&|v| matches!(v, Verdict::BoxedIn(_)));
+    let failed = n - reached - proven - wrongly - boxed;
     let pct = |k: usize| 100.0 * k as f64 / n.max(1) as f64;
     let (lo, hi) = mission_runtime::sweep::wilson(reached + proven + wrongly, n);
+    let settled = reached + proven + wrongly + boxed;
+    let (slo, shi) = mission_runtime::sweep::wilson(settled, n);
     let mut md = String::new();
     md.push_str(&format!(
         "# NAMO over {n} generated offices\n\n`cargo build --workspace && cargo run -p mission-e2e --bin namo-sweep -- --offices {} --seed {}` \
@@ -303,16 +346,25 @@ fn main() -> ExitCode {
         "| `no_solution`, every blocking table learned static, one truly movable | {wrongly} | {:.1}% |\n",
         pct(wrongly)
     ));
+    md.push_str(&format!(
+        "| `no_solution`, a pivot table boxed in by walls and static tables (the others learned static) | {boxed} | {:.1}% |\n",
+        pct(boxed)
+    ));
     md.push_str(&format!("| failed otherwise | {failed} | {:.1}% |\n", pct(failed)));
     md.push_str(&format!(
         "\nThe issue's measure (reached, or `no_solution` with every blocking table learned static): \
-         {} of {n} ({:.1}%, 95% interval {:.1}-{:.1}%). Counting only tables that are truly braked: {} of {n} ({:.1}%).\n",
+         {} of {n} ({:.1}%, 95% interval {:.1}-{:.1}%). Counting only tables that are truly braked: {} of {n} ({:.1}%). \
+         Counting a pivot table shown boxed in (turned about its learned wheel either way, it meets a wall or a static table \
+         before the way opens) as proof too: {settled} of {n} ({:.1}%, 95% interval {:.1}-{:.1}%).\n",
         reached + proven + wrongly,
         pct(reached + proven + wrongly),
         100.0 * lo,
         100.0 * hi,
         reached + proven,
-        pct(reached + proven)
+        pct(reached + proven),
+        pct(settled),
+        100.0 * slo,
+        100.0 * shi
     ));
     joint_errors.sort_by(f64::total_cmp);
     if !joint_errors.is_empty() {
@@ -330,7 +382,7 @@ fn main() -> ExitCode {
     for (v, k) in &groups {
         let cause = match v {
             Verdict::Reached | Verdict::ProvenBlocked => "-".to_string(),
-            Verdict::WronglyStatic(c) | Verdict::Failed(c) => c.clone(),
+            Verdict::WronglyStatic(c) | Verdict::BoxedIn(c) | Verdict::Failed(c) => c.clone(),
         };
         md.push_str(&format!("| {} | {cause} | {k} |\n", v.group()));
     }
@@ -348,6 +400,7 @@ fn main() -> ExitCode {
             Verdict::Reached => String::new(),
             Verdict::ProvenBlocked => "proven blocked".into(),
             Verdict::WronglyStatic(c) => format!("learned static: {c}"),
+            Verdict::BoxedIn(c) => format!("boxed in: {c}"),
             Verdict::Failed(c) => c.clone(),
         };
         md.push_str(&format!(
@@ -364,7 +417,7 @@ fn main() -> ExitCode {
         return ExitCode::from(2);
     }
     println!(
-        "{n} offices: reached {reached}, proven blocked {proven}, learned static wrongly {wrongly}, failed {failed}; {}",
+        "{n} offices: reached {reached}, proven blocked {proven}, learned static wrongly {wrongly}, boxed in {boxed}, failed {failed}; {}",
         file.display()
     );
     ExitCode::SUCCESS

@@ -277,6 +277,47 @@ impl Skill for NamoPlan {
                 d.rollouts += d2.rollouts;
             }
         }
+        // No plan at all: say which movable blockers cannot open the way
+        // whatever the robot does (every way they move meets a wall or a
+        // table believed static), so a `no_solution` names its proof.
+        if !d.open && d.chosen.is_none() {
+            let rects = map.rects();
+            let roadmap = Roadmap::build(&map, &cfg.roadmap);
+            let scene = namo::manip::Scene {
+                roadmap: &roadmap,
+                rects: &rects,
+                walls: &map.walls,
+                robot_at: (here.x, here.y),
+                target: goal,
+                value: 0.0,
+                make_room: None,
+            };
+            let fixed: Vec<bool> = beliefs
+                .iter()
+                .map(|b| b.class() == namo::model::Class::Static)
+                .collect();
+            for (k, b) in beliefs.iter().enumerate() {
+                if fixed[k] || !d.actions.iter().any(|a| a.object == b.name && a.q.is_none()) {
+                    continue;
+                }
+                let pose = namo::control::Pose::new(rects[k].x, rects[k].y, rects[k].theta);
+                if let Some(met) = namo::manip::boxed_in(&scene, k, b, &pose, &fixed, &cfg.search) {
+                    let met: Vec<String> = met
+                        .iter()
+                        .map(|w| match w {
+                            namo::manip::Way::Table(q) => format!("{} (static)", beliefs[*q].name),
+                            _ => "a wall".to_string(),
+                        })
+                        .collect();
+                    probing = format!(
+                        "{probing}; boxed in: {} ({}) meets {} whichever way it moves",
+                        b.name,
+                        b.class().name(),
+                        met.join(" or ")
+                    );
+                }
+            }
+        }
         // Stages in a row per object: bounded (namo::manip::MAX_STAGES).
         if let Some(c) = &d.chosen
             && let Some(b) = store.beliefs.iter_mut().find(|b| b.name == c.object)

@@ -821,7 +821,7 @@ pub fn search(
     }
     if ranked.is_empty() {
         if s.staged && scene.make_room.is_none() && b.stages < MAX_STAGES {
-            return (staged(scene, &fixed, &others, obstacle, b, pose, partial, p, s), rollouts);
+            return (staged(scene, obstacle, b, pose, partial, p, s), rollouts);
         }
         return (None, rollouts);
     }
@@ -893,98 +893,144 @@ pub fn moved(pose: &Pose, t: [f64; 3], tau: f64) -> Pose {
     let [vx, vy, w] = t;
     let a = w * tau;
     let (dx, dy) = if w.abs() > 1e-9 {
-        ((vx * a.sin() - vy * (1.0 - a.cos())) / w, (vx * (1.0 - a.cos()) + vy * a.sin()) / w)
+        (
+            (vx * a.sin() - vy * (1.0 - a.cos())) / w,
+            (vx * (1.0 - a.cos()) + vy * a.sin()) / w,
+        )
     } else {
         (vx * tau, vy * tau)
     };
     pose.compose(&Pose::new(dx, dy, a))
 }
 
-/// How long (s) the object at `pose` must move with twist `t`, on its own
-/// and the robot left out, until the way from `scene.robot_at` to
-/// `scene.target` is open: `None` when it hits a wall or another table
-/// first, or has not opened it within half a turn or 3 m.
-fn opening_time(scene: &Scene<'_>, fixed: &Free, others: &[Rect], half: (f64, f64), pose: &Pose, t: [f64; 3], s: &Search) -> Option<f64> {
+/// Where an object moving on its own along a twist ends ([`way_out`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Way {
+    /// The way opens after this long (s).
+    Opens(f64),
+    /// It hits a wall first.
+    Wall,
+    /// It hits this table first (index into the scene's rectangles).
+    Table(usize),
+    /// Neither, within half a turn or 3 m.
+    Never,
+}
+
+/// Moves obstacle `obstacle` (of `half`, at `pose`) on its own along body
+/// twist `t`, the robot left out, every [`Search::check_every`] of it,
+/// until the way from `scene.robot_at` to `scene.target` opens or it hits
+/// a wall or a table (tables in `through` are taken away: they are to be
+/// moved). Returns how it ends and the poses it swept through.
+pub fn way_out(
+    scene: &Scene<'_>,
+    obstacle: usize,
+    half: (f64, f64),
+    pose: &Pose,
+    t: [f64; 3],
+    through: &[usize],
+    s: &Search,
+) -> (Way, Vec<Rect>) {
+    let rest: Vec<(usize, Rect)> = scene
+        .rects
+        .iter()
+        .copied()
+        .enumerate()
+        .filter(|(k, _)| *k != obstacle && !through.contains(k))
+        .collect();
+    let fixed = scene.roadmap.free(&rest.iter().map(|(_, r)| *r).collect::<Vec<_>>());
     let speed = t[0].hypot(t[1]);
-    let horizon = if t[2].abs() > 1e-9 { PI / t[2].abs() } else { 3.0 / speed.max(1e-9) };
-    let step = s.check_every;
-    let mut tau = step;
+    let horizon = if t[2].abs() > 1e-9 {
+        PI / t[2].abs()
+    } else {
+        3.0 / speed.max(1e-9)
+    };
+    let mut swept = Vec::new();
+    let mut tau = s.check_every;
     while tau <= horizon {
         let o = rect_at(half, &moved(pose, t, tau));
-        if scene.walls.iter().chain(others).any(|w| o.overlaps(w)) {
-            return None;
+        if scene.walls.iter().any(|w| o.overlaps(w)) {
+            return (Way::Wall, swept);
         }
-        let free = scene.roadmap.free_with(fixed, &o);
+        if let Some((k, _)) = rest.iter().find(|(_, r)| o.overlaps(r)) {
+            return (Way::Table(*k), swept);
+        }
+        swept.push(o);
+        let free = scene.roadmap.free_with(&fixed, &o);
         if scene.roadmap.connected(&free, scene.robot_at, scene.target) {
-            return Some(tau);
+            return (Way::Opens(tau), swept);
         }
-        tau += step;
+        tau += s.check_every;
     }
-    None
+    (Way::Never, swept)
 }
 
 /// Tables that stand in the way of obstacle `obstacle`'s own way out: for
-/// each twist its policy proposes (believed `b`, now at `pose`), the object
-/// is moved on its own along it ([`moved`]) until the way to
-/// `scene.target` opens, walls stopping it; when it only opens through
-/// other tables, the first of them is returned with the poses the object
-/// sweeps through (`(index into scene.rects, rectangles)`), so that table
-/// can be moved out of them first. A fixed-point table turning about its
-/// wheel into a desk beside it is the common case. A twist that meets a
-/// table which blocks the way by itself (its removal alone opens it) is
-/// left out: that table is the NAMO-MDP's to move.
+/// each twist its policy proposes (believed `b`, now at `pose`), when the
+/// object moving on its own ([`way_out`]) first meets another table and
+/// would open the way with that table gone, that table is returned with
+/// the poses the object sweeps through (`(index into scene.rects,
+/// rectangles)`), so it can be moved out of them first. A fixed-point
+/// table turning about its wheel into a desk beside it is the common case.
+/// A table that blocks the way by itself (its removal alone opens it) is
+/// left out: that one is the NAMO-MDP's to move.
 pub fn hemmed_by(scene: &Scene<'_>, obstacle: usize, b: &Belief, pose: &Pose, s: &Search) -> Vec<(usize, Vec<Rect>)> {
     let (_, twists) = policy(b, &s.speeds);
     let mut out: Vec<(usize, Vec<Rect>)> = Vec::new();
-    'twists: for t in twists {
-        let speed = t[0].hypot(t[1]);
-        let horizon = if t[2].abs() > 1e-9 { PI / t[2].abs() } else { 3.0 / speed.max(1e-9) };
-        let mut swept = Vec::new();
-        let mut hit: Vec<usize> = Vec::new();
-        let mut tau = s.check_every;
-        while tau <= horizon {
-            let o = rect_at(b.half, &moved(pose, t, tau));
-            if scene.walls.iter().any(|w| o.overlaps(w)) {
-                continue 'twists;
-            }
-            for (k, r) in scene.rects.iter().enumerate() {
-                if k != obstacle && !hit.contains(&k) && o.overlaps(r) {
-                    // A table whose removal alone opens the way is a
-                    // blocker in its own right: the NAMO-MDP's to move.
-                    let without: Vec<Rect> = (0..scene.rects.len())
-                        .filter(|&j| j != k)
-                        .map(|j| scene.rects[j])
-                        .collect();
-                    if scene
-                        .roadmap
-                        .connected(&scene.roadmap.free(&without), scene.robot_at, scene.target)
-                    {
-                        continue 'twists;
-                    }
-                    hit.push(k);
-                }
-            }
-            swept.push(o);
-            if !hit.is_empty() {
-                let rest: Vec<Rect> = scene
-                    .rects
-                    .iter()
-                    .enumerate()
-                    .filter(|(k, _)| *k != obstacle && !hit.contains(k))
-                    .map(|(_, r)| *r)
-                    .collect();
-                let free = scene.roadmap.free_with(&scene.roadmap.free(&rest), &o);
-                if scene.roadmap.connected(&free, scene.robot_at, scene.target) {
-                    if !out.iter().any(|(k, _)| *k == hit[0]) {
-                        out.push((hit[0], swept));
-                    }
-                    continue 'twists;
-                }
-            }
-            tau += s.check_every;
+    for t in twists {
+        let (Way::Table(k), _) = way_out(scene, obstacle, b.half, pose, t, &[], s) else {
+            continue;
+        };
+        let without: Vec<Rect> = (0..scene.rects.len())
+            .filter(|&j| j != k)
+            .map(|j| scene.rects[j])
+            .collect();
+        if out.iter().any(|(q, _)| *q == k)
+            || scene
+                .roadmap
+                .connected(&scene.roadmap.free(&without), scene.robot_at, scene.target)
+        {
+            continue;
+        }
+        if let (Way::Opens(_), swept) = way_out(scene, obstacle, b.half, pose, t, &[k], s) {
+            out.push((k, swept));
         }
     }
     out
+}
+
+/// Whether a fixed-point obstacle `obstacle` (believed `b`, at `pose`)
+/// cannot open the way whatever the robot does: its only motion is the
+/// turn about its wheel, and turned on its own either way it meets a wall
+/// or a table for which `fixed` is true (believed static) before the way
+/// opens. That settles it on the learned joint: it is boxed in. `None`
+/// when a turn opens the way or meets a table that could be moved, or the
+/// belief is not fixed-point (the policy's twists are not every motion of
+/// the other classes); else what each way meets, once each.
+pub fn boxed_in(
+    scene: &Scene<'_>,
+    obstacle: usize,
+    b: &Belief,
+    pose: &Pose,
+    fixed: &[bool],
+    s: &Search,
+) -> Option<Vec<Way>> {
+    if b.class() != Class::FixedPoint {
+        return None;
+    }
+    let (_, twists) = policy(b, &s.speeds);
+    let mut met = Vec::new();
+    for t in twists {
+        let (way, _) = way_out(scene, obstacle, b.half, pose, t, &[], s);
+        match way {
+            Way::Wall => {}
+            Way::Table(k) if fixed.get(k) == Some(&true) => {}
+            _ => return None,
+        }
+        if !met.contains(&way) {
+            met.push(way);
+        }
+    }
+    Some(met)
 }
 
 /// How far along twist `t` (in seconds of it) the object went from `from`
@@ -1002,7 +1048,7 @@ fn progress_along(from: &Pose, to: &Pose, t: [f64; 3]) -> f64 {
 
 /// The best stage among the rollouts that open nothing (`partial`): for
 /// each twist, how long the object alone would have to follow it to leave
-/// the way open ([`opening_time`]); a rollout along a twist that opens it
+/// the way open ([`way_out`]); a rollout along a twist that opens it
 /// is worth the share of that way it covers before it stops being valid
 /// (the table or the base would hit something, or the arms leave their
 /// workspace). The largest share wins, if it is at least
@@ -1011,8 +1057,6 @@ fn progress_along(from: &Pose, to: &Pose, t: [f64; 3]) -> f64 {
 #[allow(clippy::too_many_arguments)]
 fn staged(
     scene: &Scene<'_>,
-    fixed: &Free,
-    others: &[Rect],
     obstacle: usize,
     b: &Belief,
     pose: &Pose,
@@ -1026,7 +1070,10 @@ fn staged(
         let tau = match opening.iter().find(|(u, _)| *u == t) {
             Some((_, tau)) => *tau,
             None => {
-                let tau = opening_time(scene, fixed, others, b.half, pose, t, s);
+                let tau = match way_out(scene, obstacle, b.half, pose, t, &[], s).0 {
+                    Way::Opens(tau) => Some(tau),
+                    _ => None,
+                };
                 opening.push((t, tau));
                 tau
             }
@@ -1035,11 +1082,7 @@ fn staged(
         let n = sc.valid_until;
         let share = (progress_along(pose, &sc.rollout.object[n], t) / tau).min(1.0);
         let reward = manipulation_reward(p, totals_until(&sc.rollout, &g.points, n, s.dt));
-        if share < s.min_progress
-            || best
-                .as_ref()
-                .is_some_and(|(bs, br, ..)| (*bs, *br) >= (share, reward))
-        {
+        if share < s.min_progress || best.as_ref().is_some_and(|(bs, br, ..)| (*bs, *br) >= (share, reward)) {
             continue;
         }
         best = Some((share, reward, g, t, sc));
