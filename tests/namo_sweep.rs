@@ -56,6 +56,9 @@ enum Verdict {
     /// about its learned wheel either way it meets a wall or a static
     /// table before the way opens. What boxes it in.
     BoxedIn(String),
+    /// As `BoxedIn`, but a blocker learned static is movable in truth (the
+    /// proof rests on it): its cause.
+    BoxedWrongly(String),
     /// Anything else: the kind.
     Failed(String),
 }
@@ -68,6 +71,9 @@ impl Verdict {
             Self::WronglyStatic(_) => "ended `no_solution` with every blocker learned static, one of them movable",
             Self::BoxedIn(_) => {
                 "proven blocked (a pivot table boxed in by walls and static tables, the others learned static)"
+            }
+            Self::BoxedWrongly(_) => {
+                "ended `no_solution` with a pivot table boxed in, the others learned static, one of them movable"
             }
             Self::Failed(_) => "failed otherwise",
         }
@@ -207,11 +213,16 @@ fn verdict(office: &Office, record: &Value, events: &[Value], run: &NamoRun) -> 
             company(office, n)
         ));
     }
-    for n in &names {
+    for n in names.iter().filter(|n| learned[n.as_str()] == "static") {
         if let Some(t) = office.tables.iter().find(|t| &t.name == n)
             && !matches!(t.casters, Casters::Braked(_))
         {
-            return Verdict::WronglyStatic(format!("{}{}", static_cause(t, events), company(office, &t.name)));
+            let cause = format!("{}{}", static_cause(t, events), company(office, &t.name));
+            return if boxed.is_empty() {
+                Verdict::WronglyStatic(cause)
+            } else {
+                Verdict::BoxedWrongly(cause)
+            };
         }
     }
     if let Some((n, met)) = boxed.first() {
@@ -325,10 +336,11 @@ fn main() -> ExitCode {
     let proven = count(&|v| *v == Verdict::ProvenBlocked);
     let wrongly = count(&|v| matches!(v, Verdict::WronglyStatic(_)));
     let boxed = count(&|v| matches!(v, Verdict::BoxedIn(_)));
-    let failed = n - reached - proven - wrongly - boxed;
+    let boxed_wrongly = count(&|v| matches!(v, Verdict::BoxedWrongly(_)));
+    let failed = n - reached - proven - wrongly - boxed - boxed_wrongly;
     let pct = |k: usize| 100.0 * k as f64 / n.max(1) as f64;
     let (lo, hi) = mission_runtime::sweep::wilson(reached + proven + wrongly, n);
-    let settled = reached + proven + wrongly + boxed;
+    let settled = reached + proven + wrongly + boxed + boxed_wrongly;
     let (slo, shi) = mission_runtime::sweep::wilson(settled, n);
     let mut md = String::new();
     md.push_str(&format!(
@@ -350,21 +362,26 @@ fn main() -> ExitCode {
         "| `no_solution`, a pivot table boxed in by walls and static tables (the others learned static) | {boxed} | {:.1}% |\n",
         pct(boxed)
     ));
+    md.push_str(&format!(
+        "| `no_solution`, a pivot table boxed in, the others learned static, one truly movable | {boxed_wrongly} | {:.1}% |\n",
+        pct(boxed_wrongly)
+    ));
     md.push_str(&format!("| failed otherwise | {failed} | {:.1}% |\n", pct(failed)));
     md.push_str(&format!(
         "\nThe issue's measure (reached, or `no_solution` with every blocking table learned static): \
-         {} of {n} ({:.1}%, 95% interval {:.1}-{:.1}%). Counting only tables that are truly braked: {} of {n} ({:.1}%). \
-         Counting a pivot table shown boxed in (turned about its learned wheel either way, it meets a wall or a static table \
-         before the way opens) as proof too: {settled} of {n} ({:.1}%, 95% interval {:.1}-{:.1}%).\n",
+         {} of {n} ({:.1}%, 95% interval {:.1}-{:.1}%). \
+         Counting a pivot table shown boxed in (turned about its learned wheel either way, it meets a wall or a table believed \
+         static before the way opens) as settled too: {settled} of {n} ({:.1}%, 95% interval {:.1}-{:.1}%). \
+         Counting only what is true (reached, or every blocker truly braked or truly boxed in): {} of {n} ({:.1}%).\n",
         reached + proven + wrongly,
         pct(reached + proven + wrongly),
         100.0 * lo,
         100.0 * hi,
-        reached + proven,
-        pct(reached + proven),
         pct(settled),
         100.0 * slo,
-        100.0 * shi
+        100.0 * shi,
+        reached + proven + boxed,
+        pct(reached + proven + boxed)
     ));
     joint_errors.sort_by(f64::total_cmp);
     if !joint_errors.is_empty() {
@@ -382,7 +399,9 @@ fn main() -> ExitCode {
     for (v, k) in &groups {
         let cause = match v {
             Verdict::Reached | Verdict::ProvenBlocked => "-".to_string(),
-            Verdict::WronglyStatic(c) | Verdict::BoxedIn(c) | Verdict::Failed(c) => c.clone(),
+            Verdict::WronglyStatic(c) | Verdict::BoxedIn(c) | Verdict::BoxedWrongly(c) | Verdict::Failed(c) => {
+                c.clone()
+            }
         };
         md.push_str(&format!("| {} | {cause} | {k} |\n", v.group()));
     }
@@ -401,6 +420,7 @@ fn main() -> ExitCode {
             Verdict::ProvenBlocked => "proven blocked".into(),
             Verdict::WronglyStatic(c) => format!("learned static: {c}"),
             Verdict::BoxedIn(c) => format!("boxed in: {c}"),
+            Verdict::BoxedWrongly(c) => format!("boxed in, by a table learned static wrongly: {c}"),
             Verdict::Failed(c) => c.clone(),
         };
         md.push_str(&format!(
@@ -417,7 +437,7 @@ fn main() -> ExitCode {
         return ExitCode::from(2);
     }
     println!(
-        "{n} offices: reached {reached}, proven blocked {proven}, learned static wrongly {wrongly}, boxed in {boxed}, failed {failed}; {}",
+        "{n} offices: reached {reached}, proven blocked {proven}, learned static wrongly {wrongly}, boxed in {boxed} (wrongly {boxed_wrongly}), failed {failed}; {}",
         file.display()
     );
     ExitCode::SUCCESS
