@@ -4,9 +4,9 @@ use std::time::Instant;
 
 use mission_sdk::robot::link_outcome;
 use mission_sdk::{Context, Outcome, Skill, SkillError};
-use namo::manip::{Plan, Robot, grasp_yawed};
-use namo::planner::{Config, plan};
-use namo::regions::{Roadmap, Settings};
+use namo::manip::{Belief, Plan, Robot, grasp_yawed};
+use namo::planner::{Config, Decision, plan};
+use namo::regions::{Map, Roadmap, Settings};
 use rand::RngExt;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -117,61 +117,12 @@ impl Skill for NamoPlan {
         let only = (!p.only.is_empty()).then_some(p.only.as_str());
         let t0 = Instant::now();
         let mut d = plan(&map, &beliefs, (here.x, here.y), goal, &cfg, only, &store.cache).map_err(SkillError::msg)?;
-        // Before the way is called blocked: a table believed static from
-        // one try along one axis (it did not move at all) is tried once
-        // along the other, planned as if it rolled that way; the try's
-        // model update then says which it is.
+        // Before the way is called blocked: tables believed static from
+        // one try are tried again (`probe`).
         let mut probing = String::new();
         let heavy = namo::learn::Options::default().mass.1;
         if !d.open && d.chosen.is_none() && only.is_none() {
-            'beliefs: for (k, b) in beliefs.iter().enumerate() {
-                // Its axes in turn, until one has a plan.
-                let mut next = b.clone();
-                while let Some((axis, probe)) = next.probe(heavy) {
-                    next.held[axis] = 2;
-                    let mut tried = beliefs.clone();
-                    tried[k] = probe;
-                    // No cache: the static belief's entry (no plan) must
-                    // not answer for the probe.
-                    let d2 = plan(&map, &tried, (here.x, here.y), goal, &cfg, Some(&b.name), &[])
-                        .map_err(SkillError::msg)?;
-                    let (searched, rollouts) = (d.searched + d2.searched, d.rollouts + d2.rollouts);
-                    if d2.chosen.is_some() {
-                        let name = ["x", "y"];
-                        probing = if b.held[axis] == 0 {
-                            format!(
-                                "; probing {} along its {} (it held along its {} only)",
-                                b.name,
-                                name[axis],
-                                name[1 - axis]
-                            )
-                        } else {
-                            format!(
-                                "; probing {} along its {} again, with a heavy table's forces",
-                                b.name, name[axis]
-                            )
-                        };
-                        let actions = d.actions.clone();
-                        d = d2;
-                        if let Some(c) = d.chosen.as_mut() {
-                            c.probe = true;
-                        }
-                        // Report every object, the probed one's entry replaced.
-                        d.actions = actions
-                            .into_iter()
-                            .filter(|a| a.object != b.name)
-                            .chain(d.actions.iter().filter(|a| a.object == b.name).cloned())
-                            .collect();
-                        // The probe's cached plan is not the static belief's.
-                        d.cache.retain(|c| c.object != b.name);
-                    }
-                    d.searched = searched;
-                    d.rollouts = rollouts;
-                    if !probing.is_empty() {
-                        break 'beliefs;
-                    }
-                }
-            }
+            probing = probe(&mut d, &map, &beliefs, (here.x, here.y), goal, &cfg, heavy)?;
         }
         // Still nothing: a blocker with no manipulation may be hemmed in
         // by a table that separates nothing (so the NAMO-MDP never moves
@@ -275,6 +226,18 @@ impl Skill for NamoPlan {
             } else {
                 d.searched += d2.searched;
                 d.rollouts += d2.rollouts;
+                // A table believed static from one try, tried in strokes.
+                if only.is_none() {
+                    let tried = probe(&mut d, &map, &beliefs, (here.x, here.y), goal, &staged_cfg, heavy)?;
+                    if let Some(c) = d.chosen.as_ref().filter(|_| !tried.is_empty()) {
+                        probing = format!(
+                            "{probing}{tried}; staged: {} {} {:.0}% of its way to an opening, to be grasped again",
+                            c.kind.name(),
+                            c.object,
+                            100.0 * c.success
+                        );
+                    }
+                }
             }
         }
         // No plan at all: say which movable blockers cannot open the way
@@ -379,6 +342,71 @@ impl Skill for NamoPlan {
         );
         Ok(Outcome::new(outcome).with_results(results).with_message(msg))
     }
+}
+
+/// Before the way is called blocked: a table believed static from one try
+/// along one axis (it did not move at all) is tried once along the other,
+/// planned as if it rolled that way (or along the same axis with a heavy
+/// table's forces); the try's model update then says which it is. The
+/// first belief and axis with a plan replaces `d`'s choice (marked a
+/// probe); returns what to add to the message ("" when none had a plan).
+fn probe(
+    d: &mut Decision,
+    map: &Map,
+    beliefs: &[Belief],
+    here: (f64, f64),
+    goal: (f64, f64),
+    cfg: &Config,
+    heavy: f64,
+) -> Result<String, SkillError> {
+    for (k, b) in beliefs.iter().enumerate() {
+        // Its axes in turn, until one has a plan.
+        let mut next = b.clone();
+        while let Some((axis, probe)) = next.probe(heavy) {
+            next.held[axis] = 2;
+            let mut tried = beliefs.to_vec();
+            tried[k] = probe;
+            // No cache: the static belief's entry (no plan) must not answer
+            // for the probe.
+            let d2 = plan(map, &tried, here, goal, cfg, Some(&b.name), &[]).map_err(SkillError::msg)?;
+            let (searched, rollouts) = (d.searched + d2.searched, d.rollouts + d2.rollouts);
+            if d2.chosen.is_some() {
+                let name = ["x", "y"];
+                let said = if b.held[axis] == 0 {
+                    format!(
+                        "; probing {} along its {} (it held along its {} only)",
+                        b.name,
+                        name[axis],
+                        name[1 - axis]
+                    )
+                } else {
+                    format!(
+                        "; probing {} along its {} again, with a heavy table's forces",
+                        b.name, name[axis]
+                    )
+                };
+                let actions = std::mem::take(&mut d.actions);
+                *d = d2;
+                if let Some(c) = d.chosen.as_mut() {
+                    c.probe = true;
+                }
+                // Report every object, the probed one's entry replaced.
+                d.actions = actions
+                    .into_iter()
+                    .filter(|a| a.object != b.name)
+                    .chain(d.actions.iter().filter(|a| a.object == b.name).cloned())
+                    .collect();
+                // The probe's cached plan is not the static belief's.
+                d.cache.retain(|c| c.object != b.name);
+                d.searched = searched;
+                d.rollouts = rollouts;
+                return Ok(said);
+            }
+            d.searched = searched;
+            d.rollouts = rollouts;
+        }
+    }
+    Ok(String::new())
 }
 
 /// Finds where the base stands to grasp the planned object (Fig. 4).
