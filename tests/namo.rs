@@ -324,6 +324,41 @@ fn a_table_in_the_way_a_pivot_turns_is_moved_out_of_it_first() {
     );
 }
 
+/// A cart on fixed wheels that roll towards and away from the wall fills
+/// a doorway. Pushed across its wheels it holds (static, from one try);
+/// along its wheels no one grasp opens the way (the robot cannot stand
+/// behind it, and slides it from the side one arm's reach at a time), so
+/// the probe along its x is a stroke. Its recording teaches the planner the
+/// cart rolls along x, and a second slide opens the door.
+#[test]
+fn a_cart_that_can_only_be_slid_is_probed_in_strokes() {
+    let (r, events) = run("tests/scenarios/namo-cart-strokes.yaml", 0);
+    let plans = plan_messages(&events);
+    assert!(
+        plans
+            .iter()
+            .any(|m| m.contains("probing desk1 along its x") && m.contains("staged: slide desk1")),
+        "a probe in strokes: {plans:#?}"
+    );
+    assert_eq!(
+        r.updates.last().map(|(o, c)| format!("{o} {c}")).as_deref(),
+        Some("desk1 anisotropic"),
+        "{r:?}"
+    );
+    let belief = last_belief(&events, "desk1").expect("a belief about the cart");
+    let (mu_x, mu_y) = (
+        belief["joint"]["mu_x"].as_f64().unwrap_or(1.0),
+        belief["joint"]["mu_y"].as_f64().unwrap_or(0.0),
+    );
+    assert!(mu_x < 0.1 && mu_y > 0.3, "free along x, held along y: {mu_x} / {mu_y}");
+    let last = r.actions.last().expect("an action");
+    assert_eq!(
+        (last.object.as_str(), last.kind.as_str(), last.outcome.as_str()),
+        ("desk1", "slide", "opened"),
+        "{r:?}"
+    );
+}
+
 #[test]
 fn the_same_seed_gives_the_same_journal_outcomes() {
     let outcomes = |events: &[serde_json::Value]| -> Vec<(String, String)> {
