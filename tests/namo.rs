@@ -254,6 +254,16 @@ fn a_table_that_hems_another_in_is_moved_first() {
     );
 }
 
+/// The last action executed was `(object, kind, Clear's outcome)`.
+fn assert_last_action(r: &NamoRun, want: (&str, &str, &str)) {
+    let last = r.actions.last().expect("an action");
+    assert_eq!(
+        (last.object.as_str(), last.kind.as_str(), last.outcome.as_str()),
+        want,
+        "{r:?}"
+    );
+}
+
 /// `NamoPlan`'s messages, in order.
 fn plan_messages(events: &[serde_json::Value]) -> Vec<&str> {
     events
@@ -288,12 +298,7 @@ fn a_pivot_no_single_grasp_turns_out_is_turned_in_strokes() {
         rotations.iter().all(|w| *w > 0.0),
         "every stroke turns it anticlockwise, away from the wall: {rotations:?}"
     );
-    let last = r.actions.last().expect("an action");
-    assert_eq!(
-        (last.object.as_str(), last.kind.as_str(), last.outcome.as_str()),
-        ("desk1", "rotate", "opened"),
-        "{r:?}"
-    );
+    assert_last_action(&r, ("desk1", "rotate", "opened"));
 }
 
 /// A desk pivoting on a locked wheel fills a doorway, and the one way it
@@ -316,12 +321,14 @@ fn a_table_in_the_way_a_pivot_turns_is_moved_out_of_it_first() {
         r.updates.iter().find(|(o, _)| o == "desk1").map(|(_, c)| c.as_str()),
         Some("fixed_point")
     );
-    let last = r.actions.last().expect("an action");
-    assert_eq!(
-        (last.object.as_str(), last.kind.as_str(), last.outcome.as_str()),
-        ("desk1", "rotate", "opened"),
-        "{r:?}"
-    );
+    // Executed in that order: table2 moved, then the desk turned about its
+    // wheel (the run then reaches the goal, which `run` asserts).
+    let moved = r.actions.iter().position(|a| a.object == "table2");
+    let turned = r
+        .actions
+        .iter()
+        .rposition(|a| a.object == "desk1" && a.kind == "rotate");
+    assert!(moved.is_some() && turned > moved, "{r:?}");
 }
 
 /// A cart on fixed wheels that roll towards and away from the wall fills
@@ -351,12 +358,7 @@ fn a_cart_that_can_only_be_slid_is_probed_in_strokes() {
         belief["joint"]["mu_y"].as_f64().unwrap_or(0.0),
     );
     assert!(mu_x < 0.1 && mu_y > 0.3, "free along x, held along y: {mu_x} / {mu_y}");
-    let last = r.actions.last().expect("an action");
-    assert_eq!(
-        (last.object.as_str(), last.kind.as_str(), last.outcome.as_str()),
-        ("desk1", "slide", "opened"),
-        "{r:?}"
-    );
+    assert_last_action(&r, ("desk1", "slide", "opened"));
 }
 
 #[test]

@@ -4,9 +4,9 @@ use std::time::Instant;
 
 use mission_sdk::robot::link_outcome;
 use mission_sdk::{Context, Outcome, Skill, SkillError};
-use namo::manip::{Belief, Plan, Robot, grasp_yawed};
+use namo::manip::{Belief, Plan, Robot, Scene, grasp_yawed};
 use namo::planner::{Config, Decision, plan};
-use namo::regions::{Map, Roadmap, Settings};
+use namo::regions::{Map, Rect, Roadmap, Settings};
 use rand::RngExt;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -140,15 +140,7 @@ impl Skill for NamoPlan {
                 .collect();
             let roadmap = Roadmap::build(&map, &cfg.roadmap);
             'room: for &k in &blockers {
-                let scene = namo::manip::Scene {
-                    roadmap: &roadmap,
-                    rects: &rects,
-                    walls: &map.walls,
-                    robot_at: (here.x, here.y),
-                    target: goal,
-                    value: 0.0,
-                    make_room: None,
-                };
+                let scene = scene(&roadmap, &rects, &map, (here.x, here.y), goal);
                 let pose_k = namo::control::Pose::new(rects[k].x, rects[k].y, rects[k].theta);
                 // (table, what it must stand clear of, how far, why).
                 let mut rooms: Vec<(usize, Vec<namo::regions::Rect>, f64, &str)> =
@@ -175,7 +167,7 @@ impl Skill for NamoPlan {
                     } else {
                         (bq.clone(), false)
                     };
-                    let scene = namo::manip::Scene {
+                    let scene = Scene {
                         make_room: Some((away, margin)),
                         ..scene.clone()
                     };
@@ -246,15 +238,7 @@ impl Skill for NamoPlan {
         if !d.open && d.chosen.is_none() {
             let rects = map.rects();
             let roadmap = Roadmap::build(&map, &cfg.roadmap);
-            let scene = namo::manip::Scene {
-                roadmap: &roadmap,
-                rects: &rects,
-                walls: &map.walls,
-                robot_at: (here.x, here.y),
-                target: goal,
-                value: 0.0,
-                make_room: None,
-            };
+            let scene = scene(&roadmap, &rects, &map, (here.x, here.y), goal);
             let fixed: Vec<bool> = beliefs
                 .iter()
                 .map(|b| b.class() == namo::model::Class::Static)
@@ -341,6 +325,20 @@ impl Skill for NamoPlan {
             planning_time
         );
         Ok(Outcome::new(outcome).with_results(results).with_message(msg))
+    }
+}
+
+/// The world as a search on `map` sees it, the robot `here`, for opening
+/// the way to `goal`.
+fn scene<'a>(roadmap: &'a Roadmap, rects: &'a [Rect], map: &'a Map, here: (f64, f64), goal: (f64, f64)) -> Scene<'a> {
+    Scene {
+        roadmap,
+        rects,
+        walls: &map.walls,
+        robot_at: here,
+        target: goal,
+        value: 0.0,
+        make_room: None,
     }
 }
 

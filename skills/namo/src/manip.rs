@@ -1164,18 +1164,23 @@ mod tests {
         assert!(grasp_at((0.45, 0.12), &Pose::default(), PI, &r).is_none());
     }
 
-    #[test]
-    fn the_policy_follows_the_model_class() {
-        let mut b = Belief::prior("t", (0.35, 0.7));
-        let (a, t) = policy(&b, &[0.2]);
-        assert_eq!((a.len(), t.len()), (16, 6));
-        b.joint = Joint {
+    /// Exp. 1's long table: a locked wheel at its north-west corner.
+    fn exp1_pivot() -> Joint {
+        Joint {
             wx: -0.315,
             wy: 0.63,
             mu_x: 2.5,
             mu_y: 2.5,
             mu_theta: 0.2,
-        };
+        }
+    }
+
+    #[test]
+    fn the_policy_follows_the_model_class() {
+        let mut b = Belief::prior("t", (0.35, 0.7));
+        let (a, t) = policy(&b, &[0.2]);
+        assert_eq!((a.len(), t.len()), (16, 6));
+        b.joint = exp1_pivot();
         let (a, t) = policy(&b, &[0.2]);
         assert_eq!(t.len(), 2);
         // Rotation about the anchor: the anchor's velocity is zero.
@@ -1253,13 +1258,7 @@ mod tests {
         use crate::regions::Settings;
         let mut map = crate::fixtures::office();
         let mut b = Belief::prior("rectangular", (0.35, 0.7));
-        b.joint = Joint {
-            wx: -0.315,
-            wy: 0.63,
-            mu_x: 2.5,
-            mu_y: 2.5,
-            mu_theta: 0.2,
-        };
+        b.joint = exp1_pivot();
         let pose = Pose::new(-0.45, -0.6, 0.0);
         let hemmed = |map: &crate::regions::Map| {
             let roadmap = Roadmap::build(map, &Settings::default());
