@@ -361,6 +361,31 @@ fn a_cart_that_can_only_be_slid_is_probed_in_strokes() {
     assert_last_action(&r, ("desk1", "slide", "opened"));
 }
 
+/// A desk on a locked wheel, whose first pull turns it so little that the
+/// fit calls it static (about a joint at the wheel's place), is probed
+/// turning about that joint once room is made, and the turn opens the
+/// door: `probed`, then learned fixed-point at the wheel.
+#[test]
+fn a_pivot_learned_static_from_a_short_turn_is_probed_turning_about_its_wheel() {
+    let (r, events) = run("tests/scenarios/namo-pivot-short-turn.yaml", 0);
+    let plans = plan_messages(&events);
+    assert!(
+        plans.iter().any(|m| m.contains("probing desk1 turning about")),
+        "a turning probe: {plans:#?}"
+    );
+    let desk: Vec<&str> = r
+        .updates
+        .iter()
+        .filter(|(o, _)| o == "desk1")
+        .map(|(_, c)| c.as_str())
+        .collect();
+    assert_eq!(desk, ["static", "fixed_point"], "{r:?}");
+    let wheel = sim::scenario::caster_points((0.375, 0.775))[3];
+    let (wx, wy) = learned_joint(&events, "desk1").expect("a learned belief");
+    assert!((wx - wheel.0).hypot(wy - wheel.1) < 0.05, "joint at ({wx:.3}, {wy:.3})");
+    assert_last_action(&r, ("desk1", "rotate", "probed"));
+}
+
 #[test]
 fn the_same_seed_gives_the_same_journal_outcomes() {
     let outcomes = |events: &[serde_json::Value]| -> Vec<(String, String)> {

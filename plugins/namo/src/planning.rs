@@ -120,9 +120,14 @@ impl Skill for NamoPlan {
         // Before the way is called blocked: tables believed static from
         // one try are tried again (`probe`).
         let mut probing = String::new();
+        // An object probed as turning about its fitted joint, so it is
+        // probed so once.
+        let mut turned: Option<String> = None;
         let heavy = namo::learn::Options::default().mass.1;
         if !d.open && d.chosen.is_none() && only.is_none() {
-            probing = probe(&mut d, &map, &beliefs, (here.x, here.y), goal, &cfg, heavy)?;
+            let (said, probed) = probe(&mut d, &map, &beliefs, (here.x, here.y), goal, &cfg, heavy)?;
+            probing = said;
+            turned = probed.filter(|(_, axis)| *axis == 2).map(|(n, _)| n);
         }
         // Still nothing: a blocker with no manipulation may be hemmed in
         // by a table that separates nothing (so the NAMO-MDP never moves
@@ -220,7 +225,8 @@ impl Skill for NamoPlan {
                 d.rollouts += d2.rollouts;
                 // A table believed static from one try, tried in strokes.
                 if only.is_none() {
-                    let tried = probe(&mut d, &map, &beliefs, (here.x, here.y), goal, &staged_cfg, heavy)?;
+                    let (tried, probed) = probe(&mut d, &map, &beliefs, (here.x, here.y), goal, &staged_cfg, heavy)?;
+                    turned = probed.filter(|(_, axis)| *axis == 2).map(|(n, _)| n);
                     if let Some(c) = d.chosen.as_ref().filter(|_| !tried.is_empty()) {
                         probing = format!(
                             "{probing}{tried}; staged: {} {} {:.0}% of its way to an opening, to be grasped again",
@@ -264,6 +270,11 @@ impl Skill for NamoPlan {
                     );
                 }
             }
+        }
+        if let Some(n) = &turned
+            && let Some(b) = store.beliefs.iter_mut().find(|b| &b.name == n)
+        {
+            b.turned = true;
         }
         // Stages in a row per object: bounded (namo::manip::MAX_STAGES).
         if let Some(c) = &d.chosen
@@ -347,7 +358,8 @@ fn scene<'a>(roadmap: &'a Roadmap, rects: &'a [Rect], map: &'a Map, here: (f64, 
 /// planned as if it rolled that way (or along the same axis with a heavy
 /// table's forces); the try's model update then says which it is. The
 /// first belief and axis with a plan replaces `d`'s choice (marked a
-/// probe); returns what to add to the message ("" when none had a plan).
+/// probe); returns what to add to the message ("" when none had a plan),
+/// and the object and axis probed (2: a turn about its fitted joint).
 fn probe(
     d: &mut Decision,
     map: &Map,
@@ -356,12 +368,15 @@ fn probe(
     goal: (f64, f64),
     cfg: &Config,
     heavy: f64,
-) -> Result<String, SkillError> {
+) -> Result<(String, Option<(String, usize)>), SkillError> {
     for (k, b) in beliefs.iter().enumerate() {
         // Its axes in turn, until one has a plan.
         let mut next = b.clone();
         while let Some((axis, probe)) = next.probe(heavy) {
-            next.held[axis] = 2;
+            match next.held.get_mut(axis) {
+                Some(h) => *h = 2,
+                None => next.turned = true,
+            }
             let mut tried = beliefs.to_vec();
             tried[k] = probe;
             // No cache: the static belief's entry (no plan) must not answer
@@ -370,7 +385,12 @@ fn probe(
             let (searched, rollouts) = (d.searched + d2.searched, d.rollouts + d2.rollouts);
             if d2.chosen.is_some() {
                 let name = ["x", "y"];
-                let said = if b.held[axis] == 0 {
+                let said = if axis == 2 {
+                    format!(
+                        "; probing {} turning about ({:.2}, {:.2}) (it moved a little about that point)",
+                        b.name, b.joint.wx, b.joint.wy
+                    )
+                } else if b.held[axis] == 0 {
                     format!(
                         "; probing {} along its {} (it held along its {} only)",
                         b.name,
@@ -398,13 +418,13 @@ fn probe(
                 d.cache.retain(|c| c.object != b.name);
                 d.searched = searched;
                 d.rollouts = rollouts;
-                return Ok(said);
+                return Ok((said, Some((b.name.clone(), axis))));
             }
             d.searched = searched;
             d.rollouts = rollouts;
         }
     }
-    Ok(String::new())
+    Ok((String::new(), None))
 }
 
 /// Finds where the base stands to grasp the planned object (Fig. 4).

@@ -48,6 +48,10 @@ pub struct Belief {
     /// again before the way is called blocked ([`Belief::probe`]).
     #[serde(default)]
     pub held: [u8; 2],
+    /// Whether it was probed as turning about its fitted joint (see
+    /// [`Belief::probe`]).
+    #[serde(default)]
+    pub turned: bool,
     /// Staged manipulations planned for it in a row (see [`Plan::staged`]);
     /// after [`MAX_STAGES`] the search offers no more.
     #[serde(default)]
@@ -78,28 +82,51 @@ impl Belief {
             spread: [8.0, 0.05, 0.05, 0.01, 0.01, 0.0],
             updates: 0,
             held: [0; 2],
+            turned: false,
             stages: 0,
         }
     }
 
-    /// A static belief that rests on the object not moving under a
-    /// manipulation (`held`), as a belief worth one more try: rolling
-    /// along an axis not yet tried, or else along one that held only
-    /// against the forces of a light object, with the heaviest plausible
+    /// A static belief worth one more try, with the heaviest plausible
     /// mass (`heavy`) so the try expects (and is allowed) a heavy object's
-    /// forces. Returns the axis (0: x, 1: y) and the belief; `None` when
-    /// the belief is not static, was not learned from an object that did
-    /// not move, or both axes held against a probe.
+    /// forces:
+    ///
+    /// - resting on the object not moving at all under a manipulation
+    ///   (`held`): rolling along an axis not yet tried, or else along one
+    ///   that held only against the forces of a light object (axis 0: x,
+    ///   1: y);
+    /// - fitted to an object that did move, a little, about a joint near
+    ///   its edge (a wheel's place; the fit put the rotational friction
+    ///   over the threshold from a turn too short to tell): turning about
+    ///   that joint, once (axis 2).
+    ///
+    /// Returns the axis and the belief; `None` when the belief is not
+    /// static or has had every try.
     pub fn probe(&self, heavy: f64) -> Option<(usize, Self)> {
-        if self.class() != Class::Static || self.held == [0, 0] {
+        if self.class() != Class::Static {
             return None;
+        }
+        let held = self.joint.mu_x.max(self.joint.mu_y).max(1.5 * crate::model::THRESHOLD);
+        let mut b = self.clone();
+        b.mass = heavy;
+        b.spread = [0.0; 6];
+        if self.held == [0, 0] {
+            let (wx, wy) = (self.joint.wx / self.half.0, self.joint.wy / self.half.1);
+            if self.turned || wx.hypot(wy) < 0.5 {
+                return None;
+            }
+            b.joint = Joint {
+                mu_x: held,
+                mu_y: held,
+                mu_theta: 0.5 * crate::model::THRESHOLD,
+                ..self.joint
+            };
+            return Some((2, b));
         }
         let axis = (0..2)
             .find(|&k| self.held[k] == 0)
             .or_else(|| (0..2).find(|&k| self.held[k] == 1))?;
-        let mut b = self.clone();
         let free = 0.03;
-        let held = self.joint.mu_x.max(self.joint.mu_y).max(1.5 * crate::model::THRESHOLD);
         let (mu_x, mu_y) = if axis == 0 { (free, held) } else { (held, free) };
         b.joint = Joint {
             wx: 0.0,
@@ -108,8 +135,6 @@ impl Belief {
             mu_y,
             mu_theta: self.joint.mu_theta,
         };
-        b.mass = heavy;
-        b.spread = [0.0; 6];
         Some((axis, b))
     }
 
@@ -1229,6 +1254,33 @@ mod tests {
         for n in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
             assert!(faces.contains(&n), "{n:?} missing from {faces:?}");
         }
+    }
+
+    #[test]
+    fn a_static_fit_about_an_edge_joint_is_probed_turning_once() {
+        let mut b = Belief::prior("t", (0.35, 0.7));
+        b.joint = Joint {
+            wx: -0.3,
+            wy: -0.6,
+            mu_x: 4.0,
+            mu_y: 0.45,
+            mu_theta: 0.36,
+        };
+        assert_eq!(b.class(), Class::Static);
+        let (axis, p) = b.probe(70.0).expect("a turning probe");
+        assert_eq!(axis, 2);
+        assert_eq!(p.class(), Class::FixedPoint);
+        assert_eq!((p.joint.wx, p.joint.wy, p.mass), (-0.3, -0.6, 70.0));
+        b.turned = true;
+        assert!(b.probe(70.0).is_none(), "once");
+        // About the centre: nothing to turn about.
+        b.turned = false;
+        b.joint.wx = 0.05;
+        b.joint.wy = 0.1;
+        assert!(b.probe(70.0).is_none());
+        // It did not move at all: the axes are tried, x first.
+        b.held = [0, 1];
+        assert_eq!(b.probe(70.0).map(|(a, _)| a), Some(0));
     }
 
     #[test]
