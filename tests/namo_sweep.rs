@@ -349,24 +349,28 @@ fn main() -> ExitCode {
         args.offices, args.seed, args.offices, args.seed
     ));
     md.push_str("| | runs | share |\n|---|---|---|\n");
-    md.push_str(&format!("| reached the goal | {reached} | {:.1}% |\n", pct(reached)));
-    md.push_str(&format!(
-        "| `no_solution`, every blocking table learned static, truly braked | {proven} | {:.1}% |\n",
-        pct(proven)
-    ));
-    md.push_str(&format!(
-        "| `no_solution`, every blocking table learned static, one truly movable | {wrongly} | {:.1}% |\n",
-        pct(wrongly)
-    ));
-    md.push_str(&format!(
-        "| `no_solution`, a pivot table boxed in by walls and static tables (the others learned static) | {boxed} | {:.1}% |\n",
-        pct(boxed)
-    ));
-    md.push_str(&format!(
-        "| `no_solution`, a pivot table boxed in, the others learned static, one truly movable | {boxed_wrongly} | {:.1}% |\n",
-        pct(boxed_wrongly)
-    ));
-    md.push_str(&format!("| failed otherwise | {failed} | {:.1}% |\n", pct(failed)));
+    for (what, k) in [
+        ("reached the goal", reached),
+        (
+            "`no_solution`, every blocking table learned static, truly braked",
+            proven,
+        ),
+        (
+            "`no_solution`, every blocking table learned static, one truly movable",
+            wrongly,
+        ),
+        (
+            "`no_solution`, a pivot table boxed in by walls and static tables (the others learned static)",
+            boxed,
+        ),
+        (
+            "`no_solution`, a pivot table boxed in, the others learned static, one truly movable",
+            boxed_wrongly,
+        ),
+        ("failed otherwise", failed),
+    ] {
+        md.push_str(&format!("| {what} | {k} | {:.1}% |\n", pct(k)));
+    }
     md.push_str(&format!(
         "\nThe issue's measure (reached, or `no_solution` with every blocking table learned static): \
          {} of {n} ({:.1}%, 95% interval {:.1}-{:.1}%). \
