@@ -277,8 +277,9 @@ fn plan_messages(events: &[serde_json::Value]) -> Vec<&str> {
 /// table below it: no single grasp turns the desk out (the base, in its
 /// door-opener stance, would run into the table below first). It is
 /// turned in strokes: staged plans, each taking it part of its way out,
-/// the same way round, grasped again between them, until a last rotation
-/// opens the door.
+/// the same way round, grasped again between them, until the door is open
+/// (after the last stroke, or a last rotation); only the desk is ever
+/// turned, and the run reaches the goal (`run` asserts it).
 #[test]
 fn a_pivot_no_single_grasp_turns_out_is_turned_in_strokes() {
     let (r, events) = run("tests/scenarios/namo-pivot-strokes.yaml", 0);
@@ -290,15 +291,20 @@ fn a_pivot_no_single_grasp_turns_out_is_turned_in_strokes() {
         .filter(|(k, _)| k == "rotate")
         .map(|(_, w)| w)
         .collect();
-    assert!(
-        rotations.len() > staged,
-        "strokes, then the rotation that opens: {rotations:?}"
-    );
+    assert!(rotations.len() >= staged, "{rotations:?}");
     assert!(
         rotations.iter().all(|w| *w > 0.0),
         "every stroke turns it anticlockwise, away from the wall: {rotations:?}"
     );
-    assert_last_action(&r, ("desk1", "rotate", "opened"));
+    assert!(
+        r.actions
+            .iter()
+            .filter(|a| a.kind == "rotate")
+            .all(|a| a.object == "desk1"),
+        "{r:?}"
+    );
+    let last = r.actions.last().expect("an action");
+    assert_eq!((last.object.as_str(), last.kind.as_str()), ("desk1", "rotate"), "{r:?}");
 }
 
 /// A desk pivoting on a locked wheel fills a doorway, and the one way it

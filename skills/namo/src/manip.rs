@@ -750,9 +750,28 @@ pub fn search(
     p: &RewardParams,
     s: &Search,
 ) -> (Option<Plan>, usize) {
-    let (angles, twists) = policy(b, &s.speeds);
+    let (mut angles, twists) = policy(b, &s.speeds);
     if twists.is_empty() {
         return (None, 0);
+    }
+    // A stroke may start from any stance: grasps along every face, not
+    // only the policy's (a turn half done leaves the far ends against a
+    // wall or the next table).
+    if s.staged {
+        for (n, t, face, len) in [
+            ((1.0, 0.0), (0.0, 1.0), b.half.0, b.half.1),
+            ((-1.0, 0.0), (0.0, 1.0), b.half.0, b.half.1),
+            ((0.0, 1.0), (1.0, 0.0), b.half.1, b.half.0),
+            ((0.0, -1.0), (1.0, 0.0), b.half.1, b.half.0),
+        ] {
+            for f in [-0.6, -0.3, 0.0, 0.3, 0.6] {
+                let p: (f64, f64) = (n.0 * face + f * len * t.0, n.1 * face + f * len * t.1);
+                let ang = p.1.atan2(p.0);
+                if angles.iter().all(|x| wrap(x - ang).abs() > 1e-6) {
+                    angles.push(ang);
+                }
+            }
+        }
     }
     let here = scene.roadmap.free(scene.rects);
     let others: Vec<Rect> = scene

@@ -545,7 +545,30 @@ impl Regions {
     /// straight line.
     pub fn region_at(&self, p: (f64, f64)) -> Option<usize> {
         let free = self.blockers.without(&[]);
-        self.roadmap.attach(&free, p).and_then(|i| self.region_of[i])
+        // A robot wedged closer to a wall and a table than its clearance
+        // (a manipulation that ran off its plan) reaches no node in a
+        // straight line: the region of the nearest free node within a
+        // metre is where it stands (a point inside a wall or table stays
+        // in none).
+        let outside = self
+            .roadmap
+            .walls
+            .iter()
+            .chain(&self.blockers.rects)
+            .all(|w| w.distance(p) > 0.0);
+        let near = || {
+            (0..self.roadmap.nodes.len())
+                .filter(|_| outside)
+                .filter(|&i| free.nodes[i])
+                .map(|i| (i, dist(self.roadmap.nodes[i], p)))
+                .filter(|(_, d)| *d < 1.0)
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(i, _)| i)
+        };
+        self.roadmap
+            .attach(&free, p)
+            .or_else(near)
+            .and_then(|i| self.region_of[i])
     }
 
     /// The obstacles that separate regions `a` and `b`.
