@@ -11,6 +11,11 @@
 //! roadmap ([`crate::regions::Roadmap::connected`]), and it ends at the
 //! first one, as `Clear` does on the robot (any state that opens the way
 //! terminates the action, Section V-C).
+//!
+//! Beyond the paper: when nothing opens the way from one grasp, a caller
+//! may ask for a stroke ([`Plan::staged`], scored by [`way_out`]), and
+//! [`hemmed_by`] and [`boxed_in`] say which table stands in a blocker's
+//! own way out and whether a pivot cannot open the way at all.
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
