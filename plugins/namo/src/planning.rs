@@ -124,10 +124,15 @@ impl Skill for NamoPlan {
         // probed so once.
         let mut turned: Option<String> = None;
         let heavy = namo::learn::Options::default().mass.1;
+        // The fallbacks below (making room, the proof) share one roadmap,
+        // built only when one of them runs.
+        let rects = map.rects();
+        let roadmap = std::cell::OnceCell::new();
+        let roadmap = || roadmap.get_or_init(|| Roadmap::build(&map, &cfg.roadmap));
         if !d.open && d.chosen.is_none() && only.is_none() {
             let (said, probed) = probe(&mut d, &map, &beliefs, (here.x, here.y), goal, &cfg, heavy)?;
             probing = said;
-            turned = probed.filter(|(_, axis)| *axis == 2).map(|(n, _)| n);
+            turned = probed.filter(|(_, axis)| *axis == namo::manip::TURN).map(|(n, _)| n);
         }
         // Still nothing: a blocker with no manipulation may be hemmed in
         // by a table that separates nothing (so the NAMO-MDP never moves
@@ -136,16 +141,14 @@ impl Skill for NamoPlan {
         // that one away first makes room; the replan after it searches the
         // blocker again.
         if !d.open && d.chosen.is_none() && only.is_none() {
-            let rects = map.rects();
             let blockers: Vec<usize> = beliefs
                 .iter()
                 .enumerate()
                 .filter(|(_, b)| d.actions.iter().any(|a| a.object == b.name && a.q.is_none()))
                 .map(|(k, _)| k)
                 .collect();
-            let roadmap = Roadmap::build(&map, &cfg.roadmap);
             'room: for &k in &blockers {
-                let scene = scene(&roadmap, &rects, &map, (here.x, here.y), goal);
+                let scene = scene(roadmap(), &rects, &map, (here.x, here.y), goal);
                 let pose_k = namo::control::Pose::new(rects[k].x, rects[k].y, rects[k].theta);
                 // (table, what it must stand clear of, how far, why).
                 let mut rooms: Vec<(usize, Vec<namo::regions::Rect>, f64, &str)> =
@@ -208,12 +211,7 @@ impl Skill for NamoPlan {
             // No cache: its entries say "no plan" for one grasp.
             let d2 = plan(&map, &beliefs, (here.x, here.y), goal, &staged_cfg, only, &[]).map_err(SkillError::msg)?;
             if let Some(c) = &d2.chosen {
-                probing = format!(
-                    "{probing}; staged: {} {} {:.0}% of its way to an opening, to be grasped again",
-                    c.kind.name(),
-                    c.object,
-                    100.0 * c.success
-                );
+                probing = format!("{probing}{}", stroke(c));
                 let (searched, rollouts) = (d.searched + d2.searched, d.rollouts + d2.rollouts);
                 d.chosen = d2.chosen;
                 d.actions = d2.actions;
@@ -226,14 +224,9 @@ impl Skill for NamoPlan {
                 // A table believed static from one try, tried in strokes.
                 if only.is_none() {
                     let (tried, probed) = probe(&mut d, &map, &beliefs, (here.x, here.y), goal, &staged_cfg, heavy)?;
-                    turned = probed.filter(|(_, axis)| *axis == 2).map(|(n, _)| n);
+                    turned = probed.filter(|(_, axis)| *axis == namo::manip::TURN).map(|(n, _)| n);
                     if let Some(c) = d.chosen.as_ref().filter(|_| !tried.is_empty()) {
-                        probing = format!(
-                            "{probing}{tried}; staged: {} {} {:.0}% of its way to an opening, to be grasped again",
-                            c.kind.name(),
-                            c.object,
-                            100.0 * c.success
-                        );
+                        probing = format!("{probing}{tried}{}", stroke(c));
                     }
                 }
             }
@@ -242,9 +235,7 @@ impl Skill for NamoPlan {
         // whatever the robot does (every way they move meets a wall or a
         // table believed static), so a `no_solution` names its proof.
         if !d.open && d.chosen.is_none() {
-            let rects = map.rects();
-            let roadmap = Roadmap::build(&map, &cfg.roadmap);
-            let scene = scene(&roadmap, &rects, &map, (here.x, here.y), goal);
+            let scene = scene(roadmap(), &rects, &map, (here.x, here.y), goal);
             let fixed: Vec<bool> = beliefs
                 .iter()
                 .map(|b| b.class() == namo::model::Class::Static)
@@ -339,6 +330,16 @@ impl Skill for NamoPlan {
     }
 }
 
+/// What the message says of a stroke (`Plan::staged`).
+fn stroke(c: &Plan) -> String {
+    format!(
+        "; staged: {} {} {:.0}% of its way to an opening, to be grasped again",
+        c.kind.name(),
+        c.object,
+        100.0 * c.success
+    )
+}
+
 /// The world as a search on `map` sees it, the robot `here`, for opening
 /// the way to `goal`.
 fn scene<'a>(roadmap: &'a Roadmap, rects: &'a [Rect], map: &'a Map, here: (f64, f64), goal: (f64, f64)) -> Scene<'a> {
@@ -359,7 +360,8 @@ fn scene<'a>(roadmap: &'a Roadmap, rects: &'a [Rect], map: &'a Map, here: (f64, 
 /// table's forces); the try's model update then says which it is. The
 /// first belief and axis with a plan replaces `d`'s choice (marked a
 /// probe); returns what to add to the message ("" when none had a plan),
-/// and the object and axis probed (2: a turn about its fitted joint).
+/// and the object and axis probed ([`namo::manip::TURN`]: a turn about its
+/// fitted joint).
 fn probe(
     d: &mut Decision,
     map: &Map,
@@ -385,7 +387,7 @@ fn probe(
             let (searched, rollouts) = (d.searched + d2.searched, d.rollouts + d2.rollouts);
             if d2.chosen.is_some() {
                 let name = ["x", "y"];
-                let said = if axis == 2 {
+                let said = if axis == namo::manip::TURN {
                     format!(
                         "; probing {} turning about ({:.2}, {:.2}) (it moved a little about that point)",
                         b.name, b.joint.wx, b.joint.wy

@@ -69,6 +69,10 @@ pub struct Belief {
 /// bounds a run whose object does not follow its model.
 pub const MAX_STAGES: u32 = 6;
 
+/// The "axis" [`Belief::probe`] returns for a turn about the fitted joint
+/// (0 and 1 are the object's x and y).
+pub const TURN: usize = 2;
+
 impl Belief {
     /// The prior of an unknown table: unconstrained (rolling casters at
     /// the centre), mass 35 +- 8 kg.
@@ -103,7 +107,7 @@ impl Belief {
     /// - fitted to an object that did move, a little, about a joint near
     ///   its edge (a wheel's place; the fit put the rotational friction
     ///   over the threshold from a turn too short to tell): turning about
-    ///   that joint, once (axis 2).
+    ///   that joint, once ([`TURN`]).
     ///
     /// Returns the axis and the belief; `None` when the belief is not
     /// static or has had every try.
@@ -126,7 +130,7 @@ impl Belief {
                 mu_theta: 0.5 * crate::model::THRESHOLD,
                 ..self.joint
             };
-            return Some((2, b));
+            return Some((TURN, b));
         }
         let axis = (0..2)
             .find(|&k| self.held[k] == 0)
@@ -1292,7 +1296,7 @@ mod tests {
         };
         assert_eq!(b.class(), Class::Static);
         let (axis, p) = b.probe(70.0).expect("a turning probe");
-        assert_eq!(axis, 2);
+        assert_eq!(axis, TURN);
         assert_eq!(p.class(), Class::FixedPoint);
         assert_eq!((p.joint.wx, p.joint.wy, p.mass), (-0.3, -0.6, 70.0));
         b.turned = true;

@@ -558,7 +558,6 @@ impl Regions {
             .all(|w| w.distance(p) > 0.0);
         let near = || {
             (0..self.roadmap.nodes.len())
-                .filter(|_| outside)
                 .filter(|&i| free.nodes[i])
                 .map(|i| (i, dist(self.roadmap.nodes[i], p)))
                 .filter(|(_, d)| *d < 1.0)
@@ -567,7 +566,7 @@ impl Regions {
         };
         self.roadmap
             .attach(&free, p)
-            .or_else(near)
+            .or_else(|| outside.then(near).flatten())
             .and_then(|i| self.region_of[i])
     }
 
