@@ -3,35 +3,29 @@
 //! from 4 s of push or pull data, printed as a table; then criterion times
 //! one estimate and one planning rollout.
 //!
-//! The data come from a richer world than the robot's belief: the hidden
-//! joint carries 80% of the weight and each of the four corner casters 5%
-//! with its own rolling resistance, integrated at 1 ms; the grippers are
-//! impedance controlled (`namo::plan::grasp_force`, as the simulator's arms,
-//! capped at 250 N each) and track a push or
-//! pull 35 degrees off the face normal, straight for 1.3 s, then turning
-//! left, then right; poses (2 mm, 3 mrad) and forces (3 N) are noisy and
-//! sampled at 100 Hz.
+//! The data come from a richer world than the robot's belief
+//! (`namo::synth`: corner casters beside the hidden joint, impedance
+//! controlled grippers, noisy poses and forces, 100 Hz).
 //!
 //! Run: `cargo bench -p namo --bench identify`. Harder conditions:
 //! `IDENTIFY_FORCE_NOISE=5 IDENTIFY_SECS=1.5 cargo bench -p namo --bench
 //! identify` (force noise in N, seconds of data; the turns come at the
-//! same fractions of it).
+//! same fractions of it). Other draws of the 50 cases: `IDENTIFY_SEED=N`
+//! (default 2024).
 
 use std::time::Instant;
 
 use criterion::Criterion;
-use namo::learn::{Options, Recording, identify};
-use namo::model::{Body, Class, Joint, State, Support, Wrench, step};
-use namo::plan::grasp_force;
+use namo::learn::{Options, identify};
+use namo::model::{Body, Class, Joint};
+use namo::synth::{Case as Case1, Conditions, record};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
 struct Case {
-    body: Body,
-    joint: Joint,
+    truth: Case1,
     class: Class,
-    push: bool,
 }
 
 fn draw(rng: &mut ChaCha8Rng, i: usize) -> Case {
@@ -57,162 +51,32 @@ fn draw(rng: &mut ChaCha8Rng, i: usize) -> Case {
     let wx = rng.random_range(-0.9..0.9) * half.0;
     let wy = rng.random_range(-0.9..0.9) * half.1;
     Case {
-        body: Body { half, mass },
-        joint: Joint {
-            wx,
-            wy,
-            mu_x,
-            mu_y,
-            mu_theta,
+        truth: Case1 {
+            body: Body { half, mass },
+            joint: Joint {
+                wx,
+                wy,
+                mu_x,
+                mu_y,
+                mu_theta,
+            },
+            push: rng.random_bool(0.5),
         },
         class,
-        push: rng.random_bool(0.5),
     }
 }
 
-fn gauss(rng: &mut ChaCha8Rng) -> f64 {
-    // Box-Muller.
-    let u: f64 = rng.random_range(1e-12..1.0);
-    let v: f64 = rng.random_range(0.0..1.0);
-    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-}
-
-/// How the data are taken: force noise (N, standard deviation per axis)
-/// and length (s).
-#[derive(Clone, Copy)]
-struct Conditions {
-    force_noise: f64,
-    secs: f64,
-}
-
-impl Conditions {
-    /// The defaults (3 N, 4 s), or `IDENTIFY_FORCE_NOISE` and `IDENTIFY_SECS`.
-    fn from_env() -> Self {
-        let var = |k: &str, d: f64| {
-            std::env::var(k)
-                .ok()
-                .map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{k}={v} is not a number")))
-                .unwrap_or(d)
-        };
-        Self {
-            force_noise: var("IDENTIFY_FORCE_NOISE", 3.0),
-            secs: var("IDENTIFY_SECS", 4.0),
-        }
-    }
-}
-
-/// `cond.secs` of a push (from the -x face) or a pull (from the +x face,
-/// towards -x), 35 degrees off the face normal: straight, then turning
-/// left, then right (at 1.3 s and 2.6 s of 4 s, and at the same fractions
-/// of other lengths).
-fn record(case: &Case, cond: Conditions, rng: &mut ChaCha8Rng) -> Recording {
-    let body = case.body;
-    let (hx, hy) = body.half;
-    let mut supports = vec![Support {
-        joint: case.joint,
-        load: 0.8,
-    }];
-    for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
-        let r = rng.random_range(0.01..0.04);
-        supports.push(Support {
-            joint: Joint {
-                wx: sx * 0.9 * hx,
-                wy: sy * 0.9 * hy,
-                mu_x: r,
-                mu_y: r,
-                mu_theta: 0.0,
-            },
-            load: 0.05,
-        });
-    }
-    let (face, dir) = if case.push { (-hx, 1.0) } else { (hx, -1.0) };
-    let grips = [(face, 0.5 * hy), (face, -0.5 * hy)];
-    let (fine, every) = (0.001, 10);
-    let mut s = State::default();
-    // Desired pose of the object frame, as the rigidly grasping robot
-    // would move it.
-    let mut target = State::default();
-    let fmax = 250.0;
-    let mut poses = vec![(0.0, 0.0, 0.0)];
-    let mut wrenches = Vec::new();
-    let mut acc: Vec<Wrench> = grips
-        .iter()
-        .map(|g| Wrench {
-            px: g.0,
-            py: g.1,
-            fx: 0.0,
-            fy: 0.0,
-        })
-        .collect();
-    let steps = (cond.secs / fine).round() as u32;
-    let (t1, t2) = (1.3 * cond.secs / 4.0, 2.6 * cond.secs / 4.0);
-    for i in 0..steps {
-        let t = f64::from(i) * fine;
-        // Along the face normal and 35 degrees to the side, turning in the
-        // second half: every axis is asked to move, so a blocked one shows.
-        let (v, w) = (
-            0.25,
-            if t > t2 {
-                -0.3
-            } else if t > t1 {
-                0.3
-            } else {
-                0.0
-            },
-        );
-        let a = target.theta + if dir > 0.0 { 0.6 } else { std::f64::consts::PI + 0.6 };
-        let (c, sn) = (a.cos(), a.sin());
-        target.vx = v * c;
-        target.vy = v * sn;
-        target.w = w;
-        target.x += fine * target.vx;
-        target.y += fine * target.vy;
-        target.theta += fine * w;
-        let ws: Vec<Wrench> = grips
-            .iter()
-            .map(|&(px, py)| {
-                let (fx, fy) = grasp_force(
-                    target.to_world(px, py),
-                    target.point_velocity(px, py),
-                    &s,
-                    (px, py),
-                    fmax,
-                );
-                Wrench { px, py, fx, fy }
-            })
-            .collect();
-        step(&body, &supports, &mut s, &ws, fine);
-        for (a, w) in acc.iter_mut().zip(&ws) {
-            a.fx += w.fx / f64::from(every);
-            a.fy += w.fy / f64::from(every);
-        }
-        if (i + 1) % every == 0 {
-            let noisy: Vec<Wrench> = acc
-                .iter()
-                .map(|a| Wrench {
-                    fx: a.fx + cond.force_noise * gauss(rng),
-                    fy: a.fy + cond.force_noise * gauss(rng),
-                    ..*a
-                })
-                .collect();
-            wrenches.push(noisy);
-            poses.push((
-                s.x + 0.002 * gauss(rng),
-                s.y + 0.002 * gauss(rng),
-                s.theta + 0.003 * gauss(rng),
-            ));
-            for a in &mut acc {
-                a.fx = 0.0;
-                a.fy = 0.0;
-            }
-        }
-    }
-    poses[0] = (0.002 * gauss(rng), 0.002 * gauss(rng), 0.003 * gauss(rng));
-    Recording {
-        half: body.half,
-        dt: fine * f64::from(every),
-        poses,
-        wrenches,
+/// The defaults (3 N, 4 s), or `IDENTIFY_FORCE_NOISE` and `IDENTIFY_SECS`.
+fn conditions() -> Conditions {
+    let var = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("{k}={v} is not a number")))
+            .unwrap_or(d)
+    };
+    Conditions {
+        force_noise: var("IDENTIFY_FORCE_NOISE", 3.0),
+        secs: var("IDENTIFY_SECS", 4.0),
     }
 }
 
@@ -230,9 +94,13 @@ fn position_error(truth: &Joint, est: &Joint, class: Class) -> Option<f64> {
 }
 
 fn main() {
-    let mut rng = ChaCha8Rng::seed_from_u64(2024);
+    let seed = std::env::var("IDENTIFY_SEED").map_or(2024, |v| {
+        v.parse::<u64>()
+            .unwrap_or_else(|_| panic!("IDENTIFY_SEED={v} is not a whole number"))
+    });
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let opts = Options::default();
-    let cond = Conditions::from_env();
+    let cond = conditions();
     println!(
         "{:.1} s of data per case, force noise {:.1} N, poses 2 mm / 3 mrad",
         cond.secs, cond.force_noise
@@ -244,7 +112,7 @@ fn main() {
     let mut example = None;
     for i in 0..50 {
         let case = draw(&mut rng, i);
-        let rec = record(&case, cond, &mut rng);
+        let rec = record(&case.truth, cond, &mut rng);
         let t0 = Instant::now();
         let e = identify(&rec, &opts).expect("identify");
         let t = t0.elapsed().as_secs_f64();
@@ -253,21 +121,21 @@ fn main() {
         if e.class == case.class {
             right += 1;
         }
-        let perr = position_error(&case.joint, &e.joint, case.class);
+        let perr = position_error(&case.truth.joint, &e.joint, case.class);
         if let Some(p) = perr {
             pos_n += 1;
             if p < 0.05 {
                 pos_ok += 1;
             }
         }
-        let j = &case.joint;
+        let j = &case.truth.joint;
         println!(
             "{:>3} | {:<13} | {:<15} | {:<4} | {:>5.1} / {:>5.1} | ({:>6.3},{:>6.3}) | ({:>6.3},{:>6.3}) | ({:.2},{:.2},{:.2}) | ({:.2},{:.2},{:.2}) | {:>7} | {:.2} s{}",
             i + 1,
             case.class.name(),
             e.class.name(),
-            if case.push { "push" } else { "pull" },
-            case.body.mass,
+            if case.truth.push { "push" } else { "pull" },
+            case.truth.body.mass,
             e.mass,
             j.wx,
             j.wy,
@@ -293,14 +161,14 @@ fn main() {
                 .map(|p| (p.0 - p0.0).hypot(p.1 - p0.1))
                 .fold(0.0, f64::max);
             let turned = rec.poses.iter().map(|p| (p.2 - p0.2).abs()).fold(0.0, f64::max);
-            let j = case.joint;
+            let j = case.truth.joint;
             let eq = Joint {
                 mu_x: 0.8 * j.mu_x + 0.005,
                 mu_y: 0.8 * j.mu_y + 0.005,
                 mu_theta: 0.8 * j.mu_theta + 0.02,
                 ..j
             };
-            let at_truth = namo::learn::trajectory_loss(&rec, case.body.mass, eq);
+            let at_truth = namo::learn::trajectory_loss(&rec, case.truth.body.mass, eq);
             println!("      still point {:?}", namo::learn::still_point(&rec.poses));
             println!(
                 "      moved {moved:.3} m, turned {turned:.3} rad, loss {:.2e} (at the truth {at_truth:.2e}), spread {:?}",

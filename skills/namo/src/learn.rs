@@ -87,6 +87,16 @@ const PIVOT_RMS: f64 = 0.006;
 /// noise, and what a pull stopped by an unexpected force after half a
 /// second sweeps (1.4 cm for the long table turning about a corner).
 const TURN_ARC: f64 = 0.012;
+/// A still point that travelled more than this many times the smoothed
+/// pose noise ([`smoothed_noise`]) moved: the pivot slipped.
+const SLIP: f64 = 3.0;
+/// ... and never less than this (m): on noiseless poses a millimetre and a
+/// half of travel moves the still point well under the 5 cm that matters.
+const SLIP_FLOOR: f64 = 0.0015;
+/// A slipped pivot's still point lies this close (m) to the joint at most
+/// (the slip shifts it across the slip by its speed over the turning rate,
+/// a few centimetres); a fit farther away found something else.
+const SLIP_REACH: f64 = 0.1;
 /// A joint point that travelled less than this (m, smoothed poses) along
 /// an axis was held along it.
 const STUCK: f64 = 0.01;
@@ -455,6 +465,19 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
         } else {
             joint.mu_theta
         };
+        // A pivot that slipped under the robot's force (a locked wheel
+        // carries the weight but not every push): the point it turned
+        // about then travelled, more than the smoothed pose noise lets a
+        // still point travel, and it is not the joint but the point the
+        // slip and the turn together left nearly still, a few centimetres
+        // across the slip. The dynamic fit models the slip at the joint, so
+        // it places the joint when it found a pivot near that point.
+        let slipped = rms > (SLIP * smoothed_noise(&rec.poses, &smooth)).max(SLIP_FLOOR);
+        let (wx, wy) = if slipped && (joint.wx - wx).hypot(joint.wy - wy) < SLIP_REACH {
+            (joint.wx, joint.wy)
+        } else {
+            (wx, wy)
+        };
         joint = Joint {
             wx,
             wy,
@@ -471,6 +494,18 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
         spread,
         evaluations: problem.evals.get(),
     })
+}
+
+/// The RMS noise (m) of a smoothed position: the raw positions' scatter
+/// about the smoothed ones, over the square root of the window (11 poses).
+fn smoothed_noise(raw: &[(f64, f64, f64)], smooth: &[(f64, f64, f64)]) -> f64 {
+    let ms = raw
+        .iter()
+        .zip(smooth)
+        .map(|(r, s)| (r.0 - s.0).powi(2) + (r.1 - s.1).powi(2))
+        .sum::<f64>()
+        / raw.len().max(1) as f64;
+    (ms / 11.0).sqrt()
 }
 
 /// Poses smoothed by a local linear fit over a window of 11 samples (pose
@@ -704,6 +739,46 @@ mod tests {
         assert_eq!(e.class, Class::FixedPoint, "{e:?}");
         let d = (e.joint.wx - truth.wx).hypot(e.joint.wy - truth.wy);
         assert!(d < 0.05, "joint off by {d}: {e:?}");
+    }
+
+    /// A locked wheel that holds the turn but slides across the push (the
+    /// identification benchmark's harder conditions: 5 N force noise, 1.5 s
+    /// of data): the table turns about a point that travels, and the point
+    /// that moved least lies centimetres off the wheel, across the slide.
+    #[test]
+    fn a_pivot_that_slips_is_placed_at_its_wheel_not_at_the_stillest_point() {
+        use crate::synth::{Case, Conditions, record};
+        use rand_chacha::rand_core::SeedableRng;
+        let case = Case {
+            body: Body {
+                half: (0.4, 0.4),
+                mass: 28.8,
+            },
+            joint: Joint {
+                wx: 0.13,
+                wy: -0.25,
+                mu_x: 1.4,
+                mu_y: 0.87,
+                mu_theta: 0.04,
+            },
+            push: true,
+        };
+        let cond = Conditions {
+            force_noise: 5.0,
+            secs: 1.5,
+        };
+        for seed in 0..6 {
+            let rec = record(&case, cond, &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed));
+            let (sx, sy, _) = still_point(&smoothed(&rec.poses)).unwrap();
+            let off = (sx - case.joint.wx).hypot(sy - case.joint.wy);
+            let e = identify(&rec, &Options::default()).unwrap();
+            let d = (e.joint.wx - case.joint.wx).hypot(e.joint.wy - case.joint.wy);
+            assert_eq!(e.class, Class::FixedPoint, "seed {seed}: {e:?}");
+            assert!(
+                d < 0.05,
+                "seed {seed}: joint off by {d} (the stillest point by {off}): {e:?}"
+            );
+        }
     }
 
     #[test]

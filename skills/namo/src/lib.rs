@@ -22,6 +22,8 @@
 //!   abstract action (with a cache), and the MDP's decision.
 //! - [`regions`]: free-space regions from a roadmap (Fig. 1), the
 //!   obstacles that separate them, and opening detection (A*).
+//! - [`synth`]: recordings from a richer world than the belief (corner
+//!   casters, impedance-controlled grippers, noise), to measure the learner.
 
 #![warn(missing_docs)]
 
@@ -33,6 +35,7 @@ pub mod model;
 pub mod plan;
 pub mod planner;
 pub mod regions;
+pub mod synth;
 
 /// Shared test worlds.
 #[cfg(test)]
