@@ -213,7 +213,10 @@ impl Skill for NavToPt {
                     let Some(route) = rm.route(&free, (here.x, here.y), (p.x, p.y)) else {
                         return Ok(Outcome::new("no_path")
                             .with_results(nav_result(&link, len))
-                            .with_message(format!("no collision-free path to ({:.2}, {:.2})", p.x, p.y)));
+                            .with_message(format!(
+                                "no collision-free path from ({:.2}, {:.2}) to ({:.2}, {:.2})",
+                                here.x, here.y, p.x, p.y
+                            )));
                     };
                     path = route;
                     len = path.windows(2).map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1)).sum();

@@ -20,6 +20,9 @@ const MAKE_ROOM: f64 = 0.8;
 /// How far (m) making room moves it from the poses a blocker sweeps
 /// through on its own way out.
 const SWEEP_CLEARANCE: f64 = 0.1;
+/// Making room for a stance: the table ends this far (m) beyond the
+/// footprint (its clearance included) from where the base would stand.
+const STANCE_ROOM: f64 = 0.1;
 
 /// Runs the NAMO planner.
 #[derive(Debug)]
@@ -160,6 +163,10 @@ impl Skill for NamoPlan {
                     if q != k && rects[q].gap(&rects[k]) <= MAKE_ROOM_NEAR {
                         rooms.push((q, vec![rects[k]], MAKE_ROOM, "away from"));
                     }
+                }
+                // A table where the robot would stand to grasp the blocker.
+                for (q, at) in namo::manip::stance_hemmed_by(&scene, k, &beliefs[k], &pose_k, &cfg.robot, &cfg.search) {
+                    rooms.push((q, vec![at], cfg.robot.radius + STANCE_ROOM, "off the stance to grasp"));
                 }
                 for (q, away, margin, why) in rooms {
                     if blockers.contains(&q) {

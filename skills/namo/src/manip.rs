@@ -759,28 +759,9 @@ pub fn search(
     p: &RewardParams,
     s: &Search,
 ) -> (Option<Plan>, usize) {
-    let (mut angles, twists) = policy(b, &s.speeds);
+    let (_, twists) = policy(b, &s.speeds);
     if twists.is_empty() {
         return (None, 0);
-    }
-    // A stroke may start from any stance: grasps along every face, not
-    // only the policy's (a turn half done leaves the far ends against a
-    // wall or the next table).
-    if s.staged {
-        for (n, t, face, len) in [
-            ((1.0, 0.0), (0.0, 1.0), b.half.0, b.half.1),
-            ((-1.0, 0.0), (0.0, 1.0), b.half.0, b.half.1),
-            ((0.0, 1.0), (1.0, 0.0), b.half.1, b.half.0),
-            ((0.0, -1.0), (1.0, 0.0), b.half.1, b.half.0),
-        ] {
-            for f in [-0.6, -0.3, 0.0, 0.3, 0.6] {
-                let p: (f64, f64) = (n.0 * face + f * len * t.0, n.1 * face + f * len * t.1);
-                let ang = p.1.atan2(p.0);
-                if angles.iter().all(|x| wrap(x - ang).abs() > 1e-6) {
-                    angles.push(ang);
-                }
-            }
-        }
     }
     let here = scene.roadmap.free(scene.rects);
     let others: Vec<Rect> = scene
@@ -791,32 +772,14 @@ pub fn search(
         .map(|(_, r)| *r)
         .collect();
     let fixed = scene.roadmap.free(&others);
-    // Reachable grasps (deduplicated: clamping maps several angles to one).
+    // Reachable grasps, one per stance.
     let mut grasps: Vec<Grasp> = Vec::new();
-    for a in angles {
-        let Some(mut g) = grasp_at(b.half, pose, a, robot) else {
-            continue;
-        };
-        if b.class() == Class::FixedPoint {
-            let yaw = door_yaw(&g, (b.joint.wx, b.joint.wy), robot);
-            g = grasp_yawed(b.half, pose, a, robot, yaw).unwrap_or(g);
-        }
-        if grasps.iter().any(|h| {
-            (h.base.x - g.base.x).hypot(h.base.y - g.base.y) < 0.05 && (h.base.theta - g.base.theta).abs() < 0.05
-        }) {
-            continue;
-        }
+    for g in candidate_grasps(b, pose, robot, s) {
         let at = (g.base.x, g.base.y);
-        // A centimetre to spare: `GetGraspPoint` checks the stance again on
-        // the object where it stands then, and a stance at exactly the
-        // footprint's distance from a wall passes one check and fails the
-        // other.
-        let clear = scene
-            .walls
-            .iter()
-            .chain(scene.rects)
-            .all(|w| w.distance(at) >= robot.radius + 0.01);
-        if clear && scene.roadmap.route(&here, scene.robot_at, at).is_some() {
+        if !same_stance(&grasps, &g)
+            && stance_clear(scene, at, robot)
+            && scene.roadmap.route(&here, scene.robot_at, at).is_some()
+        {
             grasps.push(g);
         }
     }
@@ -937,6 +900,122 @@ pub fn search(
         });
     }
     (best, rollouts)
+}
+
+/// The grasps worth trying on an object believed `b` at `pose`: the
+/// policy's angles (in a staged search, five more along every face: a
+/// stroke may start from any stance, since a turn half done leaves the far
+/// ends against a wall or the next table), the base turned for a door
+/// stance on a fixed point (clamping onto a face maps several angles to
+/// one stance: see [`same_stance`]).
+fn candidate_grasps(b: &Belief, pose: &Pose, robot: &Robot, s: &Search) -> Vec<Grasp> {
+    let (mut angles, _) = policy(b, &s.speeds);
+    if s.staged {
+        for (n, t, face, len) in [
+            ((1.0, 0.0), (0.0, 1.0), b.half.0, b.half.1),
+            ((-1.0, 0.0), (0.0, 1.0), b.half.0, b.half.1),
+            ((0.0, 1.0), (1.0, 0.0), b.half.1, b.half.0),
+            ((0.0, -1.0), (1.0, 0.0), b.half.1, b.half.0),
+        ] {
+            for f in [-0.6, -0.3, 0.0, 0.3, 0.6] {
+                let p: (f64, f64) = (n.0 * face + f * len * t.0, n.1 * face + f * len * t.1);
+                let ang = p.1.atan2(p.0);
+                if angles.iter().all(|x| wrap(x - ang).abs() > 1e-6) {
+                    angles.push(ang);
+                }
+            }
+        }
+    }
+    let mut grasps: Vec<Grasp> = Vec::new();
+    for a in angles {
+        let Some(mut g) = grasp_at(b.half, pose, a, robot) else {
+            continue;
+        };
+        if b.class() == Class::FixedPoint {
+            let yaw = door_yaw(&g, (b.joint.wx, b.joint.wy), robot);
+            g = grasp_yawed(b.half, pose, a, robot, yaw).unwrap_or(g);
+        }
+        grasps.push(g);
+    }
+    grasps
+}
+
+/// Whether grasp `g`'s stance is within 5 cm and 0.05 rad of one in `gs`.
+fn same_stance(gs: &[Grasp], g: &Grasp) -> bool {
+    gs.iter()
+        .any(|h| (h.base.x - g.base.x).hypot(h.base.y - g.base.y) < 0.05 && (h.base.theta - g.base.theta).abs() < 0.05)
+}
+
+/// Whether the base can stand at `at`: a centimetre to spare beyond the
+/// footprint from every wall and table (`GetGraspPoint` checks the stance
+/// again on the object where it stands then, and a stance at exactly the
+/// footprint's distance from a wall passes one check and fails the other).
+fn stance_clear(scene: &Scene<'_>, at: (f64, f64), robot: &Robot) -> bool {
+    scene
+        .walls
+        .iter()
+        .chain(scene.rects)
+        .all(|w| w.distance(at) >= robot.radius + STANCE_SPARE)
+}
+
+/// Spare room of a stance beyond the footprint (m).
+const STANCE_SPARE: f64 = 0.01;
+
+/// The tables that stand where the robot would stand to manipulate
+/// `obstacle` (believed `b`, at `pose`) as its policy does: each stance of
+/// [`candidate_grasps`] that is clear of the walls and of the obstacle,
+/// too close to exactly one other table, and reachable with that table
+/// gone, as that table and the stance (a point). Moving the table off the
+/// stance lets the blocker be grasped there.
+pub fn stance_hemmed_by(
+    scene: &Scene<'_>,
+    obstacle: usize,
+    b: &Belief,
+    pose: &Pose,
+    robot: &Robot,
+    s: &Search,
+) -> Vec<(usize, Rect)> {
+    let mut out: Vec<(usize, Rect)> = Vec::new();
+    let mut seen: Vec<Grasp> = Vec::new();
+    for g in candidate_grasps(b, pose, robot, s) {
+        if same_stance(&seen, &g) {
+            continue;
+        }
+        seen.push(g);
+        let at = (g.base.x, g.base.y);
+        let near = |w: &Rect| w.distance(at) < robot.radius + STANCE_SPARE;
+        if scene.walls.iter().any(near) {
+            continue;
+        }
+        let hit: Vec<usize> = (0..scene.rects.len()).filter(|&k| near(&scene.rects[k])).collect();
+        let [q] = hit[..] else {
+            continue;
+        };
+        if q == obstacle {
+            continue;
+        }
+        let without: Vec<Rect> = (0..scene.rects.len())
+            .filter(|&j| j != q)
+            .map(|j| scene.rects[j])
+            .collect();
+        if scene
+            .roadmap
+            .route(&scene.roadmap.free(&without), scene.robot_at, at)
+            .is_some()
+        {
+            out.push((
+                q,
+                Rect {
+                    x: at.0,
+                    y: at.1,
+                    theta: 0.0,
+                    hx: 1e-3,
+                    hy: 1e-3,
+                },
+            ));
+        }
+    }
+    out
 }
 
 /// The pose of an object at `pose` after moving for `tau` seconds with the
@@ -1375,6 +1454,65 @@ mod tests {
         assert_eq!(*k, 2);
         assert!(swept.iter().any(|r| r.overlaps(&map.obstacles[2].1)));
         assert!(swept.iter().all(|r| map.walls.iter().all(|w| !r.overlaps(w))));
+    }
+
+    #[test]
+    fn a_table_standing_where_the_robot_would_stand_to_turn_a_pivot_is_found() {
+        use crate::regions::Settings;
+        let mut map = crate::fixtures::office();
+        let mut b = Belief::prior("rectangular", (0.35, 0.7));
+        b.joint = exp1_pivot();
+        let pose = Pose::new(-0.45, -0.6, 0.0);
+        let robot = Robot {
+            radius: map.radius,
+            ..Robot::default()
+        };
+        let s = Search::default();
+        let found = |map: &crate::regions::Map| {
+            let roadmap = Roadmap::build(map, &Settings::default());
+            let rects = map.rects();
+            let scene = Scene {
+                roadmap: &roadmap,
+                rects: &rects,
+                walls: &map.walls,
+                robot_at: (-3.0, 0.0),
+                target: (3.0, 0.0),
+                value: 0.0,
+                make_room: None,
+            };
+            let free = roadmap.free(&rects);
+            let clear: Vec<(f64, f64)> = candidate_grasps(&b, &pose, &robot, &s)
+                .iter()
+                .map(|g| (g.base.x, g.base.y))
+                .filter(|&at| stance_clear(&scene, at, &robot) && roadmap.route(&free, scene.robot_at, at).is_some())
+                .collect();
+            (stance_hemmed_by(&scene, 1, &b, &pose, &robot, &s), clear)
+        };
+        let (none, clear) = found(&map);
+        assert!(none.iter().all(|(k, _)| *k != 2), "{none:?}");
+        let at = *clear
+            .first()
+            .expect("Exp. 1 has a clear, reachable stance to turn the long table");
+        // A stool beside that stance: found, with the stance, and the
+        // stance is no longer one the search may use.
+        map.obstacles.push((
+            "stool".into(),
+            Rect {
+                x: at.0 - 0.3,
+                y: at.1,
+                theta: 0.0,
+                hx: 0.2,
+                hy: 0.2,
+            },
+        ));
+        let (hemmed, clear) = found(&map);
+        assert!(!clear.contains(&at));
+        let stance = hemmed
+            .iter()
+            .find(|(k, _)| *k == 2)
+            .map(|(_, r)| (r.x, r.y))
+            .expect("the stool hems the stance in");
+        assert!((stance.0 - at.0).hypot(stance.1 - at.1) < 1e-9, "{stance:?} vs {at:?}");
     }
 
     #[test]

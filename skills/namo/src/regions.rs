@@ -348,13 +348,15 @@ impl Roadmap {
     /// everything, except that an obstacle the footprint at `a` already
     /// overlaps (a robot standing within the clearance margin, or just
     /// bumped; its centre outside the obstacle) only has to be left
-    /// behind: `b` farther from it and clear.
+    /// behind: `b` farther from it and clear, and the leg never closer to
+    /// it than `a` (a leg along a table's face that rounds its corner
+    /// would scrape it).
     pub fn leaves(&self, free: &Free, a: (f64, f64), b: (f64, f64)) -> bool {
         let r = self.radius;
         self.walls.iter().chain(&free.rects).all(|w| {
             let (da, db) = (w.distance(a), w.distance(b));
             if da > 0.0 && da < r {
-                db > da && db >= r
+                db > da && db >= r && !capsule_hits(a, b, da - 1e-3, w)
             } else {
                 !capsule_hits(a, b, r, w)
             }
@@ -370,7 +372,6 @@ impl Roadmap {
             .collect();
         near.sort_by(|a, b| a.1.total_cmp(&b.1));
         near.into_iter()
-            .take(12)
             .find(|(i, _)| self.leaves(free, p, self.nodes[*i]))
             .map(|(i, _)| i)
     }
@@ -633,5 +634,39 @@ mod tests {
         assert!(rm.leaves(&free, at, (-2.0, 0.57)), "moving away is allowed");
         assert!(!rm.leaves(&free, at, (-1.1, 0.57)), "moving closer is not");
         assert!(rm.route(&free, at, (-3.0, -1.5)).is_some());
+    }
+
+    /// Office 181 of the sweep: a stroke left the base 0.25 m from a
+    /// table's face, near its corner, and the path out rounded the corner:
+    /// the leg ends farther from the table but passes 15 cm from its
+    /// corner, so the base rubbed along it and `NavToPt` gave up.
+    #[test]
+    fn a_robot_inside_the_clearance_margin_leaves_without_rounding_the_corner() {
+        let map = office();
+        let rm = Roadmap::build(&map, &Settings::default());
+        let free = rm.free(&map.rects());
+        // 0.25 m north of the square table, 0.2 m in from its north-west
+        // corner (-1.0, 1.02).
+        let (corner, at) = ((-1.0, 1.02), (-0.8, 1.27));
+        let t = free
+            .rects
+            .iter()
+            .find(|r| r.distance(corner) < 1e-6)
+            .expect("the square table");
+        let da = t.distance(at);
+        assert!(da > 0.0 && da < rm.radius, "the start is within the clearance ({da})");
+        let round = (-1.6, 0.9);
+        assert!(t.distance(round) > rm.radius, "that point is clear of the table");
+        assert!(!rm.leaves(&free, at, round), "a leg round the corner scrapes it");
+        let route = rm.route(&free, at, (-3.0, -1.5)).expect("a way out");
+        let (a, b) = (route[0], route[1]);
+        let closest = (0..=100)
+            .map(|i| f64::from(i) / 100.0)
+            .map(|s| t.distance((a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1))))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            closest >= da - 2e-3,
+            "the first leg comes to {closest} m of the table (start {da})"
+        );
     }
 }
