@@ -1412,27 +1412,30 @@ mod tests {
         assert!((end.x - (1.0 + 0.4 * 0.4f64.cos())).abs() < 1e-12 && (end.theta - 0.4).abs() < 1e-12);
     }
 
+    /// `f` on a scene of `map` (an office of Exp. 1's shape) with the
+    /// robot in the west and the way to open to the east.
+    fn on_office<R>(map: &crate::regions::Map, f: impl FnOnce(&Scene<'_>) -> R) -> R {
+        let roadmap = Roadmap::build(map, &crate::regions::Settings::default());
+        let rects = map.rects();
+        f(&Scene {
+            roadmap: &roadmap,
+            rects: &rects,
+            walls: &map.walls,
+            robot_at: (-3.0, 0.0),
+            target: (3.0, 0.0),
+            value: 0.0,
+            make_room: None,
+        })
+    }
+
     #[test]
     fn a_table_in_the_way_a_pivot_turns_out_is_found() {
-        use crate::regions::Settings;
         let mut map = crate::fixtures::office();
         let mut b = Belief::prior("rectangular", (0.35, 0.7));
         b.joint = exp1_pivot();
         let pose = Pose::new(-0.45, -0.6, 0.0);
-        let hemmed = |map: &crate::regions::Map| {
-            let roadmap = Roadmap::build(map, &Settings::default());
-            let rects = map.rects();
-            let scene = Scene {
-                roadmap: &roadmap,
-                rects: &rects,
-                walls: &map.walls,
-                robot_at: (-3.0, 0.0),
-                target: (3.0, 0.0),
-                value: 0.0,
-                make_room: None,
-            };
-            hemmed_by(&scene, 1, &b, &pose, &Search::default())
-        };
+        let hemmed =
+            |map: &crate::regions::Map| on_office(map, |scene| hemmed_by(scene, 1, &b, &pose, &Search::default()));
         // Exp. 1: turning about its wheel (clockwise) opens the door on
         // its own; anticlockwise it meets the wall. Nothing hems it in.
         assert!(hemmed(&map).is_empty());
@@ -1458,7 +1461,6 @@ mod tests {
 
     #[test]
     fn a_table_standing_where_the_robot_would_stand_to_turn_a_pivot_is_found() {
-        use crate::regions::Settings;
         let mut map = crate::fixtures::office();
         let mut b = Belief::prior("rectangular", (0.35, 0.7));
         b.joint = exp1_pivot();
@@ -1469,24 +1471,17 @@ mod tests {
         };
         let s = Search::default();
         let found = |map: &crate::regions::Map| {
-            let roadmap = Roadmap::build(map, &Settings::default());
-            let rects = map.rects();
-            let scene = Scene {
-                roadmap: &roadmap,
-                rects: &rects,
-                walls: &map.walls,
-                robot_at: (-3.0, 0.0),
-                target: (3.0, 0.0),
-                value: 0.0,
-                make_room: None,
-            };
-            let free = roadmap.free(&rects);
-            let clear: Vec<(f64, f64)> = candidate_grasps(&b, &pose, &robot, &s)
-                .iter()
-                .map(|g| (g.base.x, g.base.y))
-                .filter(|&at| stance_clear(&scene, at, &robot) && roadmap.route(&free, scene.robot_at, at).is_some())
-                .collect();
-            (stance_hemmed_by(&scene, 1, &b, &pose, &robot, &s), clear)
+            on_office(map, |scene| {
+                let free = scene.roadmap.free(scene.rects);
+                let clear: Vec<(f64, f64)> = candidate_grasps(&b, &pose, &robot, &s)
+                    .iter()
+                    .map(|g| (g.base.x, g.base.y))
+                    .filter(|&at| {
+                        stance_clear(scene, at, &robot) && scene.roadmap.route(&free, scene.robot_at, at).is_some()
+                    })
+                    .collect();
+                (stance_hemmed_by(scene, 1, &b, &pose, &robot, &s), clear)
+            })
         };
         let (none, clear) = found(&map);
         assert!(none.iter().all(|(k, _)| *k != 2), "{none:?}");
