@@ -90,8 +90,9 @@ const TURN_ARC: f64 = 0.012;
 /// A still point that travelled more than this many times the smoothed
 /// pose noise ([`smoothed_noise`]) moved: the pivot slipped.
 const SLIP: f64 = 3.0;
-/// ... and never less than this (m): on noiseless poses a millimetre and a
-/// half of travel moves the still point well under the 5 cm that matters.
+/// ... and never less than this (m): a floor for noiseless poses (the
+/// simulator's), where three times the noise is nothing; a still point
+/// that travelled less is kept as the pivot.
 const SLIP_FLOOR: f64 = 0.0015;
 /// A slipped pivot's still point lies this close (m) to the joint at most
 /// (the slip shifts it across the slip by its speed over the turning rate,
@@ -773,6 +774,7 @@ mod tests {
             let off = (sx - case.joint.wx).hypot(sy - case.joint.wy);
             let e = identify(&rec, &Options::default()).unwrap();
             let d = (e.joint.wx - case.joint.wx).hypot(e.joint.wy - case.joint.wy);
+            assert!(off > 0.05, "seed {seed}: the wheel slid too little to tell ({off} m)");
             assert_eq!(e.class, Class::FixedPoint, "seed {seed}: {e:?}");
             assert!(
                 d < 0.05,
