@@ -864,7 +864,9 @@ fn parse_set(s: &str) -> Result<(String, Value), String> {
     if !crate::mission::valid_name(k) {
         return Err(format!("--set {s}: `{k}` is not a valid blackboard key"));
     }
-    let value = serde_saphyr::from_str::<Value>(v).unwrap_or_else(|_| Value::String(v.to_owned()));
+    let value = crate::yaml::parse(v)
+        .and_then(|t| crate::yaml::from_node::<Value>(&t))
+        .unwrap_or_else(|_| Value::String(v.to_owned()));
     Ok((k.to_owned(), value))
 }
 

@@ -4,8 +4,6 @@
 use std::fmt::{self, Write as _};
 use std::path::{Path, PathBuf};
 
-use serde_saphyr::Location;
-
 /// A place in a source file (1-based line and column, length in characters).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Pos {
@@ -24,18 +22,6 @@ impl Pos {
         col: 1,
         len: 1,
     };
-
-    /// From a serde-saphyr location (falls back to the file start).
-    pub fn from_location(l: &Location) -> Self {
-        if l.line() == 0 {
-            return Self::START;
-        }
-        Self {
-            line: u32::try_from(l.line()).unwrap_or(u32::MAX),
-            col: u32::try_from(l.column()).unwrap_or(u32::MAX).max(1),
-            len: u32::try_from(l.span().len()).unwrap_or(1).max(1),
-        }
-    }
 }
 
 /// Severity of a diagnostic.

@@ -31,3 +31,4 @@ pub mod remote;
 pub mod schema;
 pub mod sweep;
 pub mod web;
+pub mod yaml;

@@ -5,12 +5,12 @@ use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use crate::raw::Spanned;
 use mission_sdk::ERROR_OUTCOME;
 use mission_sdk::manifest::SkillManifest;
-use petgraph::graphmap::DiGraphMap;
+use petgraph::graph::{Graph, NodeIndex};
 use petgraph::visit::Dfs;
 use serde_json::Value;
-use serde_saphyr::Spanned;
 
 use crate::diag::{Diagnostic, Pos, Report, did_you_mean, list};
 use crate::raw::{RawConcurrent, RawMachine, RawMission, RawState, SValue, SpannedMap, pos};
@@ -275,18 +275,11 @@ fn single(path: &Path, source: String, message: String) -> Report {
 /// Checks a mission given as text. `file` names it in diagnostics. Without a
 /// catalog, skills are not checked (structure only, as for `mission graph`).
 pub fn load_str(file: &Path, text: &str, catalog: Option<&dyn Catalog>) -> Result<Loaded, Report> {
-    let options = serde_saphyr::options! {
-        with_snippet: false,
-        strict_booleans: true,
-    };
-    let raw: RawMission = match serde_saphyr::from_str_with_options(text, options) {
+    let raw: RawMission = match crate::yaml::parse(text).and_then(|t| crate::yaml::from_node(&t)) {
         Ok(r) => r,
         Err(e) => {
-            let p = e.location().map_or(Pos::START, |l| Pos::from_location(&l));
-            let mut msg = e.without_snippet().to_string();
-            if let Some(i) = msg.rfind(" at line ") {
-                msg.truncate(i);
-            }
+            let p = e.pos.unwrap_or(Pos::START);
+            let msg = e.message;
             let path = yaml_path_at(text, p.line);
             let mut d = Diagnostic::error(p, path, msg.clone());
             if msg.contains("missing field") {
@@ -534,32 +527,33 @@ impl Builder<'_> {
             }
         };
         let mut built = Vec::new();
+        let states_yp = yp("states");
         for (k, st) in &states.value.0 {
-            let sp = format!("{}.{}", yp("states"), k.value);
+            let sp = format!("{states_yp}.{}", k.value);
             let state = self.state(path, &sp, k, st, Some((&state_names, &index, &outs)));
             built.push(state);
         }
-        // Reachability over transitions, from the initial state.
+        // Reachability over transitions, from the initial state (node `i`
+        // of the graph is state `i`: no hashing).
         if !built.is_empty() {
-            let mut g = DiGraphMap::<usize, ()>::new();
+            let mut g = Graph::<(), ()>::with_capacity(built.len(), built.len());
+            for _ in &built {
+                g.add_node(());
+            }
             for (i, s) in built.iter().enumerate() {
-                g.add_node(i);
                 for (_, t) in &s.transitions {
                     if let Target::State(j) = t {
-                        g.add_edge(i, *j, ());
+                        g.add_edge(NodeIndex::new(i), NodeIndex::new(*j), ());
                     }
                 }
             }
-            let mut reach = BTreeSet::new();
-            let mut dfs = Dfs::new(&g, initial_idx);
-            while let Some(n) = dfs.next(&g) {
-                reach.insert(n);
-            }
+            let mut dfs = Dfs::new(&g, NodeIndex::new(initial_idx));
+            while dfs.next(&g).is_some() {}
             for (i, (k, _)) in states.value.0.iter().enumerate() {
-                if !reach.contains(&i) {
+                if !dfs.discovered.contains(i) {
                     self.err(
                         pos(k),
-                        &format!("{}.{}", yp("states"), k.value),
+                        &format!("{states_yp}.{}", k.value),
                         format!(
                             "state `{}` can never be reached from the initial state `{}`",
                             k.value, initial.value
@@ -572,9 +566,11 @@ impl Builder<'_> {
         // An outcome no transition leads to is dead weight for the parent,
         // which must still handle it: say so.
         for o in &outcomes.value {
-            let reached = built
-                .iter()
-                .any(|s| s.transitions.iter().any(|(_, t)| *t == Target::Exit(o.value.clone())));
+            let reached = built.iter().any(|s| {
+                s.transitions
+                    .iter()
+                    .any(|(_, t)| matches!(t, Target::Exit(e) if *e == o.value))
+            });
             if !reached && !built.is_empty() {
                 self.diags.push(
                     Diagnostic::warning(
@@ -702,11 +698,11 @@ impl Builder<'_> {
                 let empty = SpannedMap::default();
                 let tmap = t.as_ref().map_or(&empty, |t| &t.value);
                 for (o, target) in &tmap.0 {
-                    let tp = format!("{ypath}.transitions.{}", o.value);
+                    let tp = || format!("{ypath}.transitions.{}", o.value);
                     if known && !outcomes.contains(&o.value) {
                         self.err(
                             pos(o),
-                            &tp,
+                            &tp(),
                             format!("state `{name}` never ends with outcome `{}`", o.value),
                         )
                         .help = Some(match did_you_mean(&o.value, outcomes.iter().map(String::as_str)) {
@@ -723,7 +719,7 @@ impl Builder<'_> {
                         let cands = states.iter().chain(machine_outcomes.iter()).map(String::as_str);
                         self.err(
                             pos(target),
-                            &tp,
+                            &tp(),
                             format!(
                                 "transition to `{}`, which is neither a state nor an outcome of this machine",
                                 target.value
@@ -1046,8 +1042,7 @@ impl Builder<'_> {
         // The `params` mapping (an empty one at the skill name when absent).
         let node = Spanned {
             value: SValue::Map(params.map(|p| p.value.clone()).unwrap_or_default()),
-            referenced: params.map_or(skill.referenced, |p| p.referenced),
-            defined: params.map_or(skill.defined, |p| p.defined),
+            pos: params.map_or(skill.pos, |p| p.pos),
         };
         checker.check(&m.params, &node, &format!("{ypath}.params"), &mut issues, &mut refs);
         for i in issues {

@@ -1,18 +1,19 @@
-//! The mission file as written: serde types read by serde-saphyr, with the
-//! source location of every node a diagnostic may point at.
+//! The mission file as written: serde types read from the YAML tree
+//! ([`crate::yaml`]), with the source location of every node a diagnostic
+//! may point at.
 
 use std::fmt;
 use std::marker::PhantomData;
 
 use serde::Deserialize;
 use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
-use serde_saphyr::Spanned;
 
 use crate::diag::Pos;
+pub use crate::yaml::Spanned;
 
 /// Location of a spanned node.
 pub fn pos<T>(s: &Spanned<T>) -> Pos {
-    Pos::from_location(&s.referenced)
+    s.pos
 }
 
 /// A mapping that keeps its keys' locations and its order.

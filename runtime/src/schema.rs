@@ -8,8 +8,8 @@
 //! references (`$name`), whose values only exist at run time, to a type
 //! check against whatever provides them.
 
+use crate::raw::Spanned;
 use serde_json::Value;
-use serde_saphyr::Spanned;
 
 use crate::diag::{Pos, did_you_mean, list};
 use crate::raw::{SValue, pos};
