@@ -5,7 +5,6 @@ use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use crate::raw::Spanned;
 use mission_sdk::ERROR_OUTCOME;
 use mission_sdk::manifest::SkillManifest;
 use petgraph::graph::{Graph, NodeIndex};
@@ -13,7 +12,7 @@ use petgraph::visit::Dfs;
 use serde_json::Value;
 
 use crate::diag::{Diagnostic, Pos, Report, did_you_mean, list};
-use crate::raw::{RawConcurrent, RawMachine, RawMission, RawState, SValue, SpannedMap, pos};
+use crate::raw::{RawConcurrent, RawMachine, RawMission, RawState, SValue, Spanned, SpannedMap, pos};
 use crate::schema::{Checker, RefUse, as_reference, type_fits};
 
 /// A state's machine: its state names, their indices, its outcomes.

@@ -250,8 +250,9 @@ struct Open {
 }
 
 /// The most nodes a document may hold once its aliases are expanded: a
-/// 10,000-state mission holds about 60,000; a few lines of nested aliases
-/// can stand for billions (the "billion laughs").
+/// 10,000-state mission of one-line states holds about 100,000 (ten per
+/// state); a few lines of nested aliases can stand for billions (the
+/// "billion laughs").
 pub const MAX_NODES: usize = 1_000_000;
 
 /// Nodes in a tree.

@@ -18,13 +18,13 @@ use std::time::Instant;
 use criterion::Criterion;
 use namo::learn::{Options, identify};
 use namo::model::{Body, Class, Joint};
-use namo::synth::{Case as Case1, Conditions, record};
+use namo::synth::{Case as Truth, Conditions, record};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 
 struct Case {
-    truth: Case1,
+    truth: Truth,
     class: Class,
 }
 
@@ -51,7 +51,7 @@ fn draw(rng: &mut ChaCha8Rng, i: usize) -> Case {
     let wx = rng.random_range(-0.9..0.9) * half.0;
     let wy = rng.random_range(-0.9..0.9) * half.1;
     Case {
-        truth: Case1 {
+        truth: Truth {
             body: Body { half, mass },
             joint: Joint {
                 wx,

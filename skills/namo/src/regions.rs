@@ -372,6 +372,7 @@ impl Roadmap {
             .collect();
         near.sort_by(|a, b| a.1.total_cmp(&b.1));
         near.into_iter()
+            .take(12)
             .find(|(i, _)| self.leaves(free, p, self.nodes[*i]))
             .map(|(i, _)| i)
     }
