@@ -464,5 +464,10 @@ fn clear_ends_with_each_of_its_outcomes() {
     // A free table, the opening seen.
     assert_eq!(clear_once("namo-exp2", &[]), "opened");
     // The same without opening checks: the plan runs out.
-    assert_eq!(clear_once("namo-exp2", &["check_every=1000"]), "timeout");
+    assert_eq!(
+        clear_once("namo-exp2", &["check_every=1000", "check_at_opening=false"]),
+        "timeout"
+    );
+    // With the check at the predicted opening alone, the opening is seen.
+    assert_eq!(clear_once("namo-exp2", &["check_every=1000"]), "opened");
 }

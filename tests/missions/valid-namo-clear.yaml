@@ -1,7 +1,7 @@
 # One NAMO action with Clear's parameters set by the blackboard, to see
-# each of its endings (tests/namo.rs sets `threshold` and `check_every`
-# with --set): with a huge threshold a static table stalls; without
-# opening checks a free table's plan runs out (timeout).
+# each of its endings (tests/namo.rs sets `threshold`, `check_every` and
+# `check_at_opening` with --set): with a huge threshold a static table
+# stalls; without opening checks a free table's plan runs out (timeout).
 version: 1
 name: namo-clear
 simulator: namo-exp1
@@ -9,6 +9,7 @@ blackboard:
   namo: {}
   threshold: 1.5
   check_every: 0.5
+  check_at_opening: true
 outcomes: [opened, unexpected_force, stalled, timeout, failed]
 success: [opened, unexpected_force, stalled, timeout]
 initial: plan
@@ -34,7 +35,7 @@ states:
     transitions: {grasped: clear, out_of_reach: failed, link_lost: failed}
   clear:
     skill: Clear
-    params: {region: $region, action: $action, grasp: $points, threshold: $threshold, check_every: $check_every}
+    params: {region: $region, action: $action, grasp: $points, threshold: $threshold, check_every: $check_every, check_at_opening: $check_at_opening}
     results: {recording: data}
     transitions:
       opened: opened

@@ -31,7 +31,10 @@ fn default_floor() -> f64 {
     12.0
 }
 fn default_check() -> f64 {
-    0.5
+    0.25
+}
+fn default_true() -> bool {
+    true
 }
 fn default_stall() -> f64 {
     2.0
@@ -64,6 +67,11 @@ pub struct ClearParams {
     /// Opening checks every this long (s, robot time).
     #[serde(default = "default_check")]
     pub check_every: f64,
+    /// One more opening check at the plan's predicted opening: a way a
+    /// table's corner opens as it sweeps past a gap may be open for less
+    /// than `check_every`.
+    #[serde(default = "default_true")]
+    pub check_at_opening: bool,
     /// `stalled` when the object moved less than 1 cm in this long (s)
     /// while the plan moved it more than 5 cm.
     #[serde(default = "default_stall")]
@@ -180,6 +188,9 @@ impl Skill for Clear {
             let mut totals = (0.0, 0.0, 0.0);
             let mut max_force: f64 = 0.0;
             let every = ((p.check_every / dt).round() as usize).max(1);
+            // The planner saw the way open at this period (an opening may
+            // last only as long as the table sweeps past a gap).
+            let opens_k = (plan.opens_at / dt).round() as usize;
             let stall_n = ((p.stall_after / dt).round() as usize).max(1);
             let mut commanded = vec![start];
             let mut k = 0usize;
@@ -247,7 +258,7 @@ impl Skill for Clear {
                     paused_at = Some(k);
                     continue;
                 }
-                if k.is_multiple_of(every) {
+                if k.is_multiple_of(every) || (p.check_at_opening && k == opens_k) {
                     let map = current_map(&link, &wm);
                     let free = rm.free(&map.rects());
                     let b = base_pose(&link);

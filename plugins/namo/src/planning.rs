@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use mission_sdk::robot::link_outcome;
 use mission_sdk::{Context, Outcome, Skill, SkillError};
-use namo::manip::{Belief, Plan, Robot, Scene, grasp_yawed};
+use namo::manip::{Belief, Plan, Robot, Scene, grasp_placed};
 use namo::planner::{Config, Decision, plan};
 use namo::regions::{Map, Rect, Roadmap, Settings};
 use rand::RngExt;
@@ -498,7 +498,7 @@ impl Skill for GetGraspPoint {
             radius: link.info().base.radius + crate::CLEARANCE,
             ..Robot::default()
         };
-        let Some(g) = grasp_yawed(half, &pose, plan.grasp.angle, &robot, plan.grasp.yaw) else {
+        let Some(g) = grasp_placed(half, &pose, plan.grasp.angle, &robot, plan.grasp.yaw, plan.grasp.nearer) else {
             return Ok(Outcome::new("unreachable").with_message("the face is too short for both grippers"));
         };
         let map = current_map(&link, &wm);

@@ -216,6 +216,11 @@ pub struct Grasp {
     /// The base's turn from facing the face square on (rad).
     #[serde(default)]
     pub yaw: f64,
+    /// How much nearer the face than its rest distance the base stands
+    /// (m): a stance hemmed in from behind steps in, the grippers nearer
+    /// the body but still in their workspace.
+    #[serde(default)]
+    pub nearer: f64,
     /// Outward normal of the held face (object frame).
     pub normal: (f64, f64),
     /// Grasp points of the left and right gripper (object frame).
@@ -289,6 +294,12 @@ pub fn grasp_at(half: (f64, f64), pose: &Pose, angle: f64, robot: &Robot) -> Opt
 /// As [`grasp_at`], the base turned by `yaw` from facing the face square
 /// on (the grasp midpoint still at the middle of the grippers' reach).
 pub fn grasp_yawed(half: (f64, f64), pose: &Pose, angle: f64, robot: &Robot, yaw: f64) -> Option<Grasp> {
+    grasp_placed(half, pose, angle, robot, yaw, 0.0)
+}
+
+/// As [`grasp_yawed`], the base standing `nearer` (m) closer to the face
+/// than at rest (see [`Grasp::nearer`]).
+pub fn grasp_placed(half: (f64, f64), pose: &Pose, angle: f64, robot: &Robot, yaw: f64, nearer: f64) -> Option<Grasp> {
     let ((bx, by), n) = boundary(half, angle);
     // Along the face: its tangent t, the left of a robot facing -n.
     let t = (n.1, -n.0);
@@ -296,8 +307,8 @@ pub fn grasp_yawed(half: (f64, f64), pose: &Pose, angle: f64, robot: &Robot, yaw
     // On a face shorter than the grippers' rest spread (a cart's end) the
     // grippers close in, 3 cm from its corners, down to 10 cm from the
     // middle each (their workspace starts at 5 cm).
-    let spread = robot.spread.min(face_half - 0.03);
-    if spread < 0.1 {
+    let spread = robot.spread.min(face_half - 0.03).min(yawed_spread(robot, yaw));
+    if spread < MIN_SPREAD {
         return None;
     }
     let room = face_half - spread;
@@ -309,23 +320,76 @@ pub fn grasp_yawed(half: (f64, f64), pose: &Pose, angle: f64, robot: &Robot, yaw
         (cx - spread * t.0, cy - spread * t.1),
     ];
     let heading = (-n.1).atan2(-n.0) + yaw;
-    let d = robot.reach + robot.standoff;
+    let d = robot.reach + robot.standoff - nearer;
     let base_o = Pose::new(cx - d * heading.cos(), cy - d * heading.sin(), heading);
     Some(Grasp {
         angle,
         yaw,
+        nearer,
         normal: n,
         points,
         base: pose.compose(&base_o),
     })
 }
 
+/// How far inside the workspace's bounds a yawed grasp puts the grippers
+/// (m): the turn's relative heading drifts a little.
+const YAW_MARGIN: f64 = 0.03;
+
+/// The widest gripper spread (half the distance between the grippers, m)
+/// of a base turned by `yaw` from the face: both grippers lie on the face,
+/// either side of the workspace's middle, and a turned base sees them one
+/// nearer and one farther, so the spread shrinks until both are
+/// [`YAW_MARGIN`] inside the workspace's reach (and, at large yaw, its
+/// lateral bound near the body).
+fn yawed_spread(robot: &Robot, yaw: f64) -> f64 {
+    let ws = robot.config.workspace;
+    let (s, c) = (yaw.sin().abs(), yaw.cos());
+    let fore = 0.5 * (ws.x.1 - ws.x.0) - YAW_MARGIN;
+    let side = ws.y.1 - YAW_MARGIN;
+    let mut spread = f64::INFINITY;
+    if s > 1e-9 {
+        spread = spread.min(fore / s);
+    }
+    if c > 1e-9 {
+        spread = spread.min(side / c);
+    }
+    spread
+}
+
+/// The largest yaw of a grasp's base from its face at which both
+/// grippers, at most `spread` from the middle each (the face's room),
+/// stay [`YAW_MARGIN`] inside the workspace: about 70 degrees for the
+/// default robot on a long face; beyond it the grippers, turned almost in
+/// line with the base, come too close to the body.
+fn max_yaw(robot: &Robot, spread: f64) -> f64 {
+    let ws = robot.config.workspace;
+    let fore = 0.5 * (ws.x.1 - ws.x.0) - YAW_MARGIN;
+    let near = ws.y.0 + YAW_MARGIN;
+    // spread sin(yaw) <= fore (the spread shrinks to it) and then
+    // spread cos(yaw) >= near.
+    fore.atan2(near).min((near / spread.max(near)).acos())
+}
+
+/// A door stance turned more than this (degrees) is offered turned this
+/// far too (see [`candidate_grasps`]).
+const WIDE_YAW: f64 = 50.0;
+
+/// How much nearer its face a hemmed-in stance steps (m): the grippers
+/// then rest 0.1 m nearer the body than the workspace's middle, still
+/// 0.15 m inside its near bound.
+const NEARER: f64 = 0.1;
+
+/// The narrowest gripper spread of a grasp (m from the middle, each).
+const MIN_SPREAD: f64 = 0.1;
+
 /// The base yaw for turning an object about `anchor` (object frame) from
 /// grasp `g`: the base heading perpendicular to the line from the anchor
 /// to its axle, so the robot and the object can turn about the anchor as
 /// one rigid body (a door opener's stance; a differential drive cannot
-/// move sideways). Limited to +-50 degrees, where both grippers stay in
-/// reach; 0 when the anchor is too close.
+/// move sideways). Limited to [`max_yaw`] (about 70 degrees), where the
+/// grippers, closed in to [`yawed_spread`], stay in reach; 0 when the
+/// anchor is too close.
 pub fn door_yaw(g: &Grasp, anchor: (f64, f64), robot: &Robot) -> f64 {
     let c = (
         0.5 * (g.points[0].0 + g.points[1].0),
@@ -345,7 +409,9 @@ pub fn door_yaw(g: &Grasp, anchor: (f64, f64), robot: &Robot) -> f64 {
         .into_iter()
         .min_by(|a, b| a.abs().total_cmp(&b.abs()))
         .unwrap_or(0.0);
-    yaw.clamp(-50f64.to_radians(), 50f64.to_radians())
+    let spread = 0.5 * (g.points[0].0 - g.points[1].0).hypot(g.points[0].1 - g.points[1].1);
+    let m = max_yaw(robot, spread);
+    yaw.clamp(-m, m)
 }
 
 fn wrap(a: f64) -> f64 {
@@ -682,9 +748,9 @@ fn rect_at(half: (f64, f64), p: &Pose) -> Rect {
 /// Checks rollout `r` of a table of `half` against the scene every
 /// `check_every`: valid while the table clears the walls and `others` and
 /// the base clears them too; open once the base reaches the target with
-/// the table where it is (`fixed`: the roadmap with `others` in place).
-/// Validity is checked on past the opening for `slack` periods, as far as
-/// a plan's slack could take the robot.
+/// the table where it is (`fixed`: the roadmap with `others` in place),
+/// and still at the next check. Validity is checked on past the opening
+/// for `slack` periods, as far as a plan's slack could take the robot.
 fn score(
     scene: &Scene<'_>,
     fixed: &Free,
@@ -698,6 +764,7 @@ fn score(
     let periods = r.wrist.len();
     let mut valid_until = periods;
     let mut opens = None;
+    let mut tentative = None;
     let mut k = every;
     while k <= periods {
         let o = rect_at(half, &r.object[k]);
@@ -721,8 +788,16 @@ fn score(
                         scene.roadmap.connected(&free, (b.x, b.y), scene.target)
                     }
                 };
-                if done {
-                    opens = Some(k);
+                // An opening counts once it holds at the next check too: a
+                // way that opens for one instant (a corner sweeping past a
+                // gap barely wider than the robot) closes again under a
+                // centimetre of error, and `Clear` would stop the robot in
+                // a pocket.
+                match (done, tentative) {
+                    (true, Some(at)) => opens = Some(at),
+                    (true, None) if scene.make_room.is_some() => opens = Some(k),
+                    (true, None) => tentative = Some(k),
+                    (false, _) => tentative = None,
                 }
             }
             Some(at) if k >= at + slack => break,
@@ -775,6 +850,7 @@ pub fn search(
     // Reachable grasps, one per stance.
     let mut grasps: Vec<Grasp> = Vec::new();
     for g in candidate_grasps(b, pose, robot, s) {
+        let g = stepped_in(scene, b.half, pose, robot, g);
         let at = (g.base.x, g.base.y);
         if !same_stance(&grasps, &g)
             && stance_clear(scene, at, robot)
@@ -928,16 +1004,41 @@ fn candidate_grasps(b: &Belief, pose: &Pose, robot: &Robot, s: &Search) -> Vec<G
     }
     let mut grasps: Vec<Grasp> = Vec::new();
     for a in angles {
-        let Some(mut g) = grasp_at(b.half, pose, a, robot) else {
+        let Some(g) = grasp_at(b.half, pose, a, robot) else {
             continue;
         };
-        if b.class() == Class::FixedPoint {
-            let yaw = door_yaw(&g, (b.joint.wx, b.joint.wy), robot);
-            g = grasp_yawed(b.half, pose, a, robot, yaw).unwrap_or(g);
+        if b.class() != Class::FixedPoint {
+            grasps.push(g);
+            continue;
         }
-        grasps.push(g);
+        // The door stance, and where it turns the base past
+        // [`WIDE_YAW`], that yaw too: a stance so turned stands farther
+        // to the side (often in a wall or by the next table), and one
+        // turned less still carries the object part of the way.
+        let yaw = door_yaw(&g, (b.joint.wx, b.joint.wy), robot);
+        let wide = WIDE_YAW.to_radians();
+        let yaws = if yaw.abs() > wide {
+            vec![yaw.clamp(-wide, wide), yaw]
+        } else {
+            vec![yaw]
+        };
+        for yaw in yaws {
+            grasps.push(grasp_yawed(b.half, pose, a, robot, yaw).unwrap_or(g));
+        }
     }
     grasps
+}
+
+/// Grasp `g` of an object of `half` at `pose`, its base stepped
+/// [`NEARER`] the face when the rest stance is too close to a wall or a
+/// table behind it and the nearer one is not; else `g` as it is.
+fn stepped_in(scene: &Scene<'_>, half: (f64, f64), pose: &Pose, robot: &Robot, g: Grasp) -> Grasp {
+    if stance_clear(scene, (g.base.x, g.base.y), robot) {
+        return g;
+    }
+    grasp_placed(half, pose, g.angle, robot, g.yaw, NEARER)
+        .filter(|n| stance_clear(scene, (n.base.x, n.base.y), robot))
+        .unwrap_or(g)
 }
 
 /// Whether grasp `g`'s stance is within 5 cm and 0.05 rad of one in `gs`.
@@ -1410,6 +1511,141 @@ mod tests {
         // A translation along the body's x.
         let end = moved(&start, [0.2, 0.0, 0.0], 2.0);
         assert!((end.x - (1.0 + 0.4 * 0.4f64.cos())).abs() < 1e-12 && (end.theta - 0.4).abs() < 1e-12);
+    }
+
+    /// Office 153 of the sweep: a desk whose locked wheel is at the corner
+    /// by the doorway's jamb, held at the end away from it.
+    fn desk_153() -> (Belief, Pose, Grasp, Robot) {
+        let mut b = Belief::prior("desk1", (0.275, 0.525));
+        b.mass = 35.0;
+        b.joint = Joint {
+            wx: 0.25,
+            wy: -0.47,
+            mu_x: 2.5,
+            mu_y: 2.5,
+            mu_theta: 0.1,
+        };
+        let pose = Pose::new(-0.42, 1.13, 0.0);
+        let r = Robot::default();
+        let g = grasp_at(b.half, &pose, 2.31, &r).expect("the west face");
+        (b, pose, g, r)
+    }
+
+    #[test]
+    fn a_door_stance_turned_past_fifty_degrees_closes_the_grippers_in_and_keeps_them_in_reach() {
+        let (b, pose, g, r) = desk_153();
+        let yaw = door_yaw(&g, (b.joint.wx, b.joint.wy), &r);
+        // The stance that turns with the desk is 68 degrees off the face;
+        // the grippers then close in so both stay in their workspace.
+        assert!(yaw.abs() > 60f64.to_radians(), "{}", yaw.to_degrees());
+        let yawed = grasp_yawed(b.half, &pose, 2.31, &r, yaw).expect("a yawed grasp");
+        let spread = 0.5 * (yawed.points[0].0 - yawed.points[1].0).hypot(yawed.points[0].1 - yawed.points[1].1);
+        assert!(spread < r.spread - 0.05, "{spread}");
+        // Turned anticlockwise about the wheel at 0.3 m/s (the far
+        // corner), the grippers stay in reach through more than 80 degrees
+        // (the 50-degree stance of the full spread loses them at 51).
+        let w = 0.3 / (2.0 * b.half.0 - 0.025).hypot(2.0 * b.half.1 - 0.055);
+        let twist = [w * b.joint.wy, -w * b.joint.wx, w];
+        let turn = |g: &Grasp| {
+            let m = Manipulation {
+                body: Body {
+                    half: b.half,
+                    mass: b.mass,
+                },
+                joint: b.joint,
+                object: pose,
+                base: g.base,
+                grasp: g.points,
+                plan: (0..250).map(|i| ramped(twist, (i + 1) as f64 * 0.04, 0.4)).collect(),
+                dt: 0.04,
+                max_force: r.max_force,
+                config: r.config,
+            };
+            let ro = rollout(&m);
+            let n = ro.workspace_until.unwrap_or(ro.object.len() - 1);
+            (ro.object[n].theta - pose.theta).to_degrees()
+        };
+        let wide = turn(&yawed);
+        assert!(wide > 80.0, "{wide}");
+        let old = grasp_yawed(b.half, &pose, 2.31, &r, 50f64.to_radians()).expect("a grasp");
+        assert!(turn(&old) < wide - 20.0, "{} {wide}", turn(&old));
+    }
+
+    #[test]
+    fn a_stance_hemmed_in_from_behind_steps_in() {
+        let map = crate::fixtures::office();
+        let pose = Pose::new(-0.45, -0.6, 0.0);
+        let half = (0.35, 0.7);
+        let r = Robot {
+            radius: map.radius,
+            ..Robot::default()
+        };
+        let g = grasp_at(half, &pose, PI, &r).expect("the west face");
+        // Nothing behind: the rest stance.
+        let same = on_office(&map, |scene| stepped_in(scene, half, &pose, &r, g));
+        assert_eq!(same.nearer, 0.0);
+        // A cabinet 0.3 m behind the rest stance's centre: the base steps
+        // 10 cm in, clear of it, the grippers on the same face.
+        let mut hemmed = map.clone();
+        hemmed.obstacles.push((
+            "cabinet".into(),
+            Rect {
+                x: g.base.x - 0.3 - 0.2,
+                y: -0.6,
+                theta: 0.0,
+                hx: 0.2,
+                hy: 0.6,
+            },
+        ));
+        let stepped = on_office(&hemmed, |scene| {
+            assert!(!stance_clear(scene, (g.base.x, g.base.y), &r));
+            let s = stepped_in(scene, half, &pose, &r, g);
+            assert!(stance_clear(scene, (s.base.x, s.base.y), &r));
+            s
+        });
+        assert_eq!(stepped.nearer, NEARER);
+        assert!((stepped.base.x - g.base.x - NEARER).abs() < 1e-9 && stepped.points == g.points);
+        // The grippers, 10 cm nearer the body, are still in the workspace.
+        let ws = r.config.workspace;
+        let ahead = g.points[0].0 + half.0 * 0.0 + pose.x - stepped.base.x;
+        assert!(ahead > ws.x.0 && ahead < ws.x.1, "{ahead}");
+    }
+
+    #[test]
+    fn a_way_open_for_one_instant_is_not_an_opening() {
+        // Exp. 1's office with one table across the doorway.
+        let mut map = crate::fixtures::office();
+        map.obstacles = vec![(
+            "door_table".into(),
+            Rect {
+                x: -0.45,
+                y: 0.0,
+                theta: 0.0,
+                hx: 0.35,
+                hy: 0.75,
+            },
+        )];
+        let s = Search::default();
+        let every = (s.check_every / s.dt).round() as usize;
+        let blocking = Pose::new(-0.45, 0.0, 0.0);
+        let aside = Pose::new(-1.5, -1.6, 0.0);
+        // A fabricated prediction: the table in the door, out of it at the
+        // second check only (or from then on), in it again at the third.
+        let predicted = |out: &dyn Fn(usize) -> bool| Rollout {
+            object: (0..=4 * every)
+                .map(|k| if out(k / every) { aside } else { blocking })
+                .collect(),
+            base: vec![Pose::new(-3.0, 1.5, 0.0); 4 * every + 1],
+            wrist: vec![[(0.0, 0.0); 2]; 4 * every],
+            ..Rollout::default()
+        };
+        on_office(&map, |scene| {
+            let fixed = scene.roadmap.free(&[]);
+            let instant = score(scene, &fixed, &[], (0.35, 0.75), predicted(&|c| c == 2), &s, 0);
+            assert_eq!(instant.opens, None);
+            let lasting = score(scene, &fixed, &[], (0.35, 0.75), predicted(&|c| c >= 2), &s, 0);
+            assert_eq!(lasting.opens, Some(2 * every));
+        });
     }
 
     /// `f` on a scene of `map` (an office of Exp. 1's shape) with the
