@@ -1535,15 +1535,16 @@ mod tests {
     fn a_door_stance_turned_past_fifty_degrees_closes_the_grippers_in_and_keeps_them_in_reach() {
         let (b, pose, g, r) = desk_153();
         let yaw = door_yaw(&g, (b.joint.wx, b.joint.wy), &r);
-        // The stance that turns with the desk is 68 degrees off the face;
-        // the grippers then close in so both stay in their workspace.
+        // The stance that turns with the desk is turned the most the
+        // grippers allow, 70 degrees off the face; they close in so both
+        // stay in their workspace.
         assert!(yaw.abs() > 60f64.to_radians(), "{}", yaw.to_degrees());
         let yawed = grasp_yawed(b.half, &pose, 2.31, &r, yaw).expect("a yawed grasp");
         let spread = 0.5 * (yawed.points[0].0 - yawed.points[1].0).hypot(yawed.points[0].1 - yawed.points[1].1);
         assert!(spread < r.spread - 0.05, "{spread}");
         // Turned anticlockwise about the wheel at 0.3 m/s (the far
         // corner), the grippers stay in reach through more than 80 degrees
-        // (the 50-degree stance of the full spread loses them at 51).
+        // (a stance turned 50 degrees loses them before 50).
         let w = 0.3 / (2.0 * b.half.0 - 0.025).hypot(2.0 * b.half.1 - 0.055);
         let twist = [w * b.joint.wy, -w * b.joint.wx, w];
         let turn = |g: &Grasp| {
@@ -1607,7 +1608,7 @@ mod tests {
         assert!((stepped.base.x - g.base.x - NEARER).abs() < 1e-9 && stepped.points == g.points);
         // The grippers, 10 cm nearer the body, are still in the workspace.
         let ws = r.config.workspace;
-        let ahead = g.points[0].0 + half.0 * 0.0 + pose.x - stepped.base.x;
+        let ahead = pose.x + g.points[0].0 - stepped.base.x;
         assert!(ahead > ws.x.0 && ahead < ws.x.1, "{ahead}");
     }
 
