@@ -13,6 +13,10 @@
 //! fastest path) and hosted (in a skill host process, the default
 //! isolation: every call crosses two pipes).
 //!
+//! The bench sets the allocator as the `mission` binary does
+//! ([`mission_runtime::memory::keep_freed_memory`]); `BENCH_GLIBC_DEFAULT=1`
+//! leaves glibc's defaults, for comparison.
+//!
 //! Run: `cargo build --release -p mission-plugin-example`, then
 //! `cargo bench -p mission-runtime --bench executor` (it loads the plugin
 //! from the release build output and says so if it is missing; the host
@@ -45,6 +49,11 @@ fn opts() -> RunOptions {
 }
 
 fn bench(c: &mut Criterion) {
+    // As the `mission` binary does (`BENCH_GLIBC_DEFAULT=1`: glibc's own
+    // settings, for comparison).
+    if std::env::var_os("BENCH_GLIBC_DEFAULT").is_none() {
+        mission_runtime::memory::keep_freed_memory();
+    }
     // SAFETY: set before any thread of this process reads the environment.
     unsafe {
         std::env::set_var(

@@ -13,6 +13,7 @@
 //! - [`hosting`]: out-of-process skill hosts (the default isolation).
 //! - [`executor`]: the hierarchical executor and its control handle.
 //! - [`events`]: events, the numbering bus, journal and trace sinks.
+//! - [`memory`]: the allocator kept from handing memory back.
 //! - [`graph`]: Graphviz output; [`format_schema`]: JSON Schema output.
 //! - [`cli`]: the `mission` command.
 
@@ -23,6 +24,7 @@ pub mod executor;
 pub mod format_schema;
 pub mod graph;
 pub mod hosting;
+pub mod memory;
 pub mod mission;
 pub mod monitor;
 pub mod plugin;

@@ -1,5 +1,8 @@
 //! `mission`: see `mission --help`.
 fn main() -> std::process::ExitCode {
+    // Before any thread: freed memory stays with the process (see
+    // `mission_runtime::memory`).
+    mission_runtime::memory::keep_freed_memory();
     // `mission skill-host PROTOCOL FILE SHOWN` serves one plugin's skills to a
     // runtime over its pipes (see `mission_runtime::hosting`). Dispatched
     // before anything else so it starts fast and prints nothing on stdout.
