@@ -49,11 +49,7 @@ fn opts() -> RunOptions {
 }
 
 fn bench(c: &mut Criterion) {
-    // As the `mission` binary does (`BENCH_GLIBC_DEFAULT=1`: glibc's own
-    // settings, for comparison).
-    if std::env::var_os("BENCH_GLIBC_DEFAULT").is_none() {
-        mission_runtime::memory::keep_freed_memory();
-    }
+    common::allocator_as_binary();
     // SAFETY: set before any thread of this process reads the environment.
     unsafe {
         std::env::set_var(

@@ -138,11 +138,7 @@ fn pct(v: &mut [f64], p: f64) -> f64 {
 }
 
 fn main() {
-    // As the `mission` binary does (`BENCH_GLIBC_DEFAULT=1`: glibc's own
-    // settings, for comparison).
-    if std::env::var_os("BENCH_GLIBC_DEFAULT").is_none() {
-        mission_runtime::memory::keep_freed_memory();
-    }
+    common::allocator_as_binary();
     if let Ok(ep) = std::env::var(ECHO_ENV) {
         monitor_main(&ep);
         return;

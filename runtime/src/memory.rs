@@ -2,11 +2,11 @@
 //!
 //! glibc's `malloc` hands large blocks back to the kernel when they are
 //! freed (blocks over its mmap threshold are unmapped, and the heap's top
-//! is trimmed), so a loop that builds and drops the same structures, such
-//! as loading a mission, or a run whose journal lines and events come and
-//! go, page-faults fresh, zeroed memory in again every time: in a profile
-//! of loading a 1,000-state mission about a tenth of the time was page
-//! faults. A real-time executor keeps what it has touched instead.
+//! is trimmed), so a loop that builds and drops the same large structures,
+//! such as loading a mission, page-faults fresh, zeroed memory in again
+//! every time: in a profile of loading a 1,000-state mission about a
+//! tenth of the time was page faults. (A transition allocates nothing, so
+//! it gains nothing.) A real-time executor keeps what it has touched.
 
 /// Makes glibc's `malloc` keep freed memory for reuse: no trimming of the
 /// heap and no `mmap` for blocks under 64 MiB, so the process's steady

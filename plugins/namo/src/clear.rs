@@ -67,9 +67,10 @@ pub struct ClearParams {
     /// Opening checks every this long (s, robot time).
     #[serde(default = "default_check")]
     pub check_every: f64,
-    /// One more opening check at the plan's predicted opening: a way a
-    /// table's corner opens as it sweeps past a gap may be open for less
-    /// than `check_every`.
+    /// One more opening check at the plan's predicted opening: the
+    /// planner's checks and these run at different phases, and a way a
+    /// table opens as it sweeps past may be seen by one and not the other
+    /// (without it, office 027 of the sweep ends `no_solution`).
     #[serde(default = "default_true")]
     pub check_at_opening: bool,
     /// `stalled` when the object moved less than 1 cm in this long (s)

@@ -340,21 +340,14 @@ const YAW_MARGIN: f64 = 0.03;
 /// of a base turned by `yaw` from the face: both grippers lie on the face,
 /// either side of the workspace's middle, and a turned base sees them one
 /// nearer and one farther, so the spread shrinks until both are
-/// [`YAW_MARGIN`] inside the workspace's reach (and, at large yaw, its
-/// lateral bound near the body).
+/// [`YAW_MARGIN`] inside the workspace's reach. (Turning brings the
+/// grippers nearer the body's midline, never past the far lateral bound;
+/// the near one is [`max_yaw`]'s.)
 fn yawed_spread(robot: &Robot, yaw: f64) -> f64 {
     let ws = robot.config.workspace;
-    let (s, c) = (yaw.sin().abs(), yaw.cos());
     let fore = 0.5 * (ws.x.1 - ws.x.0) - YAW_MARGIN;
-    let side = ws.y.1 - YAW_MARGIN;
-    let mut spread = f64::INFINITY;
-    if s > 1e-9 {
-        spread = spread.min(fore / s);
-    }
-    if c > 1e-9 {
-        spread = spread.min(side / c);
-    }
-    spread
+    let s = yaw.sin().abs();
+    if s > 1e-9 { fore / s } else { f64::INFINITY }
 }
 
 /// The largest yaw of a grasp's base from its face at which both
@@ -850,12 +843,11 @@ pub fn search(
     // Reachable grasps, one per stance.
     let mut grasps: Vec<Grasp> = Vec::new();
     for g in candidate_grasps(b, pose, robot, s) {
-        let g = stepped_in(scene, b.half, pose, robot, g);
+        let Some(g) = stepped_in(scene, b.half, pose, robot, g) else {
+            continue;
+        };
         let at = (g.base.x, g.base.y);
-        if !same_stance(&grasps, &g)
-            && stance_clear(scene, at, robot)
-            && scene.roadmap.route(&here, scene.robot_at, at).is_some()
-        {
+        if !same_stance(&grasps, &g) && scene.roadmap.route(&here, scene.robot_at, at).is_some() {
             grasps.push(g);
         }
     }
@@ -1029,16 +1021,15 @@ fn candidate_grasps(b: &Belief, pose: &Pose, robot: &Robot, s: &Search) -> Vec<G
     grasps
 }
 
-/// Grasp `g` of an object of `half` at `pose`, its base stepped
-/// [`NEARER`] the face when the rest stance is too close to a wall or a
-/// table behind it and the nearer one is not; else `g` as it is.
-fn stepped_in(scene: &Scene<'_>, half: (f64, f64), pose: &Pose, robot: &Robot, g: Grasp) -> Grasp {
+/// Grasp `g` of an object of `half` at `pose` with a clear stance
+/// ([`stance_clear`]): `g` itself, or, when its stance is too close to a
+/// wall or a table behind it, its base stepped [`NEARER`] the face;
+/// `None` when neither is clear.
+fn stepped_in(scene: &Scene<'_>, half: (f64, f64), pose: &Pose, robot: &Robot, g: Grasp) -> Option<Grasp> {
     if stance_clear(scene, (g.base.x, g.base.y), robot) {
-        return g;
+        return Some(g);
     }
-    grasp_placed(half, pose, g.angle, robot, g.yaw, NEARER)
-        .filter(|n| stance_clear(scene, (n.base.x, n.base.y), robot))
-        .unwrap_or(g)
+    grasp_placed(half, pose, g.angle, robot, g.yaw, NEARER).filter(|n| stance_clear(scene, (n.base.x, n.base.y), robot))
 }
 
 /// Whether grasp `g`'s stance is within 5 cm and 0.05 rad of one in `gs`.
@@ -1583,7 +1574,7 @@ mod tests {
         };
         let g = grasp_at(half, &pose, PI, &r).expect("the west face");
         // Nothing behind: the rest stance.
-        let same = on_office(&map, |scene| stepped_in(scene, half, &pose, &r, g));
+        let same = on_office(&map, |scene| stepped_in(scene, half, &pose, &r, g)).expect("a clear stance");
         assert_eq!(same.nearer, 0.0);
         // A cabinet 0.3 m behind the rest stance's centre: the base steps
         // 10 cm in, clear of it, the grippers on the same face.
@@ -1600,7 +1591,7 @@ mod tests {
         ));
         let stepped = on_office(&hemmed, |scene| {
             assert!(!stance_clear(scene, (g.base.x, g.base.y), &r));
-            let s = stepped_in(scene, half, &pose, &r, g);
+            let s = stepped_in(scene, half, &pose, &r, g).expect("a stance stepped in");
             assert!(stance_clear(scene, (s.base.x, s.base.y), &r));
             s
         });
