@@ -392,6 +392,75 @@ fn a_pivot_learned_static_from_a_short_turn_is_probed_turning_about_its_wheel() 
     assert_last_action(&r, ("desk1", "rotate", "probed"));
 }
 
+/// A heavy desk on a locked wheel whose straight pulls only turn it a few
+/// milliradians (office 133 of the sweep): before, both pulls were learned
+/// `static` about no point and the mission ended `no_solution`. Now the
+/// small turn places the wheel, the cart in the way of the desk's turn is
+/// moved out of it, and the desk is probed turning about the wheel: the
+/// door opens, the desk is learned a fixed point at its wheel.
+#[test]
+fn a_pivot_held_by_straight_pulls_is_placed_by_its_small_turn_and_turned() {
+    let (r, events) = run("tests/scenarios/namo-pivot-held-pull.yaml", 0);
+    let plans = plan_messages(&events);
+    let made_room = plans
+        .iter()
+        .position(|m| m.contains("making room: pull table2 out of the way it turns or moves through desk1"));
+    let turned = plans.iter().position(|m| m.contains("probing desk1 turning about"));
+    assert!(
+        made_room.is_some() && turned > made_room,
+        "room made, then the desk turned: {plans:#?}"
+    );
+    let desk: Vec<&str> = r
+        .updates
+        .iter()
+        .filter(|(o, _)| o == "desk1")
+        .map(|(_, c)| c.as_str())
+        .collect();
+    assert_eq!(desk, ["static", "static", "fixed_point"], "{r:?}");
+    let wheel = sim::scenario::caster_points((0.35, 0.6))[1];
+    let (wx, wy) = learned_joint(&events, "desk1").expect("a learned belief");
+    assert!((wx - wheel.0).hypot(wy - wheel.1) < 0.05, "joint at ({wx:.3}, {wy:.3})");
+    assert_last_action(&r, ("desk1", "rotate", "probed"));
+    assert!(r.success, "{r:?}");
+}
+
+/// Two pivots filling one doorway (office 032 of the sweep), each in the
+/// other's way: before, the mission ended `no_solution` with the north
+/// desk called boxed in by the south one. Now the north desk is turned
+/// out of the way the south one turns through, and the south one, turned
+/// about its wheel, opens the door; both are learned fixed points at their
+/// wheels.
+#[test]
+fn two_pivots_filling_a_doorway_are_turned_in_turn() {
+    let (r, events) = run("tests/scenarios/namo-two-pivots.yaml", 0);
+    let plans = plan_messages(&events);
+    let made_room = plans
+        .iter()
+        .position(|m| m.contains("making room: rotate desk1 out of the way it turns or moves through table2"));
+    let turned = plans.iter().position(|m| m.contains("table2 rotate"));
+    assert!(
+        made_room.is_some() && turned > made_room,
+        "the north desk turned out of the way, then the south one: {plans:#?}"
+    );
+    let wheels = sim::scenario::caster_points((0.3, 0.5));
+    let (wx, wy) = learned_joint(&events, "desk1").expect("a learned belief");
+    assert!(
+        (wx - wheels[2].0).hypot(wy - wheels[2].1) < 0.05,
+        "desk1 joint at ({wx:.3}, {wy:.3})"
+    );
+    let wheels = sim::scenario::caster_points((0.3, 0.55));
+    let (wx, wy) = learned_joint(&events, "table2").expect("a learned belief");
+    assert!(
+        (wx - wheels[3].0).hypot(wy - wheels[3].1) < 0.05,
+        "table2 joint at ({wx:.3}, {wy:.3})"
+    );
+    assert_eq!(
+        r.updates.last().map(|(o, c)| format!("{o} {c}")).as_deref(),
+        Some("table2 fixed_point")
+    );
+    assert!(r.success, "{r:?}");
+}
+
 #[test]
 fn the_same_seed_gives_the_same_journal_outcomes() {
     let outcomes = |events: &[serde_json::Value]| -> Vec<(String, String)> {

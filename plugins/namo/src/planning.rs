@@ -144,69 +144,9 @@ impl Skill for NamoPlan {
         // that one away first makes room; the replan after it searches the
         // blocker again.
         if !d.open && d.chosen.is_none() && only.is_none() {
-            let blockers: Vec<usize> = beliefs
-                .iter()
-                .enumerate()
-                .filter(|(_, b)| d.actions.iter().any(|a| a.object == b.name && a.q.is_none()))
-                .map(|(k, _)| k)
-                .collect();
-            'room: for &k in &blockers {
-                let scene = scene(roadmap(), &rects, &map, (here.x, here.y), goal);
-                let pose_k = namo::control::Pose::new(rects[k].x, rects[k].y, rects[k].theta);
-                // (table, what it must stand clear of, how far, why).
-                let mut rooms: Vec<(usize, Vec<namo::regions::Rect>, f64, &str)> =
-                    namo::manip::hemmed_by(&scene, k, &beliefs[k], &pose_k, &cfg.search)
-                        .into_iter()
-                        .map(|(q, swept)| (q, swept, SWEEP_CLEARANCE, "out of the way it turns or moves through"))
-                        .collect();
-                for q in 0..rects.len() {
-                    if q != k && rects[q].gap(&rects[k]) <= MAKE_ROOM_NEAR {
-                        rooms.push((q, vec![rects[k]], MAKE_ROOM, "away from"));
-                    }
-                }
-                // A table where the robot would stand to grasp the blocker.
-                for (q, at) in namo::manip::stance_hemmed_by(&scene, k, &beliefs[k], &pose_k, &cfg.robot, &cfg.search) {
-                    rooms.push((q, vec![at], cfg.robot.radius + STANCE_ROOM, "off the stance to grasp"));
-                }
-                for (q, away, margin, why) in rooms {
-                    if blockers.contains(&q) {
-                        continue;
-                    }
-                    let bq = &beliefs[q];
-                    // A static belief from one try is tried as a probe is.
-                    let (bq, probe) = if bq.class() == namo::model::Class::Static {
-                        match bq.probe(heavy) {
-                            Some((_, p)) => (p, true),
-                            None => continue,
-                        }
-                    } else {
-                        (bq.clone(), false)
-                    };
-                    let scene = Scene {
-                        make_room: Some((away, margin)),
-                        ..scene.clone()
-                    };
-                    let pose = namo::control::Pose::new(rects[q].x, rects[q].y, rects[q].theta);
-                    let (found, rollouts) =
-                        namo::manip::search(&scene, q, &bq, &pose, &cfg.robot, &cfg.reward, &cfg.search);
-                    d.searched += 1;
-                    d.rollouts += rollouts;
-                    if let Some(mut p) = found {
-                        // `Clear` checks for an opening to the goal; the
-                        // plan runs its course and the replan follows.
-                        p.target = goal;
-                        p.region = d.goal_region.unwrap_or(0);
-                        p.probe = probe;
-                        probing = format!(
-                            "{probing}; making room: {} {} {why} {}",
-                            p.kind.name(),
-                            bq.name,
-                            beliefs[k].name
-                        );
-                        d.chosen = Some(p);
-                        break 'room;
-                    }
-                }
+            let scene = scene(roadmap(), &rects, &map, (here.x, here.y), goal);
+            if let Some(said) = make_room(&mut d, &scene, &beliefs, &cfg, heavy, false) {
+                probing = format!("{probing}{said}");
             }
         }
         // Still nothing: no manipulation from one grasp opens the way.
@@ -236,6 +176,18 @@ impl Skill for NamoPlan {
                         probing = format!("{probing}{tried}{}", stroke(c));
                     }
                 }
+            }
+        }
+        // Still nothing: two blockers may hem each other in (two pivots
+        // filling a doorway, each turning into the other, or a table
+        // believed static from one pull standing in a pivot's turn): one
+        // is moved out of the way the other turns or moves through, and
+        // the replan after it searches the other again. Last, so the
+        // strokes above, which open the way by themselves, go first.
+        if !d.open && d.chosen.is_none() && only.is_none() {
+            let scene = scene(roadmap(), &rects, &map, (here.x, here.y), goal);
+            if let Some(said) = make_room(&mut d, &scene, &beliefs, &cfg, heavy, true) {
+                probing = format!("{probing}{said}");
             }
         }
         // No plan at all: say which movable blockers cannot open the way
@@ -335,6 +287,91 @@ impl Skill for NamoPlan {
         );
         Ok(Outcome::new(outcome).with_results(results).with_message(msg))
     }
+}
+
+/// Making room for a blocker with no manipulation (each object of `d`'s
+/// actions without a plan): a table that hems it in (beside it, in the way
+/// it would turn or move out on its own, or where the robot would stand to
+/// grasp it) is moved away first, and the replan after it searches the
+/// blocker again. A blocker believed static that turned a little about a
+/// wheel's place is hemmed in as its probing turn would be. Tables the
+/// NAMO-MDP moves (other blockers) are left to it unless `among_blockers`:
+/// then only another blocker standing in one's way out is moved out of it.
+/// The first table with a plan becomes `d`'s choice; returns what to add to
+/// the message.
+fn make_room(
+    d: &mut Decision,
+    scene: &Scene<'_>,
+    beliefs: &[Belief],
+    cfg: &Config,
+    heavy: f64,
+    among_blockers: bool,
+) -> Option<String> {
+    let rects = scene.rects;
+    let blockers: Vec<usize> = beliefs
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| d.actions.iter().any(|a| a.object == b.name && a.q.is_none()))
+        .map(|(k, _)| k)
+        .collect();
+    for &k in &blockers {
+        let pose_k = namo::control::Pose::new(rects[k].x, rects[k].y, rects[k].theta);
+        let turning = match beliefs[k].probe(heavy) {
+            Some((namo::manip::TURN, p)) => p,
+            _ => beliefs[k].clone(),
+        };
+        // (table, what it must stand clear of, how far, why).
+        let mut rooms: Vec<(usize, Vec<Rect>, f64, &str)> =
+            namo::manip::hemmed_by(scene, k, &turning, &pose_k, &cfg.search)
+                .into_iter()
+                .map(|(q, swept)| (q, swept, SWEEP_CLEARANCE, "out of the way it turns or moves through"))
+                .collect();
+        if !among_blockers {
+            for q in 0..rects.len() {
+                if q != k && rects[q].gap(&rects[k]) <= MAKE_ROOM_NEAR {
+                    rooms.push((q, vec![rects[k]], MAKE_ROOM, "away from"));
+                }
+            }
+            // A table where the robot would stand to grasp the blocker.
+            for (q, at) in namo::manip::stance_hemmed_by(scene, k, &turning, &pose_k, &cfg.robot, &cfg.search) {
+                rooms.push((q, vec![at], cfg.robot.radius + STANCE_ROOM, "off the stance to grasp"));
+            }
+        }
+        for (q, away, margin, why) in rooms {
+            if blockers.contains(&q) != among_blockers {
+                continue;
+            }
+            let bq = &beliefs[q];
+            // A static belief from one try is tried as a probe is.
+            let (bq, probe) = if bq.class() == namo::model::Class::Static {
+                match bq.probe(heavy) {
+                    Some((_, p)) => (p, true),
+                    None => continue,
+                }
+            } else {
+                (bq.clone(), false)
+            };
+            let scene = Scene {
+                make_room: Some((away, margin)),
+                ..scene.clone()
+            };
+            let pose = namo::control::Pose::new(rects[q].x, rects[q].y, rects[q].theta);
+            let (found, rollouts) = namo::manip::search(&scene, q, &bq, &pose, &cfg.robot, &cfg.reward, &cfg.search);
+            d.searched += 1;
+            d.rollouts += rollouts;
+            if let Some(mut p) = found {
+                // `Clear` checks for an opening to the goal; the plan runs
+                // its course and the replan follows.
+                p.target = scene.target;
+                p.region = d.goal_region.unwrap_or(0);
+                p.probe = probe;
+                let said = format!("; making room: {} {} {why} {}", p.kind.name(), bq.name, beliefs[k].name);
+                d.chosen = Some(p);
+                return Some(said);
+            }
+        }
+    }
+    None
 }
 
 /// What the message says of a stroke (`Plan::staged`).

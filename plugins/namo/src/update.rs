@@ -90,10 +90,11 @@ impl Skill for UpdateModel {
         let (lo, hi) = opts.mass;
         let at_top = e.mass > hi - 0.02 * (hi - lo);
         let undetermined = e.class == namo::model::Class::Static || e.mass < lo + 0.02 * (hi - lo) || at_top;
-        // An object that did not move at all (the learner's spread is NaN
-        // then) was held along the axis the robot pulled or pushed it
-        // hardest.
-        let still = e.spread.iter().all(|s| s.is_nan());
+        // An object that did not move enough to fit (the learner's spread
+        // of the coefficients is NaN then; a small turn only placed the
+        // point it turned about) was held along the axis the robot pulled
+        // or pushed it hardest.
+        let still = e.spread[3..].iter().all(|s| s.is_nan());
         let axis = usize::from(forces[1] > forces[0]);
         let updated = |b: &mut Belief| {
             if still {

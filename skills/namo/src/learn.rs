@@ -79,6 +79,9 @@ pub struct Estimate {
 /// Below this much motion (m, rotation weighted as below; smoothed poses)
 /// the object did not move.
 const STILL: f64 = 0.008;
+/// Arc (m) a point one diagonal from the pivot must sweep for a turn too
+/// small to fit ([`STILL`]) to place the pivot ([`small_turn`]).
+const SMALL_ARC: f64 = 0.003;
 /// RMS travel (m, smoothed poses) under which the best still point of a
 /// turning object counts as a pivot.
 const PIVOT_RMS: f64 = 0.006;
@@ -256,6 +259,7 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
         .fold(0.0, f64::max);
     if moved < STILL {
         let mass = 0.5 * (opts.mass.0 + opts.mass.1);
+        let (wx, wy) = small_turn(rec, &smooth).unwrap_or((0.0, 0.0));
         let (mut f, mut tau) = (0.0f64, 0.0f64);
         for ws in &rec.wrenches {
             let (fx, fy, t) = ws.iter().fold((0.0, 0.0, 0.0), |(a, b, c), w| {
@@ -268,18 +272,21 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
         let floor = 1.5 * crate::model::THRESHOLD;
         let mu = (f / weight).max(floor);
         let joint = Joint {
-            wx: 0.0,
-            wy: 0.0,
+            wx,
+            wy,
             mu_x: mu,
             mu_y: mu,
             mu_theta: (tau / (weight * crate::model::ROT_RADIUS)).max(floor),
         };
+        // Nothing is known but the lower bounds, unless it turned a little
+        // about a point: then that point is known (spread 0).
+        let known = if (wx, wy) == (0.0, 0.0) { f64::NAN } else { 0.0 };
         return Ok(Estimate {
             mass,
             joint,
             class: Class::Static,
             loss: 0.0,
-            spread: [f64::NAN; 6],
+            spread: [f64::NAN, known, known, f64::NAN, f64::NAN, f64::NAN],
             evaluations: 0,
         });
     }
@@ -495,6 +502,33 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
         spread,
         evaluations: problem.evals.get(),
     })
+}
+
+/// The body point an object that moved less than [`STILL`] turned about,
+/// when it turned at all: a table held by one braked wheel, pulled straight
+/// by stiff arms, turns a few milliradians about that wheel until the arms'
+/// lateral stiffness and the other casters' friction stop it (office 133 of
+/// the sweep: 2.8 mrad, 1.7 mm at the centre). That is too little motion
+/// to fit dynamics to, but enough to place the pivot: a point a diagonal
+/// away swept more than [`SMALL_ARC`] (and six times the smoothed pose
+/// noise), the point stayed still within [`SLIP_FLOOR`] (or three times the
+/// noise), and it lies on the footprint (10% margin) away from the middle
+/// (a wheel's place: at least half way to the edge, as [`Belief::probe`]
+/// asks of a turn worth probing).
+///
+/// [`Belief::probe`]: crate::manip::Belief::probe
+fn small_turn(rec: &Recording, smooth: &[(f64, f64, f64)]) -> Option<(f64, f64)> {
+    let (hx, hy) = rec.half;
+    let s0 = smooth[0];
+    let turned = smooth.iter().map(|q| (q.2 - s0.2).abs()).fold(0.0, f64::max);
+    let noise = smoothed_noise(&rec.poses, smooth);
+    if turned * 2.0 * hx.hypot(hy) < SMALL_ARC.max(6.0 * noise) {
+        return None;
+    }
+    let (wx, wy, rms) = still_point(smooth)?;
+    let on_footprint = wx.abs() <= 1.1 * hx && wy.abs() <= 1.1 * hy;
+    let off_middle = (wx / hx).hypot(wy / hy) >= 0.5;
+    (rms < SLIP_FLOOR.max(SLIP * noise) && on_footprint && off_middle).then_some((wx.clamp(-hx, hx), wy.clamp(-hy, hy)))
 }
 
 /// The RMS noise (m) of a smoothed position: the raw positions' scatter
@@ -832,6 +866,44 @@ mod tests {
         );
         let e = identify(&rec, &Options::default()).unwrap();
         assert_eq!(e.class, Class::Static, "{e:?}");
+    }
+
+    /// Office 133 of the sweep: a 68 kg desk on one braked wheel (the
+    /// simulator's caster at 0.9 of the way to its +x-y corner), pulled
+    /// along its y by stiff arms with a heavy table's forces. It turned
+    /// 2.8 mrad about the wheel and stopped (the arms' lateral stiffness
+    /// and the free casters held it), 1.7 mm at its centre: too little to
+    /// fit, enough to place the wheel. The recordings are the journal's.
+    #[test]
+    fn a_pull_that_only_turned_a_desk_a_little_places_its_wheel() {
+        let rec = |text: &str| -> Recording { serde_json::from_str(text).unwrap() };
+        let turned = rec(include_str!("../tests/data/held-pull-turned.json"));
+        let e = identify(&turned, &Options::default()).unwrap();
+        assert_eq!(e.class, Class::Static, "{e:?}");
+        let wheel = (0.9 * turned.half.0, -0.9 * turned.half.1);
+        let off = (e.joint.wx - wheel.0).hypot(e.joint.wy - wheel.1);
+        assert!(
+            off < 0.02,
+            "joint at ({:.3}, {:.3}), wheel at {wheel:?}",
+            e.joint.wx,
+            e.joint.wy
+        );
+        assert!(e.spread[3..].iter().all(|s| s.is_nan()), "coefficients unknown: {e:?}");
+        // The probe turns it about that point before any axis.
+        let mut b = crate::manip::Belief::prior("desk1", turned.half);
+        b.joint = e.joint;
+        b.held = [0, 1];
+        let (axis, probe) = b.probe(80.0).expect("a probe");
+        assert_eq!(axis, crate::manip::TURN);
+        assert_eq!(probe.class(), Class::FixedPoint);
+        // The first pull of the same desk barely moved it (0.2 mrad): no
+        // point is placed, and the probe rolls it along the axis it did not
+        // hold along.
+        let still = rec(include_str!("../tests/data/held-pull-still.json"));
+        let e = identify(&still, &Options::default()).unwrap();
+        assert_eq!((e.class, e.joint.wx, e.joint.wy), (Class::Static, 0.0, 0.0), "{e:?}");
+        b.joint = e.joint;
+        assert_eq!(b.probe(80.0).map(|(a, _)| a), Some(0));
     }
 
     #[test]

@@ -106,8 +106,9 @@ impl Belief {
     ///   1: y);
     /// - fitted to an object that did move, a little, about a joint near
     ///   its edge (a wheel's place; the fit put the rotational friction
-    ///   over the threshold from a turn too short to tell): turning about
-    ///   that joint, once ([`TURN`]).
+    ///   over the threshold from a turn too short to tell, or the turn was
+    ///   too small to fit at all and only placed the point): turning about
+    ///   that joint, once ([`TURN`]), before any axis.
     ///
     /// Returns the axis and the belief; `None` when the belief is not
     /// static or has had every try.
@@ -119,11 +120,8 @@ impl Belief {
         let mut b = self.clone();
         b.mass = heavy;
         b.spread = [0.0; 6];
-        if self.held == [0, 0] {
-            let (wx, wy) = (self.joint.wx / self.half.0, self.joint.wy / self.half.1);
-            if self.turned || wx.hypot(wy) < 0.5 {
-                return None;
-            }
+        let (wx, wy) = (self.joint.wx / self.half.0, self.joint.wy / self.half.1);
+        if !self.turned && wx.hypot(wy) >= 0.5 {
             b.joint = Joint {
                 mu_x: held,
                 mu_y: held,
@@ -131,6 +129,9 @@ impl Belief {
                 ..self.joint
             };
             return Some((TURN, b));
+        }
+        if self.held == [0, 0] {
+            return None;
         }
         let axis = (0..2)
             .find(|&k| self.held[k] == 0)
@@ -1194,9 +1195,9 @@ pub fn way_out(
 /// would open the way with that table gone, that table is returned with
 /// the poses the object sweeps through (`(index into scene.rects,
 /// rectangles)`), so it can be moved out of them first. A fixed-point
-/// table turning about its wheel into a desk beside it is the common case.
-/// A table that blocks the way by itself (its removal alone opens it) is
-/// left out: that one is the NAMO-MDP's to move.
+/// table turning about its wheel into a desk beside it is the common case;
+/// the table returned may block the way itself (a second pivot in the same
+/// doorway), which the caller decides on.
 pub fn hemmed_by(scene: &Scene<'_>, obstacle: usize, b: &Belief, pose: &Pose, s: &Search) -> Vec<(usize, Vec<Rect>)> {
     let (_, twists) = policy(b, &s.speeds);
     let mut out: Vec<(usize, Vec<Rect>)> = Vec::new();
@@ -1204,15 +1205,7 @@ pub fn hemmed_by(scene: &Scene<'_>, obstacle: usize, b: &Belief, pose: &Pose, s:
         let (Way::Table(k), _) = way_out(scene, obstacle, b.half, pose, t, &[], s) else {
             continue;
         };
-        let without: Vec<Rect> = (0..scene.rects.len())
-            .filter(|&j| j != k)
-            .map(|j| scene.rects[j])
-            .collect();
-        if out.iter().any(|(q, _)| *q == k)
-            || scene
-                .roadmap
-                .connected(&scene.roadmap.free(&without), scene.robot_at, scene.target)
-        {
+        if out.iter().any(|(q, _)| *q == k) {
             continue;
         }
         if let (Way::Opens(_), swept) = way_out(scene, obstacle, b.half, pose, t, &[k], s) {
