@@ -459,6 +459,18 @@ fn two_pivots_filling_a_doorway_are_turned_in_turn() {
         Some("table2 fixed_point")
     );
     assert!(r.success, "{r:?}");
+    // Office 022: the north desk can get only 2 cm clear of the sweep the
+    // south one turns through; before, `no_solution`.
+    let (r, events) = run("tests/scenarios/namo-two-pivots-tight.yaml", 0);
+    let plans = plan_messages(&events);
+    assert!(
+        plans
+            .iter()
+            .any(|m| m.contains("making room: rotate desk1 out of the way it turns or moves through table2")),
+        "{plans:#?}"
+    );
+    assert_last_action(&r, ("table2", "rotate", "opened"));
+    assert!(r.success, "{r:?}");
 }
 
 #[test]

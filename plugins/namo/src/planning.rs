@@ -20,6 +20,16 @@ const MAKE_ROOM: f64 = 0.8;
 /// How far (m) making room moves it from the poses a blocker sweeps
 /// through on its own way out.
 const SWEEP_CLEARANCE: f64 = 0.1;
+/// The same for a blocker moved out of another blocker's way (the last
+/// fallback before `no_solution`): both are usually pivots side by side in
+/// one doorway, and one turned about its wheel cannot get 10 cm clear of
+/// the other's sweep (office 022: it can by 2 cm). A contact the belief
+/// world did not predict stops the next turn as an unexpected force, and
+/// the replan goes on from there.
+const BLOCKER_CLEARANCE: f64 = 0.02;
+/// A blocker moved clear of another's footprint goes this much (m) farther
+/// with each such move in a row (bounded by `namo::manip::MAX_STAGES`).
+const CLEAR_STEP: f64 = 0.05;
 /// Making room for a stance: the table ends this far (m) beyond the
 /// footprint (its clearance included) from where the base would stand.
 const STANCE_ROOM: f64 = 0.1;
@@ -123,6 +133,9 @@ impl Skill for NamoPlan {
         // Before the way is called blocked: tables believed static from
         // one try are tried again (`probe`).
         let mut probing = String::new();
+        // Whether the choice makes room for another table (counted as a
+        // stage: bounded in a row, as strokes are).
+        let mut room_made = false;
         // An object probed as turning about its fitted joint, so it is
         // probed so once.
         let mut turned: Option<String> = None;
@@ -147,6 +160,7 @@ impl Skill for NamoPlan {
             let scene = scene(roadmap(), &rects, &map, (here.x, here.y), goal);
             if let Some(said) = make_room(&mut d, &scene, &beliefs, &cfg, heavy, false) {
                 probing = format!("{probing}{said}");
+                room_made = true;
             }
         }
         // Still nothing: no manipulation from one grasp opens the way.
@@ -188,6 +202,7 @@ impl Skill for NamoPlan {
             let scene = scene(roadmap(), &rects, &map, (here.x, here.y), goal);
             if let Some(said) = make_room(&mut d, &scene, &beliefs, &cfg, heavy, true) {
                 probing = format!("{probing}{said}");
+                room_made = true;
             }
         }
         // No plan at all: say which movable blockers cannot open the way
@@ -230,7 +245,7 @@ impl Skill for NamoPlan {
         if let Some(c) = &d.chosen
             && let Some(b) = store.beliefs.iter_mut().find(|b| b.name == c.object)
         {
-            b.stages = if c.staged { b.stages + 1 } else { 0 };
+            b.stages = if c.staged || room_made { b.stages + 1 } else { 0 };
         }
         let planning_time = t0.elapsed().as_secs_f64();
         ctx.check()?;
@@ -296,7 +311,9 @@ impl Skill for NamoPlan {
 /// blocker again. A blocker believed static that turned a little about a
 /// wheel's place is hemmed in as its probing turn would be. Tables the
 /// NAMO-MDP moves (other blockers) are left to it unless `among_blockers`:
-/// then only another blocker standing in one's way out is moved out of it.
+/// then only other blockers are moved, out of the way one turns or moves
+/// through (by [`BLOCKER_CLEARANCE`]), or else clear of where it stands
+/// when they are within 30 cm of it ([`CLEAR_STEP`]).
 /// The first table with a plan becomes `d`'s choice; returns what to add to
 /// the message.
 fn make_room(
@@ -324,9 +341,27 @@ fn make_room(
         let mut rooms: Vec<(usize, Vec<Rect>, f64, &str)> =
             namo::manip::hemmed_by(scene, k, &turning, &pose_k, &cfg.search)
                 .into_iter()
-                .map(|(q, swept)| (q, swept, SWEEP_CLEARANCE, "out of the way it turns or moves through"))
+                .map(|(q, swept)| {
+                    let margin = if among_blockers {
+                        BLOCKER_CLEARANCE
+                    } else {
+                        SWEEP_CLEARANCE
+                    };
+                    (q, swept, margin, "out of the way it turns or moves through")
+                })
                 .collect();
-        if !among_blockers {
+        if among_blockers {
+            // Or, when that sweep cannot be cleared, just clear of where it
+            // stands (a pivot beside a cart turns away from it, office
+            // 084): 10 cm, and 5 cm more with each such move in a row, so
+            // a repeat asks for more than the last move gave.
+            for q in 0..rects.len() {
+                if q != k && rects[q].gap(&rects[k]) <= MAKE_ROOM_NEAR {
+                    let margin = SWEEP_CLEARANCE + CLEAR_STEP * f64::from(beliefs[q].stages);
+                    rooms.push((q, vec![rects[k]], margin, "clear of"));
+                }
+            }
+        } else {
             for q in 0..rects.len() {
                 if q != k && rects[q].gap(&rects[k]) <= MAKE_ROOM_NEAR {
                     rooms.push((q, vec![rects[k]], MAKE_ROOM, "away from"));
@@ -338,7 +373,10 @@ fn make_room(
             }
         }
         for (q, away, margin, why) in rooms {
-            if blockers.contains(&q) != among_blockers {
+            // Only tables still in the way, and not moved for the others
+            // more than `MAX_STAGES` times in a row.
+            let clear = away.iter().all(|r| rects[q].gap(r) >= margin);
+            if blockers.contains(&q) != among_blockers || clear || beliefs[q].stages >= namo::manip::MAX_STAGES {
                 continue;
             }
             let bq = &beliefs[q];

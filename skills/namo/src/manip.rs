@@ -1145,7 +1145,10 @@ pub enum Way {
 /// twist `t`, the robot left out, every [`Search::check_every`] of it,
 /// until the way from `scene.robot_at` to `scene.target` opens or it hits
 /// a wall or a table (tables in `through` are taken away: they are to be
-/// moved). Returns how it ends and the poses it swept through.
+/// moved; tables in `past` it passes through, but they still stand in the
+/// way: they are to be moved out of the poses it sweeps). Returns how it
+/// ends and the poses it swept through.
+#[allow(clippy::too_many_arguments)]
 pub fn way_out(
     scene: &Scene<'_>,
     obstacle: usize,
@@ -1153,16 +1156,20 @@ pub fn way_out(
     pose: &Pose,
     t: [f64; 3],
     through: &[usize],
+    past: &[usize],
     s: &Search,
 ) -> (Way, Vec<Rect>) {
-    let rest: Vec<(usize, Rect)> = scene
+    let standing: Vec<(usize, Rect)> = scene
         .rects
         .iter()
         .copied()
         .enumerate()
         .filter(|(k, _)| *k != obstacle && !through.contains(k))
         .collect();
-    let fixed = scene.roadmap.free(&rest.iter().map(|(_, r)| *r).collect::<Vec<_>>());
+    let fixed = scene
+        .roadmap
+        .free(&standing.iter().map(|(_, r)| *r).collect::<Vec<_>>());
+    let rest: Vec<(usize, Rect)> = standing.into_iter().filter(|(k, _)| !past.contains(k)).collect();
     let speed = t[0].hypot(t[1]);
     let horizon = if t[2].abs() > 1e-9 {
         PI / t[2].abs()
@@ -1202,13 +1209,25 @@ pub fn hemmed_by(scene: &Scene<'_>, obstacle: usize, b: &Belief, pose: &Pose, s:
     let (_, twists) = policy(b, &s.speeds);
     let mut out: Vec<(usize, Vec<Rect>)> = Vec::new();
     for t in twists {
-        let (Way::Table(k), _) = way_out(scene, obstacle, b.half, pose, t, &[], s) else {
+        let (Way::Table(k), _) = way_out(scene, obstacle, b.half, pose, t, &[], &[], s) else {
             continue;
         };
         if out.iter().any(|(q, _)| *q == k) {
             continue;
         }
-        if let (Way::Opens(_), swept) = way_out(scene, obstacle, b.half, pose, t, &[k], s) {
+        // A table that separates nothing is gone once moved: the poses
+        // swept until the way opens without it. One that blocks the way
+        // itself still stands in it after it has made room: the poses swept
+        // through it until the way opens around it.
+        let without: Vec<Rect> = (0..scene.rects.len())
+            .filter(|&j| j != k)
+            .map(|j| scene.rects[j])
+            .collect();
+        let blocks = scene
+            .roadmap
+            .connected(&scene.roadmap.free(&without), scene.robot_at, scene.target);
+        let (through, past): (&[usize], &[usize]) = if blocks { (&[], &[k]) } else { (&[k], &[]) };
+        if let (Way::Opens(_), swept) = way_out(scene, obstacle, b.half, pose, t, through, past, s) {
             out.push((k, swept));
         }
     }
@@ -1237,7 +1256,7 @@ pub fn boxed_in(
     let (_, twists) = policy(b, &s.speeds);
     let mut met = Vec::new();
     for t in twists {
-        let (way, _) = way_out(scene, obstacle, b.half, pose, t, &[], s);
+        let (way, _) = way_out(scene, obstacle, b.half, pose, t, &[], &[], s);
         match way {
             Way::Wall => {}
             Way::Table(k) if fixed.get(k) == Some(&true) => {}
@@ -1287,7 +1306,7 @@ fn staged(
         let tau = match opening.iter().find(|(u, _)| *u == t) {
             Some((_, tau)) => *tau,
             None => {
-                let tau = match way_out(scene, obstacle, b.half, pose, t, &[], s).0 {
+                let tau = match way_out(scene, obstacle, b.half, pose, t, &[], &[], s).0 {
                     Way::Opens(tau) => Some(tau),
                     _ => None,
                 };
