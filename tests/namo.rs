@@ -231,18 +231,12 @@ fn a_cart_on_fixed_wheels_is_learned_anisotropic_and_rolled_along_its_free_axis(
 #[test]
 fn a_table_that_hems_another_in_is_moved_first() {
     let (r, events) = run("tests/scenarios/namo-make-room.yaml", 0);
-    let plans: Vec<&str> = events
-        .iter()
-        .filter(|e| e["event"] == "state_exited" && e["skill"] == "NamoPlan")
-        .filter_map(|e| e["message"].as_str())
-        .collect();
-    let made_room = plans
-        .iter()
-        .position(|m| m.contains("making room: pull table2 away from desk1"));
-    let probed = plans.iter().position(|m| m.contains("probing desk1 along its y"));
-    assert!(
-        made_room.is_some() && probed > made_room,
-        "room made, then the heavy cart rolled: {plans:#?}"
+    // Room made, then the heavy cart rolled.
+    assert_planned_in_order(
+        &events,
+        "making room: pull table2 away from desk1",
+        "probing desk1 along its y",
+        false,
     );
     assert_eq!(
         r.updates.last().map(|(o, c)| format!("{o} {c}")).as_deref(),
@@ -270,6 +264,28 @@ fn plan_messages(events: &[serde_json::Value]) -> Vec<&str> {
         .iter()
         .filter(|e| e["event"] == "state_exited" && e["skill"] == "NamoPlan")
         .filter_map(|e| e["message"].as_str())
+        .collect()
+}
+
+/// Some `NamoPlan` message says `first`, and a later one `then` (the last
+/// such with `last_then`).
+fn assert_planned_in_order(events: &[serde_json::Value], first: &str, then: &str, last_then: bool) {
+    let plans = plan_messages(events);
+    let a = plans.iter().position(|m| m.contains(first));
+    let b = if last_then {
+        plans.iter().rposition(|m| m.contains(then))
+    } else {
+        plans.iter().position(|m| m.contains(then))
+    };
+    assert!(a.is_some() && b > a, "`{first}`, then `{then}`: {plans:#?}");
+}
+
+/// The classes `object` was learned, in order.
+fn classes_of<'a>(r: &'a NamoRun, object: &str) -> Vec<&'a str> {
+    r.updates
+        .iter()
+        .filter(|(o, _)| o == object)
+        .map(|(_, c)| c.as_str())
         .collect()
 }
 
@@ -314,19 +330,14 @@ fn a_pivot_no_single_grasp_turns_out_is_turned_in_strokes() {
 #[test]
 fn a_table_in_the_way_a_pivot_turns_is_moved_out_of_it_first() {
     let (r, events) = run("tests/scenarios/namo-pivot-sweep.yaml", 0);
-    let plans = plan_messages(&events);
-    let made_room = plans
-        .iter()
-        .position(|m| m.contains("table2 out of the way it turns or moves through desk1"));
-    let turned = plans.iter().rposition(|m| m.contains("desk1 rotate"));
-    assert!(
-        made_room.is_some() && turned > made_room,
-        "room made, then the desk turned: {plans:#?}"
+    // Room made, then the desk turned.
+    assert_planned_in_order(
+        &events,
+        "table2 out of the way it turns or moves through desk1",
+        "desk1 rotate",
+        true,
     );
-    assert_eq!(
-        r.updates.iter().find(|(o, _)| o == "desk1").map(|(_, c)| c.as_str()),
-        Some("fixed_point")
-    );
+    assert_eq!(classes_of(&r, "desk1").first(), Some(&"fixed_point"));
     // Executed in that order: table2 moved, then the desk turned about its
     // wheel (the run then reaches the goal, which `run` asserts).
     let moved = r.actions.iter().position(|a| a.object == "table2");
@@ -379,13 +390,7 @@ fn a_pivot_learned_static_from_a_short_turn_is_probed_turning_about_its_wheel() 
         plans.iter().any(|m| m.contains("probing desk1 turning about")),
         "a turning probe: {plans:#?}"
     );
-    let desk: Vec<&str> = r
-        .updates
-        .iter()
-        .filter(|(o, _)| o == "desk1")
-        .map(|(_, c)| c.as_str())
-        .collect();
-    assert_eq!(desk, ["static", "fixed_point"], "{r:?}");
+    assert_eq!(classes_of(&r, "desk1"), ["static", "fixed_point"], "{r:?}");
     let wheel = sim::scenario::caster_points((0.375, 0.775))[3];
     let (wx, wy) = learned_joint(&events, "desk1").expect("a learned belief");
     assert!((wx - wheel.0).hypot(wy - wheel.1) < 0.05, "joint at ({wx:.3}, {wy:.3})");
@@ -401,27 +406,18 @@ fn a_pivot_learned_static_from_a_short_turn_is_probed_turning_about_its_wheel() 
 #[test]
 fn a_pivot_held_by_straight_pulls_is_placed_by_its_small_turn_and_turned() {
     let (r, events) = run("tests/scenarios/namo-pivot-held-pull.yaml", 0);
-    let plans = plan_messages(&events);
-    let made_room = plans
-        .iter()
-        .position(|m| m.contains("making room: pull table2 out of the way it turns or moves through desk1"));
-    let turned = plans.iter().position(|m| m.contains("probing desk1 turning about"));
-    assert!(
-        made_room.is_some() && turned > made_room,
-        "room made, then the desk turned: {plans:#?}"
+    // Room made, then the desk turned.
+    assert_planned_in_order(
+        &events,
+        "making room: pull table2 out of the way it turns or moves through desk1",
+        "probing desk1 turning about",
+        false,
     );
-    let desk: Vec<&str> = r
-        .updates
-        .iter()
-        .filter(|(o, _)| o == "desk1")
-        .map(|(_, c)| c.as_str())
-        .collect();
-    assert_eq!(desk, ["static", "static", "fixed_point"], "{r:?}");
+    assert_eq!(classes_of(&r, "desk1"), ["static", "static", "fixed_point"], "{r:?}");
     let wheel = sim::scenario::caster_points((0.35, 0.6))[1];
     let (wx, wy) = learned_joint(&events, "desk1").expect("a learned belief");
     assert!((wx - wheel.0).hypot(wy - wheel.1) < 0.05, "joint at ({wx:.3}, {wy:.3})");
     assert_last_action(&r, ("desk1", "rotate", "probed"));
-    assert!(r.success, "{r:?}");
 }
 
 /// Two pivots filling one doorway (office 032 of the sweep), each in the
@@ -433,15 +429,9 @@ fn a_pivot_held_by_straight_pulls_is_placed_by_its_small_turn_and_turned() {
 #[test]
 fn two_pivots_filling_a_doorway_are_turned_in_turn() {
     let (r, events) = run("tests/scenarios/namo-two-pivots.yaml", 0);
-    let plans = plan_messages(&events);
-    let made_room = plans
-        .iter()
-        .position(|m| m.contains("making room: rotate desk1 out of the way it turns or moves through table2"));
-    let turned = plans.iter().position(|m| m.contains("table2 rotate"));
-    assert!(
-        made_room.is_some() && turned > made_room,
-        "the north desk turned out of the way, then the south one: {plans:#?}"
-    );
+    // The north desk turned out of the way, then the south one.
+    let made_room = "making room: rotate desk1 out of the way it turns or moves through table2";
+    assert_planned_in_order(&events, made_room, "table2 rotate", false);
     let wheels = sim::scenario::caster_points((0.3, 0.5));
     let (wx, wy) = learned_joint(&events, "desk1").expect("a learned belief");
     assert!(
@@ -458,19 +448,11 @@ fn two_pivots_filling_a_doorway_are_turned_in_turn() {
         r.updates.last().map(|(o, c)| format!("{o} {c}")).as_deref(),
         Some("table2 fixed_point")
     );
-    assert!(r.success, "{r:?}");
     // Office 022: the north desk can get only 2 cm clear of the sweep the
     // south one turns through; before, `no_solution`.
     let (r, events) = run("tests/scenarios/namo-two-pivots-tight.yaml", 0);
-    let plans = plan_messages(&events);
-    assert!(
-        plans
-            .iter()
-            .any(|m| m.contains("making room: rotate desk1 out of the way it turns or moves through table2")),
-        "{plans:#?}"
-    );
+    assert_planned_in_order(&events, made_room, "table2 rotate", true);
     assert_last_action(&r, ("table2", "rotate", "opened"));
-    assert!(r.success, "{r:?}");
 }
 
 #[test]

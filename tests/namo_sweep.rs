@@ -135,6 +135,17 @@ fn static_cause(table: &sim::offices::Table, events: &[Value]) -> String {
                 "a cart pulled across its wheels; the planner found no way to move it along them".into()
             }
         }
+        // It turned a little and the belief placed its joint at the wheel
+        // (static about it): the probe's turn about it found no plan.
+        _ if wheel(table)
+            .zip(learned_joint(events, &table.name))
+            .is_some_and(|(w, j)| (w.0 - j.0).hypot(w.1 - j.1) < 0.05) =>
+        {
+            format!(
+                "{}: learned static about its wheel (a pull turned it a little); no turn about it that opens the way was found",
+                table.casters.describe()
+            )
+        }
         _ if table.mass > 55.0 => format!(
             "heavy ({} kg), {}: it did not move under the probes' forces",
             table.mass.round(),
