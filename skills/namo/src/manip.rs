@@ -1198,13 +1198,15 @@ pub fn way_out(
 
 /// Tables that stand in the way of obstacle `obstacle`'s own way out: for
 /// each twist its policy proposes (believed `b`, now at `pose`), when the
-/// object moving on its own ([`way_out`]) first meets another table and
-/// would open the way with that table gone, that table is returned with
-/// the poses the object sweeps through (`(index into scene.rects,
-/// rectangles)`), so it can be moved out of them first. A fixed-point
-/// table turning about its wheel into a desk beside it is the common case;
-/// the table returned may block the way itself (a second pivot in the same
-/// doorway), which the caller decides on.
+/// object moving on its own ([`way_out`]) first meets another table, that
+/// table is returned with the poses the object sweeps through (`(index
+/// into scene.rects, rectangles)`), so it can be moved out of them first:
+/// until the way opens with that table gone, or, when that table blocks
+/// the way by itself (a second pivot in the same doorway), through it
+/// until the way opens around it. Nothing for a twist whose way does not
+/// open either way. A fixed-point table turning about its wheel into a
+/// desk beside it is the common case; which tables to move is the
+/// caller's.
 pub fn hemmed_by(scene: &Scene<'_>, obstacle: usize, b: &Belief, pose: &Pose, s: &Search) -> Vec<(usize, Vec<Rect>)> {
     let (_, twists) = policy(b, &s.speeds);
     let mut out: Vec<(usize, Vec<Rect>)> = Vec::new();
@@ -1697,6 +1699,74 @@ mod tests {
         assert_eq!(*k, 2);
         assert!(swept.iter().any(|r| r.overlaps(&map.obstacles[2].1)));
         assert!(swept.iter().all(|r| map.walls.iter().all(|w| !r.overlaps(w))));
+    }
+
+    /// Office 032 of the sweep: two desks on locked wheels fill a 1.87 m
+    /// doorway together, each blocking it by itself. The south one turned
+    /// about its wheel meets the north one, and the way opens around the
+    /// north one only once the south one has turned through part of it:
+    /// the north desk is returned with those poses (before, a table that
+    /// blocks the way itself was never returned, and the run ended
+    /// `no_solution`).
+    #[test]
+    fn a_second_pivot_in_the_same_doorway_is_found_with_the_sweep_through_it() {
+        let wall = |x: f64, y: f64, hx: f64, hy: f64| Rect {
+            x,
+            y,
+            theta: 0.0,
+            hx,
+            hy,
+        };
+        let (w, h) = (4.34, 2.275);
+        let map = crate::regions::Map {
+            bounds: (-w, w, -h, h),
+            walls: vec![
+                wall(0.0, h - 0.05, w, 0.05),
+                wall(0.0, -h + 0.05, w, 0.05),
+                wall(w - 0.05, 0.0, 0.05, h),
+                wall(-w + 0.05, 0.0, 0.05, h),
+                wall(0.0, -1.62, 0.05, 0.655),
+                wall(0.0, 1.59, 0.05, 0.685),
+            ],
+            obstacles: vec![
+                ("desk1".into(), wall(-0.4, 0.34, 0.3, 0.5)),
+                ("table2".into(), wall(-0.39, -0.73, 0.3, 0.55)),
+            ],
+            radius: 0.3 + crate::regions::CLEARANCE,
+        };
+        let mut b = Belief::prior("table2", (0.3, 0.55));
+        b.joint = Joint {
+            wx: -0.27,
+            wy: -0.495,
+            mu_x: 2.5,
+            mu_y: 2.5,
+            mu_theta: 0.2,
+        };
+        let pose = Pose::new(-0.39, -0.73, 0.0);
+        on_office(&map, |scene| {
+            // Either table alone leaves room for the robot.
+            for k in 0..2 {
+                let other = [scene.rects[1 - k]];
+                assert!(
+                    scene
+                        .roadmap
+                        .connected(&scene.roadmap.free(&other), scene.robot_at, scene.target)
+                );
+            }
+            let found = hemmed_by(scene, 1, &b, &pose, &Search::default());
+            assert_eq!(found.len(), 1, "{found:?}");
+            let (k, swept) = &found[0];
+            assert_eq!(*k, 0, "the north desk");
+            assert!(swept.len() > 1, "a sweep, not one pose: {swept:?}");
+            assert!(
+                swept.iter().any(|r| r.overlaps(&scene.rects[0])),
+                "through the north desk"
+            );
+            // The last pose leaves the way open around the north desk.
+            let last = swept.last().unwrap();
+            let free = scene.roadmap.free(&[scene.rects[0], *last]);
+            assert!(scene.roadmap.connected(&free, scene.robot_at, scene.target));
+        });
     }
 
     #[test]
