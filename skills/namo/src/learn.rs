@@ -259,7 +259,8 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
         .fold(0.0, f64::max);
     if moved < STILL {
         let mass = 0.5 * (opts.mass.0 + opts.mass.1);
-        let (wx, wy) = small_turn(rec, &smooth).unwrap_or((0.0, 0.0));
+        let turn = small_turn(rec, &smooth);
+        let (wx, wy) = turn.unwrap_or_default();
         let (mut f, mut tau) = (0.0f64, 0.0f64);
         for ws in &rec.wrenches {
             let (fx, fy, t) = ws.iter().fold((0.0, 0.0, 0.0), |(a, b, c), w| {
@@ -280,7 +281,7 @@ pub fn identify(rec: &Recording, opts: &Options) -> Result<Estimate, String> {
         };
         // Nothing is known but the lower bounds, unless it turned a little
         // about a point: then that point is known (spread 0).
-        let known = if (wx, wy) == (0.0, 0.0) { f64::NAN } else { 0.0 };
+        let known = if turn.is_some() { 0.0 } else { f64::NAN };
         return Ok(Estimate {
             mass,
             joint,

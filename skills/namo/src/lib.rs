@@ -42,7 +42,8 @@ pub mod synth;
 pub(crate) mod fixtures {
     use crate::regions::{Map, Rect};
 
-    fn rect(x: f64, y: f64, hx: f64, hy: f64) -> Rect {
+    /// An axis-aligned rectangle at `(x, y)` of half extents `(hx, hy)`.
+    pub(crate) fn rect(x: f64, y: f64, hx: f64, hy: f64) -> Rect {
         Rect {
             x,
             y,

@@ -1403,14 +1403,20 @@ mod tests {
     }
 
     /// Exp. 1's long table: a locked wheel at its north-west corner.
-    fn exp1_pivot() -> Joint {
+    /// A locked wheel at `(wx, wy)`: the simulator's braked caster's
+    /// coefficients.
+    fn locked_wheel(wx: f64, wy: f64) -> Joint {
         Joint {
-            wx: -0.315,
-            wy: 0.63,
+            wx,
+            wy,
             mu_x: 2.5,
             mu_y: 2.5,
             mu_theta: 0.2,
         }
+    }
+
+    fn exp1_pivot() -> Joint {
+        locked_wheel(-0.315, 0.63)
     }
 
     #[test]
@@ -1710,13 +1716,7 @@ mod tests {
     /// `no_solution`).
     #[test]
     fn a_second_pivot_in_the_same_doorway_is_found_with_the_sweep_through_it() {
-        let wall = |x: f64, y: f64, hx: f64, hy: f64| Rect {
-            x,
-            y,
-            theta: 0.0,
-            hx,
-            hy,
-        };
+        let wall = crate::fixtures::rect;
         let (w, h) = (4.34, 2.275);
         let map = crate::regions::Map {
             bounds: (-w, w, -h, h),
@@ -1735,13 +1735,7 @@ mod tests {
             radius: 0.3 + crate::regions::CLEARANCE,
         };
         let mut b = Belief::prior("table2", (0.3, 0.55));
-        b.joint = Joint {
-            wx: -0.27,
-            wy: -0.495,
-            mu_x: 2.5,
-            mu_y: 2.5,
-            mu_theta: 0.2,
-        };
+        b.joint = locked_wheel(-0.27, -0.495);
         let pose = Pose::new(-0.39, -0.73, 0.0);
         on_office(&map, |scene| {
             // Either table alone leaves room for the robot.
