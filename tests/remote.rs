@@ -553,3 +553,47 @@ fn a_robot_without_a_liveliness_token_is_not_commanded() {
     );
     assert!(twists.try_recv().is_none(), "a robot without a token got a twist");
 }
+
+#[test]
+fn a_mission_naming_a_simulator_run_with_connect_drives_the_served_robot_in_its_real_time() {
+    // missions/room.yaml names `simulator: room`; with --connect the run
+    // starts no world of its own: it drives the one `sim serve` serves.
+    let dir = tempfile::tempdir().unwrap();
+    let (sp, lp) = (free_port(), free_port());
+    let _sim = sim(sp, "realtime");
+    let watch = Watch::new(sp);
+    let start = watch.latest().pose.x;
+    let served: Vec<String> = watch
+        ._bus
+        .query(&ri::key("base", ri::INFO), None, Duration::from_secs(1))
+        .unwrap()
+        .into_iter()
+        .filter_map(|r| r.from)
+        .collect();
+    assert_eq!(served.len(), 1);
+    let j = dir.path().join("connect.jsonl");
+    let t0 = Instant::now();
+    let mut m = run("missions/room.yaml", sp, lp, "room-connect", &j, &[]);
+    wait_for("the push", Duration::from_secs(30), || {
+        journal(&j)
+            .iter()
+            .any(|e| e["event"] == "state_exited" && e["state"] == "room/push")
+    });
+    let east = watch.latest().pose.x;
+    assert!(east > start + 1.5, "the served robot is at x = {east}, from {start}");
+    // Only the served robot answers on the network the run connected to.
+    let answers = watch._bus.query("robots/**", None, Duration::from_secs(1)).unwrap();
+    assert!(
+        answers.iter().all(|r| r.from.as_ref() == Some(&served[0])),
+        "{answers:?}"
+    );
+    assert_eq!(wait_exit(&mut m, Duration::from_secs(60)), 0);
+    assert!(
+        t0.elapsed() > Duration::from_secs(8),
+        "{:?}: not real time",
+        t0.elapsed()
+    );
+    let ev = journal(&j);
+    assert_eq!(ev[0]["data"]["drives"]["source"], "network");
+    assert_eq!(ev[0]["data"]["drives"]["robots"]["base"], served[0].as_str());
+}

@@ -208,3 +208,243 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
     );
     drop(sim);
 }
+
+/// A `sim serve room --clock realtime` client of the router, as the
+/// README starts it; its first line.
+fn serve_room(d: &Deployment, seconds: &str) -> (Proc, String) {
+    let mut sim = Command::new(sim_bin())
+        .args([
+            "serve",
+            "room",
+            "--clock",
+            "realtime",
+            "--max-seconds",
+            seconds,
+            "--zenoh-config",
+        ])
+        .arg(d.client("robot", "robot-pw"))
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let line = first_line(&mut sim);
+    assert!(line.contains("serving"), "{line}");
+    (Proc(sim), line)
+}
+
+fn start_router(d: &Deployment) -> Proc {
+    let mut router = mission_cmd()
+        .args(["router", "--exit-after", "120s", "--zenoh-config"])
+        .arg(d.path("router.json5"))
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(first_line(&mut router).contains("zenoh router"));
+    Proc(router)
+}
+
+/// An observer on the deployment's network (as user `robot`, who may read
+/// `robots/`), separate from every process under test.
+fn observer(d: &Deployment) -> mission_bus::Bus {
+    mission_bus::Bus::open(&mission_bus::BusOptions {
+        config_file: Some(d.client("robot", "robot-pw")),
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+/// The zenoh ids that answer `robots/base/info` now.
+fn answering(obs: &mission_bus::Bus) -> Vec<String> {
+    let mut ids: Vec<String> = obs
+        .query("robots/base/info", None, Duration::from_secs(1))
+        .unwrap()
+        .into_iter()
+        .map(|r| r.from.expect("zenoh names the replier"))
+        .collect();
+    ids.sort();
+    ids.dedup();
+    ids
+}
+
+fn run_room(d: &Deployment, id: &str, journal: &Path, extra: &[&str]) -> Proc {
+    Proc(
+        mission_cmd()
+            .args(["run", "missions/room.yaml", "-q", "--run-id", id, "--zenoh-config"])
+            .arg(d.client("runtime", "runtime-pw"))
+            .arg("--journal")
+            .arg(journal)
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+fn stderr_of(p: &mut Proc) -> String {
+    let mut s = String::new();
+    std::io::Read::read_to_string(p.0.stderr.as_mut().unwrap(), &mut s).unwrap();
+    s
+}
+
+#[test]
+fn the_readme_deployment_drives_the_served_robot_and_puts_no_robot_of_its_own_on_the_network() {
+    // missions/room.yaml names `simulator: room`; given only
+    // --zenoh-config, the run must drive the robot served through the
+    // router, not an embedded world of its own on the same network.
+    let d = Deployment::new();
+    let _router = start_router(&d);
+    let (_sim, line) = serve_room(&d, "120");
+    assert!(
+        line.contains("listen []"),
+        "a robot that is the router's client listens nowhere else: {line}"
+    );
+    let obs = observer(&d);
+    let served = answering(&obs);
+    assert_eq!(served.len(), 1, "{served:?}");
+    let states = obs.subscribe("robots/base/state", 4096).unwrap();
+    let j = d.path("room.jsonl");
+    let t0 = Instant::now();
+    let mut run = run_room(&d, "room-routed", &j, &[]);
+    wait_for("the run to drive", Duration::from_secs(30), || {
+        journal(&j).iter().any(|e| e["event"] == "skill_feedback")
+    });
+    // While the run drives, everything under robots/ on the network is
+    // answered by the served robot alone.
+    let replies = obs.query("robots/**", None, Duration::from_secs(1)).unwrap();
+    assert!(!replies.is_empty());
+    for r in &replies {
+        assert_eq!(
+            r.from.as_ref(),
+            Some(&served[0]),
+            "{} answered by another process",
+            r.key
+        );
+    }
+    assert_eq!(answering(&obs), served, "one robot `base` on the network");
+    assert_eq!(
+        wait_exit(&mut run, Duration::from_secs(60)),
+        0,
+        "{}",
+        stderr_of(&mut run)
+    );
+    let took = t0.elapsed();
+    // The served robot moved: east to the box and back.
+    let mut max_x = f64::MIN;
+    while let Some(s) = states.try_recv() {
+        let st: robot_interface::RobotState = serde_json::from_slice(&s.payload).unwrap();
+        max_x = max_x.max(st.pose.x);
+    }
+    assert!(max_x > 1.0, "the served robot went east only to x = {max_x}");
+    // Its real time: the mission needs about 11 s of robot time.
+    assert!(
+        took > Duration::from_secs(8),
+        "the run took {took:?}: not the real-time robot"
+    );
+    let ev = journal(&j);
+    let drives = &ev[0]["data"]["drives"];
+    assert_eq!(drives["source"], "network", "{drives}");
+    assert_eq!(drives["robots"]["base"], served[0].as_str(), "{drives}");
+    assert!(ev[0]["data"].get("world").is_none(), "no world was started");
+    assert_eq!(ev.last().unwrap()["outcome"], "done");
+}
+
+#[test]
+fn a_second_robot_on_the_name_is_refused_before_a_run_and_stops_a_run_it_joins() {
+    let d = Deployment::new();
+    let _router = start_router(&d);
+    let (_first, _) = serve_room(&d, "120");
+    let obs = observer(&d);
+    let first = answering(&obs);
+    let twists = obs.subscribe("robots/base/cmd/twist", 65_536).unwrap();
+
+    // A second `base` joins while a run drives the first.
+    let j = d.path("joined.jsonl");
+    let mut run = run_room(&d, "room-joined", &j, &[]);
+    wait_for("the run to drive", Duration::from_secs(30), || {
+        journal(&j).iter().any(|e| e["event"] == "skill_feedback")
+    });
+    let (_second, _) = serve_room(&d, "120");
+    let both = answering(&obs);
+    assert_eq!(both.len(), 2, "{both:?}");
+    let second = both.iter().find(|z| !first.contains(z)).unwrap().clone();
+    wait_for("the run to report the second robot", Duration::from_secs(5), || {
+        journal(&j)
+            .iter()
+            .any(|e| e["event"] == "robot" && e["data"]["refused"] == true)
+    });
+    let ev = journal(&j);
+    let report = ev
+        .iter()
+        .find(|e| e["event"] == "robot" && e["data"]["refused"] == true)
+        .unwrap();
+    let msg = report["message"].as_str().unwrap();
+    assert!(
+        msg.contains(&first[0]) && msg.contains(&second) && msg.contains("the one this run drove"),
+        "{msg}"
+    );
+    assert_eq!(report["level"], "error");
+    assert_eq!(wait_exit(&mut run, Duration::from_secs(10)), 1);
+    let err = stderr_of(&mut run);
+    assert!(err.contains("2 robots answer as `base`"), "{err}");
+    let ev = journal(&j);
+    let exited = ev.iter().rev().find(|e| e["event"] == "state_exited").unwrap();
+    assert!(
+        exited["message"]
+            .as_str()
+            .unwrap_or("")
+            .contains("robots answer as `base`"),
+        "the state says why it failed: {exited}"
+    );
+    // Once reported, no command reaches the name.
+    while twists.try_recv().is_some() {}
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(twists.try_recv().is_none(), "a twist went out after the refusal");
+
+    // With both up, a new run is refused before it sends anything, both named.
+    let t0 = Instant::now();
+    let mut refused = run_room(&d, "room-refused", &d.path("refused.jsonl"), &[]);
+    assert_eq!(wait_exit(&mut refused, Duration::from_secs(10)), 2);
+    let err = stderr_of(&mut refused);
+    assert!(
+        err.contains("2 robots answer as `base`") && err.contains(&first[0]) && err.contains(&second),
+        "{err}"
+    );
+    assert!(err.contains("nothing was run"), "{err}");
+    assert!(t0.elapsed() < Duration::from_secs(5), "refused in {:?}", t0.elapsed());
+    assert!(twists.try_recv().is_none(), "the refused run sent a twist");
+}
+
+#[test]
+fn a_run_given_the_network_keeps_its_embedded_simulator_private() {
+    // --sim with --zenoh-config: the run drives its own world, which no
+    // one on the deployment's network can reach; its telemetry is there.
+    let d = Deployment::new();
+    let _router = start_router(&d);
+    let obs = observer(&d);
+    let j = d.path("private.jsonl");
+    let run = run_room(&d, "room-private", &j, &["--sim", "room", "--sim-clock", "realtime"]);
+    wait_for("the run to drive", Duration::from_secs(30), || {
+        journal(&j).iter().any(|e| e["event"] == "skill_feedback")
+    });
+    assert!(answering(&obs).is_empty(), "the embedded robot answers on the network");
+    assert!(
+        obs.query("robots/**", None, Duration::from_millis(500))
+            .unwrap()
+            .is_empty(),
+        "something under robots/ answers on the network"
+    );
+    let tw = obs.subscribe("robots/base/cmd/twist", 1024).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(tw.try_recv().is_none(), "the run's twists reach the network");
+    assert_eq!(
+        mission_bus::Bus::alive(&obs, "missions/room-private/alive", Duration::from_secs(1))
+            .unwrap()
+            .len(),
+        1,
+        "the run itself is on the network"
+    );
+    let ev = journal(&j);
+    assert_eq!(ev[0]["data"]["drives"]["source"], "embedded");
+    assert_eq!(ev[0]["data"]["drives"]["world"], "room");
+    drop(run);
+}

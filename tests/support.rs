@@ -141,6 +141,7 @@ pub fn options(seed: u64) -> RunOptions {
         halt_grace: None,
         resume: None,
         world: None,
+        robots: None,
     }
 }
 

@@ -67,7 +67,9 @@ pub enum Command {
         #[arg(long, value_name = "ID")]
         run_id: Option<String>,
         /// World for the embedded simulator (default: the mission's
-        /// `simulator:`). Ignored with --connect.
+        /// `simulator:` when the run is given no network). With --connect
+        /// or --zenoh-config it runs on a private session no one else
+        /// reaches, and the run drives it, not a robot on the network.
         #[arg(long, value_name = "WORLD")]
         sim: Option<String>,
         /// Clock of the embedded simulator.
@@ -115,8 +117,8 @@ pub enum Command {
         journal: PathBuf,
         #[command(flatten)]
         exec: ExecArgs,
-        /// World for the embedded simulator when there is no --connect
-        /// (it starts afresh: resume against the robot the run used).
+        /// World for the embedded simulator (it starts afresh: resume
+        /// against the robot the run used); private with a network.
         #[arg(long, value_name = "WORLD")]
         sim: Option<String>,
     },
@@ -280,6 +282,11 @@ pub struct ExecArgs {
     /// with its host (inline: abandoned, ending the run), e.g. 500ms.
     #[arg(long, value_parser = humantime::parse_duration, default_value = "2s")]
     pub halt_grace: std::time::Duration,
+    /// How long the run waits, before anything runs, for each robot its
+    /// mission names to answer; none, or two on one name, and it does not
+    /// start.
+    #[arg(long, value_parser = humantime::parse_duration, default_value = "5s")]
+    pub robot_wait: std::time::Duration,
 }
 
 /// Network options of `mission run`.
@@ -1238,46 +1245,9 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
             return EXIT_INVALID;
         }
     };
-    // The embedded simulator: same process, same session.
-    let world = if args.exec.net.connect.is_empty() {
-        args.sim.map(str::to_owned).or_else(|| mission.simulator.clone())
-    } else {
-        None
-    };
-    // A run that joined another run's network keeps its embedded world and
-    // its skills on a session of their own (no endpoints): both worlds serve
-    // the same robot names, and one run's skills must not drive the other
-    // run's robot. Its telemetry stays on the shared network.
-    let robot_net = if joined && world.is_some() {
-        match Net::open(&mission_bus::BusOptions {
-            no_listen: true,
-            ..Default::default()
-        }) {
-            Ok(n) => n,
-            Err(e) => {
-                eprintln!("mission: error: {e}");
-                return EXIT_INVALID;
-            }
-        }
-    } else {
-        net.clone()
-    };
-    if args.resume.is_some()
-        && let Some(w) = &world
-    {
-        eprintln!(
-            "mission resume: warning: the embedded simulator starts `{w}` afresh; resume against the robot or `sim serve` the run used (--connect)"
-        );
-    }
-    let _server = match &world {
-        Some(w) => match start_embedded(&robot_net, w, seed, args.sim_clock) {
-            Ok(s) => Some(s),
-            Err(e) => {
-                eprintln!("mission: error: {e}");
-                return EXIT_INVALID;
-            }
-        },
-        None => None,
+    let Some((world, robot_net, _server, guard)) = choose_robots(&mission, reg, &net, joined, args) else {
+        net.close();
+        return EXIT_INVALID;
     };
     let journal_path = journal.map_or_else(
         || PathBuf::from("runs").join(format!("{run_id}.jsonl")),
@@ -1318,6 +1288,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
             halt_grace: Some(args.exec.halt_grace),
             resume: args.resume.map(|r| r.state.clone()),
             world: world.clone(),
+            robots: Some(guard.clone()),
         },
     );
     // An inline skill that ignored its halt: the watchdog has journaled the
@@ -1372,7 +1343,9 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
     if let Err(e) = installed {
         tracing::warn!("cannot install the Ctrl-C handler: {e}");
     }
+    guard.watch();
     let summary = exec.run();
+    guard.finish();
     drop(exec);
     telemetry.finish(args.exec.linger);
     drop(_server);
@@ -1428,6 +1401,138 @@ fn build_workspace_plugins() {
         Ok(s) => eprintln!("mission: warning: building the plugins failed ({s}); using what is already built"),
         Err(e) => eprintln!("mission: warning: cannot run cargo to build the plugins: {e}"),
     }
+}
+
+/// True when every endpoint in `listen` is on a loopback address (none
+/// given: the shipped default, `tcp/127.0.0.1:7447`).
+fn loopback_only(listen: &[String]) -> bool {
+    listen.iter().all(|e| {
+        let addr = e.split_once('/').map_or(e.as_str(), |(_, a)| a);
+        let addr = addr.split('#').next().unwrap_or(addr);
+        let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h);
+        let host = host.trim_start_matches('[').trim_end_matches(']');
+        host == "localhost" || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+    })
+}
+
+/// The robot(s) a run drives: the world of the embedded simulator, the
+/// session its skills use, the server, and the guard that has checked
+/// every robot the mission names. `None` after saying why the run cannot
+/// start.
+///
+/// The embedded simulator starts when the run is given no robot to drive
+/// (no `--connect`, no `--zenoh-config`) and the mission names a
+/// `simulator:`, or with `--sim`. On a run given a network (or listening
+/// off loopback, or joined to another run), the simulator and the skills
+/// get a private session connected to nothing: no one on the network can
+/// reach the simulated robot, and the skills' commands reach nothing there.
+/// A run given a network otherwise drives the robots it finds on it.
+#[allow(clippy::type_complexity)]
+fn choose_robots(
+    mission: &crate::mission::Mission,
+    reg: &Registry,
+    net: &Net,
+    joined: bool,
+    args: &RunArgs<'_>,
+) -> Option<(
+    Option<String>,
+    Net,
+    Option<sim::worlds::Served>,
+    std::sync::Arc<crate::robots::RobotGuard>,
+)> {
+    let n = &args.exec.net;
+    let fail = |m: String| {
+        eprintln!("mission: error: {m}");
+    };
+    let given = match (&n.zenoh_config, n.connect.is_empty()) {
+        (Some(f), _) => Some(format!("--zenoh-config {}", f.display())),
+        (None, false) => Some(format!("--connect {}", n.connect.join(" --connect "))),
+        (None, true) => None,
+    };
+    let world = match (args.sim, &given) {
+        (Some(w), _) => Some(w.to_owned()),
+        (None, None) => mission.simulator.clone(),
+        (None, Some(_)) => None,
+    };
+    let private = world.is_some() && (given.is_some() || joined || !loopback_only(&n.listen));
+    let robot_net = if private {
+        match Net::open(&mission_bus::BusOptions {
+            no_listen: true,
+            ..Default::default()
+        }) {
+            Ok(n) => n,
+            Err(e) => {
+                fail(e.to_string());
+                return None;
+            }
+        }
+    } else {
+        net.clone()
+    };
+    if args.resume.is_some()
+        && let Some(w) = &world
+    {
+        eprintln!(
+            "mission resume: warning: the embedded simulator starts `{w}` afresh; resume against the robot or `sim serve` the run used (--connect)"
+        );
+    }
+    let server = match &world {
+        Some(w) => match start_embedded(&robot_net, w, args.seed, args.sim_clock) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                fail(e);
+                return None;
+            }
+        },
+        None => None,
+    };
+    if let (None, Some(g), Some(sim)) = (&world, &given, &mission.simulator)
+        && !args.exec.quiet
+    {
+        eprintln!(
+            "mission: this run was given a network ({g}): the mission's `simulator: {sim}` is not started; it drives the robots it finds there (--sim {sim} runs the simulator instead, privately)"
+        );
+    }
+    let guard = crate::robots::RobotGuard::new(robot_net.clone());
+    let wait = if world.is_some() {
+        // The embedded world is up already; a name it does not serve is
+        // not going to appear on a private session.
+        args.exec.robot_wait.min(std::time::Duration::from_secs(2))
+    } else {
+        args.exec.robot_wait
+    };
+    for name in crate::robots::named_robots(mission, reg) {
+        match guard.verify(&name, wait) {
+            Ok(zid) => {
+                if !args.exec.quiet && world.is_none() {
+                    eprintln!(
+                        "mission: drives robot `{name}` (zenoh id {zid}) on {}",
+                        robot_net.endpoints()
+                    );
+                }
+            }
+            Err(m) => {
+                let what_to_do = match (&world, &given) {
+                    (Some(w), _) => format!("the embedded world `{w}` does not serve robot `{name}`"),
+                    (None, Some(g)) => format!(
+                        "this run was given a network ({g}) and found no such robot there: start the robot (or `sim serve WORLD` connected to it) first, or run without --connect/--zenoh-config to use the embedded simulator"
+                    ),
+                    (None, None) => "no simulator was started (the mission names no `simulator:`): give --sim WORLD, or --connect the robot".to_string(),
+                };
+                if m.starts_with("no robot") {
+                    fail(format!("{m}; {what_to_do}; nothing was run"));
+                } else {
+                    fail(format!("{m}; nothing was run"));
+                }
+                drop(server);
+                if private {
+                    robot_net.close();
+                }
+                return None;
+            }
+        }
+    }
+    Some((world, robot_net, server, guard))
 }
 
 fn start_embedded(net: &Net, world: &str, seed: u64, clock: SimClock) -> Result<sim::worlds::Served, String> {

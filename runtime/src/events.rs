@@ -38,6 +38,10 @@ pub enum Kind {
     Resumed,
     /// A control command was received (message, from).
     Command,
+    /// About a robot the run drives (message; `data`: `robot`, the zenoh
+    /// ids answering on its name, `refused` when its commands stop because
+    /// two robots answer).
+    Robot,
     /// The run ended (outcome, success).
     MissionFinished,
 }
@@ -670,6 +674,11 @@ pub fn format_event(e: &Event, verbose: bool) -> Option<String> {
                 e.value.as_ref().map(Value::to_string).unwrap_or_default()
             )
         }
+        Kind::Robot => format!(
+            "{t} robot {}: {}",
+            e.level.as_deref().unwrap_or("info"),
+            e.message.as_deref().unwrap_or("")
+        ),
         Kind::Paused => format!("{t} paused{msg}"),
         Kind::Resumed => format!("{t} resumed{msg}"),
         Kind::Command => format!(

@@ -107,6 +107,8 @@ struct Shared {
     active: Mutex<Vec<Active>>,
     blackboard: Mutex<BTreeMap<String, Value>>,
     net: Option<Net>,
+    /// Keeps skills' commands to one robot per name.
+    robots: Option<Arc<crate::robots::RobotGuard>>,
     /// Called when the watchdog gives up on an inline skill.
     abandon: Mutex<HookSlot>,
     /// Set once the run has ended (normally or abandoned).
@@ -357,6 +359,9 @@ pub struct RunOptions {
     /// The simulated world the run's robot lives in, when the runtime
     /// started it (journaled, so a replay can draw its map).
     pub world: Option<String>,
+    /// The guard that keeps skills' commands to one robot per name (and
+    /// knows which robots the run drives); none: unguarded.
+    pub robots: Option<Arc<crate::robots::RobotGuard>>,
 }
 
 /// Where a dead run stood, read from its journal (see [`Resume::from_journal`]).
@@ -457,9 +462,22 @@ impl<'a> Executor<'a> {
             active: Mutex::new(Vec::new()),
             blackboard: Mutex::new(BTreeMap::new()),
             net: options.net.clone(),
+            robots: options.robots.clone(),
             abandon: Mutex::new(HookSlot::default()),
             finished: AtomicBool::new(false),
         });
+        if let Some(g) = &options.robots {
+            let weak = Arc::downgrade(&shared);
+            g.set_reporter(move |n| {
+                if let Some(sh) = weak.upgrade() {
+                    let mut e = Event::new(Kind::Robot);
+                    e.level = Some(if n.refused { "error" } else { "info" }.to_owned());
+                    e.message = Some(n.message.clone());
+                    e.data = Some(serde_json::json!({"robot": n.robot, "zids": n.zids, "refused": n.refused}).into());
+                    sh.bus.emit(e);
+                }
+            });
+        }
         Self {
             mission,
             registry,
@@ -666,6 +684,28 @@ impl<'a> Executor<'a> {
         ];
         if let Some(w) = &self.options.world {
             d.push(("world", Data::Value(Value::String(w.clone()))));
+        }
+        // Which robots the run drives: the embedded world's, or those found
+        // on the network, by zenoh id.
+        if let Some(g) = &self.options.robots {
+            let mut drives = serde_json::Map::new();
+            drives.insert(
+                "source".into(),
+                Value::String(
+                    if self.options.world.is_some() {
+                        "embedded"
+                    } else {
+                        "network"
+                    }
+                    .into(),
+                ),
+            );
+            if let Some(w) = &self.options.world {
+                drives.insert("world".into(), Value::String(w.clone()));
+            }
+            let robots = g.driven().into_iter().map(|(n, z)| (n, Value::String(z))).collect();
+            drives.insert("robots".into(), Value::Object(robots));
+            d.push(("drives", Data::Value(Value::Object(drives))));
         }
         Data::Object(d)
     }
@@ -1131,9 +1171,15 @@ mod netcalls {
         let Some(net) = &h.shared.net else {
             return BUS_UNAVAILABLE;
         };
+        let key = text(key);
+        if let Some(g) = &h.shared.robots
+            && let Err(m) = g.admit(&key)
+        {
+            return fail(out, m);
+        }
         // SAFETY: the plugin keeps payload alive during the call.
         let bytes = unsafe { payload.as_bytes() }.to_vec();
-        match net.put(&text(key), bytes) {
+        match net.put(&key, bytes) {
             Ok(()) => BUS_OK,
             Err(e) => fail(out, e),
         }
@@ -1212,10 +1258,22 @@ mod netcalls {
         if h.token.is_cancelled() {
             return BUS_HALTED;
         }
+        let key = text(key);
+        let guard = h.shared.robots.as_deref();
+        if let Some(g) = guard
+            && let Err(m) = g.admit(&key)
+        {
+            return fail(out, m);
+        }
         // SAFETY: the plugin keeps payload alive during the call.
         let p = unsafe { payload.as_bytes() };
-        match net.query(&text(key), (!p.is_empty()).then_some(p), timeout(seconds)) {
+        match net.query(&key, (!p.is_empty()).then_some(p), timeout(seconds)) {
             Ok(replies) => {
+                if let Some(g) = guard
+                    && let Err(m) = g.check_replies(&key, &replies)
+                {
+                    return fail(out, m);
+                }
                 let mut b = Vec::new();
                 for r in replies {
                     wire::push(&mut b, r.ok, &r.key, &r.payload);

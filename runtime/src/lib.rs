@@ -12,6 +12,7 @@
 //! - [`plugin`]: finding, handshaking and calling plugins.
 //! - [`hosting`]: out-of-process skill hosts (the default isolation).
 //! - [`executor`]: the hierarchical executor and its control handle.
+//! - [`robots`]: which robot a run drives; one robot per name.
 //! - [`events`]: events, the numbering bus, journal and trace sinks.
 //! - [`memory`]: the allocator kept from handing memory back.
 //! - [`graph`]: Graphviz output; [`format_schema`]: JSON Schema output.
@@ -30,6 +31,7 @@ pub mod monitor;
 pub mod plugin;
 pub mod raw;
 pub mod remote;
+pub mod robots;
 pub mod schema;
 pub mod sweep;
 pub mod web;

@@ -825,14 +825,15 @@ function line(e) {
 
 function logMatches(e, kind, text) {
   if (kind === 'state' && !e.event.startsWith('state_')) return null;
-  if (kind === 'control' && !['command', 'paused', 'resumed', 'mission_finished', 'mission_started', 'mission_resumed'].includes(e.event)) return null;
+  if (kind === 'control' && !['command', 'robot', 'paused', 'resumed', 'mission_finished', 'mission_started', 'mission_resumed'].includes(e.event)) return null;
   if (kind && kind !== 'state' && kind !== 'control' && e.event !== kind) return null;
   const l = line(e);
   return text && !l.toLowerCase().includes(text) ? null : l;
 }
 
 function logRow(e, l) {
-  const cls = e.event + (e.outcome && BAD.has(e.outcome) ? ' bad' : '') + (e.event === 'command' ? ' command' : '');
+  const bad = (e.outcome && BAD.has(e.outcome)) || (e.event === 'robot' && e.level === 'error');
+  const cls = e.event + (bad ? ' bad' : '') + (e.event === 'command' ? ' command' : '');
   return html('div', { class: cls }, l);
 }
 

@@ -34,8 +34,11 @@ enum Command {
     Serve {
         /// A built-in world (see `sim worlds`) or a scenario file.
         world: String,
-        /// Endpoint to listen on (repeatable).
-        #[arg(long, default_value = "tcp/127.0.0.1:7448")]
+        /// Endpoint to listen on (repeatable; default tcp/127.0.0.1:7448, or
+        /// with --zenoh-config the file's own list: a robot that is a
+        /// router's client listens nowhere else, so it is reached only
+        /// through the router's authentication).
+        #[arg(long)]
         listen: Vec<String>,
         /// Endpoint to connect to (repeatable), e.g. a router.
         #[arg(long)]
@@ -183,6 +186,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         } => {
             let spec = sim::worlds::build_any(&world, seed).map_err(anyhow::Error::msg)?;
             let robot = robot.unwrap_or_else(|| spec.robot().to_string());
+            let listen = if listen.is_empty() && zenoh_config.is_none() {
+                vec!["tcp/127.0.0.1:7448".to_string()]
+            } else {
+                listen
+            };
             let bus = Bus::open(&BusOptions {
                 config_file: zenoh_config,
                 listen,

@@ -234,6 +234,9 @@ pub struct Reply {
     pub payload: Vec<u8>,
     /// False when the queryable answered with an error.
     pub ok: bool,
+    /// The zenoh id of the session that answered, when zenoh says (two
+    /// replies from two ids on one robot's key are two robots).
+    pub from: Option<String>,
 }
 
 /// The zenoh session of this process.
@@ -428,16 +431,19 @@ impl Bus {
         let replies = get.wait().map_err(zerr)?;
         let mut out = Vec::new();
         while let Ok(r) = replies.recv() {
+            let from = r.replier_id().map(|id| id.zid().to_string());
             out.push(match r.result() {
                 Ok(s) => Reply {
                     key: s.key_expr().as_str().to_string(),
                     payload: s.payload().to_bytes().into_owned(),
                     ok: true,
+                    from,
                 },
                 Err(e) => Reply {
                     key: String::new(),
                     payload: e.payload().to_bytes().into_owned(),
                     ok: false,
+                    from,
                 },
             });
         }
