@@ -41,7 +41,7 @@ fn run(mission: &str, sim_port: u16, listen: u16, run_id: &str, journal: &Path, 
 
 /// Watches the robot's state topic from the test process.
 struct Watch {
-    _bus: Bus,
+    bus: Bus,
     sub: mission_bus::Subscription,
 }
 
@@ -49,7 +49,7 @@ impl Watch {
     fn new(sim_port: u16) -> Self {
         let bus = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{sim_port}"))).unwrap();
         let sub = bus.subscribe(&ri::key("base", ri::STATE), 1024).unwrap();
-        Self { _bus: bus, sub }
+        Self { bus, sub }
     }
 
     /// The latest state, waiting for a fresh one.
@@ -564,7 +564,7 @@ fn a_mission_naming_a_simulator_run_with_connect_drives_the_served_robot_in_its_
     let watch = Watch::new(sp);
     let start = watch.latest().pose.x;
     let served: Vec<String> = watch
-        ._bus
+        .bus
         .query(&ri::key("base", ri::INFO), None, Duration::from_secs(1))
         .unwrap()
         .into_iter()
@@ -582,7 +582,7 @@ fn a_mission_naming_a_simulator_run_with_connect_drives_the_served_robot_in_its_
     let east = watch.latest().pose.x;
     assert!(east > start + 1.5, "the served robot is at x = {east}, from {start}");
     // Only the served robot answers on the network the run connected to.
-    let answers = watch._bus.query("robots/**", None, Duration::from_secs(1)).unwrap();
+    let answers = watch.bus.query("robots/**", None, Duration::from_secs(1)).unwrap();
     assert!(
         answers.iter().all(|r| r.from.as_ref() == Some(&served[0])),
         "{answers:?}"

@@ -79,18 +79,7 @@ fn control(config: &Path, cmd: &str, extra: &[&str]) -> (i32, String) {
 #[test]
 fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_loses_a_frozen_robot() {
     let d = Deployment::new();
-    let mut router = mission_cmd()
-        .args(["router", "--exit-after", "120s", "--zenoh-config"])
-        .arg(d.path("router.json5"))
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let line = first_line(&mut router);
-    assert!(
-        line.contains("zenoh router") && line.contains(&d.port.to_string()),
-        "{line}"
-    );
-    let _router = Proc(router);
+    let _router = start_router(&d);
 
     // A wrong password is refused, and said so.
     let wrong = d.client("monitor", "not-the-password");
@@ -103,22 +92,7 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("refused user `monitor`"), "{err}");
 
-    let mut sim = Command::new(sim_bin())
-        .args([
-            "serve",
-            "room",
-            "--clock",
-            "realtime",
-            "--max-seconds",
-            "120",
-            "--zenoh-config",
-        ])
-        .arg(d.client("robot", "robot-pw"))
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    assert!(first_line(&mut sim).contains("serving"));
-    let sim = Proc(sim);
+    let (sim, _) = serve_room(&d, "120");
 
     let j = d.path("run.jsonl");
     let mut run = Proc(
@@ -238,7 +212,11 @@ fn start_router(d: &Deployment) -> Proc {
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
-    assert!(first_line(&mut router).contains("zenoh router"));
+    let line = first_line(&mut router);
+    assert!(
+        line.contains("zenoh router") && line.contains(&d.port.to_string()),
+        "{line}"
+    );
     Proc(router)
 }
 

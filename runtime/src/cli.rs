@@ -1543,3 +1543,23 @@ fn start_embedded(net: &Net, world: &str, seed: u64, clock: SimClock) -> Result<
     };
     sim::worlds::serve(net, spec, None, clock, seed).map_err(|e| e.to_string())
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn only_loopback_listeners_count_as_loopback() {
+        assert!(super::loopback_only(&[]), "the default listens on 127.0.0.1");
+        assert!(super::loopback_only(&[
+            "tcp/127.0.0.1:7447".into(),
+            "tcp/127.0.0.3:9".into(),
+            "tcp/[::1]:7447".into(),
+            "tcp/localhost:1".into(),
+        ]));
+        assert!(!super::loopback_only(&["tcp/192.168.1.5:7447".into()]));
+        assert!(!super::loopback_only(&[
+            "tcp/127.0.0.1:7447".into(),
+            "tcp/10.0.0.2:7447".into()
+        ]));
+        assert!(!super::loopback_only(&["tcp/robot.example:7447".into()]));
+    }
+}

@@ -424,3 +424,100 @@ pub fn named_robots(mission: &Mission, registry: &Registry) -> Vec<String> {
     out.dedup();
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mission_bus::{Bus, BusOptions, Queryable};
+
+    fn port() -> u16 {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    }
+
+    /// A session on `hub`'s network answering `robots/NAME/info`.
+    fn robot(hub: u16, name: &str) -> (Bus, Queryable) {
+        let b = Bus::open(&BusOptions::connect_to(format!("tcp/127.0.0.1:{hub}"))).unwrap();
+        let q = b
+            .queryable(&robot_interface::key(name, robot_interface::INFO), |_| {
+                Ok(b"{}".to_vec())
+            })
+            .unwrap();
+        (b, q)
+    }
+
+    fn reply(ok: bool, from: &str) -> mission_bus::Reply {
+        mission_bus::Reply {
+            key: "robots/base/info".into(),
+            payload: Vec::new(),
+            ok,
+            from: Some(from.into()),
+        }
+    }
+
+    #[test]
+    fn replies_count_by_zenoh_id_and_errors_are_no_robot() {
+        assert_eq!(Found::of(&[]), Found::None);
+        assert_eq!(Found::of(&[reply(true, "a"), reply(true, "a")]), Found::One("a".into()));
+        // zenoh's own "Timeout" error reply, named after the asker.
+        assert_eq!(
+            Found::of(&[reply(true, "a"), reply(false, "me")]),
+            Found::One("a".into())
+        );
+        assert_eq!(
+            Found::of(&[reply(true, "b"), reply(true, "a")]),
+            Found::Many(vec!["a".into(), "b".into()])
+        );
+        assert_eq!(robot_of("robots/base/cmd/twist"), Some("base"));
+        assert_eq!(robot_of("missions/x/events"), None);
+    }
+
+    #[test]
+    fn one_robot_is_driven_two_are_refused_and_a_second_joining_stops_commands() {
+        let hub = port();
+        let net = Bus::open(&BusOptions::listen_port(hub)).unwrap();
+        let (a, _qa) = robot(hub, "base");
+        let guard = RobotGuard::new(net.clone());
+        let notices = Arc::new(Mutex::new(Vec::new()));
+        let n2 = notices.clone();
+        guard.set_reporter(move |n| n2.lock().unwrap().push(n.clone()));
+
+        assert_eq!(guard.verify("base", Duration::from_secs(2)), Ok(a.zid()));
+        assert_eq!(guard.driven().get("base"), Some(&a.zid()));
+        assert!(guard.admit("robots/base/cmd/twist").is_ok());
+        assert!(guard.admit("missions/run/events").is_ok());
+        let wild = guard.admit("robots/*/cmd/twist").unwrap_err();
+        assert!(wild.contains("names no one robot"), "{wild}");
+        // Nobody answers `ghost`: the call goes on, nothing is recorded.
+        assert!(guard.admit("robots/ghost/cmd/twist").is_ok());
+        assert!(!guard.driven().contains_key("ghost"));
+        let none = guard.verify("ghost", Duration::from_millis(200)).unwrap_err();
+        assert!(none.starts_with("no robot answers as `ghost`"), "{none}");
+
+        guard.watch();
+        let (b, _qb) = robot(hub, "base");
+        let end = Instant::now() + Duration::from_secs(5);
+        while guard.admit("robots/base/cmd/twist").is_ok() {
+            assert!(Instant::now() < end, "the second robot was not seen");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        guard.finish();
+        let m = guard.admit("robots/base/step").unwrap_err();
+        assert!(m.contains(&a.zid()) && m.contains(&b.zid()), "{m}");
+        let n = notices.lock().unwrap().clone();
+        assert_eq!(n.len(), 1, "reported once: {n:?}");
+        assert!(n[0].refused && n[0].message.contains("the one this run drove"), "{n:?}");
+        assert!(guard.driven().is_empty());
+
+        // A fresh guard finds both at once and names them.
+        let fresh = RobotGuard::new(net);
+        let m = fresh.verify("base", Duration::from_secs(1)).unwrap_err();
+        assert!(
+            m.starts_with("2 robots answer as `base`") && m.contains(&a.zid()) && m.contains(&b.zid()),
+            "{m}"
+        );
+    }
+}
