@@ -2,7 +2,7 @@
 //! run by the `mission` binary on the embedded simulator (lockstep), its
 //! journal read back. Each experiment reaches the goal with the planner
 //! calls, model updates and actions the paper reports (the one difference,
-//! the square table's pull, is explained in the README); the planner works
+//! the square table's pull, is explained in docs/namo.md); the planner works
 //! from the scenario alone, so mirrored and shifted offices and a third
 //! table work too; a seed reproduces a run.
 

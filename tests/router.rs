@@ -1,4 +1,4 @@
-//! The router deployment of the README, run for real with separate
+//! The router deployment of docs/deployment.md, run for real with separate
 //! processes on loopback: `mission router` with `docs/deploy/router.json5`
 //! (user/password authentication and access control), and `sim serve`, a
 //! `mission run`, a monitor and an operator connecting as clients with
@@ -183,8 +183,8 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
     drop(sim);
 }
 
-/// A `sim serve room --clock realtime` client of the router, as the
-/// README starts it; its first line.
+/// A `sim serve room --clock realtime` client of the router, as
+/// docs/deployment.md starts it; its first line.
 fn serve_room(d: &Deployment, seconds: &str) -> (Proc, String) {
     let mut sim = Command::new(sim_bin())
         .args([
@@ -243,6 +243,21 @@ fn answering(obs: &mission_bus::Bus) -> Vec<String> {
     ids
 }
 
+/// Waits until `n` robots answer `robots/base/info`: a served robot's
+/// queryable reaches the router a moment after it prints that it serves.
+fn answering_n(obs: &mission_bus::Bus, n: usize) -> Vec<String> {
+    let mut ids = Vec::new();
+    wait_for(
+        &format!("{n} robot(s) `base` to answer"),
+        Duration::from_secs(5),
+        || {
+            ids = answering(obs);
+            ids.len() == n
+        },
+    );
+    ids
+}
+
 fn run_room(d: &Deployment, id: &str, journal: &Path, extra: &[&str]) -> Proc {
     Proc(
         mission_cmd()
@@ -277,7 +292,7 @@ fn the_readme_deployment_drives_the_served_robot_and_puts_no_robot_of_its_own_on
         "a robot that is the router's client listens nowhere else: {line}"
     );
     let obs = observer(&d);
-    let served = answering(&obs);
+    let served = answering_n(&obs, 1);
     assert_eq!(served.len(), 1, "{served:?}");
     let states = obs.subscribe("robots/base/state", 4096).unwrap();
     let j = d.path("room.jsonl");
@@ -332,7 +347,7 @@ fn a_second_robot_on_the_name_is_refused_before_a_run_and_stops_a_run_it_joins()
     let _router = start_router(&d);
     let (_first, _) = serve_room(&d, "120");
     let obs = observer(&d);
-    let first = answering(&obs);
+    let first = answering_n(&obs, 1);
     let twists = obs.subscribe("robots/base/cmd/twist", 65_536).unwrap();
 
     // A second `base` joins while a run drives the first.
@@ -342,8 +357,7 @@ fn a_second_robot_on_the_name_is_refused_before_a_run_and_stops_a_run_it_joins()
         journal(&j).iter().any(|e| e["event"] == "skill_feedback")
     });
     let (_second, _) = serve_room(&d, "120");
-    let both = answering(&obs);
-    assert_eq!(both.len(), 2, "{both:?}");
+    let both = answering_n(&obs, 2);
     let second = both.iter().find(|z| !first.contains(z)).unwrap().clone();
     wait_for("the run to report the second robot", Duration::from_secs(5), || {
         journal(&j)

@@ -78,10 +78,11 @@ pub fn example_plugin() -> PathBuf {
 
 /// A registry with just the example plugin.
 pub fn registry() -> Registry {
-    let reg = Registry::load(&Search {
+    let mut reg = Registry::load(&Search {
         paths: vec![example_plugin()],
         workspace: false,
     });
+    reg.worlds = mission_runtime::embedded::world_names();
     assert!(reg.problems.is_empty(), "{:?}", reg.problems);
     assert!(reg.skills.contains_key("Sleep"), "example plugin not loaded");
     reg
@@ -113,7 +114,7 @@ pub fn run(reg: &Registry, m: &Mission, seed: u64) -> (RunSummary, Vec<Event>) {
 /// A registry with every plugin of this workspace (what the shipped
 /// missions use).
 pub fn full_registry() -> Registry {
-    let reg = Registry::load(&Search {
+    let mut reg = Registry::load(&Search {
         paths: vec![
             example_plugin(),
             cdylib("mission_plugin_base"),
@@ -128,6 +129,7 @@ pub fn full_registry() -> Registry {
     assert!(reg.skills.contains_key("DriveTo"), "base plugin not loaded");
     assert!(reg.skills.contains_key("Clear"), "NAMO plugin not loaded");
     assert!(reg.skills.contains_key("RollObject"), "hand plugin not loaded");
+    reg.worlds = mission_runtime::embedded::world_names();
     reg
 }
 
@@ -141,6 +143,7 @@ pub fn options(seed: u64) -> RunOptions {
         halt_grace: None,
         resume: None,
         world: None,
+        map: None,
         robots: None,
     }
 }

@@ -6,7 +6,7 @@
 //! same times. Plus the server's security rules, over plain HTTP.
 //!
 //! `MISSION_WEB_SCREENSHOTS=docs cargo test -p mission-e2e --test web`
-//! writes the README's screenshots (`web-live.png`, `web-replay.png`).
+//! writes the screenshots of docs/monitoring.md (`web-live.png`, `web-replay.png`).
 
 use std::io::{Read, Write};
 use std::net::TcpStream;

@@ -45,6 +45,7 @@ fn opts() -> RunOptions {
         halt_grace: None,
         resume: None,
         world: None,
+        map: None,
         robots: None,
     }
 }

@@ -181,7 +181,7 @@ pub enum Command {
     /// Run a zenoh router (zenohd's routing, without its plugins) for a
     /// deployment: runtimes, robots and monitors connect to it as clients;
     /// its configuration carries user/password authentication and access
-    /// control (README: A router deployment).
+    /// control (docs/deployment.md).
     Router {
         /// The router's zenoh JSON5 configuration (`mode: "router"`).
         #[arg(long, value_name = "FILE")]
@@ -353,7 +353,8 @@ fn load_registry(cli: &Cli) -> Registry {
     }
     let mut search = Search::standard(&cli.plugins);
     search.workspace = !cli.no_workspace_plugins;
-    let reg = Registry::load(&search);
+    let mut reg = Registry::load(&search);
+    reg.worlds = crate::embedded::world_names();
     for p in &reg.problems {
         eprintln!("mission: warning: {p}");
     }
@@ -984,12 +985,6 @@ fn client(connect: &Option<String>, config: &Option<PathBuf>) -> Result<Net, u8>
     })
 }
 
-/// A free TCP port on 127.0.0.1 (bound and released; another process may
-/// take it before it is used, which zenoh then reports).
-pub(crate) fn free_loopback_port() -> std::io::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
-}
-
 /// Opens the run's session: the given endpoints, or the default port, or
 /// (when that is taken by another run) a free loopback port, connected to
 /// the run on the default port; true in that last case (the run joined
@@ -1005,7 +1000,7 @@ fn open_run_session(args: &NetArgs) -> Result<(Net, bool), String> {
     // Another run holds the default port: take a free one and say so.
     let defaults = args.listen.is_empty() && args.zenoh_config.is_none();
     let use_free_port = |o: &mut mission_bus::BusOptions| -> Result<(), String> {
-        let port = free_loopback_port().map_err(|e| format!("no free loopback port: {e}"))?;
+        let port = mission_bus::free_loopback_port().map_err(|e| format!("no free loopback port: {e}"))?;
         o.listen = vec![format!("tcp/127.0.0.1:{port}")];
         // Join the network of the run that holds the default port, so
         // `mission ls` and monitors there see this run too.
@@ -1110,7 +1105,7 @@ fn sweep(cli: &Cli, a: &SweepCli<'_>) -> u8 {
         worlds.extend(files.into_iter().map(Some));
     }
     for w in worlds.iter().flatten() {
-        if let Err(e) = sim::worlds::build_any(w, 0) {
+        if let Err(e) = crate::embedded::check(w) {
             return fail(format!("world `{w}`: {e}"));
         }
     }
@@ -1288,6 +1283,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
             halt_grace: Some(args.exec.halt_grace),
             resume: args.resume.map(|r| r.state.clone()),
             world: world.clone(),
+            map: _server.as_ref().and_then(|s| s.map.clone()),
             robots: Some(guard.clone()),
         },
     );
@@ -1437,7 +1433,7 @@ fn choose_robots(
 ) -> Option<(
     Option<String>,
     Net,
-    Option<sim::worlds::Served>,
+    Option<crate::embedded::Embedded>,
     std::sync::Arc<crate::robots::RobotGuard>,
 )> {
     let n = &args.exec.net;
@@ -1535,13 +1531,12 @@ fn choose_robots(
     Some((world, robot_net, server, guard))
 }
 
-fn start_embedded(net: &Net, world: &str, seed: u64, clock: SimClock) -> Result<sim::worlds::Served, String> {
-    let spec = sim::worlds::build_any(world, seed)?;
+fn start_embedded(net: &Net, world: &str, seed: u64, clock: SimClock) -> Result<crate::embedded::Embedded, String> {
     let clock = match clock {
         SimClock::Lockstep => robot_interface::ClockMode::Lockstep,
         SimClock::Realtime => robot_interface::ClockMode::Realtime,
     };
-    sim::worlds::serve(net, spec, None, clock, seed).map_err(|e| e.to_string())
+    crate::embedded::start(net, world, seed, clock)
 }
 
 #[cfg(test)]

@@ -359,6 +359,9 @@ pub struct RunOptions {
     /// The simulated world the run's robot lives in, when the runtime
     /// started it (journaled, so a replay can draw its map).
     pub world: Option<String>,
+    /// That world's map as monitors draw it (walls, start, objects),
+    /// journaled with it.
+    pub map: Option<Value>,
     /// The guard that keeps skills' commands to one robot per name (and
     /// knows which robots the run drives); none: unguarded.
     pub robots: Option<Arc<crate::robots::RobotGuard>>,
@@ -679,11 +682,14 @@ impl<'a> Executor<'a> {
         }
         // The machine tree is encoded once per loaded mission, not per run.
         let mut d = vec![
-            ("machine", Data::Encoded(self.mission.structure_encoded())),
+            ("machine", Data::Encoded(crate::tree::encoded(self.mission))),
             ("feedback", Data::Value(Value::Object(skills))),
         ];
         if let Some(w) = &self.options.world {
             d.push(("world", Data::Value(Value::String(w.clone()))));
+        }
+        if let Some(m) = &self.options.map {
+            d.push(("map", Data::Value(m.clone())));
         }
         // Which robots the run drives: the embedded world's, or those found
         // on the network, by zenoh id.
@@ -1085,16 +1091,7 @@ fn skill_at<'m>(m: &'m Machine, path: &str) -> Option<&'m str> {
     }
 }
 
-/// The state path's part of a skill's seed ([`seed_for`]; FNV-1a),
-/// computed once per state when the mission is loaded ([`State::seed_key`]).
-pub fn path_key(path: &str) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in path.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
-}
+pub use crate::mission::path_key;
 
 /// The seed a skill run gets: a mix of the run seed, the state path (its
 /// [`path_key`]) and the attempt, independent of timing and of other states.

@@ -121,12 +121,16 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
             "allOf": conditions
         }),
     );
-    let worlds: Vec<&str> = sim::worlds::list().iter().map(|w| w.0).collect();
+    let about = "world the embedded simulator serves when `mission run` is given no network";
+    let simulator = match catalog.worlds() {
+        Some(worlds) => json!({"enum": worlds, "description": about}),
+        None => json!({"type": "string", "description": about}),
+    };
     let mut top = json!({
         "version": {"const": 1},
         "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_-]*$"},
         "description": {"type": "string"},
-        "simulator": {"enum": worlds, "description": "world the embedded simulator serves when `mission run` has no --connect"},
+        "simulator": simulator,
         "isolation": {"enum": ["process", "inline"], "description": "where skills run: process (host processes, the default) or inline (in the runtime)"},
         "templates": {"description": "free-form: put YAML anchors here for reuse"},
         "blackboard": {"type": "object", "description": "initial blackboard values"},

@@ -18,13 +18,16 @@
 //! - [`graph`]: Graphviz output; [`format_schema`]: JSON Schema output.
 //! - [`cli`]: the `mission` command.
 
+pub mod call;
 pub mod cli;
 pub mod diag;
+pub mod embedded;
 pub mod events;
 pub mod executor;
 pub mod format_schema;
 pub mod graph;
 pub mod hosting;
+pub mod library;
 pub mod memory;
 pub mod mission;
 pub mod monitor;
@@ -34,5 +37,6 @@ pub mod remote;
 pub mod robots;
 pub mod schema;
 pub mod sweep;
+pub mod tree;
 pub mod web;
 pub mod yaml;

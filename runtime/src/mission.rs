@@ -18,18 +18,38 @@ use crate::schema::{Checker, RefUse, as_reference, type_fits};
 /// A state's machine: its state names, their indices, its outcomes.
 type Siblings<'a> = (&'a Vec<String>, &'a HashMap<&'a str, usize>, &'a Vec<String>);
 
+/// The state path's part of a skill's seed (`executor::seed_for`;
+/// FNV-1a), computed once per state when the mission is loaded
+/// ([`State::seed_key`]).
+pub fn path_key(path: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in path.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+pub use crate::raw::Isolation;
+
 /// The mission format version this runtime reads.
 pub const FORMAT_VERSION: i64 = 1;
 
 /// Outcome a state ends with when its `timeout` expires.
 pub const TIMEOUT_OUTCOME: &str = "timeout";
 
-/// What the loader knows about skills: their manifests, by name.
+/// What the loader knows of the world outside the file: skills' manifests,
+/// by name, and the simulated worlds `simulator:` may name.
 pub trait Catalog {
     /// The manifest of a skill.
     fn manifest(&self, name: &str) -> Option<&SkillManifest>;
     /// Every skill name.
     fn skill_names(&self) -> Vec<&str>;
+    /// The worlds `simulator:` may name; `None` when not known (a build
+    /// without the embedded simulator): the name is then not checked.
+    fn worlds(&self) -> Option<&[String]> {
+        None
+    }
 }
 
 /// A checked mission.
@@ -42,7 +62,7 @@ pub struct Mission {
     /// World of the embedded simulator (`simulator:`), if any.
     pub simulator: Option<String>,
     /// Where its skills run (`isolation:`), when the file says.
-    pub isolation: Option<crate::plugin::Isolation>,
+    pub isolation: Option<Isolation>,
     /// The file it was read from.
     pub file: PathBuf,
     /// Initial blackboard values, in file order.
@@ -51,31 +71,15 @@ pub struct Mission {
     pub success: Vec<String>,
     /// The top-level machine.
     pub root: Machine,
-    /// [`crate::remote::structure`] of `root`, and its JSON, built on
+    /// The machine tree of `root` ([`crate::tree`]) and its JSON, built on
     /// first use (every run's `mission_started` event carries it).
     structure: std::sync::OnceLock<(Value, std::sync::Arc<serde_json::value::RawValue>)>,
 }
 
 impl Mission {
-    fn described(&self) -> &(Value, std::sync::Arc<serde_json::value::RawValue>) {
-        self.structure.get_or_init(|| {
-            let v = crate::remote::structure(&self.root);
-            let text = serde_json::value::to_raw_value(&v)
-                .unwrap_or_else(|_| serde_json::value::RawValue::from_string("null".to_owned()).expect("null is JSON"));
-            (v, text.into())
-        })
-    }
-
-    /// The machine tree as a monitor draws it ([`crate::remote::structure`]
-    /// of the root), built once per loaded mission.
-    pub fn structure(&self) -> &Value {
-        &self.described().0
-    }
-
-    /// [`Mission::structure`] as JSON text, encoded once per loaded mission
-    /// and shared by every run's `mission_started` event.
-    pub fn structure_encoded(&self) -> std::sync::Arc<serde_json::value::RawValue> {
-        self.described().1.clone()
+    /// Where [`crate::tree`] keeps the machine tree, once built.
+    pub(crate) fn tree_slot(&self) -> &std::sync::OnceLock<(Value, std::sync::Arc<serde_json::value::RawValue>)> {
+        &self.structure
     }
 }
 
@@ -100,7 +104,7 @@ pub struct State {
     /// Full path, e.g. `namo/clear_obstacle/Clear`.
     pub path: std::sync::Arc<str>,
     /// The path's share of its skill's seed
-    /// ([`crate::executor::path_key`]), computed at load.
+    /// ([`path_key`]), computed at load.
     pub seed_key: u64,
     /// Free text.
     pub description: Option<String>,
@@ -282,7 +286,7 @@ pub fn load_str(file: &Path, text: &str, catalog: Option<&dyn Catalog>) -> Resul
             let path = yaml_path_at(text, p.line);
             let mut d = Diagnostic::error(p, path, msg.clone());
             if msg.contains("missing field") {
-                d = d.with_help("add the missing key (see README, \"The mission format\")");
+                d = d.with_help("add the missing key (see docs/mission-format.md)");
             } else if msg.contains("unknown field") {
                 d = d.with_help("remove or rename this key; unknown keys are errors so typos do not go unnoticed");
             }
@@ -397,9 +401,10 @@ impl Builder<'_> {
                 .help = Some("use letters, digits, `_` and `-`, starting with a letter".to_owned());
         }
         if let Some(w) = &raw.simulator
-            && !sim::worlds::list().iter().any(|(n, _)| *n == w.value)
+            && let Some(names) = self.catalog.and_then(|c| c.worlds())
+            && !names.contains(&w.value)
         {
-            let names: Vec<&str> = sim::worlds::list().iter().map(|w| w.0).collect();
+            let names: Vec<&str> = names.iter().map(String::as_str).collect();
             let d = self.err(pos(w), "simulator", format!("unknown simulator world `{}`", w.value));
             d.help = Some(match crate::diag::did_you_mean(&w.value, names.iter().copied()) {
                 Some(s) => format!("did you mean `{s}`? known worlds: {}", names.join(", ")),
@@ -755,7 +760,7 @@ impl Builder<'_> {
         }
         State {
             name,
-            seed_key: crate::executor::path_key(&path),
+            seed_key: path_key(&path),
             path: path.into(),
             description: raw.description.clone(),
             body,

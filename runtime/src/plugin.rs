@@ -15,24 +15,16 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use mission_sdk::abi::{self, EntryFn, HostApi, PluginHeader, PluginVTable, RBytes, RStr, RunArgs};
-use mission_sdk::manifest::{PluginManifest, Reply, SkillManifest};
+use mission_sdk::abi::{HostApi, RStr, RunArgs};
+use mission_sdk::manifest::{PluginManifest, SkillManifest};
 
 use crate::hosting::client::{Hosted, Snapshot, host_exe};
 use crate::mission::Catalog;
 
-/// Where a plugin's skills run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Isolation {
-    /// In a skill host process per concurrent run: a skill that crashes,
-    /// exits or ignores a halt fails its state, never the runtime.
-    #[default]
-    Process,
-    /// In the runtime process, on the state's thread: the fastest path,
-    /// but a crashing skill takes the runtime with it.
-    Inline,
-}
+pub use crate::call::{Call, Returned};
+use crate::library::{Library, check_manifest};
+pub use crate::library::{LoadError, sdk_compatible, sdk_range};
+pub use crate::mission::Isolation;
 
 /// File-name prefix of the plugins this workspace builds; the runtime looks
 /// for them in its own build output.
@@ -41,50 +33,6 @@ pub const WORKSPACE_PREFIX: &str = "mission_plugin_";
 /// Environment variable with extra plugin directories or files
 /// (`:`-separated, like `PATH`).
 pub const PATH_ENV: &str = "MISSION_PLUGIN_PATH";
-
-/// Why a file was not loaded.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum LoadError {
-    /// Not a shared library this system can load.
-    #[error("{path}: not a loadable shared library: {reason}")]
-    NotALibrary {
-        /// The file.
-        path: PathBuf,
-        /// What the dynamic loader said.
-        reason: String,
-    },
-    /// A library without the plugin entry symbol.
-    #[error("{path}: not a mission plugin: it does not export `{symbol}`")]
-    NoEntry {
-        /// The file.
-        path: PathBuf,
-        /// The missing symbol.
-        symbol: &'static str,
-    },
-    /// Handshake refused.
-    #[error(
-        "{path}: refused: {what} mismatch: the plugin has {plugin}, this runtime has {host}; rebuild the plugin against mission-sdk {} (any rustc)",
-        abi::SDK_VERSION
-    )]
-    Mismatch {
-        /// The file.
-        path: PathBuf,
-        /// Which field differs.
-        what: &'static str,
-        /// The plugin's value.
-        plugin: String,
-        /// The runtime's value.
-        host: String,
-    },
-    /// The plugin answered, but not sensibly.
-    #[error("{path}: refused: {reason}")]
-    Broken {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        reason: String,
-    },
-}
 
 /// A loaded plugin.
 #[derive(Debug)]
@@ -96,21 +44,17 @@ pub struct Plugin {
     /// Where its skills run now.
     pub isolation: Isolation,
     hosted: Option<Hosted>,
-    inline: OnceLock<&'static PluginVTable>,
+    inline: OnceLock<Library>,
 }
 
 impl Plugin {
     /// Runs skill `index` in this process and returns its result frame,
     /// in the plugin's own buffer. Only for a plugin loaded in this process.
     pub(crate) fn run_index(&self, index: u32, args: &RunArgs, host: &HostApi) -> Returned {
-        let Some(vtable) = self.inline.get() else {
-            return Returned::error("the plugin is not loaded in this process");
-        };
-        // SAFETY: the vtable was accepted by the handshake; args and host
-        // outlive the call; the buffer is freed by the plugin's allocator
-        // when the `Returned` is dropped.
-        let bytes = unsafe { (vtable.run)(index, args, host) };
-        Returned::checked(Frame::Plugin(bytes), &self.path)
+        match self.inline.get() {
+            Some(lib) => lib.run_index(index, args, host),
+            None => Returned::error("the plugin is not loaded in this process"),
+        }
     }
 
     /// Loads the plugin into this process (from its snapshot) so its skills
@@ -123,16 +67,14 @@ impl Plugin {
             Some(h) => h.snapshot().proc_path(),
             None => self.path.clone(),
         };
-        let p = load_plugin_as(&open, &self.path)?;
-        if p.manifest != self.manifest {
+        let lib = crate::library::open_as(&open, &self.path)?;
+        if lib.manifest != self.manifest {
             return Err(LoadError::Broken {
                 path: self.path.clone(),
                 reason: "its manifest changed between the probe and loading".to_owned(),
             });
         }
-        if let Some(v) = p.inline.get() {
-            let _ = self.inline.set(v);
-        }
+        let _ = self.inline.set(lib);
         Ok(())
     }
 }
@@ -157,6 +99,10 @@ pub struct Registry {
     pub skills: BTreeMap<String, SkillEntry>,
     /// Files that were not loaded, and skills that were ignored.
     pub problems: Vec<String>,
+    /// The simulated worlds missions may name (`simulator:`), when the
+    /// program that loads them knows its simulator (the `mission` command
+    /// fills it from the embedded one); `None`: not checked.
+    pub worlds: Option<Vec<String>>,
 }
 
 impl Catalog for Registry {
@@ -166,6 +112,10 @@ impl Catalog for Registry {
 
     fn skill_names(&self) -> Vec<&str> {
         self.skills.keys().map(String::as_str).collect()
+    }
+
+    fn worlds(&self) -> Option<&[String]> {
+        self.worlds.as_deref()
     }
 }
 
@@ -380,108 +330,6 @@ impl Registry {
     }
 }
 
-/// The bytes of a result frame.
-pub(crate) enum Frame {
-    /// The plugin's buffer (inline): read in place, freed by its allocator.
-    Plugin(RBytes),
-    /// Bytes of this process (from a skill host, or an error made here).
-    Own(Vec<u8>),
-}
-
-impl Frame {
-    fn bytes(&self) -> &[u8] {
-        match self {
-            // SAFETY: the plugin's `dispatch` built it from a Vec<u8>, and
-            // it is freed (by the plugin's own `free`) only on drop.
-            Self::Plugin(b) => unsafe { b.as_slice() },
-            Self::Own(v) => v,
-        }
-    }
-}
-
-impl Drop for Frame {
-    fn drop(&mut self) {
-        if let Self::Plugin(b) = self {
-            let b = std::mem::replace(b, RBytes::empty());
-            // SAFETY: as in bytes; freed once.
-            unsafe { b.free() };
-        }
-    }
-}
-
-/// What one skill run returned: its result frame, checked to be readable
-/// (an unreadable one is replaced by an `error` naming the plugin), read
-/// without copying through [`Returned::reply`].
-pub struct Returned(Frame);
-
-impl std::fmt::Debug for Returned {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        self.reply().fmt(f)
-    }
-}
-
-impl Returned {
-    /// An `error` outcome with `message`, made by the runtime.
-    pub fn error(message: impl AsRef<str>) -> Self {
-        Self(Frame::Own(Reply::error(message.as_ref()).encode()))
-    }
-
-    /// As [`Returned::error`], for a skill stopped by a halt.
-    pub fn halted_error(message: impl AsRef<str>) -> Self {
-        Self(Frame::Own(
-            Reply {
-                halted: true,
-                ..Reply::error(message.as_ref())
-            }
-            .encode(),
-        ))
-    }
-
-    /// A frame from a skill host process, checked.
-    pub(crate) fn from_host(bytes: Vec<u8>, plugin: &Path) -> Self {
-        Self::checked(Frame::Own(bytes), plugin)
-    }
-
-    fn checked(frame: Frame, plugin: &Path) -> Self {
-        match Reply::parse(frame.bytes()) {
-            Ok(_) => Self(frame),
-            Err(e) => Self::error(format!(
-                "plugin {} returned an unreadable result: {e}",
-                plugin.display()
-            )),
-        }
-    }
-
-    /// The result, borrowed from the frame.
-    pub fn reply(&self) -> Reply<'_> {
-        Reply::parse(self.0.bytes()).unwrap_or(Reply {
-            outcome: mission_sdk::ERROR_OUTCOME,
-            message: Some("unreadable result"),
-            results: None,
-            halted: false,
-            panicked: false,
-        })
-    }
-
-    /// The frame's bytes (what a skill host sends back).
-    pub(crate) fn frame_bytes(&self) -> &[u8] {
-        self.0.bytes()
-    }
-}
-
-/// One skill call's arguments.
-#[derive(Debug)]
-pub struct Call<'a> {
-    /// Full state path.
-    pub state: &'a str,
-    /// Parameters as JSON.
-    pub params: &'a [u8],
-    /// Seed for the skill's generator.
-    pub seed: u64,
-    /// Attempt number.
-    pub attempt: u32,
-}
-
 /// Snapshots one plugin file and probes it in a skill host (without a host
 /// executable: loads it in this process).
 fn probe(file: &Path, exe: Option<&Path>) -> Result<Plugin, String> {
@@ -509,22 +357,6 @@ fn probe(file: &Path, exe: Option<&Path>) -> Result<Plugin, String> {
     })
 }
 
-fn check_manifest(path: &Path, bytes: &[u8]) -> Result<PluginManifest, LoadError> {
-    let manifest: PluginManifest = serde_json::from_slice(bytes).map_err(|e| LoadError::Broken {
-        path: path.to_owned(),
-        reason: format!("its manifest is not readable: {e}"),
-    })?;
-    for s in &manifest.skills {
-        if !crate::mission::valid_name(&s.name) {
-            return Err(LoadError::Broken {
-                path: path.to_owned(),
-                reason: format!("it declares a skill with an invalid name `{}`", s.name),
-            });
-        }
-    }
-    Ok(manifest)
-}
-
 /// Opens one plugin file in this process and performs the handshake.
 pub fn load_plugin(path: &Path) -> Result<Plugin, LoadError> {
     load_plugin_as(path, path)
@@ -533,159 +365,12 @@ pub fn load_plugin(path: &Path) -> Result<Plugin, LoadError> {
 /// Opens `open` in this process and performs the handshake; messages name
 /// `path` (the file `open` is a snapshot of).
 pub fn load_plugin_as(open: &Path, path: &Path) -> Result<Plugin, LoadError> {
-    // SAFETY: loading a library runs its initialisers; that is the point of
-    // a plugin. It is never unloaded (leaked below).
-    let lib = unsafe { libloading::Library::new(open) }.map_err(|e| LoadError::NotALibrary {
-        path: path.to_owned(),
-        reason: error_chain(&e).replace(&open.display().to_string(), &path.display().to_string()),
-    })?;
-    let lib: &'static libloading::Library = Box::leak(Box::new(lib));
-    // SAFETY: the symbol's type is fixed by the SDK for every ABI version.
-    let entry: EntryFn = unsafe { lib.get::<EntryFn>(abi::ENTRY_SYMBOL.as_bytes()) }
-        .map(|s| *s)
-        .map_err(|_| LoadError::NoEntry {
-            path: path.to_owned(),
-            symbol: abi::ENTRY_SYMBOL,
-        })?;
-    // SAFETY: the entry returns a pointer to a static header.
-    let header: *const PluginHeader = unsafe { entry() };
-    if header.is_null() {
-        return Err(LoadError::Broken {
-            path: path.to_owned(),
-            reason: "its entry returned no header".to_owned(),
-        });
-    }
-    // SAFETY: non-null, static; the first three fields are frozen across
-    // ABI versions, so reading them is sound whatever version it speaks.
-    let header: &'static PluginHeader = unsafe { &*header };
-    let mismatch = |what, plugin: String, host: &str| LoadError::Mismatch {
-        path: path.to_owned(),
-        what,
-        plugin,
-        host: host.to_owned(),
-    };
-    if header.abi_version != abi::ABI_VERSION {
-        return Err(mismatch(
-            "plugin ABI version",
-            header.abi_version.to_string(),
-            &abi::ABI_VERSION.to_string(),
-        ));
-    }
-    // SAFETY: ABI version matches: both strings are static views.
-    let (sdk, rustc) = unsafe {
-        (
-            bounded(header.sdk_version).to_string_lossy(),
-            bounded(header.rustc_version).to_string_lossy(),
-        )
-    };
-    if !sdk_compatible(&sdk, abi::SDK_VERSION) {
-        return Err(mismatch("mission-sdk version", sdk, abi::SDK_VERSION));
-    }
-    // The compiler is not compared: nothing Rust-specific crosses the
-    // boundary (only `#[repr(C)]` tables, `extern "C"` functions and JSON
-    // bytes; each side frees what it allocated; panics are caught inside
-    // the plugin). It is logged for the record.
-    if rustc != abi::RUSTC_VERSION {
-        tracing::debug!(
-            "{}: built with {rustc}; this runtime with {}",
-            path.display(),
-            abi::RUSTC_VERSION
-        );
-    }
-    if header.vtable.is_null() {
-        return Err(LoadError::Broken {
-            path: path.to_owned(),
-            reason: "its header has no function table".to_owned(),
-        });
-    }
-    // SAFETY: checked non-null; static in the plugin, which is never unloaded.
-    let vtable: &'static PluginVTable = unsafe { &*header.vtable };
-    if vtable.size < std::mem::size_of::<PluginVTable>() {
-        return Err(LoadError::Broken {
-            path: path.to_owned(),
-            reason: format!("its function table is too small ({} bytes)", vtable.size),
-        });
-    }
-    // SAFETY: accepted vtable; the buffer is freed by its allocator.
-    let bytes = unsafe { (vtable.manifest)().into_vec() };
-    let manifest = check_manifest(path, &bytes)?;
-    let inline = OnceLock::new();
-    let _ = inline.set(vtable);
+    let lib = crate::library::open_as(open, path)?;
     Ok(Plugin {
         path: path.to_owned(),
-        manifest,
+        manifest: lib.manifest.clone(),
         isolation: Isolation::Inline,
         hosted: None,
-        inline,
+        inline: OnceLock::from(lib),
     })
-}
-
-/// Whether a plugin built against mission-sdk `plugin` can be used by a
-/// runtime built against `host`: the same version under Cargo's semver
-/// rules (same major; for 0.x, same minor; any patch, older or newer). The
-/// JSON documents and the code `export_plugin!` generates only change
-/// with such a version, together with the ABI version when the tables do.
-pub fn sdk_compatible(plugin: &str, host: &str) -> bool {
-    fn parts(v: &str) -> Option<(u64, u64)> {
-        let core = v.split(['-', '+']).next()?;
-        let mut it = core.split('.').map(|x| x.parse::<u64>());
-        let major = it.next()?.ok()?;
-        let minor = it.next()?.ok()?;
-        it.next()?.ok()?;
-        Some((major, minor))
-    }
-    match (parts(plugin), parts(host)) {
-        (Some((0, a)), Some((0, b))) => a == b,
-        (Some((a, _)), Some((b, _))) => a == b,
-        _ => plugin == host,
-    }
-}
-
-/// The SDK versions [`sdk_compatible`] accepts for a runtime built against
-/// `host`, in words (`0.1.x`).
-pub fn sdk_range(host: &str) -> String {
-    let mut p = host.split('.');
-    match (p.next(), p.next()) {
-        (Some("0"), Some(minor)) => format!("0.{minor}.x"),
-        (Some(major), _) => format!("{major}.x"),
-        _ => host.to_owned(),
-    }
-}
-
-/// An error with its sources (libloading puts the `dlerror` text there).
-fn error_chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut cur = e.source();
-    while let Some(c) = cur {
-        s.push_str(": ");
-        s.push_str(&c.to_string());
-        cur = c.source();
-    }
-    s
-}
-
-/// Caps a version string read from a foreign header (defence against a
-/// garbage length).
-fn bounded(s: RStr) -> RStr {
-    RStr {
-        ptr: s.ptr,
-        len: if s.ptr.is_null() { 0 } else { s.len.min(256) },
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::sdk_compatible;
-
-    #[test]
-    fn sdk_versions_are_compatible_under_semver() {
-        assert!(sdk_compatible("0.1.0", "0.1.0"));
-        assert!(sdk_compatible("0.1.7", "0.1.0"));
-        assert!(sdk_compatible("0.1.0", "0.1.7"));
-        assert!(!sdk_compatible("0.2.0", "0.1.0"));
-        assert!(!sdk_compatible("1.0.0", "0.1.0"));
-        assert!(sdk_compatible("1.4.2", "1.0.0"));
-        assert!(!sdk_compatible("2.0.0", "1.9.9"));
-        assert!(!sdk_compatible("garbage", "0.1.0"));
-    }
 }

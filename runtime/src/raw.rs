@@ -11,6 +11,19 @@ use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use crate::diag::Pos;
 pub use crate::yaml::Spanned;
 
+/// Where a mission's skills run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Isolation {
+    /// In a skill host process per concurrent run: a skill that crashes,
+    /// exits or ignores a halt fails its state, never the runtime.
+    #[default]
+    Process,
+    /// In the runtime process, on the state's thread: the fastest path,
+    /// but a crashing skill takes the runtime with it.
+    Inline,
+}
+
 /// Location of a spanned node.
 pub fn pos<T>(s: &Spanned<T>) -> Pos {
     s.pos
@@ -194,7 +207,7 @@ pub struct RawMission {
     /// Where the skills run: `process` (host processes, the default) or
     /// `inline` (in the runtime process). `mission run --isolation` wins.
     #[serde(default)]
-    pub isolation: Option<Spanned<crate::plugin::Isolation>>,
+    pub isolation: Option<Spanned<Isolation>>,
     /// Free-form; a place to put YAML anchors for reuse. Never read.
     #[serde(default)]
     pub templates: Option<IgnoredAny>,

@@ -2,7 +2,7 @@
 //! state queryables (server side, [`Telemetry`]), and the client side used
 //! by `mission monitor`, `mission ls` and `mission control`.
 //!
-//! Keys (all JSON, see the README's "Remote monitoring" section):
+//! Keys (all JSON, see docs/monitoring.md):
 //!
 //! | key | kind | content |
 //! |---|---|---|
@@ -21,11 +21,11 @@ use std::time::{Duration, Instant};
 
 use mission_bus::{Bus as Net, BusError, Queryable, Token};
 use serde::{Deserialize, Serialize};
-use serde_json::{Value, json};
+use serde_json::Value;
 
 use crate::events::{Event, Kind, Sink};
 use crate::executor::ExecutorHandle;
-use crate::mission::{Body, Machine, Mission, Target};
+use crate::mission::Mission;
 
 /// Events kept in memory for `missions/{run}/history`.
 pub const HISTORY: usize = 200_000;
@@ -37,73 +37,7 @@ pub fn key(run: &str, suffix: &str) -> String {
     format!("missions/{run}/{suffix}")
 }
 
-/// The machine tree as JSON: what a monitor draws. Each state has its
-/// name, path, transitions (outcome -> sibling name or `exit:OUTCOME`), its
-/// timeout and retry when set, and one of `skill`, `machine` (nested, same
-/// shape) or `concurrent` (the branches, each a state without transitions,
-/// plus the `mode`).
-pub fn structure(m: &Machine) -> Value {
-    let mut o = serde_json::Map::new();
-    o.insert("path".into(), Value::String(m.path.clone()));
-    o.insert("initial".into(), Value::String(m.states[m.initial].name.clone()));
-    o.insert("outcomes".into(), strings(&m.outcomes));
-    o.insert(
-        "states".into(),
-        Value::Array(m.states.iter().map(|s| state_node(s, Some(m))).collect()),
-    );
-    Value::Object(o)
-}
-
-fn strings(v: &[String]) -> Value {
-    Value::Array(v.iter().cloned().map(Value::String).collect())
-}
-
-// Built value by value (`json!` would serialise each nested value again).
-fn state_node(s: &crate::mission::State, parent: Option<&Machine>) -> Value {
-    let transitions: serde_json::Map<String, Value> = s
-        .transitions
-        .iter()
-        .map(|(o, t)| {
-            let to = match (t, parent) {
-                (Target::State(i), Some(m)) => m.states[*i].name.clone(),
-                (Target::State(i), None) => i.to_string(),
-                (Target::Exit(x), _) => format!("exit:{x}"),
-            };
-            (o.clone(), Value::String(to))
-        })
-        .collect();
-    let mut v = serde_json::Map::new();
-    v.insert("name".into(), Value::String(s.name.clone()));
-    v.insert("path".into(), Value::String(s.path.to_string()));
-    v.insert("transitions".into(), Value::Object(transitions));
-    v.insert("outcomes".into(), strings(&s.outcomes));
-    if let Some(t) = s.timeout {
-        v.insert("timeout".into(), json!(t.as_secs_f64()));
-    }
-    if s.retry.attempts > 0 {
-        v.insert("retry".into(), json!(s.retry.attempts));
-    }
-    match &s.body {
-        Body::Skill(c) => {
-            v.insert("skill".into(), Value::String(c.skill.clone()));
-        }
-        Body::Machine(mm) => {
-            v.insert("machine".into(), structure(mm));
-        }
-        Body::Concurrent(c) => {
-            v.insert(
-                "concurrent".into(),
-                Value::Array(c.branches.iter().map(|b| state_node(b, None)).collect()),
-            );
-            let mode = match c.mode {
-                crate::mission::Mode::First => "first",
-                crate::mission::Mode::All => "all",
-            };
-            v.insert("mode".into(), Value::String(mode.into()));
-        }
-    }
-    Value::Object(v)
-}
+pub use crate::tree::structure;
 
 #[derive(Default)]
 struct Live {
@@ -217,7 +151,7 @@ pub struct ControlReply {
     pub from: String,
 }
 
-/// The messages of `missions/{run}/*` by the name README's "Remote
+/// The messages of `missions/{run}/*` by the name docs/mission-interface.md's "Remote
 /// monitoring" section gives them, with JSON Schemas generated from these
 /// types. A history reply is a JSON array of [`Event`]s.
 pub fn schemas() -> Vec<(&'static str, Value)> {
@@ -424,7 +358,7 @@ impl Telemetry {
             .map_err(|e| BusError::Zenoh(e.to_string()))?;
 
         let mut queryables = Vec::new();
-        let tree = mission.structure().clone();
+        let tree = crate::tree::of(mission).clone();
         let (l3, h3, r3, name) = (live.clone(), handle.clone(), run.to_string(), mission.name.clone());
         queryables.push(net.queryable(&key(run, "state"), move |_| {
             let snap = Snapshot {

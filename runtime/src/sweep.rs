@@ -96,7 +96,7 @@ fn one_run(plan: &SweepPlan, exe: &Path, world: Option<&str>, seed: u64) -> RunR
         journal: journal.clone(),
         problem: None,
     };
-    let out = match crate::cli::free_loopback_port() {
+    let out = match mission_bus::free_loopback_port() {
         Ok(port) => cmd.args(["--listen", &format!("tcp/127.0.0.1:{port}")]).output(),
         Err(e) => Err(e),
     };
@@ -271,6 +271,11 @@ pub fn report(plan: &SweepPlan, runs: &[RunRecord], wall: f64) -> String {
     if !failures.is_empty() {
         let _ = writeln!(
             md,
+            "Each failure's journal is kept beside this report under the name in the last column \
+             (`mission replay` or `mission web --journal` opens it).\n"
+        );
+        let _ = writeln!(
+            md,
             "| world | seed | outcome | last states | journal |\n|---|---|---|---|---|"
         );
         for r in failures {
@@ -290,7 +295,7 @@ pub fn report(plan: &SweepPlan, runs: &[RunRecord], wall: f64) -> String {
                 .to_string();
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | [{journal}]({journal}) |",
+                "| {} | {} | {} | {} | `{journal}` |",
                 r.world.as_deref().unwrap_or("-"),
                 r.seed,
                 r.outcome.as_deref().unwrap_or("(none)"),

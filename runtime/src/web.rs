@@ -86,8 +86,8 @@ struct RunData {
     outcome: Option<String>,
     success: Option<bool>,
     described: Value,
-    /// The answer of `/meta`, once the run has described itself (building
-    /// a world's map builds the world: done once, not per request).
+    /// The answer of `/meta`, once the run has described itself (built
+    /// once, not per request).
     meta: Option<Arc<str>>,
     started: Option<String>,
     elapsed: f64,
@@ -650,7 +650,8 @@ fn meta(described: &Value, source: &str, net: Option<&Net>) -> Value {
         .flatten()
         .map(|(skill, schema)| (skill.clone(), Value::Array(plots(schema))))
         .collect();
-    let map = described["world"].as_str().and_then(world_map).or_else(|| {
+    // The map the run journaled with its simulated world, else one served.
+    let map = Some(described["map"].clone()).filter(|m| m.is_object()).or_else(|| {
         if source == "live" {
             net.and_then(network_map)
         } else {
@@ -658,23 +659,6 @@ fn meta(described: &Value, source: &str, net: Option<&Net>) -> Value {
         }
     });
     json!({ "machine": described["machine"], "plots": plots, "map": map })
-}
-
-/// The map of a simulated world, with its objects where they start.
-fn world_map(name: &str) -> Option<Value> {
-    match sim::worlds::build_any(name, 0).ok()? {
-        sim::worlds::World::Office(spec) => {
-            let mut m = serde_json::to_value(spec.map()).ok()?;
-            m["start"] = json!([spec.start.x, spec.start.y, spec.start.theta]);
-            m["objects"] = spec
-                .boxes
-                .iter()
-                .map(|b| json!({"name": b.name, "half": [b.half.0, b.half.1], "pose": [b.pose.x, b.pose.y, b.pose.theta]}))
-                .collect();
-            Some(m)
-        }
-        _ => None,
-    }
 }
 
 /// The first map a robot (or map server) on the network gives.

@@ -4,7 +4,7 @@
 //! The events come from libyaml, the reference YAML parser, as translated
 //! to Rust by `unsafe-libyaml` (already in the build: zenoh reads its
 //! configuration with it). A mission of 1,000 states parses in about a
-//! fifth of the time serde-saphyr took (see README, "Loading"). The tree
+//! fifth of the time serde-saphyr took (see docs/benchmarks.md, "Loading"). The tree
 //! gives anchors and aliases, merge keys (`<<`), the YAML 1.2 core schema
 //! for plain scalars (strict booleans: `true` and `false` only, in any of
 //! the three cases of the core schema), and refuses duplicate keys.

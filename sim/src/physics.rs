@@ -22,6 +22,38 @@ pub struct Wall {
     pub hy: f64,
 }
 
+impl Wall {
+    /// The four walls of a `w` x `h` room centred at the origin, `2 t` thick.
+    pub fn around(w: f64, h: f64, t: f64) -> Vec<Wall> {
+        vec![
+            Wall {
+                x: 0.0,
+                y: h / 2.0 + t,
+                hx: w / 2.0 + 2.0 * t,
+                hy: t,
+            },
+            Wall {
+                x: 0.0,
+                y: -h / 2.0 - t,
+                hx: w / 2.0 + 2.0 * t,
+                hy: t,
+            },
+            Wall {
+                x: w / 2.0 + t,
+                y: 0.0,
+                hx: t,
+                hy: h / 2.0,
+            },
+            Wall {
+                x: -w / 2.0 - t,
+                y: 0.0,
+                hx: t,
+                hy: h / 2.0,
+            },
+        ]
+    }
+}
+
 /// A free rectangular object on the floor.
 #[derive(Debug, Clone)]
 pub struct BoxObject {

@@ -69,7 +69,7 @@ struct RawRopeScenario {
 ///
 /// Errors read `FILE:LINE:COL: error: ...` with a help line.
 pub fn parse_scenario(file: &str, text: &str) -> Result<RopeSpec, String> {
-    const HELP: &str = "see the rope scenario format in sim/src/rope.rs or the README";
+    const HELP: &str = "see the rope scenario format in sim/src/rope.rs or docs/rope.md";
     let raw: RawRopeScenario = crate::scenario::from_yaml(file, text, HELP)?;
     if let Err(e) = raw.rope.check() {
         // The message names the parameter: point at its line.

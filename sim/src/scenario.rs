@@ -189,7 +189,7 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
     let raw: RawScenario = from_yaml(
         file,
         text,
-        "see the scenario format in sim/src/scenario.rs or the README",
+        "see the scenario format in sim/src/scenario.rs or docs/namo.md",
     )?;
     let positive = |v: &Spanned<f64>, what: &str| {
         if v.value.is_finite() && v.value > 0.0 {
@@ -208,7 +208,7 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
         positive(&raw.room.height, "room height")?,
     );
     let t = raw.room.thickness.max(0.01) / 2.0;
-    let mut walls = crate::worlds::walls_around(w, h, t);
+    let mut walls = Wall::around(w, h, t);
     for wall in &raw.walls {
         let [sx, sy] = wall.size.value;
         if !(sx > 0.0 && sy > 0.0) {

@@ -145,42 +145,12 @@ pub fn build(name: &str, seed: u64) -> Result<WorldSpec, String> {
     }
 }
 
-/// The four walls of a `w` x `h` room centred at the origin, `2 t` thick.
-pub(crate) fn walls_around(w: f64, h: f64, t: f64) -> Vec<Wall> {
-    vec![
-        Wall {
-            x: 0.0,
-            y: h / 2.0 + t,
-            hx: w / 2.0 + 2.0 * t,
-            hy: t,
-        },
-        Wall {
-            x: 0.0,
-            y: -h / 2.0 - t,
-            hx: w / 2.0 + 2.0 * t,
-            hy: t,
-        },
-        Wall {
-            x: w / 2.0 + t,
-            y: 0.0,
-            hx: t,
-            hy: h / 2.0,
-        },
-        Wall {
-            x: -w / 2.0 - t,
-            y: 0.0,
-            hx: t,
-            hy: h / 2.0,
-        },
-    ]
-}
-
 fn room(seed: u64) -> WorldSpec {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut jitter = || rng.random_range(-0.01..=0.01);
     WorldSpec {
         name: "room".into(),
-        walls: walls_around(4.0, 3.0, 0.05),
+        walls: Wall::around(4.0, 3.0, 0.05),
         boxes: vec![BoxObject {
             name: "box".into(),
             pose: Pose {

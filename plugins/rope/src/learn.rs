@@ -228,7 +228,7 @@ pub fn learner(objective: &Objective, setup: &Setup, start: &[f64], noise: f64) 
         },
         seed: setup.seed,
         // The diagonal residual keeps an iteration well under a minute on two
-        // cores (the full one takes about four times as long, README).
+        // cores (the full one takes about four times as long, docs/pilco.md).
         covariance: Covariance::Diagonal,
     };
     Learner::new(task, policy, settings)

@@ -177,6 +177,12 @@ impl BusOptions {
     }
 }
 
+/// A free TCP port on 127.0.0.1 (bound and released; another process may
+/// take it before it is used, which zenoh then reports).
+pub fn free_loopback_port() -> std::io::Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
 /// Reads a zenoh JSON5 configuration file.
 pub fn load_config(path: &Path) -> Result<Config, BusError> {
     let err = |message: String| BusError::Config {

@@ -82,7 +82,7 @@ pub enum Model {
     /// ([`ReducedHand`]: joint coordinates, a contact solver for this one
     /// scene), about 1.3 us per step; its object position after a 20-step
     /// horizon is within 0.75 mm of the full world's nine times in ten
-    /// (README).
+    /// (docs/rolling.md).
     #[default]
     Reduced,
 }
@@ -101,7 +101,7 @@ pub struct MppiConfig {
     /// magnitude across objects and along a roll (a heavy object moves
     /// less within a horizon, so its samples differ less): a fixed
     /// temperature was too greedy for light objects or too flat for heavy
-    /// ones (README, Chapter 4 in simulation).
+    /// ones (docs/rolling.md, Chapter 4 in simulation).
     pub lambda: f64,
     /// `Sigma`: standard deviation of the perturbations, in normalised
     /// action units (1.0 is half the tendon range).

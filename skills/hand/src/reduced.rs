@@ -16,7 +16,7 @@
 //! It is not rapier: rapier solves the links in maximal coordinates with
 //! soft joints and four internal substeps per step. How far the two drift
 //! apart over MPPI's horizon is measured by `cargo run --release -p hand
-//! --example model_error` (README); the speed it buys by the `mppi` bench.
+//! --example model_error` (docs/rolling.md); the speed it buys by the `mppi` bench.
 
 use crate::params::{HandParams, ObjectParams, STEP, Side, pull_of_action};
 use crate::world::{Contacts, HandState, HandWorld, TOUCH, finger_points};
@@ -26,7 +26,7 @@ const CONTACTS: usize = 7;
 /// Solver rows: a normal and a friction row per contact slot, then one
 /// joint-limit row per joint.
 const ROWS: usize = 2 * CONTACTS + 6;
-/// Substeps per MDP step (5 ms each): 4 predict no better (README).
+/// Substeps per MDP step (5 ms each): 4 predict no better.
 const SUBSTEPS: u32 = 2;
 /// Gauss-Seidel sweeps per substep, warm-started: 6 predict no better.
 const ITERATIONS: u32 = 4;

@@ -5,7 +5,6 @@ use std::cell::{Cell, RefCell};
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::Once;
 
-use schemars::JsonSchema;
 use serde::de::DeserializeOwned;
 
 use crate::abi::{HostApi, RBytes, RunArgs};
@@ -19,10 +18,7 @@ pub type Runner = unsafe fn(args: &RunArgs, host: *const HostApi, out: &mut Vec<
 /// Builds the manifest entry of one skill.
 pub type ManifestBuilder = fn() -> SkillManifest;
 
-/// The JSON Schema of `T` as a value.
-pub fn schema_of<T: JsonSchema>() -> serde_json::Value {
-    serde_json::to_value(schemars::schema_for!(T)).unwrap_or(serde_json::Value::Null)
-}
+pub use crate::skill::schema_of;
 
 /// The manifest entry of `S`.
 pub fn manifest_for<S: Skill>() -> SkillManifest {

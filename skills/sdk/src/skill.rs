@@ -75,6 +75,11 @@ pub trait Skill {
     fn run(params: Self::Params, ctx: &mut Context) -> Result<Outcome<Self::Results>, SkillError>;
 }
 
+/// The JSON Schema of `T` as a value.
+pub fn schema_of<T: JsonSchema>() -> serde_json::Value {
+    serde_json::to_value(schemars::schema_for!(T)).unwrap_or(serde_json::Value::Null)
+}
+
 /// The declared feedback of a skill (see [`Skill::FEEDBACK`]).
 #[derive(Clone, Copy)]
 pub struct FeedbackSchema(Option<fn() -> serde_json::Value>);
@@ -85,7 +90,7 @@ impl FeedbackSchema {
 
     /// The skill's feedback values have the shape of `T`.
     pub const fn of<T: JsonSchema>() -> Self {
-        Self(Some(crate::export::schema_of::<T>))
+        Self(Some(schema_of::<T>))
     }
 
     /// The JSON Schema (`null` when none is declared).
