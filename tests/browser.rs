@@ -204,8 +204,8 @@ impl Drop for Web {
 
 /// The states active after each event of a journal: `(seq, elapsed,
 /// active paths sorted)`, the reference the page is checked against.
-pub fn active_after_each(events: &[mission_runtime::events::Event]) -> Vec<(u64, f64, Vec<String>)> {
-    use mission_runtime::events::Kind;
+pub fn active_after_each(events: &[mission_runtime::engine::events::Event]) -> Vec<(u64, f64, Vec<String>)> {
+    use mission_runtime::engine::events::Kind;
     let mut active = std::collections::BTreeSet::new();
     let mut out = Vec::new();
     for e in events {

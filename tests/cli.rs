@@ -5,7 +5,7 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use mission_e2e::{mission_cmd, mission_out};
-use mission_runtime::events::{Kind, read_journal};
+use mission_runtime::engine::events::{Kind, read_journal};
 
 #[test]
 fn run_demo_succeeds_and_writes_a_gapless_journal() {

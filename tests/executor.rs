@@ -5,8 +5,8 @@
 use std::time::{Duration, Instant};
 
 use mission_e2e::{mission, recorded, registry, run};
-use mission_runtime::events::{Event, Kind, Memory};
-use mission_runtime::executor::Stop;
+use mission_runtime::engine::events::{Event, Kind, Memory};
+use mission_runtime::engine::executor::Stop;
 use serde_json::json;
 
 fn entered(ev: &[Event]) -> Vec<String> {

@@ -429,7 +429,7 @@ states:
 
 #[test]
 fn a_host_of_another_protocol_refuses_to_serve() {
-    use mission_runtime::hosting::wire::{PROTOCOL, ToRuntime, read_to_runtime};
+    use mission_runtime::plugins::hosting::wire::{PROTOCOL, ToRuntime, read_to_runtime};
     let first_message = |protocol: &str| {
         let out = std::process::Command::new(mission_e2e::mission_bin())
             .arg("skill-host")
@@ -460,7 +460,7 @@ fn a_host_of_another_protocol_refuses_to_serve() {
 fn a_snapshot_on_descriptor_3_still_reaches_its_host() {
     const CHILD: &str = "ISOLATION_FD3_CHILD";
     if std::env::var_os(CHILD).is_some() {
-        use mission_runtime::hosting::client::{Hosted, Snapshot};
+        use mission_runtime::plugins::hosting::client::{Hosted, Snapshot};
         let snap = Snapshot::take(&example_plugin()).unwrap().renumber(3).unwrap();
         assert_eq!(snap.proc_path(), Path::new("/proc/self/fd/3"));
         let (_hosted, manifest) = Hosted::probe(&mission_e2e::mission_bin(), snap).expect("the host loads it");

@@ -7,7 +7,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 
 use mission_e2e::{mission_cmd, registry, root};
-use mission_runtime::mission::load_str;
+use mission_runtime::model::mission::load_str;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 

@@ -350,9 +350,9 @@ fn main() -> ExitCode {
     let boxed_wrongly = count(&|v| matches!(v, Verdict::BoxedWrongly(_)));
     let failed = n - reached - proven - wrongly - boxed - boxed_wrongly;
     let pct = |k: usize| 100.0 * k as f64 / n.max(1) as f64;
-    let (lo, hi) = mission_runtime::sweep::wilson(reached + proven + wrongly, n);
+    let (lo, hi) = mission_runtime::cli::sweep::wilson(reached + proven + wrongly, n);
     let settled = reached + proven + wrongly + boxed + boxed_wrongly;
-    let (slo, shi) = mission_runtime::sweep::wilson(settled, n);
+    let (slo, shi) = mission_runtime::cli::sweep::wilson(settled, n);
     let mut md = String::new();
     md.push_str(&format!(
         "# NAMO over {n} generated offices\n\n`cargo build --workspace && cargo run -p mission-e2e --bin namo-sweep -- --offices {} --seed {}` \

@@ -18,7 +18,7 @@ fn the_robot_interface_page_shows_every_message_and_field_as_the_types_define_th
 
 #[test]
 fn the_mission_interface_page_shows_every_message_and_field_as_the_types_define_them() {
-    let p = check_page("docs/mission-interface.md", &mission_runtime::remote::schemas());
+    let p = check_page("docs/mission-interface.md", &mission_runtime::net::remote::schemas());
     assert!(
         p.is_empty(),
         "docs/mission-interface.md disagrees with the types:\n{}",

@@ -312,7 +312,7 @@ fn a_slow_monitor_loses_its_queue_resynchronises_and_never_slows_the_run() {
         }
     };
     let rec = dir.path().join("slow.jsonl");
-    let opts = mission_runtime::monitor::MonitorOptions {
+    let opts = mission_runtime::net::monitor::MonitorOptions {
         run: Some("burst".into()),
         record: Some(rec.clone()),
         wait: Duration::from_secs(10),
@@ -320,7 +320,7 @@ fn a_slow_monitor_loses_its_queue_resynchronises_and_never_slows_the_run() {
         queue: 2,
         delay: Duration::from_millis(5),
     };
-    let report = mission_runtime::monitor::monitor(&net, &opts).unwrap();
+    let report = mission_runtime::net::monitor::monitor(&net, &opts).unwrap();
     assert_eq!(wait_exit(&mut m, Duration::from_secs(20)), 0);
     let journal = journal(&j);
     let recorded: Vec<serde_json::Value> = std::fs::read_to_string(&rec)
@@ -467,9 +467,9 @@ fn network_mistakes_are_clear_errors() {
 /// back together in order.
 #[test]
 fn history_comes_in_bounded_pages() {
-    use mission_runtime::events::Bus as Events;
-    use mission_runtime::executor::Executor;
-    use mission_runtime::remote::{PAGE_BYTES, PAGE_EVENTS, Telemetry, history, key};
+    use mission_runtime::engine::events::Bus as Events;
+    use mission_runtime::engine::executor::Executor;
+    use mission_runtime::net::remote::{PAGE_BYTES, PAGE_EVENTS, Telemetry, history, key};
     let reg = mission_e2e::registry();
     let mut yaml = String::from("version: 1\nname: long\noutcomes: [ok]\nsuccess: [ok]\ninitial: s0\nstates:\n");
     let n = 1500;

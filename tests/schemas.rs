@@ -1,5 +1,5 @@
 //! Pages and wire checked against the JSON Schemas generated from the
-//! message types (`robot_interface::schemas`, `mission_runtime::remote::schemas`).
+//! message types (`robot_interface::schemas`, `mission_runtime::net::remote::schemas`).
 
 use std::collections::{BTreeMap, BTreeSet};
 

@@ -9,9 +9,9 @@
 use std::fmt::Write as _;
 
 use mission_e2e::{mission, options, registry};
-use mission_runtime::events::Bus;
-use mission_runtime::executor::Executor;
-use mission_runtime::plugin::Isolation;
+use mission_runtime::engine::events::Bus;
+use mission_runtime::engine::executor::Executor;
+use mission_runtime::plugins::plugin::Isolation;
 use mission_sdk::testing::{CountingAlloc, allocations};
 
 #[global_allocator]

@@ -13,10 +13,10 @@ pub mod schemas;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use mission_runtime::events::{Bus, Event, Memory, Sink};
-use mission_runtime::executor::{Executor, RunOptions, RunSummary};
-use mission_runtime::mission::{Mission, load_str};
-use mission_runtime::plugin::{Registry, Search};
+use mission_runtime::engine::events::{Bus, Event, Memory, Sink};
+use mission_runtime::engine::executor::{Executor, RunOptions, RunSummary};
+use mission_runtime::model::mission::{Mission, load_str};
+use mission_runtime::plugins::plugin::{Registry, Search};
 
 /// The workspace root.
 pub fn root() -> PathBuf {
@@ -82,7 +82,7 @@ pub fn registry() -> Registry {
         paths: vec![example_plugin()],
         workspace: false,
     });
-    reg.worlds = mission_runtime::embedded::world_names();
+    reg.worlds = mission_runtime::cli::embedded::world_names();
     assert!(reg.problems.is_empty(), "{:?}", reg.problems);
     assert!(reg.skills.contains_key("Sleep"), "example plugin not loaded");
     reg
@@ -129,7 +129,7 @@ pub fn full_registry() -> Registry {
     assert!(reg.skills.contains_key("DriveTo"), "base plugin not loaded");
     assert!(reg.skills.contains_key("Clear"), "NAMO plugin not loaded");
     assert!(reg.skills.contains_key("RollObject"), "hand plugin not loaded");
-    reg.worlds = mission_runtime::embedded::world_names();
+    reg.worlds = mission_runtime::cli::embedded::world_names();
     reg
 }
 

@@ -6,8 +6,8 @@
 use std::path::{Path, PathBuf};
 
 use mission_e2e::{mission_out, registry, root};
-use mission_runtime::diag::Severity;
-use mission_runtime::mission::load_file;
+use mission_runtime::model::diag::Severity;
+use mission_runtime::model::mission::load_file;
 
 fn fixtures(prefix: &str) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("tests/missions"))
@@ -89,7 +89,7 @@ fn valid_fixtures_and_shipped_missions_load() {
     );
     // What editors check against: `mission schema`, read by an independent
     // JSON Schema validator, must accept every file the loader accepts.
-    let schema = mission_runtime::format_schema::mission_schema(&reg);
+    let schema = mission_runtime::model::format_schema::mission_schema(&reg);
     let validator = jsonschema::draft7::new(&schema).expect("the schema compiles");
     for f in &files {
         if let Err(r) = load_file(f, Some(&reg)) {
@@ -147,7 +147,7 @@ fn an_outcome_no_transition_reaches_is_a_warning_not_an_error() {
     let reg = registry();
     let yaml = "version: 1\nname: w\noutcomes: [ok, never]\nsuccess: [ok]\ninitial: a\nstates:\n  a: {skill: Noop, transitions: {done: ok}}\n";
     let loaded =
-        mission_runtime::mission::load_str(Path::new("w.yaml"), yaml, Some(&reg)).expect("warnings do not fail");
+        mission_runtime::model::mission::load_str(Path::new("w.yaml"), yaml, Some(&reg)).expect("warnings do not fail");
     let w = &loaded.warnings.diagnostics;
     assert_eq!(w.len(), 1, "{}", loaded.warnings);
     assert_eq!((w[0].pos.line, w[0].pos.col), (3, 16));

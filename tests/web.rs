@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use mission_e2e::browser::{Browser, PAGE_ACTIVE, Web, active_after_each};
 use mission_e2e::{Proc, free_port, mission_cmd, root};
-use mission_runtime::events::{Event, Kind, read_journal};
+use mission_runtime::engine::events::{Event, Kind, read_journal};
 
 fn journal(path: &Path) -> Vec<Event> {
     read_journal(path).unwrap_or_default()

@@ -184,7 +184,7 @@ fn keys_a_robot_does_not_serve_get_an_error_reply() {
 
 #[test]
 fn a_run_sends_what_the_mission_interface_schemas_say() {
-    let schemas = mission_runtime::remote::schemas();
+    let schemas = mission_runtime::net::remote::schemas();
     let dir = tempfile::tempdir().unwrap();
     let port = free_port();
     let run = "wire-run";

@@ -5,12 +5,12 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Sets the allocator as the `mission` binary does
-/// ([`mission_runtime::memory::keep_freed_memory`]), unless
+/// ([`mission_runtime::engine::memory::keep_freed_memory`]), unless
 /// `BENCH_GLIBC_DEFAULT` is set (glibc's own settings, for comparison).
 /// Call first, before any thread starts.
 pub fn allocator_as_binary() {
     if std::env::var_os("BENCH_GLIBC_DEFAULT").is_none() {
-        mission_runtime::memory::keep_freed_memory();
+        mission_runtime::engine::memory::keep_freed_memory();
     }
 }
 

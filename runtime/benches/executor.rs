@@ -14,7 +14,7 @@
 //! isolation: every call crosses two pipes).
 //!
 //! The bench sets the allocator as the `mission` binary does
-//! ([`mission_runtime::memory::keep_freed_memory`]); `BENCH_GLIBC_DEFAULT=1`
+//! ([`mission_runtime::engine::memory::keep_freed_memory`]); `BENCH_GLIBC_DEFAULT=1`
 //! leaves glibc's defaults, for comparison.
 //!
 //! Run: `cargo build --release -p mission-plugin-example`, then
@@ -29,10 +29,10 @@ use common::{chain, plugin};
 use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use mission_runtime::events::{Bus, Journal, Sink};
-use mission_runtime::executor::{Executor, RunOptions};
-use mission_runtime::mission::load_str;
-use mission_runtime::plugin::{Call, Isolation, Registry, Search};
+use mission_runtime::engine::events::{Bus, Journal, Sink};
+use mission_runtime::engine::executor::{Executor, RunOptions};
+use mission_runtime::model::mission::load_str;
+use mission_runtime::plugins::plugin::{Call, Isolation, Registry, Search};
 
 const STATES: usize = 1000;
 
@@ -55,7 +55,7 @@ fn bench(c: &mut Criterion) {
     // SAFETY: set before any thread of this process reads the environment.
     unsafe {
         std::env::set_var(
-            mission_runtime::hosting::client::HOST_ENV,
+            mission_runtime::plugins::hosting::client::HOST_ENV,
             env!("CARGO_BIN_EXE_mission"),
         )
     };

@@ -25,11 +25,11 @@ use std::time::{Duration, Instant, SystemTime};
 
 use criterion::{Criterion, Throughput};
 use mission_bus::{Bus as Net, BusOptions};
-use mission_runtime::events::{Bus, Event};
-use mission_runtime::executor::{Executor, RunOptions};
-use mission_runtime::mission::{Mission, load_str};
-use mission_runtime::plugin::{Registry, Search};
-use mission_runtime::remote::Telemetry;
+use mission_runtime::engine::events::{Bus, Event};
+use mission_runtime::engine::executor::{Executor, RunOptions};
+use mission_runtime::model::mission::{Mission, load_str};
+use mission_runtime::plugins::plugin::{Registry, Search};
+use mission_runtime::net::remote::Telemetry;
 
 const ECHO_ENV: &str = "TELEMETRY_BENCH_MONITOR";
 const RUN: &str = "bench-run";
@@ -172,7 +172,7 @@ fn main() {
             paths: vec![plugin()],
             workspace: false,
         },
-        mission_runtime::plugin::Isolation::Inline,
+        mission_runtime::plugins::plugin::Isolation::Inline,
     );
     report(&net);
 

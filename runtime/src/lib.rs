@@ -3,40 +3,43 @@
 //! Runs missions written as YAML hierarchical state machines whose leaf
 //! states run skills from plugins loaded at run time.
 //!
-//! ## Layout
+//! ## Layers
 //!
-//! - [`raw`]: the mission file as written (serde types with locations).
-//! - [`mission`]: loading and checking a file into a [`mission::Mission`].
-//! - [`schema`]: checking parameter values against skill schemas.
-//! - [`diag`]: diagnostics rendered as `FILE:LINE:COL: error: ...`.
-//! - [`plugin`]: finding, handshaking and calling plugins.
-//! - [`hosting`]: out-of-process skill hosts (the default isolation).
-//! - [`executor`]: the hierarchical executor and its control handle.
-//! - [`robots`]: which robot a run drives; one robot per name.
-//! - [`events`]: events, the numbering bus, journal and trace sinks.
-//! - [`memory`]: the allocator kept from handing memory back.
-//! - [`graph`]: Graphviz output; [`format_schema`]: JSON Schema output.
-//! - [`cli`]: the `mission` command.
+//! Each layer uses only the layers above it in this list (a test,
+//! `runtime/tests/layers.rs`, checks every `use crate::` line):
+//!
+//! 1. [`model`]: the mission file read, checked and built; diagnostics,
+//!    parameter schemas, DOT and JSON Schema output.
+//! 2. [`plugins`]: plugin search, handshake and registry; skill calls,
+//!    inline and hosted.
+//! 3. [`engine`]: the executor and its run control, events with journal
+//!    and trace as observers, the robot guard.
+//! 4. [`net`]: the wire protocol, telemetry, the remote client and the
+//!    terminal and web monitors.
+//! 5. [`cli`]: the `mission` command, one file per command, and the
+//!    embedded simulator (feature `embedded-sim`).
+//!
+//! A program embedding the engine needs the items re-exported here:
+//!
+//! ```no_run
+//! use std::path::Path;
+//! use mission_runtime::{Bus, Executor, Registry, RunOptions, Search, load_file};
+//!
+//! let reg = Registry::load(&Search::default());
+//! let loaded = load_file(Path::new("missions/room.yaml"), Some(&reg)).expect("a valid mission");
+//! let events = Bus::new(Vec::new());
+//! let summary = Executor::new(&loaded.mission, &reg, events, RunOptions::default()).run();
+//! println!("{}", summary.outcome);
+//! ```
 
-pub mod call;
 pub mod cli;
-pub mod diag;
-pub mod embedded;
-pub mod events;
-pub mod executor;
-pub mod format_schema;
-pub mod graph;
-pub mod hosting;
-pub mod library;
-pub mod memory;
-pub mod mission;
-pub mod monitor;
-pub mod plugin;
-pub mod raw;
-pub mod remote;
-pub mod robots;
-pub mod schema;
-pub mod sweep;
-pub mod tree;
-pub mod web;
-pub mod yaml;
+pub mod engine;
+pub mod model;
+pub mod net;
+pub mod plugins;
+
+pub use engine::events::{Bus, Event, Journal, Kind, Memory, Sink, read_journal};
+pub use engine::executor::{Executor, ExecutorHandle, RunOptions, RunSummary, Stop};
+pub use model::diag::{Report, Severity};
+pub use model::mission::{Catalog, Loaded, Mission, load_file, load_str};
+pub use plugins::plugin::{Isolation, Registry, Search};

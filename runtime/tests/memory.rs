@@ -25,7 +25,7 @@ fn touch_8_mib() -> i64 {
 #[test]
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 fn memory_freed_is_reused_without_page_faults() {
-    mission_runtime::memory::keep_freed_memory();
+    mission_runtime::engine::memory::keep_freed_memory();
     let first = touch_8_mib();
     let again = touch_8_mib();
     // The first time faults each of its 2,048 pages in; the second reuses

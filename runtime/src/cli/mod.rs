@@ -1,5 +1,8 @@
 //! The `mission` command line.
 
+pub mod embedded;
+pub mod sweep;
+
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -7,10 +10,10 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use serde_json::Value;
 
-use crate::events::{Bus, Journal, Sink, Trace, format_event, read_journal};
-use crate::executor::{Executor, RunOptions};
-use crate::mission::{Body, Machine, load_file};
-use crate::plugin::{Registry, Search};
+use crate::engine::events::{Bus, Journal, Sink, Trace, format_event, read_journal};
+use crate::engine::executor::{Executor, RunOptions};
+use crate::model::mission::{Body, Machine, load_file};
+use crate::plugins::plugin::{Registry, Search};
 use mission_bus::Bus as Net;
 
 /// Exit status: the mission ended in a success outcome / the files are valid.
@@ -104,7 +107,7 @@ pub enum Command {
         set: Vec<String>,
         /// Where skills run (passed to every run).
         #[arg(long, value_enum)]
-        isolation: Option<crate::plugin::Isolation>,
+        isolation: Option<crate::plugins::plugin::Isolation>,
         /// Keep the journals of successful runs too.
         #[arg(long)]
         keep_all: bool,
@@ -277,7 +280,7 @@ pub struct ExecArgs {
     /// crashing skill fails its state) or `inline` (in this process:
     /// fastest). Default: the mission's `isolation:`, else process.
     #[arg(long, value_enum, env = "MISSION_ISOLATION")]
-    pub isolation: Option<crate::plugin::Isolation>,
+    pub isolation: Option<crate::plugins::plugin::Isolation>,
     /// How long a halted skill may take to return before it is killed
     /// with its host (inline: abandoned, ending the run), e.g. 500ms.
     #[arg(long, value_parser = humantime::parse_duration, default_value = "2s")]
@@ -316,7 +319,7 @@ pub fn version_text() -> &'static str {
             env!("CARGO_PKG_VERSION"),
             mission_sdk::abi::ABI_VERSION,
             mission_sdk::abi::SDK_VERSION,
-            crate::plugin::sdk_range(mission_sdk::abi::SDK_VERSION),
+            crate::plugins::plugin::sdk_range(mission_sdk::abi::SDK_VERSION),
             mission_sdk::abi::RUSTC_VERSION
         )
     })
@@ -354,7 +357,7 @@ fn load_registry(cli: &Cli) -> Registry {
     let mut search = Search::standard(&cli.plugins);
     search.workspace = !cli.no_workspace_plugins;
     let mut reg = Registry::load(&search);
-    reg.worlds = crate::embedded::world_names();
+    reg.worlds = crate::cli::embedded::world_names();
     for p in &reg.problems {
         eprintln!("mission: warning: {p}");
     }
@@ -471,7 +474,7 @@ pub fn run_cli(cli: Cli) -> u8 {
                     Err(_) => std::thread::sleep(std::time::Duration::from_millis(200)),
                 }
             };
-            let opts = crate::monitor::MonitorOptions {
+            let opts = crate::net::monitor::MonitorOptions {
                 run: run.clone(),
                 record: record.clone(),
                 wait: *wait,
@@ -479,7 +482,7 @@ pub fn run_cli(cli: Cli) -> u8 {
                 queue: 65_536,
                 delay: std::time::Duration::ZERO,
             };
-            match crate::monitor::monitor(&net, &opts) {
+            match crate::net::monitor::monitor(&net, &opts) {
                 Ok(r) if r.outcome.is_some() => EXIT_OK,
                 Ok(_) => EXIT_FAILURE,
                 Err(e) => {
@@ -533,12 +536,12 @@ pub fn run_cli(cli: Cli) -> u8 {
                     return EXIT_INVALID;
                 }
             };
-            let runs = crate::remote::list_runs(&net, std::time::Duration::from_secs(1)).unwrap_or_default();
+            let runs = crate::net::remote::list_runs(&net, std::time::Duration::from_secs(1)).unwrap_or_default();
             if runs.is_empty() {
                 println!("no runs visible on {}", net.endpoints());
             }
             for r in runs {
-                match crate::remote::snapshot(&net, &r, std::time::Duration::from_secs(2)) {
+                match crate::net::remote::snapshot(&net, &r, std::time::Duration::from_secs(2)) {
                     Ok(s) => println!(
                         "{r}  mission {}  {}  active {}  last seq {}",
                         s["mission"].as_str().unwrap_or("?"),
@@ -558,7 +561,7 @@ pub fn run_cli(cli: Cli) -> u8 {
             zenoh_config,
             user,
         } => {
-            if let Err(e) = crate::remote::parse_control(command.as_bytes()) {
+            if let Err(e) = crate::net::remote::parse_control(command.as_bytes()) {
                 eprintln!("mission control: error: {e}");
                 return EXIT_INVALID;
             }
@@ -566,7 +569,7 @@ pub fn run_cli(cli: Cli) -> u8 {
                 Ok(n) => n,
                 Err(code) => return code,
             };
-            match crate::remote::control(&net, run, command, user.as_deref(), std::time::Duration::from_secs(3)) {
+            match crate::net::remote::control(&net, run, command, user.as_deref(), std::time::Duration::from_secs(3)) {
                 Ok(v) => {
                     println!("{run}: {command}: {v}");
                     EXIT_OK
@@ -579,7 +582,7 @@ pub fn run_cli(cli: Cli) -> u8 {
         }
         Command::Graph { file } => match load_file(file, None) {
             Ok(l) => {
-                print!("{}", crate::graph::dot(&l.mission));
+                print!("{}", crate::model::graph::dot(&l.mission));
                 EXIT_OK
             }
             Err(report) => {
@@ -608,7 +611,7 @@ pub fn run_cli(cli: Cli) -> u8 {
         }
         Command::Schema { robot_interface: false } => {
             let reg = load_registry(&cli);
-            let s = crate::format_schema::mission_schema(&reg);
+            let s = crate::model::format_schema::mission_schema(&reg);
             println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());
             EXIT_OK
         }
@@ -624,7 +627,7 @@ pub fn run_cli(cli: Cli) -> u8 {
                 let finished = events
                     .iter()
                     .rev()
-                    .find(|e| e.event == crate::events::Kind::MissionFinished);
+                    .find(|e| e.event == crate::engine::events::Kind::MissionFinished);
                 let _ = writeln!(
                     out,
                     "{} events, {} gap(s){}",
@@ -747,7 +750,7 @@ fn web(a: &WebArgs<'_>) -> u8 {
         },
         (None, false) => None,
     };
-    let mut opts = crate::web::WebOptions {
+    let mut opts = crate::net::web::WebOptions {
         bind: a.http,
         allow_remote: a.allow_remote,
         token,
@@ -755,12 +758,12 @@ fn web(a: &WebArgs<'_>) -> u8 {
         journals: a.journals.to_vec(),
         net: net.clone(),
     };
-    let server = match crate::web::WebServer::start(opts.clone()) {
+    let server = match crate::net::web::WebServer::start(opts.clone()) {
         Ok(s) => s,
         // The default port is taken (another monitor?): any free one.
         Err(e) if a.http.port() == 8080 && e.starts_with("cannot listen") => {
             opts.bind.set_port(0);
-            match crate::web::WebServer::start(opts) {
+            match crate::net::web::WebServer::start(opts) {
                 Ok(s) => s,
                 Err(e) => return fail(e),
             }
@@ -819,7 +822,7 @@ fn print_skills(reg: &Registry) {
         let mut outs = m.outcomes.clone();
         outs.push("error".into());
         println!("  outcomes: {}", outs.join(", "));
-        let c = crate::schema::Checker::new(&m.params);
+        let c = crate::model::schema::Checker::new(&m.params);
         let req = c.required(&m.params);
         let props = c.properties(&m.params);
         if props.is_empty() {
@@ -842,7 +845,7 @@ fn print_skills(reg: &Registry) {
                 println!("    {p}: {}{required}{default}{doc}", c.describe(ps));
             }
         }
-        let rc = crate::schema::Checker::new(&m.results);
+        let rc = crate::model::schema::Checker::new(&m.results);
         let rprops = rc.properties(&m.results);
         if !rprops.is_empty() {
             let r: Vec<String> = rprops
@@ -851,7 +854,7 @@ fn print_skills(reg: &Registry) {
                 .collect();
             println!("  results:  {}", r.join(", "));
         }
-        let fc = crate::schema::Checker::new(&m.feedback);
+        let fc = crate::model::schema::Checker::new(&m.feedback);
         let fprops = fc.properties(&m.feedback);
         if !fprops.is_empty() {
             let f: Vec<String> = fprops
@@ -869,11 +872,11 @@ fn parse_set(s: &str) -> Result<(String, Value), String> {
     let (k, v) = s
         .split_once('=')
         .ok_or_else(|| format!("--set {s}: expected KEY=VALUE"))?;
-    if !crate::mission::valid_name(k) {
+    if !crate::model::mission::valid_name(k) {
         return Err(format!("--set {s}: `{k}` is not a valid blackboard key"));
     }
-    let value = crate::yaml::parse(v)
-        .and_then(|t| crate::yaml::from_node::<Value>(&t))
+    let value = crate::model::yaml::parse(v)
+        .and_then(|t| crate::model::yaml::from_node::<Value>(&t))
         .unwrap_or_else(|_| Value::String(v.to_owned()));
     Ok((k.to_owned(), value))
 }
@@ -923,9 +926,9 @@ pub struct RunArgs<'a> {
 #[derive(Debug)]
 pub struct ResumeFrom {
     /// Its events so far.
-    pub events: Vec<crate::events::Event>,
+    pub events: Vec<crate::engine::events::Event>,
     /// Where it stood.
-    pub state: crate::executor::Resume,
+    pub state: crate::engine::executor::Resume,
     /// Its run id.
     pub run_id: String,
     /// Its seed.
@@ -945,11 +948,11 @@ impl ResumeFrom {
         };
         let mut events = Vec::new();
         for (i, line) in complete.lines().enumerate() {
-            let e: crate::events::Event =
+            let e: crate::engine::events::Event =
                 serde_json::from_str(line).map_err(|e| format!("line {}: not a journal event: {e}", i + 1))?;
             events.push(e);
         }
-        let state = crate::executor::Resume::from_journal(&events)?;
+        let state = crate::engine::executor::Resume::from_journal(&events)?;
         let first = &events[0];
         Ok(Self {
             run_id: first.run.clone().ok_or("mission_started has no run id")?,
@@ -1042,7 +1045,7 @@ struct SweepCli<'a> {
     jobs: Option<usize>,
     out: &'a Path,
     set: &'a [String],
-    isolation: Option<crate::plugin::Isolation>,
+    isolation: Option<crate::plugins::plugin::Isolation>,
     keep_all: bool,
 }
 
@@ -1105,7 +1108,7 @@ fn sweep(cli: &Cli, a: &SweepCli<'_>) -> u8 {
         worlds.extend(files.into_iter().map(Some));
     }
     for w in worlds.iter().flatten() {
-        if let Err(e) = crate::embedded::check(w) {
+        if let Err(e) = crate::cli::embedded::check(w) {
             return fail(format!("world `{w}`: {e}"));
         }
     }
@@ -1139,7 +1142,7 @@ fn sweep(cli: &Cli, a: &SweepCli<'_>) -> u8 {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
         .max(1);
-    let plan = crate::sweep::SweepPlan {
+    let plan = crate::cli::sweep::SweepPlan {
         file: a.file.to_path_buf(),
         seeds,
         worlds,
@@ -1161,7 +1164,7 @@ fn sweep(cli: &Cli, a: &SweepCli<'_>) -> u8 {
         plan.out.display()
     );
     let t0 = std::time::Instant::now();
-    let runs = crate::sweep::run_all(&plan, &exe, |n, total, r| {
+    let runs = crate::cli::sweep::run_all(&plan, &exe, |n, total, r| {
         println!(
             "[{n}/{total}] {}seed {}: {}{} ({:.1} s)",
             r.world.as_deref().map_or(String::new(), |w| format!("{w} ")),
@@ -1175,9 +1178,9 @@ fn sweep(cli: &Cli, a: &SweepCli<'_>) -> u8 {
         }
     });
     let wall = t0.elapsed().as_secs_f64();
-    let md = crate::sweep::report(&plan, &runs, wall);
+    let md = crate::cli::sweep::report(&plan, &runs, wall);
     let written = std::fs::write(plan.out.join("report.md"), &md)
-        .and_then(|()| std::fs::write(plan.out.join("sweep.svg"), crate::sweep::figure(&plan, &runs)))
+        .and_then(|()| std::fs::write(plan.out.join("sweep.svg"), crate::cli::sweep::figure(&plan, &runs)))
         .and_then(|()| {
             std::fs::write(
                 plan.out.join("runs.json"),
@@ -1188,7 +1191,7 @@ fn sweep(cli: &Cli, a: &SweepCli<'_>) -> u8 {
         return fail(format!("{}: {e}", plan.out.display()));
     }
     let k = runs.iter().filter(|r| r.success).count();
-    let (lo, hi) = crate::sweep::wilson(k, runs.len());
+    let (lo, hi) = crate::cli::sweep::wilson(k, runs.len());
     println!(
         "success {k} of {} ({:.1}%, 95% interval {:.1}-{:.1}%); report {}",
         runs.len(),
@@ -1229,7 +1232,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
     }
     let mission = loaded.mission;
     let run_id = args.run_id.map_or_else(|| new_run_id(&mission.name), str::to_owned);
-    if !crate::mission::valid_name(&run_id) {
+    if !crate::model::mission::valid_name(&run_id) {
         eprintln!("mission: error: run id `{run_id}` must be letters, digits, `_` and `-`");
         return EXIT_INVALID;
     }
@@ -1299,14 +1302,14 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
             "{name}: {} (failure: an inline skill was abandoned); journal {shown}",
             s.outcome
         );
-        let code = if s.stopped == Some(crate::executor::Stop::Interrupted) {
+        let code = if s.stopped == Some(crate::engine::executor::Stop::Interrupted) {
             EXIT_INTERRUPTED
         } else {
             EXIT_FAILURE
         };
         std::process::exit(i32::from(code));
     }));
-    let telemetry = match crate::remote::Telemetry::start(&net, &run_id, &mission, exec.handle()) {
+    let telemetry = match crate::net::remote::Telemetry::start(&net, &run_id, &mission, exec.handle()) {
         Ok((t, sink)) => {
             if let Some(r) = args.resume {
                 t.preload(&r.events);
@@ -1355,7 +1358,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> u8 {
         journal_path.display()
     );
     match (summary.stopped, summary.success) {
-        (Some(crate::executor::Stop::Interrupted), _) => EXIT_INTERRUPTED,
+        (Some(crate::engine::executor::Stop::Interrupted), _) => EXIT_INTERRUPTED,
         (_, true) => EXIT_OK,
         _ => EXIT_FAILURE,
     }
@@ -1425,7 +1428,7 @@ fn loopback_only(listen: &[String]) -> bool {
 /// A run given a network otherwise drives the robots it finds on it.
 #[allow(clippy::type_complexity)]
 fn choose_robots(
-    mission: &crate::mission::Mission,
+    mission: &crate::model::mission::Mission,
     reg: &Registry,
     net: &Net,
     joined: bool,
@@ -1433,8 +1436,8 @@ fn choose_robots(
 ) -> Option<(
     Option<String>,
     Net,
-    Option<crate::embedded::Embedded>,
-    std::sync::Arc<crate::robots::RobotGuard>,
+    Option<crate::cli::embedded::Embedded>,
+    std::sync::Arc<crate::engine::robots::RobotGuard>,
 )> {
     let n = &args.exec.net;
     let fail = |m: String| {
@@ -1489,7 +1492,7 @@ fn choose_robots(
             "mission: this run was given a network ({g}): the mission's `simulator: {sim}` is not started; it drives the robots it finds there (--sim {sim} runs the simulator instead, privately)"
         );
     }
-    let guard = crate::robots::RobotGuard::new(robot_net.clone());
+    let guard = crate::engine::robots::RobotGuard::new(robot_net.clone());
     let wait = if world.is_some() {
         // The embedded world is up already; a name it does not serve is
         // not going to appear on a private session.
@@ -1497,7 +1500,7 @@ fn choose_robots(
     } else {
         args.exec.robot_wait
     };
-    for name in crate::robots::named_robots(mission, reg) {
+    for name in crate::engine::robots::named_robots(mission, reg) {
         match guard.verify(&name, wait) {
             Ok(zid) => {
                 if !args.exec.quiet && world.is_none() {
@@ -1531,12 +1534,12 @@ fn choose_robots(
     Some((world, robot_net, server, guard))
 }
 
-fn start_embedded(net: &Net, world: &str, seed: u64, clock: SimClock) -> Result<crate::embedded::Embedded, String> {
+fn start_embedded(net: &Net, world: &str, seed: u64, clock: SimClock) -> Result<crate::cli::embedded::Embedded, String> {
     let clock = match clock {
         SimClock::Lockstep => robot_interface::ClockMode::Lockstep,
         SimClock::Realtime => robot_interface::ClockMode::Realtime,
     };
-    crate::embedded::start(net, world, seed, clock)
+    crate::cli::embedded::start(net, world, seed, clock)
 }
 
 #[cfg(test)]

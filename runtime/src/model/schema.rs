@@ -8,11 +8,11 @@
 //! references (`$name`), whose values only exist at run time, to a type
 //! check against whatever provides them.
 
-use crate::raw::Spanned;
+use crate::model::raw::Spanned;
 use serde_json::Value;
 
-use crate::diag::{Pos, did_you_mean, list};
-use crate::raw::{SValue, pos};
+use crate::model::diag::{Pos, did_you_mean, list};
+use crate::model::raw::{SValue, pos};
 
 /// A parameter value problem.
 #[derive(Debug, Clone)]
@@ -394,7 +394,7 @@ impl<'a> Checker<'a> {
     fn check_object(
         &self,
         s: &Value,
-        m: &crate::raw::SpannedMap<Spanned<SValue>>,
+        m: &crate::model::raw::SpannedMap<Spanned<SValue>>,
         node: &Spanned<SValue>,
         path: &str,
         issues: &mut Vec<Issue>,

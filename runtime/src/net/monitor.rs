@@ -16,8 +16,8 @@ use std::time::{Duration, Instant};
 use mission_bus::{BadMessages, Bus as Net};
 use serde_json::Value;
 
-use crate::events::{Event, Kind, format_event};
-use crate::remote::{self, key};
+use crate::engine::events::{Event, Kind, format_event};
+use crate::net::remote::{self, key};
 
 /// What to watch and how.
 #[derive(Debug, Clone)]

@@ -11,9 +11,9 @@ use petgraph::graph::{Graph, NodeIndex};
 use petgraph::visit::Dfs;
 use serde_json::Value;
 
-use crate::diag::{Diagnostic, Pos, Report, did_you_mean, list};
-use crate::raw::{RawConcurrent, RawMachine, RawMission, RawState, SValue, Spanned, SpannedMap, pos};
-use crate::schema::{Checker, RefUse, as_reference, type_fits};
+use crate::model::diag::{Diagnostic, Pos, Report, did_you_mean, list};
+use crate::model::raw::{RawConcurrent, RawMachine, RawMission, RawState, SValue, Spanned, SpannedMap, pos};
+use crate::model::schema::{Checker, RefUse, as_reference, type_fits};
 
 /// A state's machine: its state names, their indices, its outcomes.
 type Siblings<'a> = (&'a Vec<String>, &'a HashMap<&'a str, usize>, &'a Vec<String>);
@@ -30,7 +30,7 @@ pub fn path_key(path: &str) -> u64 {
     h
 }
 
-pub use crate::raw::Isolation;
+pub use crate::model::raw::Isolation;
 
 /// The mission format version this runtime reads.
 pub const FORMAT_VERSION: i64 = 1;
@@ -71,13 +71,13 @@ pub struct Mission {
     pub success: Vec<String>,
     /// The top-level machine.
     pub root: Machine,
-    /// The machine tree of `root` ([`crate::tree`]) and its JSON, built on
+    /// The machine tree of `root` ([`crate::model::tree`]) and its JSON, built on
     /// first use (every run's `mission_started` event carries it).
     structure: std::sync::OnceLock<(Value, std::sync::Arc<serde_json::value::RawValue>)>,
 }
 
 impl Mission {
-    /// Where [`crate::tree`] keeps the machine tree, once built.
+    /// Where [`crate::model::tree`] keeps the machine tree, once built.
     pub(crate) fn tree_slot(&self) -> &std::sync::OnceLock<(Value, std::sync::Arc<serde_json::value::RawValue>)> {
         &self.structure
     }
@@ -278,7 +278,7 @@ fn single(path: &Path, source: String, message: String) -> Report {
 /// Checks a mission given as text. `file` names it in diagnostics. Without a
 /// catalog, skills are not checked (structure only, as for `mission graph`).
 pub fn load_str(file: &Path, text: &str, catalog: Option<&dyn Catalog>) -> Result<Loaded, Report> {
-    let raw: RawMission = match crate::yaml::parse(text).and_then(|t| crate::yaml::from_node(&t)) {
+    let raw: RawMission = match crate::model::yaml::parse(text).and_then(|t| crate::model::yaml::from_node(&t)) {
         Ok(r) => r,
         Err(e) => {
             let p = e.pos.unwrap_or(Pos::START);
@@ -406,7 +406,7 @@ impl Builder<'_> {
         {
             let names: Vec<&str> = names.iter().map(String::as_str).collect();
             let d = self.err(pos(w), "simulator", format!("unknown simulator world `{}`", w.value));
-            d.help = Some(match crate::diag::did_you_mean(&w.value, names.iter().copied()) {
+            d.help = Some(match crate::model::diag::did_you_mean(&w.value, names.iter().copied()) {
                 Some(s) => format!("did you mean `{s}`? known worlds: {}", names.join(", ")),
                 None => format!("known worlds: {}", names.join(", ")),
             });

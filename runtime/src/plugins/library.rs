@@ -1,14 +1,14 @@
 //! One plugin library opened in this process: the dynamic loading, the
 //! handshake (ABI and SDK versions, the function table, the manifest) and
-//! the inline call. Used by the registry ([`crate::plugin`]) and by a skill
-//! host process ([`crate::hosting`]).
+//! the inline call. Used by the registry ([`crate::plugins::plugin`]) and by a skill
+//! host process ([`crate::plugins::hosting`]).
 
 use std::path::{Path, PathBuf};
 
 use mission_sdk::abi::{self, EntryFn, HostApi, PluginHeader, PluginVTable, RStr, RunArgs};
 use mission_sdk::manifest::PluginManifest;
 
-use crate::call::{Frame, Returned};
+use crate::plugins::call::{Frame, Returned};
 
 /// Why a file was not loaded.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -90,7 +90,7 @@ pub(crate) fn check_manifest(path: &Path, bytes: &[u8]) -> Result<PluginManifest
         reason: format!("its manifest is not readable: {e}"),
     })?;
     for s in &manifest.skills {
-        if !crate::mission::valid_name(&s.name) {
+        if !crate::model::mission::valid_name(&s.name) {
             return Err(LoadError::Broken {
                 path: path.to_owned(),
                 reason: format!("it declares a skill with an invalid name `{}`", s.name),

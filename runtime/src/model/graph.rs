@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use crate::mission::{Body, Machine, Mission, Mode, State, Target};
+use crate::model::mission::{Body, Machine, Mission, Mode, State, Target};
 
 fn id(path: &str) -> String {
     format!("\"{}\"", path.replace('"', "\\\""))

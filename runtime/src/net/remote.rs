@@ -23,9 +23,9 @@ use mission_bus::{Bus as Net, BusError, Queryable, Token};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::events::{Event, Kind, Sink};
-use crate::executor::ExecutorHandle;
-use crate::mission::Mission;
+use crate::engine::events::{Event, Kind, Sink};
+use crate::engine::executor::ExecutorHandle;
+use crate::model::mission::Mission;
 
 /// Events kept in memory for `missions/{run}/history`.
 pub const HISTORY: usize = 200_000;
@@ -37,7 +37,7 @@ pub fn key(run: &str, suffix: &str) -> String {
     format!("missions/{run}/{suffix}")
 }
 
-pub use crate::tree::structure;
+pub use crate::model::tree::structure;
 
 #[derive(Default)]
 struct Live {
@@ -358,7 +358,7 @@ impl Telemetry {
             .map_err(|e| BusError::Zenoh(e.to_string()))?;
 
         let mut queryables = Vec::new();
-        let tree = crate::tree::of(mission).clone();
+        let tree = crate::model::tree::of(mission).clone();
         let (l3, h3, r3, name) = (live.clone(), handle.clone(), run.to_string(), mission.name.clone());
         queryables.push(net.queryable(&key(run, "state"), move |_| {
             let snap = Snapshot {

@@ -25,8 +25,8 @@ use std::time::{Duration, Instant};
 use mission_bus::Bus as Net;
 use serde_json::Value;
 
-use crate::mission::{Body, Mission, Param, State};
-use crate::plugin::Registry;
+use crate::model::mission::{Body, Mission, Param, State};
+use crate::plugins::plugin::Registry;
 
 /// How often the watcher asks again who answers each robot the run drives.
 pub const WATCH_EVERY: Duration = Duration::from_millis(250);

@@ -19,9 +19,9 @@ use mission_sdk::ERROR_OUTCOME;
 use mission_sdk::abi::{HostApi, RBytes, RStr};
 use serde_json::Value;
 
-use crate::events::{Bus, Data, Event, Kind};
-use crate::mission::{Body, Concurrent, Machine, Mission, Mode, SkillCall, State, TIMEOUT_OUTCOME, Target};
-use crate::plugin::{Call, Isolation, Registry};
+use crate::engine::events::{Bus, Data, Event, Kind};
+use crate::model::mission::{Body, Concurrent, Machine, Mission, Mode, SkillCall, State, TIMEOUT_OUTCOME, Target};
+use crate::plugins::plugin::{Call, Isolation, Registry};
 use mission_bus::Bus as Net;
 
 /// Outcome of a mission stopped by Ctrl-C.
@@ -108,7 +108,7 @@ struct Shared {
     blackboard: Mutex<BTreeMap<String, Value>>,
     net: Option<Net>,
     /// Keeps skills' commands to one robot per name.
-    robots: Option<Arc<crate::robots::RobotGuard>>,
+    robots: Option<Arc<crate::engine::robots::RobotGuard>>,
     /// Called when the watchdog gives up on an inline skill.
     abandon: Mutex<HookSlot>,
     /// Set once the run has ended (normally or abandoned).
@@ -364,7 +364,7 @@ pub struct RunOptions {
     pub map: Option<Value>,
     /// The guard that keeps skills' commands to one robot per name (and
     /// knows which robots the run drives); none: unguarded.
-    pub robots: Option<Arc<crate::robots::RobotGuard>>,
+    pub robots: Option<Arc<crate::engine::robots::RobotGuard>>,
 }
 
 /// Where a dead run stood, read from its journal (see [`Resume::from_journal`]).
@@ -682,7 +682,7 @@ impl<'a> Executor<'a> {
         }
         // The machine tree is encoded once per loaded mission, not per run.
         let mut d = vec![
-            ("machine", Data::Encoded(crate::tree::encoded(self.mission))),
+            ("machine", Data::Encoded(crate::model::tree::encoded(self.mission))),
             ("feedback", Data::Value(Value::Object(skills))),
         ];
         if let Some(w) = &self.options.world {
@@ -1091,7 +1091,7 @@ fn skill_at<'m>(m: &'m Machine, path: &str) -> Option<&'m str> {
     }
 }
 
-pub use crate::mission::path_key;
+pub use crate::model::mission::path_key;
 
 /// The seed a skill run gets: a mix of the run seed, the state path (its
 /// [`path_key`]) and the attempt, independent of timing and of other states.

@@ -12,7 +12,7 @@ use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::call::Returned;
+use crate::plugins::call::Returned;
 use mission_sdk::abi::{BUS_ERROR, HostApi, RBytes, RStr};
 
 use super::wire::{self, Op, ToHost, ToRuntime};
@@ -372,7 +372,7 @@ impl Hosted {
     /// Runs skill `index` in a host and serves its host calls from `api`
     /// until it returns, dies, or ignores a halt for `grace` (then it is
     /// killed with its host).
-    pub fn run(&self, index: u32, call: &crate::call::Call<'_>, api: &HostApi, grace: Duration) -> Returned {
+    pub fn run(&self, index: u32, call: &crate::plugins::call::Call<'_>, api: &HostApi, grace: Duration) -> Returned {
         let mut p = match self.checkout() {
             Ok(p) => p,
             Err(e) => return Returned::error(format!("{}: {e}", self.snapshot.shown.display())),

@@ -16,7 +16,7 @@ use std::marker::PhantomData;
 
 use serde::de::{self, DeserializeSeed, Deserializer, IntoDeserializer, MapAccess, SeqAccess, Visitor};
 
-use crate::diag::Pos;
+use crate::model::diag::Pos;
 
 /// One node of the document and where it starts.
 #[derive(Debug, Clone)]

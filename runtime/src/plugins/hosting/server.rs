@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use mission_sdk::abi::{BUS_ERROR, HostApi, RBytes, RStr, RunArgs};
 
 use super::wire::{self, Op, ToHost, ToRuntime};
-use crate::library::open_as as load_plugin_as;
+use crate::plugins::library::open_as as load_plugin_as;
 
 /// Where a waiting host call's answer (code, bytes) is delivered.
 type Waiters = std::collections::HashMap<u64, flume::Sender<(i64, Vec<u8>)>>;

@@ -4,7 +4,7 @@
 
 use serde_json::{Map, Value, json};
 
-use crate::mission::Catalog;
+use crate::model::mission::Catalog;
 
 /// Pattern of a blackboard reference, accepted wherever a parameter is.
 const REF_PATTERN: &str = "^\\$[A-Za-z_][A-Za-z0-9_.-]*$";
@@ -34,7 +34,7 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
             .and_then(Value::as_object)
             .map(|p| p.keys().map(|k| Value::String(k.clone())).collect())
             .unwrap_or_default();
-        let open_results = crate::schema::Checker::new(&m.results).returns_unlisted(&m.results);
+        let open_results = crate::model::schema::Checker::new(&m.results).returns_unlisted(&m.results);
         let results_schema = if open_results {
             json!({"type": "object", "additionalProperties": {"type": "string"}})
         } else {
@@ -106,7 +106,7 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
                      "properties": {"attempts": {"type": "integer", "minimum": 0}, "on": names_list}}
                 ]}
     });
-    cover::<crate::raw::RawState>(&mut state_props);
+    cover::<crate::model::raw::RawState>(&mut state_props);
     defs.insert(
         "state".into(),
         json!({
@@ -139,12 +139,12 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
         "initial": {"type": "string"},
         "states": {"$ref": "#/definitions/states"}
     });
-    cover::<crate::raw::RawMission>(&mut top);
+    cover::<crate::model::raw::RawMission>(&mut top);
     if let Some(p) = defs.get_mut("machine").and_then(|m| m.get_mut("properties")) {
-        cover::<crate::raw::RawMachine>(p);
+        cover::<crate::model::raw::RawMachine>(p);
     }
     if let Some(p) = defs.get_mut("concurrent").and_then(|m| m.get_mut("properties")) {
-        cover::<crate::raw::RawConcurrent>(p);
+        cover::<crate::model::raw::RawConcurrent>(p);
     }
     json!({
         "$schema": "http://json-schema.org/draft-07/schema#",
@@ -163,7 +163,7 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
 /// so the schema never rejects a file the loader takes.
 fn cover<T: serde::de::DeserializeOwned>(props: &mut Value) {
     if let Some(o) = props.as_object_mut() {
-        for f in crate::raw::fields_of::<T>() {
+        for f in crate::model::raw::fields_of::<T>() {
             o.entry(*f).or_insert_with(|| json!({}));
         }
     }
@@ -229,24 +229,24 @@ mod tests {
             }
         }
         let s = mission_schema(&NoSkills);
-        let top = crate::raw::fields_of::<crate::raw::RawMission>();
+        let top = crate::model::raw::fields_of::<crate::model::raw::RawMission>();
         assert!(top.contains(&"simulator") && top.contains(&"states"), "{top:?}");
         for f in top {
             assert!(s["properties"].get(*f).is_some(), "mission key {f}");
         }
-        for f in crate::raw::fields_of::<crate::raw::RawState>() {
+        for f in crate::model::raw::fields_of::<crate::model::raw::RawState>() {
             assert!(
                 s["definitions"]["state"]["properties"].get(*f).is_some(),
                 "state key {f}"
             );
         }
-        for f in crate::raw::fields_of::<crate::raw::RawMachine>() {
+        for f in crate::model::raw::fields_of::<crate::model::raw::RawMachine>() {
             assert!(
                 s["definitions"]["machine"]["properties"].get(*f).is_some(),
                 "machine key {f}"
             );
         }
-        for f in crate::raw::fields_of::<crate::raw::RawConcurrent>() {
+        for f in crate::model::raw::fields_of::<crate::model::raw::RawConcurrent>() {
             assert!(
                 s["definitions"]["concurrent"]["properties"].get(*f).is_some(),
                 "concurrent key {f}"

@@ -1,5 +1,5 @@
 //! The mission file as written: serde types read from the YAML tree
-//! ([`crate::yaml`]), with the source location of every node a diagnostic
+//! ([`crate::model::yaml`]), with the source location of every node a diagnostic
 //! may point at.
 
 use std::fmt;
@@ -8,8 +8,8 @@ use std::marker::PhantomData;
 use serde::Deserialize;
 use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 
-use crate::diag::Pos;
-pub use crate::yaml::Spanned;
+use crate::model::diag::Pos;
+pub use crate::model::yaml::Spanned;
 
 /// Where a mission's skills run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Deserialize)]

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use serde_json::value::RawValue;
 use serde_json::{Value, json};
 
-use crate::mission::{Body, Machine, Mission, Mode, State, Target};
+use crate::model::mission::{Body, Machine, Mission, Mode, State, Target};
 
 /// The tree of `mission` ([`structure`] of its root), built on first use.
 pub fn of(mission: &Mission) -> &Value {

@@ -37,12 +37,12 @@ use std::time::{Duration, Instant};
 use mission_bus::Bus as Net;
 use serde_json::{Value, json};
 
-use crate::events::{Event, Kind};
-use crate::remote;
+use crate::engine::events::{Event, Kind};
+use crate::net::remote;
 
-const INDEX: &str = include_str!("../web/index.html");
-const APP: &str = include_str!("../web/app.js");
-const STYLE: &str = include_str!("../web/style.css");
+const INDEX: &str = include_str!("../../web/index.html");
+const APP: &str = include_str!("../../web/app.js");
+const STYLE: &str = include_str!("../../web/style.css");
 
 /// Browsers streaming at once (each holds a thread).
 pub const MAX_STREAMS: usize = 64;
@@ -173,7 +173,7 @@ impl WebServer {
         }
         let shared = Arc::new(Shared::default());
         for path in &opts.journals {
-            let events = crate::events::read_journal(path)?;
+            let events = crate::engine::events::read_journal(path)?;
             let mut run = RunData {
                 source: "journal",
                 file: Some(path.display().to_string()),
@@ -676,9 +676,9 @@ fn network_map(net: &Net) -> Option<Value> {
 /// `pose` of three numbers: x m, y m, heading rad) and `route` (a field
 /// `path` of `[x, y]` pairs).
 pub fn plots(schema: &Value) -> Vec<Value> {
-    let c = crate::schema::Checker::new(schema);
+    let c = crate::model::schema::Checker::new(schema);
     let mut out = Vec::new();
-    fn walk(c: &crate::schema::Checker<'_>, schema: &Value, prefix: &str, out: &mut Vec<Value>) {
+    fn walk(c: &crate::model::schema::Checker<'_>, schema: &Value, prefix: &str, out: &mut Vec<Value>) {
         for (name, s) in c.properties(schema) {
             let s = c.resolve(&s).clone();
             let path = if prefix.is_empty() {

@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde::Serialize;
 
-use crate::events::{Kind, read_journal};
+use crate::engine::events::{Kind, read_journal};
 
 /// What to sweep.
 #[derive(Debug, Clone)]

@@ -18,13 +18,13 @@ use std::time::Duration;
 use mission_sdk::abi::{HostApi, RStr, RunArgs};
 use mission_sdk::manifest::{PluginManifest, SkillManifest};
 
-use crate::hosting::client::{Hosted, Snapshot, host_exe};
-use crate::mission::Catalog;
+use crate::plugins::hosting::client::{Hosted, Snapshot, host_exe};
+use crate::model::mission::Catalog;
 
-pub use crate::call::{Call, Returned};
-use crate::library::{Library, check_manifest};
-pub use crate::library::{LoadError, sdk_compatible, sdk_range};
-pub use crate::mission::Isolation;
+pub use crate::plugins::call::{Call, Returned};
+use crate::plugins::library::{Library, check_manifest};
+pub use crate::plugins::library::{LoadError, sdk_compatible, sdk_range};
+pub use crate::model::mission::Isolation;
 
 /// File-name prefix of the plugins this workspace builds; the runtime looks
 /// for them in its own build output.
@@ -67,7 +67,7 @@ impl Plugin {
             Some(h) => h.snapshot().proc_path(),
             None => self.path.clone(),
         };
-        let lib = crate::library::open_as(&open, &self.path)?;
+        let lib = crate::plugins::library::open_as(&open, &self.path)?;
         if lib.manifest != self.manifest {
             return Err(LoadError::Broken {
                 path: self.path.clone(),
@@ -230,7 +230,7 @@ impl Registry {
         if exe.is_none() {
             reg.problems.push(format!(
                 "no skill host executable found (the `mission` binary beside this one, or ${}); plugins are loaded in this process without a safe probe",
-                crate::hosting::client::HOST_ENV
+                crate::plugins::hosting::client::HOST_ENV
             ));
         }
         let probed: Vec<Result<Plugin, String>> = std::thread::scope(|s| {
@@ -365,7 +365,7 @@ pub fn load_plugin(path: &Path) -> Result<Plugin, LoadError> {
 /// Opens `open` in this process and performs the handshake; messages name
 /// `path` (the file `open` is a snapshot of).
 pub fn load_plugin_as(open: &Path, path: &Path) -> Result<Plugin, LoadError> {
-    let lib = crate::library::open_as(open, path)?;
+    let lib = crate::plugins::library::open_as(open, path)?;
     Ok(Plugin {
         path: path.to_owned(),
         manifest: lib.manifest.clone(),

@@ -1,0 +1,14 @@
+//! The engine: runs a checked mission.
+//!
+//! - [`executor`]: the hierarchical executor, its run control (tokens,
+//!   pause, stop, the [`executor::ExecutorHandle`]), resume and the table
+//!   of calls a skill makes back into the runtime.
+//! - [`events`]: the events of a run, numbered on one bus, with the
+//!   journal and the trace as observers.
+//! - [`robots`]: which robot a run drives; one robot per name.
+//! - [`memory`]: the allocator kept from handing memory back.
+
+pub mod events;
+pub mod executor;
+pub mod memory;
+pub mod robots;
