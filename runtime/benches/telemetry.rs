@@ -28,8 +28,8 @@ use mission_bus::{Bus as Net, BusOptions};
 use mission_runtime::engine::events::{Bus, Event};
 use mission_runtime::engine::executor::{Executor, RunOptions};
 use mission_runtime::model::mission::{Mission, load_str};
-use mission_runtime::plugins::plugin::{Registry, Search};
 use mission_runtime::net::remote::Telemetry;
+use mission_runtime::plugins::plugin::{Registry, Search};
 
 const ECHO_ENV: &str = "TELEMETRY_BENCH_MONITOR";
 const RUN: &str = "bench-run";

@@ -18,13 +18,13 @@ use std::time::Duration;
 use mission_sdk::abi::{HostApi, RStr, RunArgs};
 use mission_sdk::manifest::{PluginManifest, SkillManifest};
 
-use crate::plugins::hosting::client::{Hosted, Snapshot, host_exe};
 use crate::model::mission::Catalog;
+use crate::plugins::hosting::client::{Hosted, Snapshot, host_exe};
 
+pub use crate::model::mission::Isolation;
 pub use crate::plugins::call::{Call, Returned};
 use crate::plugins::library::{Library, check_manifest};
 pub use crate::plugins::library::{LoadError, sdk_compatible, sdk_range};
-pub use crate::model::mission::Isolation;
 
 /// File-name prefix of the plugins this workspace builds; the runtime looks
 /// for them in its own build output.

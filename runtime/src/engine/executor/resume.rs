@@ -1,0 +1,55 @@
+use super::*;
+
+/// Where a dead run stood, read from its journal (see [`Resume::from_journal`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Resume {
+    /// The blackboard as the journal left it.
+    pub blackboard: BTreeMap<String, Value>,
+    /// States entered and not exited, with their attempt: they are entered
+    /// again (at least once semantics for their skills).
+    pub open: BTreeMap<String, u32>,
+    /// The seq of the journal's last event.
+    pub last_seq: u64,
+    /// Its `elapsed`.
+    pub elapsed: f64,
+}
+
+impl Resume {
+    /// Reads where a run stood from its journal's events. Errors when the
+    /// run finished or the journal is not a run's.
+    pub fn from_journal(events: &[Event]) -> Result<Self, String> {
+        if !events.first().is_some_and(|e| e.event == Kind::MissionStarted) {
+            return Err("it does not begin with mission_started".to_owned());
+        }
+        if events.iter().any(|e| e.event == Kind::MissionFinished) {
+            return Err("the run already finished (mission_finished is in it)".to_owned());
+        }
+        let mut r = Resume::default();
+        for (i, e) in events.iter().enumerate() {
+            if e.seq != i as u64 {
+                return Err(format!("it has a gap: event {i} has seq {}", e.seq));
+            }
+            match e.event {
+                Kind::BlackboardSet => {
+                    if let (Some(k), Some(v)) = (&e.key, &e.value) {
+                        r.blackboard.insert(k.clone(), v.clone());
+                    }
+                }
+                Kind::StateEntered => {
+                    if let Some(s) = &e.state {
+                        r.open.insert(s.clone(), e.attempt.unwrap_or(0));
+                    }
+                }
+                Kind::StateExited => {
+                    if let Some(s) = &e.state {
+                        r.open.remove(s);
+                    }
+                }
+                _ => {}
+            }
+            r.last_seq = e.seq;
+            r.elapsed = e.elapsed;
+        }
+        Ok(r)
+    }
+}

@@ -1,0 +1,70 @@
+use super::*;
+
+impl<'a> Executor<'a> {
+    pub(super) fn run_skill(&self, st: &'a State, c: &'a SkillCall, token: &Arc<Token>, attempt: u32) -> Exit<'a> {
+        let Some(entry) = self.registry.skills.get(&c.skill) else {
+            return Exit::Outcome(ERROR_OUTCOME.into(), Some(format!("skill `{}` is not loaded", c.skill)));
+        };
+        let resolved;
+        let params: &[u8] = match &c.constant_json {
+            Some(p) => p,
+            None => {
+                let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
+                let v = c.params.resolve(&|k| bb.get(k).cloned());
+                drop(bb);
+                match v {
+                    Ok(v) => {
+                        resolved = serde_json::to_vec(&v).unwrap_or_default();
+                        &resolved
+                    }
+                    Err(k) => {
+                        return Exit::Outcome(
+                            ERROR_OUTCOME.into(),
+                            Some(format!("blackboard entry `{k}` has no value when {} starts", st.path)),
+                        );
+                    }
+                }
+            }
+        };
+        let call = Call {
+            state: &st.path,
+            params,
+            seed: seed_for(self.options.seed, st.seed_key, attempt),
+            attempt,
+        };
+        let returned = hostcalls::with_host_api(&self.shared, token, &st.path, |api| {
+            self.registry.run(entry, &call, api, self.grace())
+        });
+        let r = returned.reply();
+        if r.halted || token.is_cancelled() {
+            return Exit::Halted(r.halted.then(|| r.message.map(str::to_owned)).flatten());
+        }
+        // Results are parsed only when the state keeps some.
+        if !c.results.is_empty()
+            && let Some(json) = r.results
+        {
+            match serde_json::from_slice::<Value>(json) {
+                Ok(Value::Object(mut results)) => {
+                    for (rk, bk) in &c.results {
+                        if let Some(v) = results.remove(rk) {
+                            self.set(&st.path, bk, v);
+                        }
+                    }
+                }
+                Ok(_) => {}
+                Err(e) => {
+                    return Exit::Outcome(
+                        ERROR_OUTCOME.into(),
+                        Some(format!("skill `{}` returned results that are not JSON: {e}", c.skill)),
+                    );
+                }
+            }
+        }
+        // The outcome as the mission spells it (no copy), else as returned.
+        let outcome = match st.outcomes.iter().find(|o| o.as_str() == r.outcome) {
+            Some(o) => Cow::Borrowed(o.as_str()),
+            None => Cow::Owned(r.outcome.to_owned()),
+        };
+        Exit::Outcome(outcome, r.message.map(str::to_owned))
+    }
+}

@@ -1,0 +1,358 @@
+//! The checked mission: what the executor runs, built from the raw file by
+//! [`load_str`] / [`load_file`], which report every problem with its place.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use mission_sdk::manifest::SkillManifest;
+use serde_json::Value;
+
+mod build;
+use build::Builder;
+
+use crate::model::diag::{Diagnostic, Pos, Report};
+use crate::model::raw::RawMission;
+
+/// The state path's part of a skill's seed (`executor::seed_for`;
+/// FNV-1a), computed once per state when the mission is loaded
+/// ([`State::seed_key`]).
+pub fn path_key(path: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in path.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+pub use crate::model::raw::Isolation;
+
+/// The mission format version this runtime reads.
+pub const FORMAT_VERSION: i64 = 1;
+
+/// Outcome a state ends with when its `timeout` expires.
+pub const TIMEOUT_OUTCOME: &str = "timeout";
+
+/// What the loader knows of the world outside the file: skills' manifests,
+/// by name, and the simulated worlds `simulator:` may name.
+pub trait Catalog {
+    /// The manifest of a skill.
+    fn manifest(&self, name: &str) -> Option<&SkillManifest>;
+    /// Every skill name.
+    fn skill_names(&self) -> Vec<&str>;
+    /// The worlds `simulator:` may name; `None` when not known (a build
+    /// without the embedded simulator): the name is then not checked.
+    fn worlds(&self) -> Option<&[String]> {
+        None
+    }
+}
+
+/// A checked mission.
+#[derive(Debug, Clone)]
+pub struct Mission {
+    /// Mission name.
+    pub name: String,
+    /// Free text.
+    pub description: Option<String>,
+    /// World of the embedded simulator (`simulator:`), if any.
+    pub simulator: Option<String>,
+    /// Where its skills run (`isolation:`), when the file says.
+    pub isolation: Option<Isolation>,
+    /// The file it was read from.
+    pub file: PathBuf,
+    /// Initial blackboard values, in file order.
+    pub blackboard: Vec<(String, Value)>,
+    /// Outcomes of the mission that count as success.
+    pub success: Vec<String>,
+    /// The top-level machine.
+    pub root: Machine,
+    /// The machine tree of `root` ([`crate::model::tree`]) and its JSON, built on
+    /// first use (every run's `mission_started` event carries it).
+    structure: std::sync::OnceLock<(Value, std::sync::Arc<serde_json::value::RawValue>)>,
+}
+
+impl Mission {
+    /// Where [`crate::model::tree`] keeps the machine tree, once built.
+    pub(crate) fn tree_slot(&self) -> &std::sync::OnceLock<(Value, std::sync::Arc<serde_json::value::RawValue>)> {
+        &self.structure
+    }
+}
+
+/// A state machine.
+#[derive(Debug, Clone)]
+pub struct Machine {
+    /// Full path of the machine (the mission name, or the owning state's path).
+    pub path: String,
+    /// Index of the initial state.
+    pub initial: usize,
+    /// The states.
+    pub states: Vec<State>,
+    /// Outcomes the machine can end with.
+    pub outcomes: Vec<String>,
+}
+
+/// A state.
+#[derive(Debug, Clone)]
+pub struct State {
+    /// Name within its machine.
+    pub name: String,
+    /// Full path, e.g. `namo/clear_obstacle/Clear`.
+    pub path: std::sync::Arc<str>,
+    /// The path's share of its skill's seed
+    /// ([`path_key`]), computed at load.
+    pub seed_key: u64,
+    /// Free text.
+    pub description: Option<String>,
+    /// What it runs.
+    pub body: Body,
+    /// Outcome -> where to go.
+    pub transitions: Vec<(String, Target)>,
+    /// Halt and end with `timeout` after this long.
+    pub timeout: Option<Duration>,
+    /// Retry policy.
+    pub retry: Retry,
+    /// Every outcome the state can end with (for graphs and checks).
+    pub outcomes: Vec<String>,
+    /// False when the outcomes are not known (a skill that is not loaded,
+    /// or loading without a catalog): they are then not checked.
+    pub outcomes_known: bool,
+}
+
+impl State {
+    /// Where `outcome` leads, if anywhere.
+    pub fn target(&self, outcome: &str) -> Option<&Target> {
+        self.transitions.iter().find(|(o, _)| o == outcome).map(|(_, t)| t)
+    }
+}
+
+/// What a state runs.
+#[derive(Debug, Clone)]
+pub enum Body {
+    /// A skill from a plugin.
+    Skill(SkillCall),
+    /// A nested machine.
+    Machine(Machine),
+    /// Branches run together.
+    Concurrent(Concurrent),
+}
+
+/// A skill invocation.
+#[derive(Debug, Clone)]
+pub struct SkillCall {
+    /// Skill name.
+    pub skill: String,
+    /// Parameters (may read the blackboard).
+    pub params: Param,
+    /// Skill result -> blackboard entry.
+    pub results: Vec<(String, String)>,
+    /// The parameters as JSON when they read no blackboard entry (encoded
+    /// once, at load).
+    pub constant_json: Option<Vec<u8>>,
+}
+
+/// A parameter value: literal, blackboard reference, or a structure of them.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Param {
+    /// A fixed value.
+    Lit(Value),
+    /// `$name` or `$name.field.sub`: read from the blackboard when the state starts.
+    Ref(String),
+    /// A list containing references.
+    List(Vec<Param>),
+    /// A mapping containing references.
+    Obj(Vec<(String, Param)>),
+}
+
+impl Param {
+    /// True when no reference occurs inside.
+    pub fn is_constant(&self) -> bool {
+        match self {
+            Param::Lit(_) => true,
+            Param::Ref(_) => false,
+            Param::List(v) => v.iter().all(Param::is_constant),
+            Param::Obj(v) => v.iter().all(|(_, p)| p.is_constant()),
+        }
+    }
+
+    /// Resolves references with `lookup`; `Err(name)` names a missing entry.
+    pub fn resolve(&self, lookup: &dyn Fn(&str) -> Option<Value>) -> Result<Value, String> {
+        Ok(match self {
+            Param::Lit(v) => v.clone(),
+            Param::Ref(r) => {
+                let mut parts = r.split('.');
+                let head = parts.next().unwrap_or(r);
+                let mut v = lookup(head).ok_or_else(|| head.to_owned())?;
+                for p in parts {
+                    v = v.get(p).cloned().ok_or_else(|| r.clone())?;
+                }
+                v
+            }
+            Param::List(items) => Value::Array(items.iter().map(|p| p.resolve(lookup)).collect::<Result<_, _>>()?),
+            Param::Obj(fields) => Value::Object(
+                fields
+                    .iter()
+                    .map(|(k, p)| Ok((k.clone(), p.resolve(lookup)?)))
+                    .collect::<Result<_, String>>()?,
+            ),
+        })
+    }
+}
+
+/// How a concurrent state decides its outcome.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// The first branch to end decides; the others are halted.
+    First,
+    /// Every branch runs to its end; `outcome_map` decides.
+    All,
+}
+
+/// Branches run together.
+#[derive(Debug, Clone)]
+pub struct Concurrent {
+    /// Decision rule.
+    pub mode: Mode,
+    /// The branches (states without transitions).
+    pub branches: Vec<State>,
+    /// `all` mode: outcome -> (branch index, required outcome) conditions.
+    pub outcome_map: Vec<(String, Vec<(usize, String)>)>,
+    /// `all` mode: outcome when no entry of `outcome_map` holds.
+    pub otherwise: Option<String>,
+}
+
+/// Where a transition leads.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Target {
+    /// A sibling state, by index.
+    State(usize),
+    /// An outcome of the enclosing machine.
+    Exit(String),
+}
+
+/// Retry policy.
+#[derive(Debug, Clone, Default)]
+pub struct Retry {
+    /// Extra attempts after the first.
+    pub attempts: u32,
+    /// Outcomes that cause a retry.
+    pub on: Vec<String>,
+}
+
+/// A loaded mission and the warnings found while checking it.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    /// The mission.
+    pub mission: Mission,
+    /// Warnings (no errors).
+    pub warnings: Report,
+}
+
+/// Reads and checks a mission file.
+pub fn load_file(path: &Path, catalog: Option<&dyn Catalog>) -> Result<Loaded, Report> {
+    match std::fs::read(path) {
+        Ok(bytes) => match String::from_utf8(bytes) {
+            Ok(text) => load_str(path, &text, catalog),
+            Err(e) => Err(single(path, String::new(), format!("the file is not UTF-8 text ({e})"))),
+        },
+        Err(e) => Err(single(
+            path,
+            String::new(),
+            format!("cannot read the mission file: {e}"),
+        )),
+    }
+}
+
+fn single(path: &Path, source: String, message: String) -> Report {
+    Report {
+        file: path.to_owned(),
+        source,
+        diagnostics: vec![Diagnostic::error(Pos::START, "", message)],
+    }
+}
+
+/// Checks a mission given as text. `file` names it in diagnostics. Without a
+/// catalog, skills are not checked (structure only, as for `mission graph`).
+pub fn load_str(file: &Path, text: &str, catalog: Option<&dyn Catalog>) -> Result<Loaded, Report> {
+    let raw: RawMission = match crate::model::yaml::parse(text).and_then(|t| crate::model::yaml::from_node(&t)) {
+        Ok(r) => r,
+        Err(e) => {
+            let p = e.pos.unwrap_or(Pos::START);
+            let msg = e.message;
+            let path = yaml_path_at(text, p.line);
+            let mut d = Diagnostic::error(p, path, msg.clone());
+            if msg.contains("missing field") {
+                d = d.with_help("add the missing key (see docs/mission-format.md)");
+            } else if msg.contains("unknown field") {
+                d = d.with_help("remove or rename this key; unknown keys are errors so typos do not go unnoticed");
+            }
+            return Err(Report {
+                file: file.to_owned(),
+                source: text.to_owned(),
+                diagnostics: vec![d],
+            });
+        }
+    };
+    let mut b = Builder::new(catalog);
+    let mission = b.mission(file, raw);
+    b.check_refs();
+    let diags = b.into_diagnostics();
+    let report = Report {
+        file: file.to_owned(),
+        source: text.to_owned(),
+        diagnostics: diags,
+    };
+    if report.has_errors() {
+        Err(report)
+    } else {
+        Ok(Loaded {
+            mission,
+            warnings: report,
+        })
+    }
+}
+
+/// Best-effort YAML path of a line, from indentation (for parse errors,
+/// where there is no tree yet).
+fn yaml_path_at(text: &str, line: u32) -> String {
+    let lines: Vec<&str> = text.lines().collect();
+    let Some(start) = (line as usize).checked_sub(1).filter(|i| *i < lines.len()) else {
+        return String::new();
+    };
+    let indent = |l: &str| l.len() - l.trim_start().len();
+    let key = |l: &str| {
+        let t = l.trim_start().trim_start_matches("- ");
+        t.split_once(':')
+            .map(|(k, _)| k.trim().to_owned())
+            .filter(|k| !k.is_empty() && !k.contains(' '))
+    };
+    let mut parts = Vec::new();
+    let mut cur = indent(lines[start]);
+    if let Some(k) = key(lines[start]) {
+        parts.push(k);
+    }
+    for l in lines[..start].iter().rev() {
+        if l.trim().is_empty() || l.trim_start().starts_with('#') {
+            continue;
+        }
+        let i = indent(l);
+        if i < cur {
+            if let Some(k) = key(l) {
+                parts.push(k);
+            }
+            cur = i;
+            if i == 0 {
+                break;
+            }
+        }
+    }
+    parts.reverse();
+    parts.join(".")
+}
+
+/// Names of states, outcomes, machines and blackboard keys: a letter or `_`
+/// first, then letters, digits, `_` or `-`.
+pub fn valid_name(s: &str) -> bool {
+    let mut c = s.chars();
+    c.next().is_some_and(|f| f.is_ascii_alphabetic() || f == '_')
+        && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
+}
