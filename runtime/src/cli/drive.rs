@@ -9,7 +9,7 @@ use std::time::Duration;
 use mission_bus::{Bus as Net, BusError, BusOptions};
 
 use super::error::CliError;
-use super::run::{NetArgs, RunArgs, SimClock};
+use super::options::{NetArgs, RunArgs, SimClock};
 use crate::engine::robots::{RobotGuard, named_robots};
 use crate::model::mission::Mission;
 use crate::plugins::plugin::Registry;

@@ -1,8 +1,17 @@
-//! The one error type of the `mission` commands.
+//! The one error type of the `mission` commands, and their exit statuses.
 
 use std::path::PathBuf;
 
 use crate::model::diag::Report;
+
+/// Exit status: the mission ended in a success outcome / the files are valid.
+pub const EXIT_OK: u8 = 0;
+/// Exit status: the mission ended in a failure outcome.
+pub const EXIT_FAILURE: u8 = 1;
+/// Exit status: invalid input (mission file, journal, arguments).
+pub const EXIT_INVALID: u8 = 2;
+/// Exit status: interrupted by Ctrl-C.
+pub const EXIT_INTERRUPTED: u8 = 130;
 
 /// Why a command did not do what it was asked. [`run_cli`](super::run_cli)
 /// prints it, once, on standard error, and exits with

@@ -6,8 +6,9 @@ use std::path::PathBuf;
 
 use serde_json::Value;
 
+use super::context::Context;
 use super::error::{CliError, CliResult};
-use super::{Context, EXIT_INVALID, EXIT_OK};
+use super::error::{EXIT_INVALID, EXIT_OK};
 use crate::engine::events::{Kind, format_event, read_journal};
 use crate::model::mission::{Body, Machine, load_file};
 use crate::plugins::plugin::Registry;

@@ -2,42 +2,35 @@
 //! struct with an `execute` that returns its exit status or a
 //! [`CliError`], which [`run_cli`] alone prints.
 //!
-//! - [`run`]: `run` and `resume`; [`drive`]: which robots a run drives.
+//! - [`run`]: `run` and `resume`, with their [`options`]; [`drive`]:
+//!   which robots a run drives.
 //! - [`sweep`]: `sweep` and its report.
 //! - [`inspect`]: `validate`, `graph`, `skills`, `schema`, `replay`.
 //! - [`watch`]: `monitor`, `ls`, `control`; [`web`]: `web`;
 //!   [`router`]: `router`.
 //! - [`embedded`]: the embedded simulator (feature `embedded-sim`).
 
+pub mod context;
 pub mod drive;
 pub mod embedded;
 pub mod error;
 pub mod inspect;
+pub mod options;
 pub mod router;
 pub mod run;
 pub mod sweep;
 pub mod watch;
 pub mod web;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use serde_json::Value;
 
-pub use error::{CliError, CliResult};
-pub use run::{ExecArgs, NetArgs, ResumeFrom, RunArgs, SimClock, new_run_id};
-
-use crate::plugins::plugin::{Registry, Search};
-
-/// Exit status: the mission ended in a success outcome / the files are valid.
-pub const EXIT_OK: u8 = 0;
-/// Exit status: the mission ended in a failure outcome.
-pub const EXIT_FAILURE: u8 = 1;
-/// Exit status: invalid input (mission file, journal, arguments).
-pub const EXIT_INVALID: u8 = 2;
-/// Exit status: interrupted by Ctrl-C.
-pub const EXIT_INTERRUPTED: u8 = 130;
+pub use context::Context;
+pub use error::{CliError, CliResult, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK};
+pub use options::{ExecArgs, NetArgs, ResumeFrom, RunArgs, SimClock};
+pub use run::new_run_id;
 
 /// Runs missions written as YAML hierarchical state machines, with skills
 /// loaded from plugins at run time.
@@ -98,43 +91,6 @@ pub enum Command {
     Replay(inspect::ReplayCmd),
 }
 
-/// What every command may need from the global options.
-#[derive(Debug)]
-pub struct Context<'a> {
-    cli: &'a Cli,
-}
-
-impl Context<'_> {
-    /// The plugins, loaded (building this workspace's first when run by
-    /// `cargo run`), their problems said as warnings.
-    pub fn registry(&self) -> Registry {
-        if !self.cli.no_workspace_plugins {
-            build_workspace_plugins();
-        }
-        let mut search = Search::standard(&self.cli.plugins);
-        search.workspace = !self.cli.no_workspace_plugins;
-        let mut reg = Registry::load(&search);
-        reg.worlds = embedded::world_names();
-        for p in &reg.problems {
-            eprintln!("mission: warning: {p}");
-        }
-        reg
-    }
-
-    /// The global options again, for a `mission` process this one starts.
-    pub fn global_args(&self) -> Vec<String> {
-        let mut args = Vec::new();
-        if self.cli.no_workspace_plugins {
-            args.push("--no-workspace-plugins".to_string());
-        }
-        for p in &self.cli.plugins {
-            args.push("--plugins".into());
-            args.push(p.display().to_string());
-        }
-        args
-    }
-}
-
 /// What `mission --version` prints: this runtime's version and what a
 /// plugin must match (the ABI exactly, the SDK under semver), plus the
 /// compiler it was built with (a plugin may use another).
@@ -180,7 +136,10 @@ pub fn main() -> ExitCode {
 /// Runs a parsed command line; returns the exit status. A command's error
 /// is printed here, and only here.
 pub fn run_cli(cli: Cli) -> u8 {
-    let cx = Context { cli: &cli };
+    let cx = Context {
+        plugins: &cli.plugins,
+        no_workspace_plugins: cli.no_workspace_plugins,
+    };
     let result = match &cli.command {
         Command::Validate(c) => c.execute(&cx),
         Command::Run(c) => c.execute(&cx),
@@ -207,58 +166,5 @@ pub fn run_cli(cli: Cli) -> u8 {
             }
             EXIT_INVALID
         }
-    }
-}
-
-/// A `--set KEY=VALUE`: the value is YAML (a plain string when it does
-/// not parse).
-fn parse_set(s: &str) -> Result<(String, Value), String> {
-    let (k, v) = s
-        .split_once('=')
-        .ok_or_else(|| format!("--set {s}: expected KEY=VALUE"))?;
-    if !crate::model::mission::valid_name(k) {
-        return Err(format!("--set {s}: `{k}` is not a valid blackboard key"));
-    }
-    let value = crate::model::yaml::parse(v)
-        .and_then(|t| crate::model::yaml::from_node::<Value>(&t))
-        .unwrap_or_else(|_| Value::String(v.to_owned()));
-    Ok((k.to_owned(), value))
-}
-
-/// When run through `cargo run` inside this workspace, build the
-/// workspace's plugin libraries first: `cargo run` builds only the binary's
-/// own package, and plugins are loaded at run time, not linked in. Skipped
-/// when `MISSION_NO_BUILD` is set or when not run by cargo.
-fn build_workspace_plugins() {
-    let Some(cargo) = std::env::var_os("CARGO") else { return };
-    if std::env::var_os("MISSION_NO_BUILD").is_some() {
-        return;
-    }
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf);
-    let (Some(root), Ok(exe)) = (root, std::env::current_exe()) else {
-        return;
-    };
-    let Some(profile_dir) = exe.parent() else { return };
-    let in_workspace = profile_dir
-        .parent()
-        .is_some_and(|target| target.starts_with(&root) || std::env::var_os("CARGO_TARGET_DIR").is_some());
-    if !in_workspace || !root.join("Cargo.toml").is_file() {
-        return;
-    }
-    let profile = match profile_dir.file_name().and_then(|n| n.to_str()) {
-        Some("debug") => "dev".to_owned(),
-        Some(p) => p.to_owned(),
-        None => return,
-    };
-    eprintln!("mission: building this workspace's plugins (cargo build --workspace --lib --profile {profile})");
-    let status = std::process::Command::new(cargo)
-        .args(["build", "--workspace", "--lib", "--profile", &profile])
-        .current_dir(&root)
-        .stdout(std::process::Stdio::null())
-        .status();
-    match status {
-        Ok(s) if s.success() => {}
-        Ok(s) => eprintln!("mission: warning: building the plugins failed ({s}); using what is already built"),
-        Err(e) => eprintln!("mission: warning: cannot run cargo to build the plugins: {e}"),
     }
 }

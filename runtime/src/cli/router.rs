@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use mission_bus::{Bus as Net, BusOptions};
 
-use super::EXIT_OK;
+use super::error::EXIT_OK;
 use super::error::{CliError, CliResult};
 
 /// `mission router`'s arguments.

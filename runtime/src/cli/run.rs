@@ -7,14 +7,16 @@ use std::sync::atomic::{AtomicU32, Ordering};
 
 use serde_json::Value;
 
+use super::context::{Context, parse_set};
 use super::drive::{Driven, choose_robots, open_run_session};
 use super::error::{CliError, CliResult};
-use super::{Context, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, parse_set};
-use crate::engine::events::{Bus, Event, Journal, Sink, Trace};
-use crate::engine::executor::{Executor, Resume, RunOptions, RunSummary, Stop};
+use super::error::{EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK};
+pub use super::options::{ExecArgs, NetArgs, ResumeFrom, RunArgs, SimClock};
+use crate::engine::events::{Bus, Journal, Sink, Trace};
+use crate::engine::executor::{Executor, RunOptions, RunSummary, Stop};
 use crate::model::mission::{Mission, load_file, valid_name};
 use crate::net::remote::Telemetry;
-use crate::plugins::plugin::{Isolation, Registry};
+use crate::plugins::plugin::Registry;
 
 /// `mission run`'s arguments.
 #[derive(Debug, clap::Args)]
@@ -57,126 +59,6 @@ pub struct ResumeCmd {
     /// against the robot the run used); private with a network.
     #[arg(long, value_name = "WORLD")]
     pub sim: Option<String>,
-}
-
-/// Clock of the embedded simulator.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum SimClock {
-    /// Advances only when skills step it: faster than real time, repeatable.
-    Lockstep,
-    /// Advances with the wall clock.
-    Realtime,
-}
-
-/// How `mission run` and `mission resume` execute and show a run.
-#[derive(Debug, Clone, clap::Args)]
-pub struct ExecArgs {
-    /// Print every feedback sample as JSON (by default: a formatted line
-    /// per state and second), skill log lines and blackboard writes.
-    #[arg(short, long)]
-    pub verbose: bool,
-    /// Print only the final line.
-    #[arg(short, long)]
-    pub quiet: bool,
-    #[command(flatten)]
-    pub net: NetArgs,
-    /// Keep the run visible this long after it ends, so monitors can
-    /// fetch the last events (e.g. 500ms).
-    #[arg(long, value_parser = humantime::parse_duration, default_value = "300ms")]
-    pub linger: std::time::Duration,
-    /// Where skills run: `process` (a host process per plugin run: a
-    /// crashing skill fails its state) or `inline` (in this process:
-    /// fastest). Default: the mission's `isolation:`, else process.
-    #[arg(long, value_enum, env = "MISSION_ISOLATION")]
-    pub isolation: Option<Isolation>,
-    /// How long a halted skill may take to return before it is killed
-    /// with its host (inline: abandoned, ending the run), e.g. 500ms.
-    #[arg(long, value_parser = humantime::parse_duration, default_value = "2s")]
-    pub halt_grace: std::time::Duration,
-    /// How long the run waits, before anything runs, for each robot its
-    /// mission names to answer; none, or two on one name, and it does not
-    /// start.
-    #[arg(long, value_parser = humantime::parse_duration, default_value = "5s")]
-    pub robot_wait: std::time::Duration,
-}
-
-/// Network options of `mission run`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct NetArgs {
-    /// Connect to a robot, simulator or router here instead of starting the
-    /// embedded simulator (repeatable), e.g. tcp/127.0.0.1:7448.
-    #[arg(long, value_name = "ENDPOINT")]
-    pub connect: Vec<String>,
-    /// Listen here for monitors (repeatable). If the default port is taken,
-    /// a free loopback port is used and printed.
-    #[arg(long, value_name = "ENDPOINT")]
-    pub listen: Vec<String>,
-    /// A zenoh JSON5 configuration replacing the loopback-only default.
-    #[arg(long, value_name = "FILE")]
-    pub zenoh_config: Option<PathBuf>,
-}
-
-/// Options of one run, from `mission run` or `mission resume`.
-#[derive(Debug)]
-pub struct RunArgs<'a> {
-    /// Journal path.
-    pub journal: Option<&'a Path>,
-    /// Seed.
-    pub seed: u64,
-    /// `--set` values.
-    pub set: &'a [String],
-    /// Trace, network, isolation and grace options.
-    pub exec: &'a ExecArgs,
-    /// Run id.
-    pub run_id: Option<&'a str>,
-    /// World of the embedded simulator.
-    pub sim: Option<&'a str>,
-    /// Its clock.
-    pub sim_clock: SimClock,
-    /// `mission resume`: the dead run.
-    pub resume: Option<&'a ResumeFrom>,
-}
-
-/// A dead run read from its journal, for `mission resume`.
-#[derive(Debug)]
-pub struct ResumeFrom {
-    /// Its events so far.
-    pub events: Vec<Event>,
-    /// Where it stood.
-    pub state: Resume,
-    /// Its run id.
-    pub run_id: String,
-    /// Its seed.
-    pub seed: u64,
-    /// Its mission file.
-    pub file: PathBuf,
-}
-
-impl ResumeFrom {
-    /// Reads a journal; a last line cut short by the dead process is
-    /// ignored (and removed when the journal is reopened).
-    pub fn read(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
-        let complete = match text.rfind('\n') {
-            Some(i) => &text[..=i],
-            None => "",
-        };
-        let mut events = Vec::new();
-        for (i, line) in complete.lines().enumerate() {
-            let e: Event =
-                serde_json::from_str(line).map_err(|e| format!("line {}: not a journal event: {e}", i + 1))?;
-            events.push(e);
-        }
-        let state = Resume::from_journal(&events)?;
-        let first = &events[0];
-        Ok(Self {
-            run_id: first.run.clone().ok_or("mission_started has no run id")?,
-            seed: first.seed.unwrap_or(0),
-            file: PathBuf::from(first.file.clone().ok_or("mission_started has no file")?),
-            events,
-            state,
-        })
-    }
 }
 
 impl RunCmd {

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use mission_bus::{Bus as Net, BusError, BusOptions};
 
 use super::error::{CliError, CliResult};
-use super::{EXIT_FAILURE, EXIT_OK};
+use super::error::{EXIT_FAILURE, EXIT_OK};
 use crate::net::monitor::{MonitorOptions, monitor};
 use crate::net::remote;
 

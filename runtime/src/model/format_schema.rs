@@ -17,8 +17,44 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
     for name in catalog.skill_names() {
         let Some(m) = catalog.manifest(name) else { continue };
         names.push(Value::String(name.to_owned()));
+        conditions.push(skill_condition(name, m, &mut defs));
+    }
+    let skill = if names.is_empty() {
+        json!({"type": "string", "description": "skill name (no plugin was loaded when this schema was made)"})
+    } else {
+        json!({"enum": names, "description": "skill to run (from a loaded plugin)"})
+    };
+    structure_definitions(&mut defs, skill, conditions);
+    let top = top_properties(catalog);
+    if let Some(p) = defs.get_mut("machine").and_then(|m| m.get_mut("properties")) {
+        cover::<crate::model::raw::RawMachine>(p);
+    }
+    if let Some(p) = defs.get_mut("concurrent").and_then(|m| m.get_mut("properties")) {
+        cover::<crate::model::raw::RawConcurrent>(p);
+    }
+    json!({
+        "$schema": "http://json-schema.org/draft-07/schema#",
+        "$id": "mission-format-v1",
+        "title": "Mission (format version 1)",
+        "type": "object",
+        "additionalProperties": false,
+        "required": ["version", "name", "outcomes", "success", "initial", "states"],
+        "properties": top,
+        "definitions": defs
+    })
+}
+
+/// A list of unique names.
+fn names_list() -> Value {
+    json!({"type": "array", "items": {"type": "string"}, "uniqueItems": true})
+}
+
+/// The condition a state running skill `name` meets: its parameters,
+/// results and outcomes (the skill's schemas' definitions go to `defs`).
+fn skill_condition(name: &str, m: &mission_sdk::manifest::SkillManifest, defs: &mut Map<String, Value>) -> Value {
+    {
         let prefix = format!("{name}.");
-        let mut params = hoist(&m.params, &prefix, &mut defs);
+        let mut params = hoist(&m.params, &prefix, defs);
         allow_refs(&mut params);
         if let Some(o) = params.as_object_mut() {
             o.remove("$schema");
@@ -28,7 +64,7 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
                 Value::String(format!("Parameters of {name}: {}", m.description)),
             );
         }
-        let results = hoist(&m.results, &prefix, &mut defs);
+        let results = hoist(&m.results, &prefix, defs);
         let result_names: Vec<Value> = results
             .get("properties")
             .and_then(Value::as_object)
@@ -47,21 +83,20 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
         let mut outcomes: Vec<Value> = m.outcomes.iter().map(|o| Value::String(o.clone())).collect();
         outcomes.push(Value::String("error".into()));
         outcomes.push(Value::String("timeout".into()));
-        conditions.push(json!({
+        json!({
             "if": {"properties": {"skill": {"const": name}}, "required": ["skill"]},
             "then": {"properties": {
                 "params": params,
                 "results": results_schema,
                 "transitions": {"type": "object", "propertyNames": {"enum": outcomes}, "additionalProperties": {"type": "string"}}
             }}
-        }));
+        })
     }
-    let skill = if names.is_empty() {
-        json!({"type": "string", "description": "skill name (no plugin was loaded when this schema was made)"})
-    } else {
-        json!({"enum": names, "description": "skill to run (from a loaded plugin)"})
-    };
-    let names_list = json!({"type": "array", "items": {"type": "string"}, "uniqueItems": true});
+}
+
+/// The definitions of states, machines, concurrent states and a state.
+fn structure_definitions(defs: &mut Map<String, Value>, skill: Value, conditions: Vec<Value>) {
+    let names_list = names_list();
     defs.insert(
         "states".into(),
         json!({"type": "object", "minProperties": 1, "additionalProperties": {"$ref": "#/definitions/state"}}),
@@ -121,6 +156,11 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
             "allOf": conditions
         }),
     );
+}
+
+/// The mission file's top-level keys.
+fn top_properties(catalog: &dyn Catalog) -> Value {
+    let names_list = names_list();
     let about = "world the embedded simulator serves when `mission run` is given no network";
     let simulator = match catalog.worlds() {
         Some(worlds) => json!({"enum": worlds, "description": about}),
@@ -140,22 +180,7 @@ pub fn mission_schema(catalog: &dyn Catalog) -> Value {
         "states": {"$ref": "#/definitions/states"}
     });
     cover::<crate::model::raw::RawMission>(&mut top);
-    if let Some(p) = defs.get_mut("machine").and_then(|m| m.get_mut("properties")) {
-        cover::<crate::model::raw::RawMachine>(p);
-    }
-    if let Some(p) = defs.get_mut("concurrent").and_then(|m| m.get_mut("properties")) {
-        cover::<crate::model::raw::RawConcurrent>(p);
-    }
-    json!({
-        "$schema": "http://json-schema.org/draft-07/schema#",
-        "$id": "mission-format-v1",
-        "title": "Mission (format version 1)",
-        "type": "object",
-        "additionalProperties": false,
-        "required": ["version", "name", "outcomes", "success", "initial", "states"],
-        "properties": top,
-        "definitions": defs
-    })
+    top
 }
 
 /// Makes sure every key the loader accepts for `T` is a property: a key

@@ -241,30 +241,7 @@ impl<'a> Checker<'a> {
         }
         for key in ["anyOf", "oneOf"] {
             if let Some(branches) = s.get(key).and_then(Value::as_array) {
-                let mut best: Option<(Vec<Issue>, Vec<RefUse>)> = None;
-                for b in branches {
-                    let (mut i, mut r) = (Vec::new(), Vec::new());
-                    self.check(b, node, path, &mut i, &mut r);
-                    if i.is_empty() {
-                        refs.extend(r);
-                        best = None;
-                        break;
-                    }
-                    if best.as_ref().is_none_or(|(bi, _)| i.len() < bi.len()) {
-                        best = Some((i, r));
-                    }
-                }
-                if let Some((i, _)) = best {
-                    if branches.len() > 1 && i.iter().all(|x| x.pos == p) {
-                        issues.push(issue(format!(
-                            "expected {}, found {}",
-                            self.describe(s),
-                            node.value.kind()
-                        )));
-                    } else {
-                        issues.extend(i);
-                    }
-                }
+                self.check_branches(s, branches, node, path, issues, refs);
             }
         }
         if let Some(types) = self.types_here(s)
@@ -295,24 +272,7 @@ impl<'a> Checker<'a> {
         }
         match &node.value {
             SValue::Int(_) | SValue::Float(_) => self.check_number(s, node, &issue, issues),
-            SValue::Seq(items) => {
-                if let Some(item_schema) = s.get("items") {
-                    for (i, it) in items.iter().enumerate() {
-                        self.check(item_schema, it, &format!("{path}[{i}]"), issues, refs);
-                    }
-                }
-                let n = items.len() as u64;
-                if let Some(min) = s.get("minItems").and_then(Value::as_u64)
-                    && n < min
-                {
-                    issues.push(issue(format!("expected at least {min} items, found {n}")));
-                }
-                if let Some(max) = s.get("maxItems").and_then(Value::as_u64)
-                    && n > max
-                {
-                    issues.push(issue(format!("expected at most {max} items, found {n}")));
-                }
-            }
+            SValue::Seq(items) => self.check_items(s, items, path, &issue, issues, refs),
             SValue::Map(m) => self.check_object(s, m, node, path, issues, refs),
             SValue::Str(t) => {
                 let n = t.chars().count() as u64;
@@ -328,6 +288,74 @@ impl<'a> Checker<'a> {
                 }
             }
             _ => {}
+        }
+    }
+
+    /// `anyOf` / `oneOf`: the node must fit one branch; when none fits,
+    /// the problems of the branch it came closest to (or one line, when
+    /// every branch failed at the node itself).
+    fn check_branches(
+        &self,
+        s: &Value,
+        branches: &[Value],
+        node: &Spanned<SValue>,
+        path: &str,
+        issues: &mut Vec<Issue>,
+        refs: &mut Vec<RefUse>,
+    ) {
+        let p = pos(node);
+        let mut best: Option<(Vec<Issue>, Vec<RefUse>)> = None;
+        for b in branches {
+            let (mut i, mut r) = (Vec::new(), Vec::new());
+            self.check(b, node, path, &mut i, &mut r);
+            if i.is_empty() {
+                refs.extend(r);
+                best = None;
+                break;
+            }
+            if best.as_ref().is_none_or(|(bi, _)| i.len() < bi.len()) {
+                best = Some((i, r));
+            }
+        }
+        if let Some((i, _)) = best {
+            if branches.len() > 1 && i.iter().all(|x| x.pos == p) {
+                issues.push(Issue {
+                    pos: p,
+                    path: path.to_owned(),
+                    message: format!("expected {}, found {}", self.describe(s), node.value.kind()),
+                    help: None,
+                });
+            } else {
+                issues.extend(i);
+            }
+        }
+    }
+
+    /// A list's items and its length.
+    fn check_items(
+        &self,
+        s: &Value,
+        items: &[Spanned<SValue>],
+        path: &str,
+        issue: &dyn Fn(String) -> Issue,
+        issues: &mut Vec<Issue>,
+        refs: &mut Vec<RefUse>,
+    ) {
+        if let Some(item_schema) = s.get("items") {
+            for (i, it) in items.iter().enumerate() {
+                self.check(item_schema, it, &format!("{path}[{i}]"), issues, refs);
+            }
+        }
+        let n = items.len() as u64;
+        if let Some(min) = s.get("minItems").and_then(Value::as_u64)
+            && n < min
+        {
+            issues.push(issue(format!("expected at least {min} items, found {n}")));
+        }
+        if let Some(max) = s.get("maxItems").and_then(Value::as_u64)
+            && n > max
+        {
+            issues.push(issue(format!("expected at most {max} items, found {n}")));
         }
     }
 

@@ -264,6 +264,26 @@ fn size(n: &Node) -> usize {
     }
 }
 
+/// Puts a finished node where it belongs: in the collection open around
+/// it, or as the root (the first document only).
+fn attach(stack: &mut [Open], root: &mut Option<Node>, done: Node) {
+    match stack.last_mut() {
+        None => {
+            if root.is_none() {
+                *root = Some(done);
+            }
+        }
+        Some(Open {
+            map: Some((key, entries)),
+            ..
+        }) => match key.take() {
+            None => *key = Some(done),
+            Some(k) => entries.push((k, done)),
+        },
+        Some(o) => o.items.push(done),
+    }
+}
+
 /// Parses the first document of `text` into a tree (an empty document is
 /// a null).
 pub fn parse(text: &str) -> Result<Node, Error> {
@@ -343,22 +363,7 @@ pub fn parse(text: &str) -> Result<Node, Error> {
                 n
             }
         };
-        match stack.last_mut() {
-            None => {
-                // The first document only.
-                if root.is_none() {
-                    root = Some(done);
-                }
-            }
-            Some(Open {
-                map: Some((key, entries)),
-                ..
-            }) => match key.take() {
-                None => *key = Some(done),
-                Some(k) => entries.push((k, done)),
-            },
-            Some(o) => o.items.push(done),
-        }
+        attach(&mut stack, &mut root, done);
     }
     Ok(root.unwrap_or(Node {
         pos: Pos::START,

@@ -163,6 +163,51 @@ pub fn status_line(status: &mission_bus::Latest) -> Option<String> {
     Some(format!("   status: active {} feedback {}", v["active"], v["feedback"]))
 }
 
+impl View {
+    /// The view of `run`, recording to `opts.record` when given.
+    fn new(run: &str, opts: &MonitorOptions) -> Result<Self, String> {
+        let record = match &opts.record {
+            Some(p) => Some(std::io::BufWriter::new(
+                std::fs::File::create(p).map_err(|e| format!("{}: {e}", p.display()))?,
+            )),
+            None => None,
+        };
+        Ok(Self {
+            report: MonitorReport {
+                run: run.to_owned(),
+                ..MonitorReport::default()
+            },
+            expected: 0,
+            record,
+            print: opts.print,
+        })
+    }
+
+    /// Takes what is still queued (the run may have ended with events in
+    /// flight), flushes the record and prints the summary.
+    fn finish(&mut self, events: &mission_bus::Subscription, bad_messages: u64) {
+        let view = self;
+        let run = view.report.run.clone();
+        while let Some(s) = events.try_recv() {
+            if let Ok(e) = serde_json::from_slice::<Event>(&s.payload) {
+                view.apply(&e);
+            }
+        }
+        view.report.bad_messages = bad_messages;
+        if let Some(w) = &mut view.record {
+            let _ = w.flush();
+        }
+        let r = &view.report;
+        println!(
+            "== run {run}: {} events (seq 0..={}), {} gap(s) filled, outcome {}",
+            r.events,
+            r.last_seq.map_or("-".into(), |s| s.to_string()),
+            r.gaps,
+            r.outcome.as_deref().unwrap_or("unknown (not finished)")
+        );
+    }
+}
+
 /// Watches a run until it finishes or its liveliness token goes away.
 pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String> {
     let run = find_run(net, opts.run.as_deref(), opts.wait)?;
@@ -176,21 +221,7 @@ pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String
     // an ever older backlog of a 10 Hz stream.
     let status = net.latest(&key(&run, "status")).map_err(|e| e.to_string())?;
     let bad = BadMessages::default();
-    let record = match &opts.record {
-        Some(p) => Some(std::io::BufWriter::new(
-            std::fs::File::create(p).map_err(|e| format!("{}: {e}", p.display()))?,
-        )),
-        None => None,
-    };
-    let mut view = View {
-        report: MonitorReport {
-            run: run.clone(),
-            ..MonitorReport::default()
-        },
-        expected: 0,
-        record,
-        print: opts.print,
-    };
+    let mut view = View::new(&run, opts)?;
     let timeout = Duration::from_secs(3);
     if let Ok(snap) = remote::snapshot(net, &run, timeout)
         && opts.print
@@ -248,24 +279,7 @@ pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String
             }
         }
     }
-    // Anything still queued (the run may have ended with events in flight).
-    while let Some(s) = events.try_recv() {
-        if let Ok(e) = serde_json::from_slice::<Event>(&s.payload) {
-            view.apply(&e);
-        }
-    }
-    view.report.bad_messages = bad.count();
-    if let Some(w) = &mut view.record {
-        let _ = w.flush();
-    }
-    let r = &view.report;
-    println!(
-        "== run {run}: {} events (seq 0..={}), {} gap(s) filled, outcome {}",
-        r.events,
-        r.last_seq.map_or("-".into(), |s| s.to_string()),
-        r.gaps,
-        r.outcome.as_deref().unwrap_or("unknown (not finished)")
-    );
+    view.finish(&events, bad.count());
     Ok(view.report)
 }
 

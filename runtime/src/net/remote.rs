@@ -310,6 +310,118 @@ fn history_range(params: &str) -> Result<(u64, u64), String> {
     Ok((from, to))
 }
 
+/// The thread that publishes the run's events. The last event of a burst
+/// leaves at once (express), flushing the batch before it; events with
+/// more queued behind them share batches. A paced run then gets low
+/// latency, a flat-out one the batched throughput.
+fn spawn_publisher(
+    net: &Net,
+    run: &str,
+    rx: flume::Receiver<Arc<str>>,
+    published: Arc<AtomicU64>,
+) -> Result<std::thread::JoinHandle<()>, BusError> {
+    let batched = net.publisher(&key(run, "events"))?;
+    let express = net.express_publisher(&key(run, "events"))?;
+    std::thread::Builder::new()
+        .name("telemetry".into())
+        .spawn(move || {
+            for text in rx.iter() {
+                let p = if rx.is_empty() { &express } else { &batched };
+                if let Err(e) = p.put(text.as_bytes().to_vec()) {
+                    tracing::debug!("publishing an event: {e}");
+                }
+                published.fetch_add(1, Ordering::Relaxed);
+            }
+        })
+        .map_err(|e| BusError::Zenoh(e.to_string()))
+}
+
+/// The thread that puts the run's status every [`STATUS_PERIOD`].
+fn spawn_status(
+    net: &Net,
+    run: &str,
+    handle: &ExecutorHandle,
+    live: &Arc<Mutex<Live>>,
+    stop: &Arc<AtomicBool>,
+) -> Result<std::thread::JoinHandle<()>, BusError> {
+    let (n2, l2, h2, st, r2) = (net.clone(), live.clone(), handle.clone(), stop.clone(), run.to_string());
+    std::thread::Builder::new()
+        .name("status".into())
+        .spawn(move || {
+            let k = key(&r2, "status");
+            while !st.load(Ordering::Acquire) {
+                let msg = status_now(&r2, &h2, &l2);
+                let _ = n2.put(&k, serde_json::to_vec(&msg).unwrap_or_default());
+                std::thread::sleep(STATUS_PERIOD);
+            }
+        })
+        .map_err(|e| BusError::Zenoh(e.to_string()))
+}
+
+/// `state`: the run's snapshot (machine, blackboard, status).
+fn state_queryable(
+    net: &Net,
+    run: &str,
+    mission: &Mission,
+    handle: &ExecutorHandle,
+    live: &Arc<Mutex<Live>>,
+) -> Result<mission_bus::Queryable, BusError> {
+    let tree = crate::model::tree::of(mission).clone();
+    let (l3, h3, r3, name) = (live.clone(), handle.clone(), run.to_string(), mission.name.clone());
+    net.queryable(&key(run, "state"), move |_| {
+        let snap = Snapshot {
+            mission: name.clone(),
+            machine: tree.clone(),
+            blackboard: h3.blackboard(),
+            status: status_now(&r3, &h3, &l3),
+        };
+        serde_json::to_vec(&snap).map_err(|e| e.to_string())
+    })
+}
+
+/// `history?from=A&to=B`: the events kept, in pages.
+fn history_queryable(net: &Net, run: &str, live: &Arc<Mutex<Live>>) -> Result<mission_bus::Queryable, BusError> {
+    let l4 = live.clone();
+    net.queryable_pages(&key(run, "history"), move |req| {
+        let (from, to) = history_range(&req.parameters)?;
+        let l = lock(&l4);
+        let first = l.history.front().map_or(0, |h| h.0);
+        if from < first {
+            return Err(format!(
+                "events before seq {first} are no longer kept; read the journal"
+            ));
+        }
+        let start = l.history.partition_point(|(s, _)| *s < from);
+        Ok(pages(
+            l.history
+                .range(start..)
+                .take_while(|(s, _)| *s <= to)
+                .map(|(_, t)| &**t),
+        ))
+    })
+}
+
+/// `control/USER`: commands, handed to the control thread with who sent
+/// them. (`control/**` also matches the bare `control`.)
+fn control_queryable(
+    net: &Net,
+    run: &str,
+    ctx: flume::Sender<(String, ControlRequest)>,
+) -> Result<mission_bus::Queryable, BusError> {
+    let run_id = run.to_string();
+    net.queryable(&key(run, "control/**"), move |req| {
+        let user = control_user(&run_id, &req.key)?;
+        let c = parse_control(&req.payload)?;
+        let reply = ControlReply {
+            ok: true,
+            command: c.command.clone(),
+            from: user.clone(),
+        };
+        ctx.send((user, c)).map_err(|_| "the run has ended".to_string())?;
+        serde_json::to_vec(&reply).map_err(|e| e.to_string())
+    })
+}
+
 impl Telemetry {
     /// Publishes run `run` of `mission` on `net` and obeys its control
     /// queryable through `handle`. Returns the telemetry and the sink to add
@@ -323,84 +435,15 @@ impl Telemetry {
         let live = Arc::new(Mutex::new(Live::default()));
         let (tx, rx) = flume::unbounded::<Arc<str>>();
         let published = Arc::new(AtomicU64::new(0));
-        // The last event of a burst leaves at once (express), flushing the
-        // batch before it; events with more queued behind them share
-        // batches. A paced run then gets low latency, a flat-out one the
-        // batched throughput.
-        let batched = net.publisher(&key(run, "events"))?;
-        let express = net.express_publisher(&key(run, "events"))?;
-        let p2 = published.clone();
-        let publisher = std::thread::Builder::new()
-            .name("telemetry".into())
-            .spawn(move || {
-                for text in rx.iter() {
-                    let p = if rx.is_empty() { &express } else { &batched };
-                    if let Err(e) = p.put(text.as_bytes().to_vec()) {
-                        tracing::debug!("publishing an event: {e}");
-                    }
-                    p2.fetch_add(1, Ordering::Relaxed);
-                }
-            })
-            .map_err(|e| BusError::Zenoh(e.to_string()))?;
-
+        let publisher = spawn_publisher(net, run, rx, published.clone())?;
         let stop = Arc::new(AtomicBool::new(false));
-        let (n2, l2, h2, st, r2) = (net.clone(), live.clone(), handle.clone(), stop.clone(), run.to_string());
-        let status = std::thread::Builder::new()
-            .name("status".into())
-            .spawn(move || {
-                let k = key(&r2, "status");
-                while !st.load(Ordering::Acquire) {
-                    let msg = status_now(&r2, &h2, &l2);
-                    let _ = n2.put(&k, serde_json::to_vec(&msg).unwrap_or_default());
-                    std::thread::sleep(STATUS_PERIOD);
-                }
-            })
-            .map_err(|e| BusError::Zenoh(e.to_string()))?;
-
-        let mut queryables = Vec::new();
-        let tree = crate::model::tree::of(mission).clone();
-        let (l3, h3, r3, name) = (live.clone(), handle.clone(), run.to_string(), mission.name.clone());
-        queryables.push(net.queryable(&key(run, "state"), move |_| {
-            let snap = Snapshot {
-                mission: name.clone(),
-                machine: tree.clone(),
-                blackboard: h3.blackboard(),
-                status: status_now(&r3, &h3, &l3),
-            };
-            serde_json::to_vec(&snap).map_err(|e| e.to_string())
-        })?);
-        let l4 = live.clone();
-        queryables.push(net.queryable_pages(&key(run, "history"), move |req| {
-            let (from, to) = history_range(&req.parameters)?;
-            let l = lock(&l4);
-            let first = l.history.front().map_or(0, |h| h.0);
-            if from < first {
-                return Err(format!(
-                    "events before seq {first} are no longer kept; read the journal"
-                ));
-            }
-            let start = l.history.partition_point(|(s, _)| *s < from);
-            Ok(pages(
-                l.history
-                    .range(start..)
-                    .take_while(|(s, _)| *s <= to)
-                    .map(|(_, t)| &**t),
-            ))
-        })?);
+        let status = spawn_status(net, run, &handle, &live, &stop)?;
         let (ctx, crx) = flume::unbounded::<(String, ControlRequest)>();
-        let run_id = run.to_string();
-        // `control/**` also matches the bare `control`.
-        queryables.push(net.queryable(&key(run, "control/**"), move |req| {
-            let user = control_user(&run_id, &req.key)?;
-            let c = parse_control(&req.payload)?;
-            let reply = ControlReply {
-                ok: true,
-                command: c.command.clone(),
-                from: user.clone(),
-            };
-            ctx.send((user, c)).map_err(|_| "the run has ended".to_string())?;
-            serde_json::to_vec(&reply).map_err(|e| e.to_string())
-        })?);
+        let queryables = vec![
+            state_queryable(net, run, mission, &handle, &live)?,
+            history_queryable(net, run, &live)?,
+            control_queryable(net, run, ctx)?,
+        ];
         // Commands run on their own thread: an e-stop talks to the network,
         // which must not happen inside zenoh's callback.
         let st2 = stop.clone();

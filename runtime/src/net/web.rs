@@ -454,11 +454,12 @@ fn error(req: tiny_http::Request, status: u16, message: &str) {
     reply(req, status, "application/json", json!({"error": message}).to_string());
 }
 
-fn handle(ctx: &Ctx, req: tiny_http::Request) {
-    let url = req.url().to_owned();
-    let path = url.split('?').next().unwrap_or("/").to_owned();
+/// Why a request may not be answered (the status and the message), if
+/// it may not: a Host header other than the loopback address (DNS
+/// rebinding), or a missing or wrong access token.
+fn refusal(ctx: &Ctx, req: &tiny_http::Request, url: &str) -> Option<(u16, &'static str)> {
     if ctx.loopback_only {
-        let host = header(&req, "Host").unwrap_or("");
+        let host = header(req, "Host").unwrap_or("");
         let ok = [
             format!("127.0.0.1:{}", ctx.port),
             format!("localhost:{}", ctx.port),
@@ -467,20 +468,28 @@ fn handle(ctx: &Ctx, req: tiny_http::Request) {
         .iter()
         .any(|h| h == host);
         if !ok {
-            return error(req, 421, "this monitor answers only to its loopback address");
+            return Some((421, "this monitor answers only to its loopback address"));
         }
     }
     if let Some(t) = &ctx.token {
-        let given = query(&url, "token")
+        let given = query(url, "token")
             .map(str::to_owned)
-            .or_else(|| header(&req, "Authorization").and_then(|a| a.strip_prefix("Bearer ").map(str::to_owned)));
+            .or_else(|| header(req, "Authorization").and_then(|a| a.strip_prefix("Bearer ").map(str::to_owned)));
         if !given.is_some_and(|g| same(&g, t)) {
-            return error(
-                req,
+            return Some((
                 401,
                 "an access token is required: open the address `mission web` printed (it ends with ?token=...)",
-            );
+            ));
         }
+    }
+    None
+}
+
+fn handle(ctx: &Ctx, req: tiny_http::Request) {
+    let url = req.url().to_owned();
+    let path = url.split('?').next().unwrap_or("/").to_owned();
+    if let Some((status, message)) = refusal(ctx, &req, &url) {
+        return error(req, status, message);
     }
     let method = req.method().clone();
     let parts: Vec<&str> = path.trim_matches('/').split('/').collect();

@@ -16,8 +16,9 @@ pub use figure::figure;
 pub use report::{report, wilson};
 pub use runs::{RunRecord, SweepPlan, run_all};
 
+use super::context::{Context, parse_set};
+use super::error::EXIT_OK;
 use super::error::{CliError, CliResult};
-use super::{Context, EXIT_OK, parse_set};
 use crate::model::mission::load_file;
 use crate::plugins::plugin::Isolation;
 

@@ -66,13 +66,13 @@ pub struct Mission {
     pub success: Vec<String>,
     /// The top-level machine.
     pub root: Machine,
-    /// The machine tree of `root` ([`crate::model::tree`]) and its JSON, built on
+    /// The machine tree of `root` (the `tree` module) and its JSON, built on
     /// first use (every run's `mission_started` event carries it).
     structure: std::sync::OnceLock<(Value, std::sync::Arc<serde_json::value::RawValue>)>,
 }
 
 impl Mission {
-    /// Where [`crate::model::tree`] keeps the machine tree, once built.
+    /// Where the `tree` module keeps the machine tree, once built.
     pub(crate) fn tree_slot(&self) -> &std::sync::OnceLock<(Value, std::sync::Arc<serde_json::value::RawValue>)> {
         &self.structure
     }

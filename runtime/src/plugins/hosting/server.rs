@@ -74,10 +74,10 @@ impl Proxy {
     }
 }
 
-/// Runs the host for a runtime speaking protocol `protocol`; never returns.
-pub fn serve(protocol: &str, file: &Path, shown: &Path) -> ! {
-    // The protocol keeps the original stdout; fd 1 becomes stderr so a
-    // skill's println! cannot corrupt the pipe.
+/// Makes the proxy the skills' calls go through, writing to the original
+/// stdout; fd 1 becomes stderr so a skill's println! cannot corrupt the
+/// pipe.
+fn install_proxy() {
     // SAFETY: plain descriptor calls on this process's own fds.
     let proto = unsafe {
         let fd = libc::dup(1);
@@ -95,27 +95,11 @@ pub fn serve(protocol: &str, file: &Path, shown: &Path) -> ! {
         deadline: Mutex::new(None),
         wake: (Mutex::new(()), Condvar::new()),
     });
-    let p = proxy();
-    if protocol != wire::PROTOCOL.to_string() {
-        p.send(&ToRuntime::Refused(format!(
-            "the skill host speaks protocol {}, the runtime {protocol}: set {} to the runtime's own `mission` binary",
-            wire::PROTOCOL,
-            super::client::HOST_ENV
-        )));
-        // SAFETY: see Proxy::send.
-        unsafe { libc::_exit(0) }
-    }
-    let plugin = match load_plugin_as(file, shown) {
-        Ok(pl) => pl,
-        Err(e) => {
-            p.send(&ToRuntime::Refused(e.to_string()));
-            // SAFETY: see Proxy::send.
-            unsafe { libc::_exit(0) }
-        }
-    };
-    p.send(&ToRuntime::Hello(
-        serde_json::to_vec(&plugin.manifest).unwrap_or_default(),
-    ));
+}
+
+/// The thread that reads the runtime's messages: runs go to the returned
+/// channel, cancellation, pause and replies to the proxy at once.
+fn spawn_reader(p: &'static Proxy) -> flume::Receiver<ToHost> {
     let (runs_tx, runs) = flume::unbounded::<ToHost>();
     std::thread::Builder::new()
         .name("skill-host reader".into())
@@ -150,6 +134,34 @@ pub fn serve(protocol: &str, file: &Path, shown: &Path) -> ! {
             // SAFETY: see Proxy::send.
             unsafe { libc::_exit(3) }
         });
+    runs
+}
+
+/// Runs the host for a runtime speaking protocol `protocol`; never returns.
+pub fn serve(protocol: &str, file: &Path, shown: &Path) -> ! {
+    install_proxy();
+    let p = proxy();
+    if protocol != wire::PROTOCOL.to_string() {
+        p.send(&ToRuntime::Refused(format!(
+            "the skill host speaks protocol {}, the runtime {protocol}: set {} to the runtime's own `mission` binary",
+            wire::PROTOCOL,
+            super::client::HOST_ENV
+        )));
+        // SAFETY: see Proxy::send.
+        unsafe { libc::_exit(0) }
+    }
+    let plugin = match load_plugin_as(file, shown) {
+        Ok(pl) => pl,
+        Err(e) => {
+            p.send(&ToRuntime::Refused(e.to_string()));
+            // SAFETY: see Proxy::send.
+            unsafe { libc::_exit(0) }
+        }
+    };
+    p.send(&ToRuntime::Hello(
+        serde_json::to_vec(&plugin.manifest).unwrap_or_default(),
+    ));
+    let runs = spawn_reader(p);
     let api = HostApi {
         size: std::mem::size_of::<HostApi>(),
         ctx: std::ptr::null_mut(),
