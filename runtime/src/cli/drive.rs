@@ -10,7 +10,7 @@ use mission_bus::{Bus as Net, BusError, BusOptions};
 
 use super::error::CliError;
 use super::options::{NetArgs, RunArgs, SimClock};
-use crate::engine::robots::{RobotGuard, named_robots};
+use crate::engine::robots::{RobotError, RobotGuard, named_robots};
 use crate::model::mission::Mission;
 use crate::plugins::plugin::Registry;
 
@@ -196,7 +196,7 @@ fn verify_named(
                     );
                 }
             }
-            Err(m) if m.starts_with("no robot") => {
+            Err(m @ RobotError::NoRobot { .. }) => {
                 let what_to_do = match (&d.world, given) {
                     (Some(w), _) => format!("the embedded world `{w}` does not serve robot `{name}`"),
                     (None, Some(g)) => format!(

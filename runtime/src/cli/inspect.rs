@@ -127,7 +127,7 @@ impl SchemaCmd {
 impl ReplayCmd {
     /// Prints the run's timeline from its journal.
     pub fn execute(&self) -> CliResult {
-        let events = read_journal(&self.journal).map_err(CliError::Plain)?;
+        let events = read_journal(&self.journal).map_err(|e| CliError::Plain(e.to_string()))?;
         let mut out = std::io::stdout().lock();
         for e in &events {
             if let Some(line) = format_event(e, self.verbose) {

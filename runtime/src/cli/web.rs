@@ -9,7 +9,7 @@ use mission_bus::{Bus as Net, BusError, BusOptions};
 use super::error::EXIT_OK;
 use super::error::{CliError, CliResult};
 use super::router::serve_until;
-use crate::net::web::{WebOptions, WebServer};
+use crate::net::web::{WebError, WebOptions, WebServer};
 
 /// `mission web`'s arguments.
 #[derive(Debug, clap::Args)]
@@ -110,11 +110,11 @@ impl WebCmd {
         let server = match WebServer::start(opts.clone()) {
             Ok(s) => s,
             // The default port is taken (another monitor?): any free one.
-            Err(e) if self.http.port() == 8080 && e.starts_with("cannot listen") => {
+            Err(WebError::Listen { .. }) if self.http.port() == 8080 => {
                 opts.bind.set_port(0);
-                WebServer::start(opts).map_err(fail)?
+                WebServer::start(opts).map_err(|e| fail(e.to_string()))?
             }
-            Err(e) => return Err(fail(e)),
+            Err(e) => return Err(fail(e.to_string())),
         };
         println!("{}", server.url());
         let _ = std::io::stdout().flush();

@@ -698,21 +698,47 @@ pub fn format_event(e: &Event, verbose: bool) -> Option<String> {
     })
 }
 
+/// Why a journal could not be read back.
+#[derive(Debug, thiserror::Error)]
+pub enum JournalError {
+    /// The file could not be read.
+    #[error("{}: cannot read journal: {source}", path.display())]
+    Read {
+        /// The journal.
+        path: std::path::PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// A line is not an event.
+    #[error("{}:{line}:{column}: error: not a journal event: {message}", path.display())]
+    Line {
+        /// The journal.
+        path: std::path::PathBuf,
+        /// The line (from 1).
+        line: usize,
+        /// The column (from 1).
+        column: usize,
+        /// What is wrong with it.
+        message: String,
+    },
+}
+
 /// Reads a journal back.
-pub fn read_journal(path: &Path) -> Result<Vec<Event>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read journal: {e}", path.display()))?;
+pub fn read_journal(path: &Path) -> Result<Vec<Event>, JournalError> {
+    let text = std::fs::read_to_string(path).map_err(|source| JournalError::Read {
+        path: path.to_owned(),
+        source,
+    })?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         if line.trim().is_empty() {
             continue;
         }
-        let e: Event = serde_json::from_str(line).map_err(|err| {
-            format!(
-                "{}:{}:{}: error: not a journal event: {err}",
-                path.display(),
-                i + 1,
-                err.column().max(1)
-            )
+        let e: Event = serde_json::from_str(line).map_err(|err| JournalError::Line {
+            path: path.to_owned(),
+            line: i + 1,
+            column: err.column().max(1),
+            message: err.to_string(),
         })?;
         out.push(e);
     }

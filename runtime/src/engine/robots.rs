@@ -114,14 +114,56 @@ impl std::fmt::Debug for RobotGuard {
 
 /// The robot name a key on the robot interface addresses (`robots/NAME/...`).
 pub fn robot_of(key: &str) -> Option<&str> {
-    key.strip_prefix("robots/")?.split('/').next()
+    robot_interface::split_key(key).map(|(robot, _)| robot)
 }
 
 fn is_wild(name: &str) -> bool {
     name.contains('*') || name.contains('$') || name.is_empty()
 }
 
-fn two_robots(name: &str, zids: &[String], driven: Option<&str>) -> String {
+/// Why a robot name cannot be driven, or a command not sent.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RobotError {
+    /// Nothing answered the name's `info` in time.
+    #[error("no robot answers as `{name}` (nothing replied on {key} within {seconds:.1} s)")]
+    NoRobot {
+        /// The robot name.
+        name: String,
+        /// The key asked.
+        key: String,
+        /// How long the guard waited.
+        seconds: f64,
+    },
+    /// Two or more robots answer the name: it is refused.
+    #[error("{message}")]
+    TwoRobots {
+        /// The robot name.
+        name: String,
+        /// Their zenoh ids.
+        zids: Vec<String>,
+        /// What the operator is told, naming them.
+        message: String,
+    },
+    /// A key that names no one robot (`robots/*/...`).
+    #[error("`{key}` names no one robot: a skill's command reaches only the robot it names (robots/NAME/...)")]
+    Wildcard {
+        /// The key.
+        key: String,
+    },
+    /// The session could not ask.
+    #[error("{0}")]
+    Bus(String),
+}
+
+fn two_robots(name: &str, zids: &[String], driven: Option<&str>) -> RobotError {
+    RobotError::TwoRobots {
+        name: name.to_owned(),
+        zids: zids.to_vec(),
+        message: two_robots_message(name, zids, driven),
+    }
+}
+
+fn two_robots_message(name: &str, zids: &[String], driven: Option<&str>) -> String {
     let named: Vec<String> = zids
         .iter()
         .map(|z| {
@@ -154,18 +196,18 @@ impl RobotGuard {
     }
 
     /// Who answers `robots/NAME/info` now.
-    pub fn probe(&self, name: &str) -> Result<Found, String> {
+    pub fn probe(&self, name: &str) -> Result<Found, RobotError> {
         let key = robot_interface::key(name, robot_interface::INFO);
         self.net
             .query(&key, None, PROBE_TIMEOUT)
             .map(|r| Found::of(&r))
-            .map_err(|e| e.to_string())
+            .map_err(|e| RobotError::Bus(e.to_string()))
     }
 
     /// The pre-flight check of a name the mission names: waits up to `wait`
     /// for a robot to answer, and takes it as the one the run drives.
     /// `Err` when none answers, or more than one (both named).
-    pub fn verify(&self, name: &str, wait: Duration) -> Result<String, String> {
+    pub fn verify(&self, name: &str, wait: Duration) -> Result<String, RobotError> {
         let end = Instant::now() + wait;
         loop {
             match self.probe(name)? {
@@ -179,11 +221,11 @@ impl RobotGuard {
                     return Err(m);
                 }
                 Found::None if Instant::now() >= end => {
-                    return Err(format!(
-                        "no robot answers as `{name}` (nothing replied on {} within {:.1} s)",
-                        robot_interface::key(name, robot_interface::INFO),
-                        wait.as_secs_f64()
-                    ));
+                    return Err(RobotError::NoRobot {
+                        name: name.to_owned(),
+                        key: robot_interface::key(name, robot_interface::INFO),
+                        seconds: wait.as_secs_f64(),
+                    });
                 }
                 Found::None => std::thread::sleep(Duration::from_millis(100)),
             }
@@ -232,12 +274,10 @@ impl RobotGuard {
     /// Whether a skill may send a command (a put or a query) on `key`.
     /// Keys outside `robots/` pass. A robot seen for the first time is
     /// probed first. `Err` says why not.
-    pub fn admit(&self, key: &str) -> Result<(), String> {
+    pub fn admit(&self, key: &str) -> Result<(), RobotError> {
         let Some(name) = robot_of(key) else { return Ok(()) };
         if is_wild(name) {
-            return Err(format!(
-                "`{key}` names no one robot: a skill's command reaches only the robot it names (robots/NAME/...)"
-            ));
+            return Err(RobotError::Wildcard { key: key.to_owned() });
         }
         match self.lock_seen().get(name) {
             Some(Seen::Driven(_)) => return Ok(()),
@@ -257,7 +297,7 @@ impl RobotGuard {
 
     /// Checks the replies a skill's query on `key` got: replies from two
     /// robots refuse the name (and the replies are not handed on).
-    pub fn check_replies(&self, key: &str, replies: &[mission_bus::Reply]) -> Result<(), String> {
+    pub fn check_replies(&self, key: &str, replies: &[mission_bus::Reply]) -> Result<(), RobotError> {
         let Some(name) = robot_of(key) else { return Ok(()) };
         match Found::of(replies) {
             Found::Many(zids) => Err(self.refuse(name, zids)),
@@ -292,7 +332,7 @@ impl RobotGuard {
 
     /// Refuses `name` from now on; the message. Reported once, however
     /// many threads see the second robot at the same time.
-    fn refuse(&self, name: &str, mut zids: Vec<String>) -> String {
+    fn refuse(&self, name: &str, mut zids: Vec<String>) -> RobotError {
         zids.sort();
         zids.dedup();
         let driven = {
@@ -305,14 +345,14 @@ impl RobotGuard {
             seen.insert(name.to_string(), Seen::Refused(zids.clone()));
             driven
         };
-        let m = two_robots(name, &zids, driven.as_deref());
+        let e = two_robots(name, &zids, driven.as_deref());
         self.report(Notice {
             robot: name.to_string(),
             zids,
             refused: true,
-            message: m.clone(),
+            message: e.to_string(),
         });
-        m
+        e
     }
 
     /// Asks again, every [`WATCH_EVERY`] until [`RobotGuard::finish`], who
@@ -489,12 +529,17 @@ mod tests {
         assert_eq!(guard.driven().get("base"), Some(&a.zid()));
         assert!(guard.admit("robots/base/cmd/twist").is_ok());
         assert!(guard.admit("missions/run/events").is_ok());
-        let wild = guard.admit("robots/*/cmd/twist").unwrap_err();
+        let wild = guard.admit("robots/*/cmd/twist").unwrap_err().to_string();
         assert!(wild.contains("names no one robot"), "{wild}");
         // Nobody answers `ghost`: the call goes on, nothing is recorded.
         assert!(guard.admit("robots/ghost/cmd/twist").is_ok());
         assert!(!guard.driven().contains_key("ghost"));
         let none = guard.verify("ghost", Duration::from_millis(200)).unwrap_err();
+        assert!(
+            matches!(&none, RobotError::NoRobot { name, .. } if name == "ghost"),
+            "{none:?}"
+        );
+        let none = none.to_string();
         assert!(none.starts_with("no robot answers as `ghost`"), "{none}");
 
         guard.watch();
@@ -505,7 +550,7 @@ mod tests {
             std::thread::sleep(Duration::from_millis(20));
         }
         guard.finish();
-        let m = guard.admit("robots/base/step").unwrap_err();
+        let m = guard.admit("robots/base/step").unwrap_err().to_string();
         assert!(m.contains(&a.zid()) && m.contains(&b.zid()), "{m}");
         let n = notices.lock().unwrap().clone();
         assert_eq!(n.len(), 1, "reported once: {n:?}");
@@ -515,6 +560,11 @@ mod tests {
         // A fresh guard finds both at once and names them.
         let fresh = RobotGuard::new(net);
         let m = fresh.verify("base", Duration::from_secs(1)).unwrap_err();
+        assert!(
+            matches!(&m, RobotError::TwoRobots { zids, .. } if zids.len() == 2),
+            "{m:?}"
+        );
+        let m = m.to_string();
         assert!(
             m.starts_with("2 robots answer as `base`") && m.contains(&a.zid()) && m.contains(&b.zid()),
             "{m}"

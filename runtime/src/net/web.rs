@@ -154,21 +154,49 @@ impl std::fmt::Debug for WebServer {
     }
 }
 
+/// Why the web monitor did not start.
+#[derive(Debug, thiserror::Error)]
+pub enum WebError {
+    /// The options ask for something unsafe or incomplete.
+    #[error("{0}")]
+    Options(String),
+    /// A journal to replay could not be read.
+    #[error(transparent)]
+    Journal(#[from] crate::engine::events::JournalError),
+    /// A thread of the server could not start, or it has no address.
+    #[error("{0}")]
+    Start(String),
+    /// The address could not be bound (taken, or not this machine's).
+    #[error("cannot listen on http://{bind}: {message}")]
+    Listen {
+        /// The address.
+        bind: std::net::SocketAddr,
+        /// What the system said.
+        message: String,
+    },
+}
+
+impl From<String> for WebError {
+    fn from(s: String) -> Self {
+        Self::Start(s)
+    }
+}
+
 impl WebServer {
     /// Checks the options, loads the journals, binds and starts serving.
-    pub fn start(opts: WebOptions) -> Result<Self, String> {
+    pub fn start(opts: WebOptions) -> Result<Self, WebError> {
         if !is_default_bind(&opts.bind) {
             if !opts.allow_remote {
-                return Err(format!(
+                return Err(WebError::Options(format!(
                     "{} is not 127.0.0.1: listening there would show the runs (and, with --control, their controls) to other machines; pass --allow-remote (an access token is then required) or leave --http at 127.0.0.1:PORT",
                     opts.bind
-                ));
+                )));
             }
             if opts.token.as_deref().is_none_or(str::is_empty) {
-                return Err(format!(
+                return Err(WebError::Options(format!(
                     "listening on {} needs an access token: pass --token TOKEN or set MISSION_WEB_TOKEN",
                     opts.bind
-                ));
+                )));
             }
         }
         let shared = Arc::new(Shared::default());
@@ -184,18 +212,22 @@ impl WebServer {
                 if id.is_none() {
                     id = e.run.clone();
                 }
-                let text: Arc<str> = serde_json::to_string(e).map_err(|e| e.to_string())?.into();
+                let text: Arc<str> = serde_json::to_string(e)
+                    .map_err(|e| WebError::Options(format!("a journal event does not encode: {e}")))?
+                    .into();
                 run.push(e, text);
             }
             let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
             let id = id.or(stem).unwrap_or_else(|| "journal".to_owned());
             shared.runs().insert(id, run);
         }
-        let listener = std::net::TcpListener::bind(opts.bind)
-            .map_err(|e| format!("cannot listen on http://{}: {e}", opts.bind))?;
+        let listen_error = |e: &dyn std::fmt::Display| WebError::Listen {
+            bind: opts.bind,
+            message: e.to_string(),
+        };
+        let listener = std::net::TcpListener::bind(opts.bind).map_err(|e| listen_error(&e))?;
         no_delay(&listener);
-        let server = tiny_http::Server::from_listener(listener, None)
-            .map_err(|e| format!("cannot listen on http://{}: {e}", opts.bind))?;
+        let server = tiny_http::Server::from_listener(listener, None).map_err(|e| listen_error(&e))?;
         let addr = server
             .server_addr()
             .to_ip()
@@ -672,7 +704,13 @@ fn meta(described: &Value, source: &str, net: Option<&Net>) -> Value {
 
 /// The first map a robot (or map server) on the network gives.
 fn network_map(net: &Net) -> Option<Value> {
-    let replies = net.query("robots/*/map", None, Duration::from_millis(500)).ok()?;
+    let replies = net
+        .query(
+            &robot_interface::key("*", robot_interface::MAP),
+            None,
+            Duration::from_millis(500),
+        )
+        .ok()?;
     replies
         .into_iter()
         .filter(|r| r.ok)
@@ -761,9 +799,9 @@ mod tests {
             journals: Vec::new(),
             net: None,
         };
-        let e = WebServer::start(opts("127.0.0.2:0", false, None)).unwrap_err();
+        let e = WebServer::start(opts("127.0.0.2:0", false, None)).unwrap_err().to_string();
         assert!(e.contains("--allow-remote"), "{e}");
-        let e = WebServer::start(opts("127.0.0.2:0", true, None)).unwrap_err();
+        let e = WebServer::start(opts("127.0.0.2:0", true, None)).unwrap_err().to_string();
         assert!(e.contains("--token"), "{e}");
         let s = WebServer::start(opts("127.0.0.2:0", true, Some("s3cret"))).expect("serves");
         assert!(s.url().ends_with("/?token=s3cret"), "{}", s.url());

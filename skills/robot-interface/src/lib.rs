@@ -18,9 +18,21 @@ use serde::{Deserialize, Serialize};
 /// refuses a robot with another major version.
 pub const INTERFACE_VERSION: u32 = 1;
 
-/// Key of robot `robot`'s item `suffix`: `robots/{robot}/{suffix}`.
+/// Key of robot `robot`'s item `suffix`: `robots/{robot}/{suffix}`
+/// (`robot` may be `*`, every robot, in a subscription or a query).
 pub fn key(robot: &str, suffix: &str) -> String {
     format!("robots/{robot}/{suffix}")
+}
+
+/// The robot a key of this interface names, and the item: `robots/base/cmd/twist`
+/// is `("base", "cmd/twist")`; `None` for a key outside the interface.
+pub fn split_key(key: &str) -> Option<(&str, &str)> {
+    let rest = key.strip_prefix("robots/")?;
+    match rest.split_once('/') {
+        Some((robot, suffix)) if !robot.is_empty() => Some((robot, suffix)),
+        None if !rest.is_empty() => Some((rest, "")),
+        _ => None,
+    }
 }
 
 /// Liveliness token a robot holds while it is up.
@@ -321,6 +333,11 @@ mod tests {
         let c: ClockMode = serde_json::from_str(r#""lockstep""#).unwrap();
         assert_eq!(c, ClockMode::Lockstep);
         assert_eq!(key("r1", CMD_TWIST), "robots/r1/cmd/twist");
+        assert_eq!(split_key("robots/r1/cmd/twist"), Some(("r1", CMD_TWIST)));
+        assert_eq!(split_key(&key("*", ALIVE)), Some(("*", ALIVE)));
+        assert_eq!(split_key("robots/r1"), Some(("r1", "")));
+        assert_eq!(split_key("robots/"), None);
+        assert_eq!(split_key("missions/r1/events"), None);
     }
 
     #[test]

@@ -124,7 +124,7 @@ fn one_run(plan: &SweepPlan, exe: &Path, world: Option<&str>, seed: u64) -> RunR
                 record.duration = events.last().map_or(f64::NAN, |e| e.elapsed);
             }
         }
-        Err(e) => record.problem = Some(e),
+        Err(e) => record.problem = Some(e.to_string()),
     }
     if record.outcome.is_none() {
         let stderr = String::from_utf8_lossy(&out.stderr);

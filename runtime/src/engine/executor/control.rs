@@ -236,13 +236,16 @@ impl ExecutorHandle {
             // Robots in this process (the embedded simulator) answer at
             // once; remote ones within the timeout.
             let keys = net
-                .alive("robots/*/alive", Duration::from_millis(200))
+                .alive(
+                    &robot_interface::key("*", robot_interface::ALIVE),
+                    Duration::from_millis(200),
+                )
                 .unwrap_or_default();
             for k in keys {
-                let Some(name) = k.strip_prefix("robots/").and_then(|r| r.strip_suffix("/alive")) else {
+                let Some((name, robot_interface::ALIVE)) = robot_interface::split_key(&k) else {
                     continue;
                 };
-                if let Err(e) = net.put(&format!("robots/{name}/cmd/estop"), stop.clone()) {
+                if let Err(e) = net.put(&robot_interface::key(name, robot_interface::CMD_ESTOP), stop.clone()) {
                     tracing::error!("e-stop to robot {name} failed: {e}");
                 }
                 robots.push(name.to_string());
