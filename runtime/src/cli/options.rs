@@ -115,7 +115,7 @@ impl ResumeFrom {
                 serde_json::from_str(line).map_err(|e| format!("line {}: not a journal event: {e}", i + 1))?;
             events.push(e);
         }
-        let state = Resume::from_journal(&events)?;
+        let state = Resume::from_journal(&events).map_err(|e| e.to_string())?;
         let first = &events[0];
         Ok(Self {
             run_id: first.run.clone().ok_or("mission_started has no run id")?,

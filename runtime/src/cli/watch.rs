@@ -152,7 +152,7 @@ impl ControlCmd {
             self.user.as_deref(),
             Duration::from_secs(3),
         )
-        .map_err(fail)?;
+        .map_err(|e| fail(e.to_string()))?;
         println!("{}: {}: {v}", self.run, self.command);
         Ok(EXIT_OK)
     }

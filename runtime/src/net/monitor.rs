@@ -228,7 +228,7 @@ pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String
     {
         println!("== run {run}\n{}", render_tree(&snap));
     }
-    for e in remote::history(net, &run, 0, None, timeout)? {
+    for e in remote::history(net, &run, 0, None, timeout).map_err(|e| e.to_string())? {
         view.apply(&e);
     }
     let mut dropped_seen = 0;

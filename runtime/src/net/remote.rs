@@ -522,40 +522,94 @@ pub fn list_runs(net: &Net, timeout: Duration) -> Result<Vec<String>, BusError> 
         .collect())
 }
 
+/// Why a request to a run got no usable answer.
+#[derive(Debug, thiserror::Error)]
+pub enum RemoteError {
+    /// The session could not ask.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// No reply came.
+    #[error("run `{run}` did not answer{what}")]
+    NoAnswer {
+        /// The run.
+        run: String,
+        /// What was asked ("" for its snapshot).
+        what: &'static str,
+    },
+    /// The run answered with an error.
+    #[error("{0}")]
+    Refused(String),
+    /// The reply is not what the protocol says.
+    #[error("the {what} of `{run}` does not parse: {message}")]
+    Parse {
+        /// The run.
+        run: String,
+        /// What was asked.
+        what: &'static str,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// No run answered a command: where it was sent and which runs are visible.
+    #[error(
+        "no run `{run}` answered on {key} via {endpoints}; runs visible: {visible} (behind a router, its access control may deny this user that key)"
+    )]
+    NoRun {
+        /// The run.
+        run: String,
+        /// The key the command went to.
+        key: String,
+        /// Where the session is connected.
+        endpoints: String,
+        /// The runs it can see (`none`).
+        visible: String,
+    },
+    /// A user name that cannot be a key chunk.
+    #[error("`{0}` cannot name a sender: a user is one key chunk, no / * $ # ?")]
+    BadUser(String),
+}
+
 /// Fetches the snapshot of `run`.
-pub fn snapshot(net: &Net, run: &str, timeout: Duration) -> Result<Value, String> {
-    let replies = net
-        .query(&key(run, "state"), None, timeout)
-        .map_err(|e| e.to_string())?;
-    let r = replies
-        .into_iter()
-        .next()
-        .ok_or_else(|| format!("run `{run}` did not answer"))?;
+pub fn snapshot(net: &Net, run: &str, timeout: Duration) -> Result<Value, RemoteError> {
+    let replies = net.query(&key(run, "state"), None, timeout)?;
+    let r = replies.into_iter().next().ok_or_else(|| RemoteError::NoAnswer {
+        run: run.to_owned(),
+        what: "",
+    })?;
     if !r.ok {
-        return Err(String::from_utf8_lossy(&r.payload).into_owned());
+        return Err(RemoteError::Refused(String::from_utf8_lossy(&r.payload).into_owned()));
     }
-    serde_json::from_slice(&r.payload).map_err(|e| format!("the snapshot of `{run}` does not parse: {e}"))
+    serde_json::from_slice(&r.payload).map_err(|e| RemoteError::Parse {
+        run: run.to_owned(),
+        what: "snapshot",
+        message: e.to_string(),
+    })
 }
 
 /// Fetches events `from..=to` of `run`.
-pub fn history(net: &Net, run: &str, from: u64, to: Option<u64>, timeout: Duration) -> Result<Vec<Event>, String> {
+pub fn history(net: &Net, run: &str, from: u64, to: Option<u64>, timeout: Duration) -> Result<Vec<Event>, RemoteError> {
     let sel = match to {
         Some(t) => format!("{}?from={from};to={t}", key(run, "history")),
         None => format!("{}?from={from}", key(run, "history")),
     };
-    let replies = net.query(&sel, None, timeout).map_err(|e| e.to_string())?;
+    let replies = net.query(&sel, None, timeout)?;
     if replies.is_empty() {
-        return Err(format!("run `{run}` did not answer its history"));
+        return Err(RemoteError::NoAnswer {
+            run: run.to_owned(),
+            what: " its history",
+        });
     }
     // The answer comes in pages; put them in seq order whatever order
     // they arrived in.
     let mut events: Vec<Event> = Vec::new();
     for r in replies {
         if !r.ok {
-            return Err(String::from_utf8_lossy(&r.payload).into_owned());
+            return Err(RemoteError::Refused(String::from_utf8_lossy(&r.payload).into_owned()));
         }
-        let page: Vec<Event> =
-            serde_json::from_slice(&r.payload).map_err(|e| format!("the history of `{run}` does not parse: {e}"))?;
+        let page: Vec<Event> = serde_json::from_slice(&r.payload).map_err(|e| RemoteError::Parse {
+            run: run.to_owned(),
+            what: "history",
+            message: e.to_string(),
+        })?;
         events.extend(page);
     }
     events.sort_by_key(|e| e.seq);
@@ -567,7 +621,13 @@ pub fn history(net: &Net, run: &str, from: u64, to: Option<u64>, timeout: Durati
 /// zenoh configuration's user/password user), else anonymously, claiming
 /// the session's zenoh id. A run that does not answer, or answers with an
 /// error, is an `Err` naming what to do.
-pub fn control(net: &Net, run: &str, command: &str, user: Option<&str>, timeout: Duration) -> Result<Value, String> {
+pub fn control(
+    net: &Net,
+    run: &str,
+    command: &str,
+    user: Option<&str>,
+    timeout: Duration,
+) -> Result<Value, RemoteError> {
     let user = user.map(str::to_owned).or_else(|| net.user());
     control_as(net, run, command, user.as_deref(), &net.zid(), timeout)
 }
@@ -581,37 +641,40 @@ pub fn control_as(
     user: Option<&str>,
     claimed: &str,
     timeout: Duration,
-) -> Result<Value, String> {
+) -> Result<Value, RemoteError> {
     let req = ControlRequest {
         command: command.to_string(),
         from: claimed.to_string(),
     };
     let k = match user {
         Some(u) if valid_user(u) => format!("{}/{u}", key(run, "control")),
-        Some(u) => {
-            return Err(format!(
-                "`{u}` cannot name a sender: a user is one key chunk, no / * $ # ?"
-            ));
-        }
+        Some(u) => return Err(RemoteError::BadUser(u.to_owned())),
         None => key(run, "control"),
     };
     let body = serde_json::to_vec(&req).unwrap_or_default();
-    let replies = net.query(&k, Some(&body), timeout).map_err(|e| e.to_string())?;
+    let replies = net.query(&k, Some(&body), timeout)?;
     let Some(r) = replies.into_iter().next() else {
         let runs = list_runs(net, Duration::from_millis(500)).unwrap_or_default();
-        return Err(format!(
-            "no run `{run}` answered on {k} via {}; runs visible: {} (behind a router, its access control may \
-             deny this user that key)",
-            net.endpoints(),
-            if runs.is_empty() {
+        return Err(RemoteError::NoRun {
+            run: run.to_owned(),
+            key: k,
+            endpoints: net.endpoints().to_string(),
+            visible: if runs.is_empty() {
                 "none".to_string()
             } else {
                 runs.join(", ")
-            }
-        ));
+            },
+        });
     };
     if !r.ok {
-        return Err(format!("run `{run}` refused: {}", String::from_utf8_lossy(&r.payload)));
+        return Err(RemoteError::Refused(format!(
+            "run `{run}` refused: {}",
+            String::from_utf8_lossy(&r.payload)
+        )));
     }
-    serde_json::from_slice(&r.payload).map_err(|e| e.to_string())
+    serde_json::from_slice(&r.payload).map_err(|e| RemoteError::Parse {
+        run: run.to_owned(),
+        what: "reply to a command",
+        message: e.to_string(),
+    })
 }

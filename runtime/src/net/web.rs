@@ -627,7 +627,7 @@ fn command(ctx: &Ctx, run: &str, mut req: tiny_http::Request) {
     let from = format!("web monitor {} (browser {browser})", net.zid());
     match remote::control_as(net, run, &command, net.user().as_deref(), &from, Duration::from_secs(3)) {
         Ok(v) => reply(req, 200, "application/json", v.to_string()),
-        Err(e) => error(req, 502, &e),
+        Err(e) => error(req, 502, &e.to_string()),
     }
 }
 
@@ -799,9 +799,13 @@ mod tests {
             journals: Vec::new(),
             net: None,
         };
-        let e = WebServer::start(opts("127.0.0.2:0", false, None)).unwrap_err().to_string();
+        let e = WebServer::start(opts("127.0.0.2:0", false, None))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("--allow-remote"), "{e}");
-        let e = WebServer::start(opts("127.0.0.2:0", true, None)).unwrap_err().to_string();
+        let e = WebServer::start(opts("127.0.0.2:0", true, None))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("--token"), "{e}");
         let s = WebServer::start(opts("127.0.0.2:0", true, Some("s3cret"))).expect("serves");
         assert!(s.url().ends_with("/?token=s3cret"), "{}", s.url());

@@ -33,7 +33,7 @@ mod skill;
 
 pub use control::{AbandonHook, ExecutorHandle, Token};
 use control::{Active, HookSlot, Shared};
-pub use resume::Resume;
+pub use resume::{Resume, ResumeError};
 
 /// Outcome of a mission stopped by Ctrl-C.
 pub const INTERRUPTED: &str = "interrupted";

@@ -17,17 +17,17 @@ pub struct Resume {
 impl Resume {
     /// Reads where a run stood from its journal's events. Errors when the
     /// run finished or the journal is not a run's.
-    pub fn from_journal(events: &[Event]) -> Result<Self, String> {
+    pub fn from_journal(events: &[Event]) -> Result<Self, ResumeError> {
         if !events.first().is_some_and(|e| e.event == Kind::MissionStarted) {
-            return Err("it does not begin with mission_started".to_owned());
+            return Err(ResumeError::NotARun);
         }
         if events.iter().any(|e| e.event == Kind::MissionFinished) {
-            return Err("the run already finished (mission_finished is in it)".to_owned());
+            return Err(ResumeError::Finished);
         }
         let mut r = Resume::default();
         for (i, e) in events.iter().enumerate() {
             if e.seq != i as u64 {
-                return Err(format!("it has a gap: event {i} has seq {}", e.seq));
+                return Err(ResumeError::Gap { index: i, seq: e.seq });
             }
             match e.event {
                 Kind::BlackboardSet => {
@@ -52,4 +52,23 @@ impl Resume {
         }
         Ok(r)
     }
+}
+
+/// Why a journal cannot be resumed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ResumeError {
+    /// Its first event is not `mission_started`.
+    #[error("it does not begin with mission_started")]
+    NotARun,
+    /// The run ended.
+    #[error("the run already finished (mission_finished is in it)")]
+    Finished,
+    /// Events are missing.
+    #[error("it has a gap: event {index} has seq {seq}")]
+    Gap {
+        /// The event's place in the journal.
+        index: usize,
+        /// Its seq.
+        seq: u64,
+    },
 }
