@@ -10,6 +10,10 @@
 //! since it was searched keeps its plan. After a model update that renders
 //! an object static only the MDP is solved again (the other objects' plans
 //! stand), which is how one planner call serves Exp. 3 of Fig. 7.
+//!
+//! When the MDP has no plan, [`decide`] runs the fallbacks of `fallback`
+//! (beyond the paper): probes, making room, strokes, and the proof that a
+//! blocker is boxed in.
 
 use serde::{Deserialize, Serialize};
 
@@ -17,6 +21,10 @@ use crate::control::Pose;
 use crate::manip::{Belief, Plan, Robot, Scene, Search, search};
 use crate::mdp::{Action, RewardParams, solve};
 use crate::regions::{Map, Regions, Roadmap, Settings};
+
+mod fallback;
+
+pub use fallback::{Choice, decide};
 
 /// A searched action kept for reuse.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -287,14 +295,16 @@ mod tests {
     use crate::manip::Kind;
     use crate::model::Joint;
 
-    fn priors(map: &Map) -> Vec<Belief> {
+    /// The prior of every obstacle of `map`.
+    pub(super) fn priors(map: &Map) -> Vec<Belief> {
         map.obstacles
             .iter()
             .map(|(n, r)| Belief::prior(n, (r.hx, r.hy)))
             .collect()
     }
 
-    fn cfg() -> Config {
+    /// The default settings for the office's footprint.
+    pub(super) fn cfg() -> Config {
         let mut c = Config::default();
         c.robot.radius = office().radius;
         c
