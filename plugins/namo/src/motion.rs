@@ -3,7 +3,8 @@
 
 use mission_sdk::robot::{LINK_LOST, LinkError, RobotLink, link_outcome};
 use mission_sdk::{Context, Outcome, Skill, SkillError};
-use namo::regions::{Roadmap, Settings};
+use namo::control::Pose;
+use namo::regions::{Free, Roadmap, Settings};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -178,123 +179,218 @@ impl Skill for NavToPt {
             map.radius += p.margin;
             let rm = Roadmap::build(&map, &Settings::default());
             let max_w = link.info().base.max_w;
-            let speed = p.speed.min(link.info().base.max_v);
-            let mut replans = 0;
-            let mut len = 0.0;
-            let mut path: Vec<(f64, f64)> = Vec::new();
-            let mut free = rm.free(&[]);
-            let (mut best, mut best_t) = (f64::INFINITY, link.state().t);
-            let mut seg = 1;
-            let mut ticks = 0u64;
-            loop {
-                link.hold_while_paused()?;
-                // (Re)plan around the obstacles where they are now: at the
-                // start, and after touching one (the base stops rather than
-                // shove it along).
-                let touching = !link.state().contacts.is_empty();
-                if path.is_empty() || touching {
-                    if touching {
-                        link.stop()?;
-                        replans += 1;
-                        if replans > MAX_REPLANS {
-                            return Ok(Outcome::new("blocked")
-                                .with_results(nav_result(&link, len))
-                                .with_message(format!(
-                                    "still touching {:?} after {MAX_REPLANS} new paths",
-                                    link.state().contacts
-                                )));
-                        }
-                        escape(&mut link, &wm)?;
-                    }
-                    let mut now = current_map(&link, &wm);
-                    now.radius += p.margin;
-                    free = rm.free(&now.rects());
-                    let here = base_pose(&link);
-                    let Some(route) = rm.route(&free, (here.x, here.y), (p.x, p.y)) else {
-                        return Ok(Outcome::new("no_path")
-                            .with_results(nav_result(&link, len))
-                            .with_message(format!(
-                                "no collision-free path from ({:.2}, {:.2}) to ({:.2}, {:.2})",
-                                here.x, here.y, p.x, p.y
-                            )));
-                    };
-                    path = route;
-                    len = path.windows(2).map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1)).sum();
-                    ctx.feedback(&NavFeedback {
-                        base: None,
-                        path: Some(path.iter().map(|q| [r3(q.0), r3(q.1)]).collect()),
-                    });
-                    seg = 1;
-                    best = f64::INFINITY;
-                }
-                let b = base_pose(&link);
-                let goal_d = (p.x - b.x).hypot(p.y - b.y);
-                if goal_d <= p.tolerance {
-                    break;
-                }
-                // Pure pursuit on the path: the carrot is the first
-                // waypoint farther than the look-ahead, unless the straight
-                // line to the one after it is not clear (a waypoint at a
-                // door's jamb: skipping it early would cut the corner);
-                // a waypoint reached (4 cm) is passed in any case.
-                while seg + 1 < path.len() && {
-                    let d = (path[seg].0 - b.x).hypot(path[seg].1 - b.y);
-                    d < 0.04 || (d < 0.12 && rm.clear(&free, (b.x, b.y), path[seg + 1]))
-                } {
-                    seg += 1;
-                }
-                // Progress is measured along the path, which may lead away
-                // from the goal first.
-                let left = (path[seg].0 - b.x).hypot(path[seg].1 - b.y)
-                    + path[seg..]
-                        .windows(2)
-                        .map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1))
-                        .sum::<f64>();
-                if left < best - 0.01 {
-                    best = left;
-                    best_t = link.state().t;
-                } else if link.state().t - best_t > p.stall_after {
-                    link.stop()?;
-                    return Ok(Outcome::new("blocked")
-                        .with_results(nav_result(&link, len))
-                        .with_message(format!(
-                            "no progress for {:.1} s, {left:.2} m of path left; in contact with {:?}",
-                            p.stall_after,
-                            link.state().contacts
-                        )));
-                }
-                let c = path[seg];
-                let err = wrap((c.1 - b.y).atan2(c.0 - b.x) - b.theta);
-                let last = seg + 1 == path.len();
-                let v = if err.abs() > 0.5 {
-                    0.0
-                } else {
-                    let slow = if last { (goal_d / 0.4).clamp(0.15, 1.0) } else { 1.0 };
-                    speed * err.cos() * slow
-                };
-                link.twist(v, (3.0 * err).clamp(-max_w, max_w))?;
-                link.tick()?;
-                ticks += 1;
-                if ticks.is_multiple_of(12) {
-                    ctx.feedback(&NavFeedback {
-                        base: Some([r3(b.x), r3(b.y), r3(b.theta)]),
-                        path: None,
-                    });
-                }
+            let mut nav = Nav::new(&p, &link, &rm);
+            if let Some(ended) = nav.drive(ctx, &mut link, &wm, &rm)? {
+                return Ok(ended);
             }
             link.stop()?;
             if let Some(th) = p.theta
                 && !turn_to(&mut link, th, 0.01, max_w)?
             {
                 return Ok(Outcome::new("blocked")
-                    .with_results(nav_result(&link, len))
+                    .with_results(nav_result(&link, nav.len))
                     .with_message("could not turn to the heading"));
             }
             link.stop()?;
             link.tick()?;
-            Ok(Outcome::new("reached").with_results(nav_result(&link, len)))
+            Ok(Outcome::new("reached").with_results(nav_result(&link, nav.len)))
         })();
         r.or_else(|e| link_outcome(e, Some(&link)))
+    }
+}
+
+/// A drive along a roadmap path as [`NavToPt`] runs it.
+struct Nav<'p> {
+    p: &'p NavToPtParams,
+    /// Cruise speed (m/s), within the base's.
+    speed: f64,
+    max_w: f64,
+    /// New paths planned after touching an obstacle.
+    replans: u32,
+    /// Length of the current path (m).
+    len: f64,
+    path: Vec<(f64, f64)>,
+    free: Free,
+    /// The least path left so far (m), and when.
+    best: f64,
+    best_t: f64,
+    /// The waypoint steered to.
+    seg: usize,
+    ticks: u64,
+}
+
+impl<'p> Nav<'p> {
+    fn new(p: &'p NavToPtParams, link: &RobotLink<'_>, rm: &Roadmap) -> Self {
+        Self {
+            p,
+            speed: p.speed.min(link.info().base.max_v),
+            max_w: link.info().base.max_w,
+            replans: 0,
+            len: 0.0,
+            path: Vec::new(),
+            free: rm.free(&[]),
+            best: f64::INFINITY,
+            best_t: link.state().t,
+            seg: 1,
+            ticks: 0,
+        }
+    }
+
+    /// Drives until the base is within the tolerance of the goal (`None`)
+    /// or the drive ends otherwise (`no_path`, `blocked`).
+    fn drive(
+        &mut self,
+        ctx: &Context,
+        link: &mut RobotLink<'_>,
+        wm: &robot_interface::WorldMap,
+        rm: &Roadmap,
+    ) -> Result<Option<Outcome<NavResult>>, LinkError> {
+        let p = self.p;
+        loop {
+            link.hold_while_paused()?;
+            // (Re)plan around the obstacles where they are now: at the
+            // start, and after touching one (the base stops rather than
+            // shove it along).
+            let touching = !link.state().contacts.is_empty();
+            if (self.path.is_empty() || touching)
+                && let Some(ended) = self.replan(ctx, link, wm, rm, touching)?
+            {
+                return Ok(Some(ended));
+            }
+            let b = base_pose(link);
+            let goal_d = (p.x - b.x).hypot(p.y - b.y);
+            if goal_d <= p.tolerance {
+                return Ok(None);
+            }
+            self.pass_waypoints(rm, b);
+            if let Some(ended) = self.stall(link, b)? {
+                return Ok(Some(ended));
+            }
+            self.steer(ctx, link, b, goal_d)?;
+        }
+    }
+
+    /// A new path from where the base stands, after moving it off what it
+    /// touches (`touching`); `blocked` after [`MAX_REPLANS`] of them,
+    /// `no_path` when none is clear.
+    fn replan(
+        &mut self,
+        ctx: &Context,
+        link: &mut RobotLink<'_>,
+        wm: &robot_interface::WorldMap,
+        rm: &Roadmap,
+        touching: bool,
+    ) -> Result<Option<Outcome<NavResult>>, LinkError> {
+        let p = self.p;
+        if touching {
+            link.stop()?;
+            self.replans += 1;
+            if self.replans > MAX_REPLANS {
+                return Ok(Some(
+                    Outcome::new("blocked")
+                        .with_results(nav_result(link, self.len))
+                        .with_message(format!(
+                            "still touching {:?} after {MAX_REPLANS} new paths",
+                            link.state().contacts
+                        )),
+                ));
+            }
+            escape(link, wm)?;
+        }
+        let mut now = current_map(link, wm);
+        now.radius += p.margin;
+        self.free = rm.free(&now.rects());
+        let here = base_pose(link);
+        let Some(route) = rm.route(&self.free, (here.x, here.y), (p.x, p.y)) else {
+            return Ok(Some(
+                Outcome::new("no_path")
+                    .with_results(nav_result(link, self.len))
+                    .with_message(format!(
+                        "no collision-free path from ({:.2}, {:.2}) to ({:.2}, {:.2})",
+                        here.x, here.y, p.x, p.y
+                    )),
+            ));
+        };
+        self.path = route;
+        self.len = self
+            .path
+            .windows(2)
+            .map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1))
+            .sum();
+        ctx.feedback(&NavFeedback {
+            base: None,
+            path: Some(self.path.iter().map(|q| [r3(q.0), r3(q.1)]).collect()),
+        });
+        self.seg = 1;
+        self.best = f64::INFINITY;
+        Ok(None)
+    }
+
+    /// Pure pursuit on the path: the carrot is the first waypoint farther
+    /// than the look-ahead, unless the straight line to the one after it
+    /// is not clear (a waypoint at a door's jamb: skipping it early would
+    /// cut the corner); a waypoint reached (4 cm) is passed in any case.
+    fn pass_waypoints(&mut self, rm: &Roadmap, b: Pose) {
+        let path = &self.path;
+        while self.seg + 1 < path.len() && {
+            let seg = self.seg;
+            let d = (path[seg].0 - b.x).hypot(path[seg].1 - b.y);
+            d < 0.04 || (d < 0.12 && rm.clear(&self.free, (b.x, b.y), path[seg + 1]))
+        } {
+            self.seg += 1;
+        }
+    }
+
+    /// `blocked` when the path left has not shrunk by 1 cm for
+    /// `stall_after`. Progress is measured along the path, which may lead
+    /// away from the goal first.
+    fn stall(&mut self, link: &mut RobotLink<'_>, b: Pose) -> Result<Option<Outcome<NavResult>>, LinkError> {
+        let (path, seg) = (&self.path, self.seg);
+        let left = (path[seg].0 - b.x).hypot(path[seg].1 - b.y)
+            + path[seg..]
+                .windows(2)
+                .map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1))
+                .sum::<f64>();
+        if left < self.best - 0.01 {
+            self.best = left;
+            self.best_t = link.state().t;
+        } else if link.state().t - self.best_t > self.p.stall_after {
+            link.stop()?;
+            return Ok(Some(
+                Outcome::new("blocked")
+                    .with_results(nav_result(link, self.len))
+                    .with_message(format!(
+                        "no progress for {:.1} s, {left:.2} m of path left; in contact with {:?}",
+                        self.p.stall_after,
+                        link.state().contacts
+                    )),
+            ));
+        }
+        Ok(None)
+    }
+
+    /// One period towards the waypoint steered to (slowing down on the
+    /// last leg), the base's pose as feedback every 12 periods.
+    fn steer(&mut self, ctx: &Context, link: &mut RobotLink<'_>, b: Pose, goal_d: f64) -> Result<(), LinkError> {
+        let c = self.path[self.seg];
+        let err = wrap((c.1 - b.y).atan2(c.0 - b.x) - b.theta);
+        let last = self.seg + 1 == self.path.len();
+        let v = if err.abs() > 0.5 {
+            0.0
+        } else {
+            let slow = if last { (goal_d / 0.4).clamp(0.15, 1.0) } else { 1.0 };
+            self.speed * err.cos() * slow
+        };
+        link.twist(v, (3.0 * err).clamp(-self.max_w, self.max_w))?;
+        link.tick()?;
+        self.ticks += 1;
+        if self.ticks.is_multiple_of(12) {
+            ctx.feedback(&NavFeedback {
+                base: Some([r3(b.x), r3(b.y), r3(b.theta)]),
+                path: None,
+            });
+        }
+        Ok(())
     }
 }
 
@@ -366,7 +462,7 @@ impl Skill for Grasp {
                 let mut twist = [[0.0; 3]; 2];
                 let mut worst: f64 = 0.0;
                 for (i, gp) in g.iter().enumerate() {
-                    let w = b.compose(&namo::control::Pose::new(gp.x, gp.y, 0.0));
+                    let w = b.compose(&Pose::new(gp.x, gp.y, 0.0));
                     let l = inv_o.compose(&w);
                     let (cx, cy) = match &p.points {
                         Some(pts) => pts[i],
@@ -375,7 +471,7 @@ impl Skill for Grasp {
                     let d = (l.x - cx).hypot(l.y - cy);
                     worst = worst.max(d);
                     // The target in the base frame.
-                    let tw = b.inverse().compose(&o.compose(&namo::control::Pose::new(cx, cy, 0.0)));
+                    let tw = b.inverse().compose(&o.compose(&Pose::new(cx, cy, 0.0)));
                     let k = 4.0;
                     twist[i] = [
                         (k * (tw.x - gp.x)).clamp(-0.3, 0.3),
