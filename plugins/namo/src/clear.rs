@@ -16,7 +16,7 @@ use robot_interface::WorldMap;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{base_pose, connect, current_map, default_robot, object_pose, parse_param, r3, world_map};
+use crate::{base_pose, connect, current_map, default_robot, half_of, object_pose, parse_param, r3, world_map};
 
 /// How long the grippers hold still after an unexpected force (s).
 const PAUSE: f64 = 0.4;
@@ -188,12 +188,7 @@ fn prepare(
         )));
     }
     let wm = world_map(ctx, robot)?;
-    let half = wm
-        .objects
-        .iter()
-        .find(|o| o.name == plan.object)
-        .map(|o| o.half)
-        .ok_or_else(|| LinkError::Failed(format!("`{}` is not on the robot's map", plan.object)))?;
+    let half = half_of(&wm, &plan.object).map_err(LinkError::Failed)?;
     let map0 = current_map(link, &wm);
     let rm = Roadmap::build(&map0, &Settings::default());
     let Some(start) = object_pose(link, &plan.object) else {

@@ -114,6 +114,15 @@ pub(crate) fn world_map(ctx: &Context, robot: &str) -> Result<WorldMap, LinkErro
     serde_json::from_slice(&r.payload).map_err(|e| LinkError::Failed(format!("the map on {key} does not parse: {e}")))
 }
 
+/// The half extents of object `name` on the robot's map `wm`.
+pub(crate) fn half_of(wm: &WorldMap, name: &str) -> Result<(f64, f64), String> {
+    wm.objects
+        .iter()
+        .find(|o| o.name == name)
+        .map(|o| o.half)
+        .ok_or_else(|| format!("`{name}` is not on the robot's map"))
+}
+
 pub use namo::regions::CLEARANCE;
 
 /// The planner's map of the world as the robot sees it now, for a

@@ -8,7 +8,7 @@ use namo::regions::{Free, Roadmap, Settings};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{base_pose, connect, current_map, default_robot, object_pose, r3, world_map, wrap};
+use crate::{base_pose, connect, current_map, default_robot, half_of, object_pose, r3, world_map, wrap};
 
 /// New paths `NavToPt` plans after touching an obstacle before it gives up.
 const MAX_REPLANS: u32 = 3;
@@ -437,9 +437,7 @@ impl Skill for Grasp {
         };
         let r = (|| -> Result<Outcome<GraspResult>, LinkError> {
             let wm = world_map(ctx, &p.robot)?;
-            let Some(half) = wm.objects.iter().find(|o| o.name == p.object).map(|o| o.half) else {
-                return Err(LinkError::Failed(format!("`{}` is not on the robot's map", p.object)));
-            };
+            let half = half_of(&wm, &p.object).map_err(LinkError::Failed)?;
             if p.points.as_ref().is_some_and(|v| v.len() != 2) {
                 return Err(LinkError::Failed(
                     "`points` holds the left and the right grasp point".into(),

@@ -11,7 +11,7 @@ use rand::RngExt;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::{Store, base_pose, connect_with_map, current_map, default_robot, object_pose, parse_param, r3};
+use crate::{Store, base_pose, connect_with_map, current_map, default_robot, half_of, object_pose, parse_param, r3};
 
 /// Runs the NAMO planner.
 #[derive(Debug)]
@@ -232,12 +232,7 @@ impl Skill for GetGraspPoint {
             Ok(x) => x,
             Err(e) => return link_outcome(e, None),
         };
-        let half = wm
-            .objects
-            .iter()
-            .find(|o| o.name == p.object)
-            .map(|o| o.half)
-            .ok_or_else(|| SkillError::msg(format!("`{}` is not on the robot's map", p.object)))?;
+        let half = half_of(&wm, &p.object).map_err(SkillError::msg)?;
         let pose = object_pose(&link, &p.object)
             .ok_or_else(|| SkillError::msg(format!("the robot does not see `{}`", p.object)))?;
         let robot = Robot {
