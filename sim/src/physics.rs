@@ -160,17 +160,7 @@ struct Held {
 /// A running world.
 pub struct Sim {
     spec: WorldSpec,
-    bodies: RigidBodySet,
-    colliders: ColliderSet,
-    joints: ImpulseJointSet,
-    multibody: MultibodyJointSet,
-    soft: SoftBodySet,
-    pipeline: PhysicsPipeline,
-    broad: BroadPhaseBvh,
-    narrow: NarrowPhase,
-    islands: IslandManager,
-    ccd: CCDSolver,
-    params: IntegrationParameters,
+    world: planar::World,
     robot: RigidBodyHandle,
     robot_collider: ColliderHandle,
     objects: Vec<(String, RigidBodyHandle)>,
@@ -212,77 +202,96 @@ fn pose_of(b: &RigidBody) -> Pose {
     }
 }
 
+/// The walls, static colliders named `wall0`, `wall1`, ...
+fn insert_walls(walls: &[Wall], colliders: &mut ColliderSet, names: &mut HashMap<ColliderHandle, String>) {
+    for (i, w) in walls.iter().enumerate() {
+        let c = ColliderBuilder::cuboid(w.hx as f32, w.hy as f32)
+            .translation(Vector::new(w.x as f32, w.y as f32))
+            .friction(0.3)
+            .build();
+        let h = colliders.insert(c);
+        names.insert(h, format!("wall{i}"));
+    }
+}
+
+/// The free objects: their bodies (named) and, per object, its
+/// belief-world body and casters.
+type Boxes = (
+    Vec<(String, RigidBodyHandle)>,
+    Vec<(namo::model::Body, Vec<namo::model::Support>)>,
+);
+
+/// The free objects, dynamic bodies with a collider each.
+fn insert_boxes(
+    boxes: &[BoxObject],
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+    names: &mut HashMap<ColliderHandle, String>,
+) -> Boxes {
+    let mut objects = Vec::new();
+    let mut casters = Vec::new();
+    for b in boxes {
+        casters.push((
+            namo::model::Body {
+                half: b.half,
+                mass: b.mass,
+            },
+            b.casters.clone(),
+        ));
+        let area = (4.0 * b.half.0 * b.half.1) as f32;
+        let body = RigidBodyBuilder::dynamic()
+            .translation(Vector::new(b.pose.x as f32, b.pose.y as f32))
+            .rotation(b.pose.theta as f32)
+            .linear_damping(b.damping.0 as f32)
+            .angular_damping(b.damping.1 as f32)
+            .build();
+        let h = bodies.insert(body);
+        let c = ColliderBuilder::cuboid(b.half.0 as f32, b.half.1 as f32)
+            .density(b.mass as f32 / area)
+            .friction(0.4)
+            .build();
+        let ch = colliders.insert_with_parent(c, h, bodies);
+        names.insert(ch, b.name.clone());
+        objects.push((b.name.clone(), h));
+    }
+    (objects, casters)
+}
+
+/// The robot: a disc at its start pose, with continuous collision detection.
+fn insert_robot(
+    spec: &WorldSpec,
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+) -> (RigidBodyHandle, ColliderHandle) {
+    let r = spec.base.radius as f32;
+    let robot = bodies.insert(
+        RigidBodyBuilder::dynamic()
+            .translation(Vector::new(spec.start.x as f32, spec.start.y as f32))
+            .rotation(spec.start.theta as f32)
+            .ccd_enabled(true)
+            .build(),
+    );
+    let rc = ColliderBuilder::ball(r)
+        .density(spec.robot_mass as f32 / (std::f32::consts::PI * r * r))
+        .friction(0.5)
+        .build();
+    (robot, colliders.insert_with_parent(rc, robot, bodies))
+}
+
 impl Sim {
     /// Builds the world of `spec`.
     pub fn new(spec: WorldSpec) -> Self {
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let mut names = HashMap::new();
-        for (i, w) in spec.walls.iter().enumerate() {
-            let c = ColliderBuilder::cuboid(w.hx as f32, w.hy as f32)
-                .translation(Vector::new(w.x as f32, w.y as f32))
-                .friction(0.3)
-                .build();
-            let h = colliders.insert(c);
-            names.insert(h, format!("wall{i}"));
-        }
-        let mut objects = Vec::new();
-        let mut casters = Vec::new();
-        for b in &spec.boxes {
-            casters.push((
-                namo::model::Body {
-                    half: b.half,
-                    mass: b.mass,
-                },
-                b.casters.clone(),
-            ));
-            let area = (4.0 * b.half.0 * b.half.1) as f32;
-            let body = RigidBodyBuilder::dynamic()
-                .translation(Vector::new(b.pose.x as f32, b.pose.y as f32))
-                .rotation(b.pose.theta as f32)
-                .linear_damping(b.damping.0 as f32)
-                .angular_damping(b.damping.1 as f32)
-                .build();
-            let h = bodies.insert(body);
-            let c = ColliderBuilder::cuboid(b.half.0 as f32, b.half.1 as f32)
-                .density(b.mass as f32 / area)
-                .friction(0.4)
-                .build();
-            let ch = colliders.insert_with_parent(c, h, &mut bodies);
-            names.insert(ch, b.name.clone());
-            objects.push((b.name.clone(), h));
-        }
-        let r = spec.base.radius as f32;
-        let robot = bodies.insert(
-            RigidBodyBuilder::dynamic()
-                .translation(Vector::new(spec.start.x as f32, spec.start.y as f32))
-                .rotation(spec.start.theta as f32)
-                .ccd_enabled(true)
-                .build(),
-        );
-        let rc = ColliderBuilder::ball(r)
-            .density(spec.robot_mass as f32 / (std::f32::consts::PI * r * r))
-            .friction(0.5)
-            .build();
-        let robot_collider = colliders.insert_with_parent(rc, robot, &mut bodies);
+        insert_walls(&spec.walls, &mut colliders, &mut names);
+        let (objects, casters) = insert_boxes(&spec.boxes, &mut bodies, &mut colliders, &mut names);
+        let (robot, robot_collider) = insert_robot(&spec, &mut bodies, &mut colliders);
         names.insert(robot_collider, "robot".into());
-        let params = IntegrationParameters {
-            dt: (spec.period / f64::from(spec.substeps.max(1))) as f32,
-            ..IntegrationParameters::default()
-        };
+        let integration = planar::integration((spec.period / f64::from(spec.substeps.max(1))) as f32);
         Self {
             spec,
-            bodies,
-            colliders,
-            joints: ImpulseJointSet::new(),
-            multibody: MultibodyJointSet::new(),
-            soft: SoftBodySet::new(),
-            pipeline: PhysicsPipeline::new(),
-            broad: BroadPhaseBvh::new(),
-            narrow: NarrowPhase::new(),
-            islands: IslandManager::new(),
-            ccd: CCDSolver::new(),
-            params,
+            world: planar::World::new(bodies, colliders, ImpulseJointSet::new(), integration),
             robot,
             robot_collider,
             objects,
@@ -347,7 +356,7 @@ impl Sim {
         self.cmd = Twist::default();
         self.applied = Twist::default();
         self.estop_until = Some(self.t + ESTOP_HOLD);
-        let body = &mut self.bodies[self.robot];
+        let body = &mut self.world.bodies[self.robot];
         body.set_linvel(Vector::ZERO, true);
         body.set_angvel(0.0, true);
     }
@@ -363,12 +372,12 @@ impl Sim {
         let arms_on = !(watchdog_g(self) || self.estop_until.is_some_and(|u| self.t < u));
         self.wrist = [robot_interface::Wrist::default(); 2];
         for _ in 0..self.spec.substeps.max(1) {
-            let body = &mut self.bodies[self.robot];
+            let body = &mut self.world.bodies[self.robot];
             let th = body.rotation().angle();
             let v = self.applied.v as f32;
             body.set_linvel(Vector::new(v * th.cos(), v * th.sin()), true);
             body.set_angvel(self.applied.w as f32, true);
-            let sub = f64::from(self.params.dt);
+            let sub = f64::from(self.world.dt());
             self.move_grippers(sub, arms_on);
             let grasp_forces = self.grasp_forces(sub);
             let n = f64::from(self.spec.substeps.max(1));
@@ -396,25 +405,11 @@ impl Sim {
                 let mut st = self.object_state(k);
                 namo::model::push(model, &mut st, &wrenches, sub);
                 namo::model::resist(model, supports, &mut st, sub, namo::model::ITERATIONS);
-                let b = &mut self.bodies[self.objects[k].1];
+                let b = &mut self.world.bodies[self.objects[k].1];
                 b.set_linvel(Vector::new(st.vx as f32, st.vy as f32), true);
                 b.set_angvel(st.w as f32, true);
             }
-            self.pipeline.step(
-                Vector::ZERO,
-                &self.params,
-                &mut self.islands,
-                &mut self.broad,
-                &mut self.narrow,
-                &mut self.bodies,
-                &mut self.colliders,
-                &mut self.joints,
-                &mut self.multibody,
-                &mut self.soft,
-                &mut self.ccd,
-                &(),
-                &(),
-            );
+            self.world.step();
         }
         self.forces.clear();
         if self.held.is_some() && self.spec.wrist_noise > 0.0 {
@@ -442,12 +437,12 @@ impl Sim {
     }
 
     fn object_pose(&self, k: usize) -> Pose {
-        pose_of(&self.bodies[self.objects[k].1])
+        pose_of(&self.world.bodies[self.objects[k].1])
     }
 
     /// Object `k` as the belief-world physics sees it.
     fn object_state(&self, k: usize) -> namo::model::State {
-        let b = &self.bodies[self.objects[k].1];
+        let b = &self.world.bodies[self.objects[k].1];
         let (p, v) = (pose_of(b), b.linvel());
         namo::model::State {
             x: p.x,
@@ -461,7 +456,7 @@ impl Sim {
 
     /// The grippers in the world frame.
     fn grippers_world(&self) -> [(f64, f64); 2] {
-        let b = pose_of(&self.bodies[self.robot]);
+        let b = pose_of(&self.world.bodies[self.robot]);
         let (c, s) = (b.theta.cos(), b.theta.sin());
         self.grippers
             .map(|g| (b.x + c * g.x - s * g.y, b.y + s * g.x + c * g.y))
@@ -505,7 +500,7 @@ impl Sim {
             points[i] = (bx, by);
         }
         // The fingers close on the face: each gripper ends where it holds.
-        let b = pose_of(&self.bodies[self.robot]);
+        let b = pose_of(&self.world.bodies[self.robot]);
         let (bc, bs) = (b.theta.cos(), b.theta.sin());
         for (g, (px, py)) in self.grippers.iter_mut().zip(points) {
             let (wx, wy) = (o.x + c * px - s * py, o.y + s * px + c * py);
@@ -595,11 +590,12 @@ impl Sim {
 
     /// The robot's state now.
     pub fn state(&self) -> RobotState {
-        let b = &self.bodies[self.robot];
+        let b = &self.world.bodies[self.robot];
         let pose = pose_of(b);
         let lv = b.linvel();
         let v = f64::from(lv.x) * pose.theta.cos() + f64::from(lv.y) * pose.theta.sin();
         let mut contacts: Vec<String> = self
+            .world
             .narrow
             .contact_pairs_with(self.robot_collider)
             .filter(|p| p.has_any_active_contact())
@@ -646,7 +642,7 @@ impl Sim {
                 .objects
                 .iter()
                 .map(|(name, h)| {
-                    let b = &self.bodies[*h];
+                    let b = &self.world.bodies[*h];
                     let v = b.linvel();
                     ObjectState {
                         name: name.clone(),

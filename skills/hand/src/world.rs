@@ -77,20 +77,11 @@ impl Contacts {
 }
 
 /// The simulated hand with its object.
+#[derive(Clone)]
 pub struct HandWorld {
     params: HandParams,
     object: ObjectParams,
-    bodies: RigidBodySet,
-    colliders: ColliderSet,
-    joints: ImpulseJointSet,
-    multibody: MultibodyJointSet,
-    soft: SoftBodySet,
-    pipeline: PhysicsPipeline,
-    broad: BroadPhaseBvh,
-    narrow: NarrowPhase,
-    islands: IslandManager,
-    ccd: CCDSolver,
-    integration: IntegrationParameters,
+    world: planar::World,
     links: [[RigidBodyHandle; 3]; 2],
     link_colliders: [[ColliderHandle; 3]; 2],
     body: RigidBodyHandle,
@@ -106,33 +97,6 @@ impl std::fmt::Debug for HandWorld {
             .field("object", &self.object)
             .field("t", &self.t)
             .finish_non_exhaustive()
-    }
-}
-
-impl Clone for HandWorld {
-    fn clone(&self) -> Self {
-        Self {
-            params: self.params.clone(),
-            object: self.object,
-            bodies: self.bodies.clone(),
-            colliders: self.colliders.clone(),
-            joints: self.joints.clone(),
-            multibody: self.multibody.clone(),
-            soft: self.soft.clone(),
-            pipeline: PhysicsPipeline::new(),
-            broad: self.broad.clone(),
-            narrow: self.narrow.clone(),
-            islands: self.islands.clone(),
-            ccd: self.ccd.clone(),
-            integration: self.integration,
-            links: self.links,
-            link_colliders: self.link_colliders,
-            body: self.body,
-            body_collider: self.body_collider,
-            pull: self.pull,
-            contacts: self.contacts,
-            t: self.t,
-        }
     }
 }
 
@@ -252,7 +216,6 @@ impl HandWorld {
             &mut bodies,
         );
         let integration = IntegrationParameters {
-            dt: (STEP / f64::from(params.substeps.max(1))) as f32,
             // Rapier's tolerances scale with the size of the bodies: the
             // default (1 m) lets contacts overlap by 5 mm and counts
             // bodies 2 cm apart as in contact, on links 12 mm thick.
@@ -263,22 +226,12 @@ impl HandWorld {
             // where tendon and springs balance. Four sweeps settle it
             // within 0.01 rad.
             num_internal_pgs_iterations: 4,
-            ..IntegrationParameters::default()
+            ..planar::integration((STEP / f64::from(params.substeps.max(1))) as f32)
         };
         Self {
             params: params.clone(),
             object: *object,
-            bodies,
-            colliders,
-            joints,
-            multibody: MultibodyJointSet::new(),
-            soft: SoftBodySet::new(),
-            pipeline: PhysicsPipeline::new(),
-            broad: BroadPhaseBvh::new(),
-            narrow: NarrowPhase::new(),
-            islands: IslandManager::new(),
-            ccd: CCDSolver::new(),
-            integration,
+            world: planar::World::new(bodies, colliders, joints, integration),
             links,
             link_colliders,
             body,
@@ -323,7 +276,7 @@ impl HandWorld {
     /// Holds the object still (`true`, a kinematic body: a hand placing it)
     /// or lets it go.
     pub fn hold_object(&mut self, hold: bool) {
-        let b = &mut self.bodies[self.body];
+        let b = &mut self.world.bodies[self.body];
         let kind = if hold {
             RigidBodyType::KinematicVelocityBased
         } else {
@@ -346,39 +299,29 @@ impl HandWorld {
                 let s = side.sign() as f32;
                 let t = self.pull[i] as f32;
                 for j in 0..3 {
-                    self.bodies[self.links[i][j]].reset_torques(true);
+                    self.world.bodies[self.links[i][j]].reset_torques(true);
                 }
                 for j in 0..3 {
                     let tau = s * self.params.moment_arm[j] as f32 * t;
-                    self.bodies[self.links[i][j]].add_torque(tau, true);
+                    self.world.bodies[self.links[i][j]].add_torque(tau, true);
                     if j > 0 {
-                        self.bodies[self.links[i][j - 1]].add_torque(-tau, true);
+                        self.world.bodies[self.links[i][j - 1]].add_torque(-tau, true);
                     }
                 }
             }
             self.table_friction();
-            self.pipeline.step(
-                Vector::ZERO,
-                &self.integration,
-                &mut self.islands,
-                &mut self.broad,
-                &mut self.narrow,
-                &mut self.bodies,
-                &mut self.colliders,
-                &mut self.joints,
-                &mut self.multibody,
-                &mut self.soft,
-                &mut self.ccd,
-                &(),
-                &(),
-            );
-            let dt = f64::from(self.integration.dt);
+            self.world.step();
+            let dt = f64::from(self.world.dt());
             for side in Side::BOTH {
                 let i = side.index();
                 for j in 0..3 {
                     // Touching: pushing, or closer than TOUCH (rapier
                     // keeps contact points out to its prediction distance).
-                    if let Some(pair) = self.narrow.contact_pair(self.body_collider, self.link_colliders[i][j]) {
+                    if let Some(pair) = self
+                        .world
+                        .narrow
+                        .contact_pair(self.body_collider, self.link_colliders[i][j])
+                    {
                         let impulse = f64::from(pair.total_impulse_magnitude());
                         let near = pair
                             .find_deepest_contact()
@@ -400,10 +343,10 @@ impl HandWorld {
     /// Coulomb friction of the table on the object, at the velocity level
     /// over one substep: it never reverses the motion.
     fn table_friction(&mut self) {
-        let dt = self.integration.dt;
+        let dt = self.world.dt();
         let mu_g = (self.params.table_friction * 9.81) as f32;
         let r = self.object.radius as f32;
-        let b = &mut self.bodies[self.body];
+        let b = &mut self.world.bodies[self.body];
         if !b.is_dynamic() {
             return;
         }
@@ -429,7 +372,7 @@ impl HandWorld {
     /// both fingers), then the object's mass and inertia.
     pub fn inertias(&self) -> ([f64; 3], [f64; 3], f64, f64) {
         let props = |h: RigidBodyHandle| {
-            let m = &self.bodies[h].mass_properties().local_mprops;
+            let m = &self.world.bodies[h].mass_properties().local_mprops;
             (f64::from(m.mass()), f64::from(m.principal_inertia()))
         };
         let links = [0, 1, 2].map(|j| props(self.links[0][j]));
@@ -443,12 +386,12 @@ impl HandWorld {
     }
 
     fn angle(&self, h: RigidBodyHandle) -> f64 {
-        f64::from(self.bodies[h].rotation().angle())
+        f64::from(self.world.bodies[h].rotation().angle())
     }
 
     /// The state of the MDP.
     pub fn state(&self) -> HandState {
-        let ob = &self.bodies[self.body];
+        let ob = &self.world.bodies[self.body];
         let p = ob.translation();
         let v = ob.linvel();
         let mut st = HandState {
@@ -461,7 +404,7 @@ impl HandWorld {
             let s = side.sign();
             let (mut prev, mut prev_w) = (0.0, 0.0);
             for j in 0..3 {
-                let b = &self.bodies[self.links[i][j]];
+                let b = &self.world.bodies[self.links[i][j]];
                 let a = self.angle(self.links[i][j]);
                 let w = f64::from(b.angvel());
                 st.q[i][j] = s * wrap(a - prev);
@@ -490,7 +433,7 @@ impl HandWorld {
                     vy += w * dx;
                 }
                 w += s * st.qd[i][j];
-                let b = &mut self.bodies[self.links[i][j]];
+                let b = &mut self.world.bodies[self.links[i][j]];
                 b.set_position(Pose::new(v2(pts[j]), phi[j] as f32), true);
                 let com = b.center_of_mass();
                 let (cx, cy) = (f64::from(com.x) - pts[j][0], f64::from(com.y) - pts[j][1]);
@@ -498,7 +441,7 @@ impl HandWorld {
                 b.set_angvel(w as f32, true);
             }
         }
-        let ob = &mut self.bodies[self.body];
+        let ob = &mut self.world.bodies[self.body];
         ob.set_position(Pose::new(v2([st.object[0], st.object[1]]), st.object[2] as f32), true);
         ob.set_linvel(v2([st.object_vel[0], st.object_vel[1]]), true);
         ob.set_angvel(st.object_vel[2] as f32, true);

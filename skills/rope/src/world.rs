@@ -68,19 +68,10 @@ pub struct Motion {
 }
 
 /// The simulated rope, handle and gripper.
+#[derive(Clone)]
 pub struct RopeWorld {
     params: RopeParams,
-    bodies: RigidBodySet,
-    colliders: ColliderSet,
-    joints: ImpulseJointSet,
-    multibody: MultibodyJointSet,
-    soft: SoftBodySet,
-    pipeline: PhysicsPipeline,
-    broad: BroadPhaseBvh,
-    narrow: NarrowPhase,
-    islands: IslandManager,
-    ccd: CCDSolver,
-    integration: IntegrationParameters,
+    world: planar::World,
     gripper: RigidBodyHandle,
     segments: Vec<RigidBodyHandle>,
     /// Gripper pose `[x, y, heading]` (heading 0: the handle along `+x`).
@@ -95,30 +86,6 @@ impl std::fmt::Debug for RopeWorld {
             .field("pose", &self.pose)
             .field("t", &self.t)
             .finish_non_exhaustive()
-    }
-}
-
-impl Clone for RopeWorld {
-    fn clone(&self) -> Self {
-        RopeWorld {
-            params: self.params.clone(),
-            bodies: self.bodies.clone(),
-            colliders: self.colliders.clone(),
-            joints: self.joints.clone(),
-            multibody: self.multibody.clone(),
-            soft: self.soft.clone(),
-            pipeline: PhysicsPipeline::new(),
-            broad: self.broad.clone(),
-            narrow: self.narrow.clone(),
-            islands: self.islands.clone(),
-            ccd: self.ccd.clone(),
-            integration: self.integration,
-            gripper: self.gripper,
-            segments: self.segments.clone(),
-            pose: self.pose,
-            rng: self.rng.clone(),
-            t: self.t,
-        }
     }
 }
 
@@ -216,23 +183,14 @@ impl RopeWorld {
             y += ls * heading.sin();
             parent = b;
         }
-        let integration = IntegrationParameters {
-            dt: params.dt as f32,
-            ..IntegrationParameters::default()
-        };
         Ok(RopeWorld {
             params: params.clone(),
-            bodies,
-            colliders: ColliderSet::new(),
-            joints,
-            multibody: MultibodyJointSet::new(),
-            soft: SoftBodySet::new(),
-            pipeline: PhysicsPipeline::new(),
-            broad: BroadPhaseBvh::new(),
-            narrow: NarrowPhase::new(),
-            islands: IslandManager::new(),
-            ccd: CCDSolver::new(),
-            integration,
+            world: planar::World::new(
+                bodies,
+                ColliderSet::new(),
+                joints,
+                planar::integration(params.dt as f32),
+            ),
             gripper,
             segments,
             pose: [0.0; 3],
@@ -269,11 +227,11 @@ impl RopeWorld {
             .segments
             .iter()
             .map(|&h| {
-                let t = self.bodies[h].translation();
+                let t = self.world.bodies[h].translation();
                 [f64::from(t.x), f64::from(t.y)]
             })
             .collect();
-        let last = &self.bodies[*self.segments.last().expect("segments")];
+        let last = &self.world.bodies[*self.segments.last().expect("segments")];
         let a = f64::from(last.rotation().angle());
         let t = last.translation();
         pts.push([f64::from(t.x) + ls * a.cos(), f64::from(t.y) + ls * a.sin()]);
@@ -426,22 +384,8 @@ impl RopeWorld {
 
     fn substep(&mut self) {
         let [x, y, heading] = self.pose;
-        self.bodies[self.gripper].set_next_kinematic_position(Pose::new(v2(x, y), heading as f32));
-        self.pipeline.step(
-            Vector::ZERO,
-            &self.integration,
-            &mut self.islands,
-            &mut self.broad,
-            &mut self.narrow,
-            &mut self.bodies,
-            &mut self.colliders,
-            &mut self.joints,
-            &mut self.multibody,
-            &mut self.soft,
-            &mut self.ccd,
-            &(),
-            &(),
-        );
+        self.world.bodies[self.gripper].set_next_kinematic_position(Pose::new(v2(x, y), heading as f32));
+        self.world.step();
         self.t += self.params.dt;
     }
 
