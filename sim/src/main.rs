@@ -1,6 +1,6 @@
 //! `sim`: serve a simulated world over zenoh, like a robot.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::mpsc;
 use std::time::Duration;
@@ -114,24 +114,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Offices { count, seed, out, svg } => {
-            std::fs::create_dir_all(&out).map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
-            for i in 0..count {
-                let office = sim::offices::Office::generate(seed, i);
-                let file = out.join(format!("{}.yaml", office.name));
-                let text = office.to_yaml(seed);
-                // Every generated office must load as a user's file would.
-                let scenario = sim::scenario::parse(&file.to_string_lossy(), &text).map_err(anyhow::Error::msg)?;
-                std::fs::write(&file, text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
-                if svg {
-                    let pic = out.join(format!("{}.svg", office.name));
-                    std::fs::write(&pic, sim::render::scene_svg(&scenario.spec, &[]))
-                        .map_err(|e| anyhow::anyhow!("{}: {e}", pic.display()))?;
-                }
-            }
-            println!("wrote {count} offices to {}", out.display());
-            Ok(())
-        }
+        Command::Offices { count, seed, out, svg } => offices(count, seed, &out, svg),
         Command::Worlds => {
             for (name, about) in sim::worlds::list() {
                 println!("{name:<14} {about}");
@@ -143,37 +126,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             journal,
             out,
             seed,
-        } => {
-            let spec = sim::worlds::build(&world, seed).map_err(anyhow::Error::msg)?;
-            let colours = ["#d62728", "#2ca02c", "#9467bd", "#ff7f0e"];
-            let mut tracks = Vec::new();
-            for (i, j) in journal.iter().enumerate() {
-                let text = std::fs::read_to_string(j).map_err(|e| anyhow::anyhow!("{}: {e}", j.display()))?;
-                let mut points = vec![(spec.start.x, spec.start.y)];
-                for (n, line) in text.lines().enumerate() {
-                    let e: serde_json::Value = serde_json::from_str(line)
-                        .map_err(|e| anyhow::anyhow!("{}:{}: not a journal line: {e}", j.display(), n + 1))?;
-                    if e["event"] == "skill_feedback"
-                        && let (Some(x), Some(y)) = (e["data"]["x"].as_f64(), e["data"]["y"].as_f64())
-                    {
-                        points.push((x, y));
-                    }
-                }
-                let label = j
-                    .file_name()
-                    .map(|f| f.to_string_lossy().into_owned())
-                    .unwrap_or_default();
-                tracks.push(sim::render::Track {
-                    label,
-                    points,
-                    colour: colours[i % colours.len()].to_string(),
-                });
-            }
-            std::fs::write(&out, sim::render::scene_svg(&spec, &tracks))
-                .map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
-            println!("wrote {}", out.display());
-            Ok(())
-        }
+        } => scene(&world, &journal, &out, seed),
         Command::Serve {
             world,
             listen,
@@ -185,45 +138,122 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             max_seconds,
         } => {
             let spec = sim::worlds::build_any(&world, seed).map_err(anyhow::Error::msg)?;
-            let robot = robot.unwrap_or_else(|| spec.robot().to_string());
-            let listen = if listen.is_empty() && zenoh_config.is_none() {
-                vec!["tcp/127.0.0.1:7448".to_string()]
-            } else {
-                listen
-            };
-            let bus = Bus::open(&BusOptions {
-                config_file: zenoh_config,
-                listen,
-                connect,
-                no_listen: false,
-                keep_trying: false,
-            })?;
-            let clock = match clock {
-                Clock::Lockstep => ClockMode::Lockstep,
-                Clock::Realtime => ClockMode::Realtime,
-            };
-            let server = sim::worlds::serve(&bus, spec, Some(&robot), clock, seed)?;
-            let (tx, rx) = mpsc::channel();
-            ctrlc::set_handler(move || {
-                let _ = tx.send(());
-            })?;
-            println!(
-                "sim: serving world `{world}` as robot `{robot}` ({} clock) on {}",
-                match clock {
-                    ClockMode::Lockstep => "lockstep",
-                    ClockMode::Realtime => "real-time",
-                },
-                bus.endpoints()
-            );
-            let limit = max_seconds.map_or(Duration::MAX, |s| Duration::from_secs_f64(s.max(0.0)));
-            let _ = rx.recv_timeout(limit);
-            let bad = server.bad_messages();
-            drop(server);
-            bus.close();
-            if bad > 0 {
-                eprintln!("sim: {bad} message(s) did not parse");
-            }
-            Ok(())
+            let bus = open_bus(listen, connect, zenoh_config)?;
+            serve(&bus, (&world, spec), robot, clock, seed, max_seconds)
         }
     }
+}
+
+/// `sim offices`: writes `count` generated offices (and their pictures) into `out`.
+fn offices(count: usize, seed: u64, out: &Path, svg: bool) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+    for i in 0..count {
+        let office = sim::offices::Office::generate(seed, i);
+        let file = out.join(format!("{}.yaml", office.name));
+        let text = office.to_yaml(seed);
+        // Every generated office must load as a user's file would.
+        let scenario = sim::scenario::parse(&file.to_string_lossy(), &text).map_err(anyhow::Error::msg)?;
+        std::fs::write(&file, text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+        if svg {
+            let pic = out.join(format!("{}.svg", office.name));
+            std::fs::write(&pic, sim::render::scene_svg(&scenario.spec, &[]))
+                .map_err(|e| anyhow::anyhow!("{}: {e}", pic.display()))?;
+        }
+    }
+    println!("wrote {count} offices to {}", out.display());
+    Ok(())
+}
+
+/// `sim scene`: draws `world` with one track per journal into `out`.
+fn scene(world: &str, journal: &[PathBuf], out: &Path, seed: u64) -> anyhow::Result<()> {
+    let spec = sim::worlds::build(world, seed).map_err(anyhow::Error::msg)?;
+    let colours = ["#d62728", "#2ca02c", "#9467bd", "#ff7f0e"];
+    let mut tracks = Vec::new();
+    for (i, j) in journal.iter().enumerate() {
+        tracks.push(sim::render::Track {
+            label: j
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            points: journal_points(j, (spec.start.x, spec.start.y))?,
+            colour: colours[i % colours.len()].to_string(),
+        });
+    }
+    std::fs::write(out, sim::render::scene_svg(&spec, &tracks))
+        .map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+/// The path of journal `j`: `start`, then the `x`, `y` of every skill
+/// feedback.
+fn journal_points(j: &Path, start: (f64, f64)) -> anyhow::Result<Vec<(f64, f64)>> {
+    let text = std::fs::read_to_string(j).map_err(|e| anyhow::anyhow!("{}: {e}", j.display()))?;
+    let mut points = vec![start];
+    for (n, line) in text.lines().enumerate() {
+        let e: serde_json::Value = serde_json::from_str(line)
+            .map_err(|e| anyhow::anyhow!("{}:{}: not a journal line: {e}", j.display(), n + 1))?;
+        if e["event"] == "skill_feedback"
+            && let (Some(x), Some(y)) = (e["data"]["x"].as_f64(), e["data"]["y"].as_f64())
+        {
+            points.push((x, y));
+        }
+    }
+    Ok(points)
+}
+
+/// The bus `sim serve` serves on: the listen endpoints given (the loopback
+/// default when none and no configuration file), the connect ones.
+fn open_bus(listen: Vec<String>, connect: Vec<String>, zenoh_config: Option<PathBuf>) -> anyhow::Result<Bus> {
+    let listen = if listen.is_empty() && zenoh_config.is_none() {
+        vec!["tcp/127.0.0.1:7448".to_string()]
+    } else {
+        listen
+    };
+    Ok(Bus::open(&BusOptions {
+        config_file: zenoh_config,
+        listen,
+        connect,
+        no_listen: false,
+        keep_trying: false,
+    })?)
+}
+
+/// `sim serve`: serves world `world` (built as `spec`) on `bus` until
+/// Ctrl-C or `max_seconds`.
+fn serve(
+    bus: &Bus,
+    (world, spec): (&str, sim::worlds::World),
+    robot: Option<String>,
+    clock: Clock,
+    seed: u64,
+    max_seconds: Option<f64>,
+) -> anyhow::Result<()> {
+    let robot = robot.unwrap_or_else(|| spec.robot().to_string());
+    let clock = match clock {
+        Clock::Lockstep => ClockMode::Lockstep,
+        Clock::Realtime => ClockMode::Realtime,
+    };
+    let server = sim::worlds::serve(bus, spec, Some(&robot), clock, seed)?;
+    let (tx, rx) = mpsc::channel();
+    ctrlc::set_handler(move || {
+        let _ = tx.send(());
+    })?;
+    println!(
+        "sim: serving world `{world}` as robot `{robot}` ({} clock) on {}",
+        match clock {
+            ClockMode::Lockstep => "lockstep",
+            ClockMode::Realtime => "real-time",
+        },
+        bus.endpoints()
+    );
+    let limit = max_seconds.map_or(Duration::MAX, |s| Duration::from_secs_f64(s.max(0.0)));
+    let _ = rx.recv_timeout(limit);
+    let bad = server.bad_messages();
+    drop(server);
+    bus.close();
+    if bad > 0 {
+        eprintln!("sim: {bad} message(s) did not parse");
+    }
+    Ok(())
 }

@@ -185,6 +185,132 @@ fn pick_size(rng: &mut ChaCha8Rng, min_along: f64) -> (f64, f64) {
     }
 }
 
+/// Rounded to the centimetre (or to 0.01 of whatever unit).
+fn cm(v: f64) -> f64 {
+    (v * 100.0).round() / 100.0
+}
+
+/// The tables per door and whether a door's two tables stand side by side
+/// in it: each door one, a third (or a second with one door) shares a
+/// door or stands behind/beside.
+fn share_tables(rng: &mut ChaCha8Rng, n_doors: usize, n_tables: usize) -> (Vec<usize>, Vec<bool>) {
+    let mut per_door = vec![1usize; n_doors];
+    let extra = n_tables - n_doors;
+    let mut paired = vec![false; n_doors];
+    for _ in 0..extra {
+        let d = rng.random_range(0..n_doors);
+        per_door[d] += 1;
+        paired[d] = rng.random_range(0.0..1.0) < 0.5;
+    }
+    (per_door, paired)
+}
+
+/// The doorways (centre y, width) in a wall of half height `half_h`, wide
+/// ones where two tables stand side by side; `None` when they do not fit.
+fn draw_doors(rng: &mut ChaCha8Rng, half_h: f64, paired: &[bool]) -> Option<Vec<(f64, f64)>> {
+    let mut doors: Vec<(f64, f64)> = Vec::new();
+    for &pair in paired {
+        let w = cm(if pair {
+            rng.random_range(1.7..2.0)
+        } else {
+            rng.random_range(1.0..1.5)
+        });
+        let lim = half_h - 0.7 - w / 2.0;
+        if lim <= 0.0 {
+            return None;
+        }
+        let c = cm(rng.random_range(-lim..lim));
+        // At least 1.2 m of wall between two doorways.
+        if doors.iter().any(|(c2, w2)| (c - c2).abs() < (w + w2) / 2.0 + 1.2) {
+            return None;
+        }
+        doors.push((c, w));
+    }
+    Some(doors)
+}
+
+/// What the generated tables are called, by door.
+const NAMES: [&str; 3] = ["desk", "table", "cart"];
+
+/// Two tables side by side in the mouth of wide doorway `d` (centre `c`,
+/// width `w`).
+fn side_by_side(rng: &mut ChaCha8Rng, d: usize, (c, w): (f64, f64), tables: &mut Vec<Table>) {
+    let split = c + rng.random_range(-0.2..0.2);
+    for (k, sign) in [(0, 1.0), (1, -1.0)] {
+        let along_need = (w / 2.0 + sign * (c - split)) - 0.3;
+        let size = pick_size(rng, along_need.max(0.5));
+        let gap = rng.random_range(0.02..0.12);
+        let y = split + sign * (0.01 + size.0 / 2.0);
+        tables.push(Table {
+            name: format!("{}{}", NAMES[(d * 2 + k) % 3], tables.len() + 1),
+            size: (size.1, size.0),
+            mass: cm(rng.random_range(20.0..80.0)),
+            pose: (cm(-WALL / 2.0 - gap - size.1 / 2.0), cm(y), 0.0),
+            casters: pick_casters(rng),
+            door: d,
+        });
+    }
+}
+
+/// One table across doorway `d` (centre `c`, width `w`); with `n_here`
+/// two, a second one behind it or beside it along the wall.
+fn across(rng: &mut ChaCha8Rng, d: usize, (c, w): (f64, f64), n_here: usize, tables: &mut Vec<Table>) {
+    let size = pick_size(rng, w - 0.3);
+    let gap = rng.random_range(0.02..0.15);
+    let y = c + rng.random_range(-0.15..0.15);
+    let first = Table {
+        name: format!("{}{}", NAMES[d % 3], tables.len() + 1),
+        size: (size.1, size.0),
+        mass: cm(rng.random_range(20.0..80.0)),
+        pose: (cm(-WALL / 2.0 - gap - size.1 / 2.0), cm(y), 0.0),
+        casters: pick_casters(rng),
+        door: d,
+    };
+    if n_here <= 1 {
+        tables.push(first);
+        return;
+    }
+    let size2 = pick_size(rng, 0.5);
+    let behind = rng.random_range(0.0..1.0) < 0.5;
+    let (x2, y2, heading) = if behind {
+        // Behind the first one (further from the wall), turned either way.
+        let turned = rng.random_range(0.0..1.0) < 0.5;
+        let depth = if turned { size2.0 } else { size2.1 };
+        let x = first.pose.0 - size.1 / 2.0 - rng.random_range(0.3..0.9) - depth / 2.0;
+        (
+            x,
+            c + rng.random_range(-0.5..0.5),
+            if turned { std::f64::consts::FRAC_PI_2 } else { 0.0 },
+        )
+    } else {
+        let sign = if rng.random_range(0..2) == 0 { 1.0 } else { -1.0 };
+        let y = first.pose.1 + sign * (size.0 / 2.0 + rng.random_range(0.02..0.3) + size2.0 / 2.0);
+        (-WALL / 2.0 - rng.random_range(0.02..0.3) - size2.1 / 2.0, y, 0.0)
+    };
+    tables.push(first);
+    tables.push(Table {
+        name: format!("{}{}", NAMES[(d + 1) % 3], tables.len() + 1),
+        // Its own x across the wall when not turned, along it when turned.
+        size: (size2.1, size2.0),
+        mass: cm(rng.random_range(20.0..80.0)),
+        pose: (cm(x2), cm(y2), heading),
+        casters: pick_casters(rng),
+        door: d,
+    });
+}
+
+/// Every table is inside the room, clear of the dividing wall's segments
+/// and of each other.
+fn tables_fit(room: (f64, f64), tables: &[Table]) -> bool {
+    let half_h = room.1 / 2.0;
+    let inner = (-room.0 / 2.0 + 0.15, -half_h + 0.15, room.0 / 2.0 - 0.15, half_h - 0.15);
+    tables.iter().enumerate().all(|(i, t)| {
+        let b = t.aabb(0.0);
+        let inside = !(b.0 < inner.0 || b.1 < inner.1 || b.2 > inner.2 || b.3 > inner.3);
+        inside && b.2 <= -WALL / 2.0 - 0.01 && !tables[..i].iter().any(|u| overlaps(u.aabb(0.01), b))
+    })
+}
+
 impl Office {
     /// Office `index` of the family `seed`.
     pub fn generate(seed: u64, index: usize) -> Self {
@@ -203,135 +329,35 @@ impl Office {
     }
 
     fn attempt(rng: &mut ChaCha8Rng, index: usize, n_doors: usize, n_tables: usize) -> Option<Self> {
-        let r2 = |v: f64| (v * 100.0).round() / 100.0;
         // Two doorways need a taller wall between them.
         let height = if n_doors == 1 {
             rng.random_range(4.5..6.0)
         } else {
             rng.random_range(6.0..7.5)
         };
-        let room = (r2(rng.random_range(7.0..9.0)), r2(height));
+        let room = (cm(rng.random_range(7.0..9.0)), cm(height));
         let half_h = room.1 / 2.0;
-        // Tables per door: each door one, a third (or a second with one
-        // door) shares a door or stands behind/beside.
-        let mut per_door = vec![1usize; n_doors];
-        let extra = n_tables - n_doors;
-        let mut paired = vec![false; n_doors];
-        for _ in 0..extra {
-            let d = rng.random_range(0..n_doors);
-            per_door[d] += 1;
-            paired[d] = rng.random_range(0.0..1.0) < 0.5;
-        }
-        let mut doors: Vec<(f64, f64)> = Vec::new();
-        for &pair in &paired {
-            let w = r2(if pair {
-                rng.random_range(1.7..2.0)
-            } else {
-                rng.random_range(1.0..1.5)
-            });
-            let lim = half_h - 0.7 - w / 2.0;
-            if lim <= 0.0 {
-                return None;
-            }
-            let c = r2(rng.random_range(-lim..lim));
-            // At least 1.2 m of wall between two doorways.
-            if doors.iter().any(|(c2, w2)| (c - c2).abs() < (w + w2) / 2.0 + 1.2) {
-                return None;
-            }
-            doors.push((c, w));
-        }
+        let (per_door, paired) = share_tables(rng, n_doors, n_tables);
+        let doors = draw_doors(rng, half_h, &paired)?;
         let mut tables: Vec<Table> = Vec::new();
-        let names = ["desk", "table", "cart"];
         for (d, &(c, w)) in doors.iter().enumerate() {
-            let n_here = per_door[d];
             if paired[d] {
-                // Two tables side by side in a wide doorway's mouth.
-                let split = c + rng.random_range(-0.2..0.2);
-                for (k, sign) in [(0, 1.0), (1, -1.0)] {
-                    let along_need = (w / 2.0 + sign * (c - split)) - 0.3;
-                    let size = pick_size(rng, along_need.max(0.5));
-                    let gap = rng.random_range(0.02..0.12);
-                    let y = split + sign * (0.01 + size.0 / 2.0);
-                    tables.push(Table {
-                        name: format!("{}{}", names[(d * 2 + k) % 3], tables.len() + 1),
-                        size: (size.1, size.0),
-                        mass: r2(rng.random_range(20.0..80.0)),
-                        pose: (r2(-WALL / 2.0 - gap - size.1 / 2.0), r2(y), 0.0),
-                        casters: pick_casters(rng),
-                        door: d,
-                    });
-                }
+                side_by_side(rng, d, (c, w), &mut tables);
             } else {
-                // One table across the doorway; a second one behind it or
-                // beside it along the wall.
-                let size = pick_size(rng, w - 0.3);
-                let gap = rng.random_range(0.02..0.15);
-                let y = c + rng.random_range(-0.15..0.15);
-                let first = Table {
-                    name: format!("{}{}", names[d % 3], tables.len() + 1),
-                    size: (size.1, size.0),
-                    mass: r2(rng.random_range(20.0..80.0)),
-                    pose: (r2(-WALL / 2.0 - gap - size.1 / 2.0), r2(y), 0.0),
-                    casters: pick_casters(rng),
-                    door: d,
-                };
-                if n_here > 1 {
-                    let size2 = pick_size(rng, 0.5);
-                    let behind = rng.random_range(0.0..1.0) < 0.5;
-                    let (x2, y2, heading) = if behind {
-                        // Behind the first one (further from the wall),
-                        // turned either way.
-                        let turned = rng.random_range(0.0..1.0) < 0.5;
-                        let across = if turned { size2.0 } else { size2.1 };
-                        let x = first.pose.0 - size.1 / 2.0 - rng.random_range(0.3..0.9) - across / 2.0;
-                        (
-                            x,
-                            c + rng.random_range(-0.5..0.5),
-                            if turned { std::f64::consts::FRAC_PI_2 } else { 0.0 },
-                        )
-                    } else {
-                        let sign = if rng.random_range(0..2) == 0 { 1.0 } else { -1.0 };
-                        let y = first.pose.1 + sign * (size.0 / 2.0 + rng.random_range(0.02..0.3) + size2.0 / 2.0);
-                        (-WALL / 2.0 - rng.random_range(0.02..0.3) - size2.1 / 2.0, y, 0.0)
-                    };
-                    tables.push(first);
-                    tables.push(Table {
-                        name: format!("{}{}", names[(d + 1) % 3], tables.len() + 1),
-                        // Its own x across the wall when not turned, along it when turned.
-                        size: (size2.1, size2.0),
-                        mass: r2(rng.random_range(20.0..80.0)),
-                        pose: (r2(x2), r2(y2), heading),
-                        casters: pick_casters(rng),
-                        door: d,
-                    });
-                } else {
-                    tables.push(first);
-                }
+                across(rng, d, (c, w), per_door[d], &mut tables);
             }
         }
-        // Inside the room, clear of the dividing wall's segments and of
-        // each other.
-        let inner = (-room.0 / 2.0 + 0.15, -half_h + 0.15, room.0 / 2.0 - 0.15, half_h - 0.15);
-        for (i, t) in tables.iter().enumerate() {
-            let b = t.aabb(0.0);
-            if b.0 < inner.0 || b.1 < inner.1 || b.2 > inner.2 || b.3 > inner.3 {
-                return None;
-            }
-            if b.2 > -WALL / 2.0 - 0.01 {
-                return None;
-            }
-            if tables[..i].iter().any(|u| overlaps(u.aabb(0.01), b)) {
-                return None;
-            }
+        if !tables_fit(room, &tables) {
+            return None;
         }
         let start = (
-            r2(-room.0 / 2.0 + 0.8),
-            r2(rng.random_range(-half_h + 0.8..half_h - 0.8)),
-            r2(rng.random_range(-1.5..1.5)),
+            cm(-room.0 / 2.0 + 0.8),
+            cm(rng.random_range(-half_h + 0.8..half_h - 0.8)),
+            cm(rng.random_range(-1.5..1.5)),
         );
         let goal = (
-            r2(room.0 / 2.0 - 0.8),
-            r2(rng.random_range(-half_h + 0.8..half_h - 0.8)),
+            cm(room.0 / 2.0 - 0.8),
+            cm(rng.random_range(-half_h + 0.8..half_h - 0.8)),
         );
         if tables.iter().any(|t| {
             let b = t.aabb(0.5);
@@ -346,7 +372,7 @@ impl Office {
             tables,
             start,
             goal,
-            wrist_noise: r2(rng.random_range(1.0..5.0)),
+            wrist_noise: cm(rng.random_range(1.0..5.0)),
         })
     }
 

@@ -183,33 +183,26 @@ pub(crate) fn from_yaml<T: serde::de::DeserializeOwned>(file: &str, text: &str, 
     })
 }
 
-/// Parses scenario `text`; `file` names it in errors, which read
-/// `FILE:LINE:COL: error: ...` with a help line.
-pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
-    let raw: RawScenario = from_yaml(
-        file,
-        text,
-        "see the scenario format in sim/src/scenario.rs or docs/namo.md",
-    )?;
-    let positive = |v: &Spanned<f64>, what: &str| {
-        if v.value.is_finite() && v.value > 0.0 {
-            Ok(v.value)
-        } else {
-            Err(located(
-                file,
-                &v.referenced,
-                format!("{what} must be a positive number, got {}", v.value),
-                "use metres and kilograms",
-            ))
-        }
-    };
-    let (w, h) = (
-        positive(&raw.room.width, "room width")?,
-        positive(&raw.room.height, "room height")?,
-    );
-    let t = raw.room.thickness.max(0.01) / 2.0;
+/// `v` if it is a positive number; else an error at its place, naming it
+/// `what`.
+fn positive(file: &str, v: &Spanned<f64>, what: &str) -> Result<f64, String> {
+    if v.value.is_finite() && v.value > 0.0 {
+        Ok(v.value)
+    } else {
+        Err(located(
+            file,
+            &v.referenced,
+            format!("{what} must be a positive number, got {}", v.value),
+            "use metres and kilograms",
+        ))
+    }
+}
+
+/// The room's outer walls and the file's other walls.
+fn walls(file: &str, room: &Room, (w, h): (f64, f64), more: &[RawWall]) -> Result<Vec<Wall>, String> {
+    let t = room.thickness.max(0.01) / 2.0;
     let mut walls = Wall::around(w, h, t);
-    for wall in &raw.walls {
+    for wall in more {
         let [sx, sy] = wall.size.value;
         if !(sx > 0.0 && sy > 0.0) {
             return Err(located(
@@ -226,74 +219,76 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
             hy: sy / 2.0,
         });
     }
-    let inside = |x: f64, y: f64| x.abs() < w / 2.0 && y.abs() < h / 2.0;
-    let mut boxes = Vec::new();
-    let mut casters = Vec::new();
-    for tb in &raw.tables {
-        let name = tb.name.value.clone();
-        if boxes.iter().any(|b: &BoxObject| b.name == name) {
-            return Err(located(
-                file,
-                &tb.name.referenced,
-                format!("two tables are named `{name}`"),
-                "give each table its own name",
-            ));
-        }
-        let [sx, sy] = tb.size.value;
-        if !(sx > 0.0 && sy > 0.0) {
-            return Err(located(
-                file,
-                &tb.size.referenced,
-                "a table's size must be positive",
-                "size: [length, width] in metres",
-            ));
-        }
-        let mass = positive(&tb.mass, "mass")?;
-        if tb.casters.value.len() != 4 {
-            return Err(located(
-                file,
-                &tb.casters.referenced,
-                format!("a table has 4 casters, this one lists {}", tb.casters.value.len()),
-                "list them as [+x+y, +x-y, -x+y, -x-y], each `free`, `locked`, `rolls_x` or `rolls_y`",
-            ));
-        }
-        let [x, y, th] = tb.pose;
-        if !inside(x, y) {
-            return Err(located(
-                file,
-                &tb.name.referenced,
-                format!("table `{name}` is outside the room"),
-                "its pose must be within the room",
-            ));
-        }
-        let (hx, hy) = (sx / 2.0, sy / 2.0);
-        let supports = tb
-            .casters
-            .value
-            .iter()
-            .zip(caster_points((hx, hy)))
-            .map(|(c, (cx, cy))| caster_support(*c, cx, cy))
-            .collect();
-        boxes.push(BoxObject {
-            name: name.clone(),
-            pose: Pose { x, y, theta: th },
-            half: (hx, hy),
-            mass,
-            damping: (0.0, 0.0),
-            casters: supports,
-        });
-        casters.push((name, tb.casters.value.clone()));
-    }
-    let [rx, ry, rth] = raw.robot.start;
-    if !inside(rx, ry) || !inside(raw.goal[0], raw.goal[1]) {
+    Ok(walls)
+}
+
+/// Table `tb` as a free object on its casters, checked against the tables
+/// before it (`boxes`) and the room (`inside`).
+fn table(
+    file: &str,
+    tb: &RawTable,
+    boxes: &[BoxObject],
+    inside: impl Fn(f64, f64) -> bool,
+) -> Result<BoxObject, String> {
+    let name = tb.name.value.clone();
+    if boxes.iter().any(|b: &BoxObject| b.name == name) {
         return Err(located(
             file,
-            &raw.name.referenced,
-            "the robot's start and the goal must be inside the room",
-            "check robot.start and goal",
+            &tb.name.referenced,
+            format!("two tables are named `{name}`"),
+            "give each table its own name",
         ));
     }
-    let spec = WorldSpec {
+    let [sx, sy] = tb.size.value;
+    if !(sx > 0.0 && sy > 0.0) {
+        return Err(located(
+            file,
+            &tb.size.referenced,
+            "a table's size must be positive",
+            "size: [length, width] in metres",
+        ));
+    }
+    let mass = positive(file, &tb.mass, "mass")?;
+    if tb.casters.value.len() != 4 {
+        return Err(located(
+            file,
+            &tb.casters.referenced,
+            format!("a table has 4 casters, this one lists {}", tb.casters.value.len()),
+            "list them as [+x+y, +x-y, -x+y, -x-y], each `free`, `locked`, `rolls_x` or `rolls_y`",
+        ));
+    }
+    let [x, y, th] = tb.pose;
+    if !inside(x, y) {
+        return Err(located(
+            file,
+            &tb.name.referenced,
+            format!("table `{name}` is outside the room"),
+            "its pose must be within the room",
+        ));
+    }
+    let (hx, hy) = (sx / 2.0, sy / 2.0);
+    let supports = tb
+        .casters
+        .value
+        .iter()
+        .zip(caster_points((hx, hy)))
+        .map(|(c, (cx, cy))| caster_support(*c, cx, cy))
+        .collect();
+    Ok(BoxObject {
+        name,
+        pose: Pose { x, y, theta: th },
+        half: (hx, hy),
+        mass,
+        damping: (0.0, 0.0),
+        casters: supports,
+    })
+}
+
+/// The NAMO robot every scenario drives: its base, arms and timing, at
+/// `start`, with the file's wrist noise and goal.
+fn office_spec(raw: &RawScenario, walls: Vec<Wall>, boxes: Vec<BoxObject>) -> WorldSpec {
+    let [rx, ry, rth] = raw.robot.start;
+    WorldSpec {
         name: raw.name.value.clone(),
         walls,
         boxes,
@@ -319,9 +314,40 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
         }),
         wrist_noise: raw.robot.wrist_noise.max(0.0),
         goal: Some((raw.goal[0], raw.goal[1])),
-    };
+    }
+}
+
+/// Parses scenario `text`; `file` names it in errors, which read
+/// `FILE:LINE:COL: error: ...` with a help line.
+pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
+    let raw: RawScenario = from_yaml(
+        file,
+        text,
+        "see the scenario format in sim/src/scenario.rs or docs/namo.md",
+    )?;
+    let (w, h) = (
+        positive(file, &raw.room.width, "room width")?,
+        positive(file, &raw.room.height, "room height")?,
+    );
+    let walls = walls(file, &raw.room, (w, h), &raw.walls)?;
+    let inside = |x: f64, y: f64| x.abs() < w / 2.0 && y.abs() < h / 2.0;
+    let mut boxes = Vec::new();
+    let mut casters = Vec::new();
+    for tb in &raw.tables {
+        boxes.push(table(file, tb, &boxes, inside)?);
+        casters.push((tb.name.value.clone(), tb.casters.value.clone()));
+    }
+    let [rx, ry, _] = raw.robot.start;
+    if !inside(rx, ry) || !inside(raw.goal[0], raw.goal[1]) {
+        return Err(located(
+            file,
+            &raw.name.referenced,
+            "the robot's start and the goal must be inside the room",
+            "check robot.start and goal",
+        ));
+    }
     Ok(Scenario {
-        spec,
+        spec: office_spec(&raw, walls, boxes),
         goal: (raw.goal[0], raw.goal[1]),
         casters,
     })

@@ -11,9 +11,9 @@ use robot_interface::{self as ri, ClockMode, Estop, Step, Twist};
 
 use crate::physics::Sim;
 
-/// A world being served (an office [`Sim`] as [`Server`], a hand as
-/// [`crate::hand::HandServer`]). Dropping it stops the clock and withdraws
-/// the robot's liveliness token.
+/// A world being served (an office [`Sim`] as [`Server`], and so the hand
+/// and the rope worlds). Dropping it stops the clock and withdraws the
+/// robot's liveliness token.
 pub struct WorldServer<W> {
     pub(crate) sim: Arc<Mutex<W>>,
     pub(crate) stop: Arc<AtomicBool>,

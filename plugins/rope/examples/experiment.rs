@@ -132,93 +132,111 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         objective.target[d - 3] = at[0];
         objective.target[d - 2] = at[1];
     }
-    let target_distance = |s: &[f64]| {
-        let d = s.len();
-        (s[d - 3] - objective.target[d - 3]).hypot(s[d - 2] - objective.target[d - 2])
-    };
     let mut experiments = Vec::new();
     for &seed in &args.seeds {
-        let params = RopeParams::default();
-        let mut arm = WorldArm {
-            world: RopeWorld::new(&params, seed)?,
-            params: params.clone(),
-            seed,
-            episodes: 0,
-            frames: Vec::new(),
-            grippers: Vec::new(),
-        };
-        let setup = Setup {
-            random_steps: args.random_steps,
-            steps: args.steps,
-            policy_iterations: args.policy_iterations,
-            centres: args.centres,
-            seed,
-            ..Setup::default()
-        };
-        let start = arm.reset().map_err(|e| format!("{e:?}"))?;
-        let mut learner = learn::learner(&objective, &setup, &start, params.detection_noise)?;
-        learner.explore(&mut arm).map_err(|e| format!("{e:?}"))?;
-        let n = learner.trials.len().max(1) as f64;
-        let random_observed = learner.trials.iter().map(|t| t.observed_total()).sum::<f64>() / n;
-        let random_ends = learner
-            .trials
-            .iter()
-            .filter_map(|t| t.states.last())
-            .map(|s| ends_distance(s))
-            .sum::<f64>()
-            / n;
-        println!(
-            "seed {seed}: {} random actions, mean observed cost {random_observed:.2} per episode, ends {random_ends:.3} m apart",
-            learner.inputs.len()
-        );
-        let mut exp = Experiment {
-            seed,
-            random_observed,
-            random_ends_distance: random_ends,
-            iterations: Vec::new(),
-            snapshots: Vec::new(),
-        };
-        for _ in 0..args.iterations {
-            let t0 = Instant::now();
-            let t = learner.iterate(&mut arm).map_err(|e| format!("{e:?}"))?.clone();
-            let wall = t0.elapsed().as_secs_f64();
-            let s = t.states.last().ok_or("an empty episode")?;
-            let it = Iteration {
-                iteration: t.iteration,
-                predicted: t.predicted_total(),
-                predicted_std: predicted_spread(&t),
-                observed: t.observed_total(),
-                ends_distance: ends_distance(s),
-                target_distance: target_distance(s),
-                gp_seconds: t.gp_seconds,
-                policy_seconds: t.policy_seconds,
-                wall_seconds: wall,
-            };
-            println!(
-                "seed {seed} iteration {:2}: {} points, GP {:4.1} s, policy {:5.1} s, wall {:5.1} s; predicted J {:5.2} ± {:4.2}, observed J {:5.2}, ends {:.3} m apart ({:.3} m from the target)",
-                it.iteration,
-                t.data,
-                it.gp_seconds,
-                it.policy_seconds,
-                it.wall_seconds,
-                it.predicted,
-                it.predicted_std,
-                it.observed,
-                it.ends_distance,
-                it.target_distance
-            );
-            if args.snapshots.contains(&t.iteration) {
-                exp.snapshots
-                    .push((t.iteration, arm.frames.clone(), arm.grippers.clone()));
-            }
-            exp.iterations.push(it);
-        }
-        experiments.push(exp);
+        experiments.push(experiment(&args, &objective, seed)?);
         std::fs::write(
             args.out.join("rope-experiment.json"),
             serde_json::to_string_pretty(&experiments)?,
         )?;
     }
+    summary(&experiments);
+    learning_svg(&experiments, &args.out.join("rope-learning.svg"))?;
+    if let Some(e) = experiments.first() {
+        snapshots_svg(e, &args.out.join("rope-snapshots.svg"))?;
+    }
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// One seed's experiment: the random actions, then the learning
+/// iterations, a line each.
+fn experiment(args: &Args, objective: &Objective, seed: u64) -> Result<Experiment, Box<dyn std::error::Error>> {
+    let target_distance = |s: &[f64]| {
+        let d = s.len();
+        (s[d - 3] - objective.target[d - 3]).hypot(s[d - 2] - objective.target[d - 2])
+    };
+    let params = RopeParams::default();
+    let mut arm = WorldArm {
+        world: RopeWorld::new(&params, seed)?,
+        params: params.clone(),
+        seed,
+        episodes: 0,
+        frames: Vec::new(),
+        grippers: Vec::new(),
+    };
+    let setup = Setup {
+        random_steps: args.random_steps,
+        steps: args.steps,
+        policy_iterations: args.policy_iterations,
+        centres: args.centres,
+        seed,
+        ..Setup::default()
+    };
+    let start = arm.reset().map_err(|e| format!("{e:?}"))?;
+    let mut learner = learn::learner(objective, &setup, &start, params.detection_noise)?;
+    learner.explore(&mut arm).map_err(|e| format!("{e:?}"))?;
+    let n = learner.trials.len().max(1) as f64;
+    let random_observed = learner.trials.iter().map(|t| t.observed_total()).sum::<f64>() / n;
+    let random_ends = learner
+        .trials
+        .iter()
+        .filter_map(|t| t.states.last())
+        .map(|s| ends_distance(s))
+        .sum::<f64>()
+        / n;
+    println!(
+        "seed {seed}: {} random actions, mean observed cost {random_observed:.2} per episode, ends {random_ends:.3} m apart",
+        learner.inputs.len()
+    );
+    let mut exp = Experiment {
+        seed,
+        random_observed,
+        random_ends_distance: random_ends,
+        iterations: Vec::new(),
+        snapshots: Vec::new(),
+    };
+    for _ in 0..args.iterations {
+        let t0 = Instant::now();
+        let t = learner.iterate(&mut arm).map_err(|e| format!("{e:?}"))?.clone();
+        let wall = t0.elapsed().as_secs_f64();
+        let s = t.states.last().ok_or("an empty episode")?;
+        let it = Iteration {
+            iteration: t.iteration,
+            predicted: t.predicted_total(),
+            predicted_std: predicted_spread(&t),
+            observed: t.observed_total(),
+            ends_distance: ends_distance(s),
+            target_distance: target_distance(s),
+            gp_seconds: t.gp_seconds,
+            policy_seconds: t.policy_seconds,
+            wall_seconds: wall,
+        };
+        println!(
+            "seed {seed} iteration {:2}: {} points, GP {:4.1} s, policy {:5.1} s, wall {:5.1} s; predicted J {:5.2} ± {:4.2}, observed J {:5.2}, ends {:.3} m apart ({:.3} m from the target)",
+            it.iteration,
+            t.data,
+            it.gp_seconds,
+            it.policy_seconds,
+            it.wall_seconds,
+            it.predicted,
+            it.predicted_std,
+            it.observed,
+            it.ends_distance,
+            it.target_distance
+        );
+        if args.snapshots.contains(&t.iteration) {
+            exp.snapshots
+                .push((t.iteration, arm.frames.clone(), arm.grippers.clone()));
+        }
+        exp.iterations.push(it);
+    }
+    Ok(exp)
+}
+
+/// The final distances from the target, and per seed when it was first
+/// within 5 cm and how long the iterations took.
+fn summary(experiments: &[Experiment]) {
     let finals: Vec<f64> = experiments
         .iter()
         .filter_map(|e| e.iterations.last().map(|i| i.target_distance))
@@ -238,7 +256,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .find(|i| i.target_distance <= 0.05)
             .map(|i| i.iteration)
     };
-    for e in &experiments {
+    for e in experiments {
         let worst = e.iterations.iter().map(|i| i.wall_seconds).fold(0.0, f64::max);
         let mean = e.iterations.iter().map(|i| i.wall_seconds).sum::<f64>() / e.iterations.len().max(1) as f64;
         println!(
@@ -247,12 +265,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             within(e).map_or("never".to_string(), |i| i.to_string())
         );
     }
-    learning_svg(&experiments, &args.out.join("rope-learning.svg"))?;
-    if let Some(e) = experiments.first() {
-        snapshots_svg(e, &args.out.join("rope-snapshots.svg"))?;
-    }
-    println!("wrote {}", args.out.display());
-    Ok(())
 }
 
 /// Fig. 6: predicted long-term cost (mean over seeds, ± its standard

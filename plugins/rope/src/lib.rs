@@ -19,7 +19,7 @@
 pub mod learn;
 
 use std::f64::consts::{FRAC_PI_2, PI};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use learn::{CONTROL_POINTS, Fault, Objective, STATE_DIM, Saved, Setup, ends_distance};
@@ -351,19 +351,7 @@ impl Skill for ManipulateRope {
             Ok(l) => l,
             Err(e) => return ended(fault(e)),
         };
-        if link.info().rope.control_points != CONTROL_POINTS {
-            return Err(SkillError::msg(format!(
-                "rope arm `{}` detects {} control points; ManipulateRope's state (eq. 13) is built on {CONTROL_POINTS}",
-                p.robot,
-                link.info().rope.control_points
-            )));
-        }
-        if p.reset && !link.info().can_reset {
-            return Err(SkillError::msg(format!(
-                "rope arm `{}` cannot reset its rope; set `reset: false` and lay the rope out by hand",
-                p.robot
-            )));
-        }
+        check_arm(&link, &p)?;
         let noise = link.info().rope.detection_noise;
         let mut arm = LinkedArm {
             ctx,
@@ -375,111 +363,167 @@ impl Skill for ManipulateRope {
             report_steps: saved.is_some(),
             step: 0,
         };
-        let threshold = objective.cost_at(p.tolerance);
-        let finish = |s: &[f64], total: f64, iterations: usize| {
-            let final_cost = objective.dlo_cost(s);
-            let results = ManipulateRopeResults {
-                final_cost: r4(final_cost),
-                total_cost: r4(total),
-                ends_distance: r4(ends_distance(s)),
-                iterations,
-                file: p.file.clone(),
-            };
-            let outcome = if final_cost <= threshold {
-                "reached"
-            } else {
-                "not_converged"
-            };
-            Outcome::new(outcome).with_results(results)
+        let finish = Finish {
+            threshold: objective.cost_at(p.tolerance),
+            objective: &objective,
+            file: &p.file,
         };
         match saved {
-            Some(saved) => {
-                // The episode resets the rope itself; the learner only needs the
-                // saved policy (its start distribution is not used).
-                let here = arm.state();
-                let mut learner =
-                    learn::learner(&saved.objective, &saved.setup, &here, noise).map_err(SkillError::msg)?;
-                learner.policy = saved.policy;
-                learner.settings.episode_steps = p.steps;
-                ctx.log(
-                    Level::Info,
-                    format!("executing the policy of {} for {} steps", p.file, p.steps),
-                );
-                let e = match learner.episode(&mut arm, false) {
-                    Ok(e) => e,
-                    Err(f) => return ended(f),
-                };
-                let cost = objective.cost();
-                let total = e.states[1..].iter().map(|s| cost.value(s)).sum();
-                let last = e.states.last().cloned().unwrap_or(here);
-                Ok(finish(&last, total, 0))
-            }
-            None => {
-                let start = match arm.reset() {
-                    Ok(s) => s,
-                    Err(e) => return ended(e),
-                };
-                let mut learner = learn::learner(&objective, &setup, &start, noise).map_err(SkillError::msg)?;
-                ctx.log(
-                    Level::Info,
-                    format!(
-                        "initial phase: {} random actions in episodes of {}",
-                        learner.settings.random_rollouts * p.steps,
-                        p.steps
-                    ),
-                );
-                if let Err(e) = learner.explore(&mut arm) {
-                    return ended(e);
-                }
-                let save = |l: &pilco::Learner| Saved::of(&objective, &setup, l).write(&file);
-                save(&learner).map_err(SkillError::msg)?;
-                let random =
-                    learner.trials.iter().map(|t| t.observed_total()).sum::<f64>() / learner.trials.len().max(1) as f64;
-                ctx.feedback(&RopeFeedback {
-                    phase: "random".into(),
-                    iteration: Some(0),
-                    observed_cost: Some(r4(random)),
-                    data: Some(learner.inputs.len()),
-                    ..RopeFeedback::default()
-                });
-                let stop = || ctx.is_cancelled();
-                let mut last: Option<(Vec<f64>, f64)> = None;
-                let mut iterations = 0;
-                for _ in 0..p.iterations {
-                    let trial = match learner.iterate_until(&mut arm, &stop) {
-                        Ok(Some(t)) => t.clone(),
-                        Ok(None) => return Err(SkillError::Halted),
-                        Err(e) => return ended(e),
-                    };
-                    iterations = trial.iteration;
-                    let s = trial.states.last().cloned().unwrap_or_default();
-                    let predicted = trial.predicted_total();
-                    let spread = learn::predicted_spread(&trial);
-                    ctx.feedback(&RopeFeedback {
-                        phase: "learn".into(),
-                        iteration: Some(trial.iteration),
-                        predicted_cost: Some(r4(predicted)),
-                        predicted_std: Some(r4(spread)),
-                        observed_cost: Some(r4(trial.observed_total())),
-                        final_cost: Some(r4(objective.dlo_cost(&s))),
-                        ends_distance: Some(r4(ends_distance(&s))),
-                        data: Some(trial.data),
-                        gp_seconds: Some(r4(trial.gp_seconds)),
-                        policy_seconds: Some(r4(trial.policy_seconds)),
-                        ..RopeFeedback::default()
-                    });
-                    save(&learner).map_err(SkillError::msg)?;
-                    let reached = objective.dlo_cost(&s) <= threshold;
-                    last = Some((s, trial.observed_total()));
-                    if reached && p.stop_when_reached {
-                        break;
-                    }
-                    ctx.check()?;
-                }
-                let (s, total) = last.ok_or_else(|| SkillError::msg("no learning iteration ran"))?;
-                Ok(finish(&s, total, iterations))
-            }
+            Some(saved) => execute(&p, &mut arm, saved, noise, &finish),
+            None => learn_to_shape(&p, &mut arm, (&setup, &file), noise, &finish),
         }
+    }
+}
+
+/// Refuses an arm the skill cannot work with: another number of control
+/// points, or no reset when the skill is to reset the rope.
+fn check_arm(link: &RopeLink<'_>, p: &ManipulateRopeParams) -> Result<(), SkillError> {
+    if link.info().rope.control_points != CONTROL_POINTS {
+        return Err(SkillError::msg(format!(
+            "rope arm `{}` detects {} control points; ManipulateRope's state (eq. 13) is built on {CONTROL_POINTS}",
+            p.robot,
+            link.info().rope.control_points
+        )));
+    }
+    if p.reset && !link.info().can_reset {
+        return Err(SkillError::msg(format!(
+            "rope arm `{}` cannot reset its rope; set `reset: false` and lay the rope out by hand",
+            p.robot
+        )));
+    }
+    Ok(())
+}
+
+/// How a run ends: its results, and `reached` when the rope's last state
+/// costs at most `threshold`.
+struct Finish<'a> {
+    objective: &'a Objective,
+    threshold: f64,
+    file: &'a str,
+}
+
+impl Finish<'_> {
+    fn outcome(&self, s: &[f64], total: f64, iterations: usize) -> Outcome<ManipulateRopeResults> {
+        let final_cost = self.objective.dlo_cost(s);
+        let results = ManipulateRopeResults {
+            final_cost: r4(final_cost),
+            total_cost: r4(total),
+            ends_distance: r4(ends_distance(s)),
+            iterations,
+            file: self.file.to_string(),
+        };
+        let outcome = if final_cost <= self.threshold {
+            "reached"
+        } else {
+            "not_converged"
+        };
+        Outcome::new(outcome).with_results(results)
+    }
+}
+
+/// `mode: execute`: one episode of the saved policy.
+fn execute(
+    p: &ManipulateRopeParams,
+    arm: &mut LinkedArm<'_>,
+    saved: Saved,
+    noise: f64,
+    finish: &Finish<'_>,
+) -> Result<Outcome<ManipulateRopeResults>, SkillError> {
+    // The episode resets the rope itself; the learner only needs the
+    // saved policy (its start distribution is not used).
+    let here = arm.state();
+    let mut learner = learn::learner(&saved.objective, &saved.setup, &here, noise).map_err(SkillError::msg)?;
+    learner.policy = saved.policy;
+    learner.settings.episode_steps = p.steps;
+    arm.ctx.log(
+        Level::Info,
+        format!("executing the policy of {} for {} steps", p.file, p.steps),
+    );
+    let e = match learner.episode(arm, false) {
+        Ok(e) => e,
+        Err(f) => return ended(f),
+    };
+    let cost = finish.objective.cost();
+    let total = e.states[1..].iter().map(|s| cost.value(s)).sum();
+    let last = e.states.last().cloned().unwrap_or(here);
+    Ok(finish.outcome(&last, total, 0))
+}
+
+/// `mode: learn`: the random actions, then the learning iterations, saving
+/// to `file` after each.
+fn learn_to_shape(
+    p: &ManipulateRopeParams,
+    arm: &mut LinkedArm<'_>,
+    (setup, file): (&Setup, &Path),
+    noise: f64,
+    finish: &Finish<'_>,
+) -> Result<Outcome<ManipulateRopeResults>, SkillError> {
+    let ctx = arm.ctx;
+    let objective = finish.objective;
+    let start = match arm.reset() {
+        Ok(s) => s,
+        Err(e) => return ended(e),
+    };
+    let mut learner = learn::learner(objective, setup, &start, noise).map_err(SkillError::msg)?;
+    ctx.log(
+        Level::Info,
+        format!(
+            "initial phase: {} random actions in episodes of {}",
+            learner.settings.random_rollouts * p.steps,
+            p.steps
+        ),
+    );
+    if let Err(e) = learner.explore(arm) {
+        return ended(e);
+    }
+    let save = |l: &pilco::Learner| Saved::of(objective, setup, l).write(file);
+    save(&learner).map_err(SkillError::msg)?;
+    let random = learner.trials.iter().map(|t| t.observed_total()).sum::<f64>() / learner.trials.len().max(1) as f64;
+    ctx.feedback(&RopeFeedback {
+        phase: "random".into(),
+        iteration: Some(0),
+        observed_cost: Some(r4(random)),
+        data: Some(learner.inputs.len()),
+        ..RopeFeedback::default()
+    });
+    let stop = || ctx.is_cancelled();
+    let mut last: Option<(Vec<f64>, f64)> = None;
+    let mut iterations = 0;
+    for _ in 0..p.iterations {
+        let trial = match learner.iterate_until(arm, &stop) {
+            Ok(Some(t)) => t.clone(),
+            Ok(None) => return Err(SkillError::Halted),
+            Err(e) => return ended(e),
+        };
+        iterations = trial.iteration;
+        let s = trial.states.last().cloned().unwrap_or_default();
+        ctx.feedback(&learned(objective, &trial, &s));
+        save(&learner).map_err(SkillError::msg)?;
+        let reached = objective.dlo_cost(&s) <= finish.threshold;
+        last = Some((s, trial.observed_total()));
+        if reached && p.stop_when_reached {
+            break;
+        }
+        ctx.check()?;
+    }
+    let (s, total) = last.ok_or_else(|| SkillError::msg("no learning iteration ran"))?;
+    Ok(finish.outcome(&s, total, iterations))
+}
+
+/// The feedback of learning iteration `trial`, whose last state is `s`.
+fn learned(objective: &Objective, trial: &pilco::Trial, s: &[f64]) -> RopeFeedback {
+    RopeFeedback {
+        phase: "learn".into(),
+        iteration: Some(trial.iteration),
+        predicted_cost: Some(r4(trial.predicted_total())),
+        predicted_std: Some(r4(learn::predicted_spread(trial))),
+        observed_cost: Some(r4(trial.observed_total())),
+        final_cost: Some(r4(objective.dlo_cost(s))),
+        ends_distance: Some(r4(ends_distance(s))),
+        data: Some(trial.data),
+        gp_seconds: Some(r4(trial.gp_seconds)),
+        policy_seconds: Some(r4(trial.policy_seconds)),
+        ..RopeFeedback::default()
     }
 }
 
