@@ -8,8 +8,8 @@
 
 use std::path::Path;
 
-use mission_e2e::namo::{NamoRun, analyse, last_belief, learned_joint, read_journal};
 use mission_e2e::{cdylib, free_port, mission_cmd, root};
+use mission_experiments::namo::{NamoRun, analyse, last_belief, learned_joint, read_journal};
 
 /// Runs the NAMO mission on `world` and returns what the journal says.
 fn run(world: &str, seed: u64) -> (NamoRun, Vec<serde_json::Value>) {

@@ -7,8 +7,8 @@
 
 use std::path::Path;
 
-use mission_e2e::namo::read_journal;
 use mission_e2e::{cdylib, free_port, mission_cmd, state_exits};
+use mission_experiments::namo::read_journal;
 use serde_json::Value;
 
 fn rope_mission(args: &[&str]) -> std::process::Command {

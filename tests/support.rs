@@ -1,11 +1,7 @@
 //! Helpers shared by the end-to-end tests: where the binary and the
-//! plugins are, and how to run missions in-process.
-
-#[path = "namo_report.rs"]
-pub mod namo;
-
-#[path = "browser.rs"]
-pub mod browser;
+//! plugins are, and how to run missions in-process. Reading a NAMO journal
+//! back and the headless browser are in `mission_experiments` (a
+//! dev-dependency), shared with the experiments.
 
 #[path = "schemas.rs"]
 pub mod schemas;

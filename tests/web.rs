@@ -14,8 +14,8 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use mission_e2e::browser::{Browser, PAGE_ACTIVE, Web, active_after_each};
 use mission_e2e::{Proc, free_port, mission_cmd, root};
+use mission_experiments::browser::{Browser, PAGE_ACTIVE, Web, active_after_each};
 use mission_runtime::events::{Event, Kind, read_journal};
 
 fn journal(path: &Path) -> Vec<Event> {

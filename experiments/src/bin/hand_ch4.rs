@@ -8,9 +8,9 @@
 //! like Fig. 4.2.
 //!
 //! ```sh
-//! cargo run --release -p mission-e2e --bin hand-ch4 -- --trials 5
+//! cargo run --release -p mission-experiments --bin hand-ch4 -- --trials 5
 //! # and MPPI against the PPO policies ppo-train wrote (the thesis' comparison):
-//! cargo run --release -p mission-e2e --bin hand-ch4 -- --trials 5 --ppo models/ppo
+//! cargo run --release -p mission-experiments --bin hand-ch4 -- --trials 5 --ppo models/ppo
 //! ```
 
 use std::path::PathBuf;

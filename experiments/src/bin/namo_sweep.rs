@@ -6,7 +6,7 @@
 //! truly is), or failed otherwise, each failure given its kind.
 //!
 //! ```sh
-//! cargo build --workspace && cargo run -p mission-e2e --bin namo-sweep -- --offices 200
+//! cargo build --workspace && cargo run -p mission-experiments --bin namo-sweep -- --offices 200
 //! ```
 //!
 //! Writes `OUT/offices/` (the scenario files), `OUT/sweep/` (the sweep's
@@ -17,8 +17,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Parser;
-use mission_e2e::namo::{NamoRun, analyse, learned_joint, read_journal};
-use mission_e2e::{mission_cmd, root};
+use mission_experiments::namo::{NamoRun, analyse, learned_joint, read_journal};
+use mission_experiments::{mission_cmd, root};
 use serde_json::Value;
 use sim::offices::{Casters, Office};
 
@@ -355,7 +355,7 @@ fn main() -> ExitCode {
     let (slo, shi) = mission_runtime::sweep::wilson(settled, n);
     let mut md = String::new();
     md.push_str(&format!(
-        "# NAMO over {n} generated offices\n\n`cargo build --workspace && cargo run -p mission-e2e --bin namo-sweep -- --offices {} --seed {}` \
+        "# NAMO over {n} generated offices\n\n`cargo build --workspace && cargo run -p mission-experiments --bin namo-sweep -- --offices {} --seed {}` \
          (offices: `sim offices --count {} --seed {}`; the sweep's own report: [sweep/report.md](sweep/report.md)).\n\n",
         args.offices, args.seed, args.offices, args.seed
     ));

@@ -3,8 +3,8 @@
 //! over) watched live by `mission web` and a headless chromium page.
 //!
 //! ```sh
-//! cargo run -p mission-e2e --bin web-bench            # 50,000 events
-//! cargo run -p mission-e2e --bin web-bench -- --events 10000
+//! cargo run -p mission-experiments --bin web-bench            # 50,000 events
+//! cargo run -p mission-experiments --bin web-bench -- --events 10000
 //! ```
 //!
 //! Prints the page's update rate (renders per second, per one-second
@@ -15,8 +15,8 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use clap::Parser;
-use mission_e2e::browser::{Browser, Web};
-use mission_e2e::{free_port, mission_cmd};
+use mission_experiments::browser::{Browser, Web};
+use mission_experiments::{free_port, mission_cmd};
 
 #[derive(Debug, Parser)]
 struct Args {

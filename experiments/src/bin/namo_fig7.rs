@@ -6,14 +6,14 @@
 //! `DIR/WORLD.svg`, all of them composed.
 //!
 //! ```sh
-//! cargo run --release -p mission-e2e --bin namo-fig7 -- --frames docs/figures
+//! cargo run --release -p mission-experiments --bin namo-fig7 -- --frames docs/figures
 //! ```
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use mission_e2e::namo::{analyse, fig7_table, frames, read_journal};
+use mission_experiments::namo::{analyse, fig7_table, frames, read_journal};
 use mission_runtime::cli::{Cli, run_cli};
 
 /// Reproduces Fig. 7 (and Fig. 6's key frames) of the NAMO paper.
