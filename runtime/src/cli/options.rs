@@ -1,5 +1,5 @@
 //! The options of one run, shared by `mission run` and `mission resume`
-//! and read by [`drive`](super::drive) to choose its robots.
+//! and read by `drive` to choose its robots.
 
 use std::path::{Path, PathBuf};
 

@@ -1,6 +1,6 @@
 //! One skill call's arguments and what it returned: the types shared by
-//! the inline path ([`crate::plugins::plugin`]) and the skill hosts
-//! ([`crate::plugins::hosting`]).
+//! the inline path (`plugins::plugin`) and the skill hosts
+//! (`plugins::hosting`).
 
 use std::path::Path;
 

@@ -1,6 +1,6 @@
 //! One plugin library opened in this process: the dynamic loading, the
 //! handshake (ABI and SDK versions, the function table, the manifest) and
-//! the inline call. Used by the registry ([`crate::plugins::plugin`]) and by a skill
+//! the inline call. Used by the registry (`plugins::plugin`) and by a skill
 //! host process ([`crate::plugins::hosting`]).
 
 use std::path::{Path, PathBuf};
