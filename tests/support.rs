@@ -7,53 +7,19 @@
 pub mod schemas;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
+pub use mission_experiments::{free_port, mission_bin, mission_cmd, root, target_dir};
 use mission_runtime::engine::events::{Bus, Event, Memory, Sink};
 use mission_runtime::engine::executor::{Executor, RunOptions, RunSummary};
 use mission_runtime::model::mission::{Mission, load_str};
 use mission_runtime::plugins::plugin::{Registry, Search};
-
-/// The workspace root.
-pub fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("workspace root")
-        .to_path_buf()
-}
-
-/// The build directory of this test (`target/debug`).
-pub fn target_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("test exe");
-    let dir = exe.parent().expect("the exe's directory");
-    // Tests live in `target/debug/deps`, binaries in `target/debug`.
-    if dir.ends_with("deps") {
-        dir.parent().expect("profile dir").to_path_buf()
-    } else {
-        dir.to_path_buf()
-    }
-}
-
-/// The `mission` binary built with this test run.
-pub fn mission_bin() -> PathBuf {
-    let p = target_dir().join(format!("mission{}", std::env::consts::EXE_SUFFIX));
-    assert!(p.is_file(), "{} is not built", p.display());
-    p
-}
 
 /// The `sim` binary built with this test run.
 pub fn sim_bin() -> PathBuf {
     let p = target_dir().join(format!("sim{}", std::env::consts::EXE_SUFFIX));
     assert!(p.is_file(), "{} is not built", p.display());
     p
-}
-
-/// A free TCP port on 127.0.0.1.
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
 }
 
 /// Newest copy of a workspace cdylib (`lib{name}.so`) in the build output.
@@ -154,15 +120,6 @@ impl Drop for Proc {
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
-}
-
-/// A `mission` command that never triggers the cargo auto-build.
-pub fn mission_cmd() -> Command {
-    let mut c = Command::new(mission_bin());
-    c.env("MISSION_NO_BUILD", "1")
-        .env_remove("MISSION_PLUGIN_PATH")
-        .current_dir(root());
-    c
 }
 
 /// Runs `mission ARGS...` and returns its output.

@@ -158,7 +158,7 @@ fn count_states(m: &Machine) -> usize {
             1 + match &s.body {
                 Body::Machine(mm) => count_states(mm),
                 Body::Concurrent(c) => c.branches.len(),
-                Body::Skill(_) => 0,
+                Body::Skill(_) | Body::Set(_) | Body::Choice => 0,
             }
         })
         .sum()

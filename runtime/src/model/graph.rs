@@ -17,7 +17,7 @@ fn esc(s: &str) -> String {
 fn entry(s: &State) -> String {
     match &s.body {
         Body::Machine(_) | Body::Concurrent(_) => format!("{}/__entry", s.path),
-        Body::Skill(_) => s.path.to_string(),
+        Body::Skill(_) | Body::Set(_) | Body::Choice => s.path.to_string(),
     }
 }
 
@@ -25,7 +25,7 @@ fn entry(s: &State) -> String {
 fn exit(s: &State) -> String {
     match &s.body {
         Body::Machine(_) | Body::Concurrent(_) => format!("{}/__exit", s.path),
-        Body::Skill(_) => s.path.to_string(),
+        Body::Skill(_) | Body::Set(_) | Body::Choice => s.path.to_string(),
     }
 }
 
@@ -61,30 +61,87 @@ fn machine(out: &mut String, m: &Machine, success: &[String], depth: usize) {
     if let Some(init) = m.states.get(m.initial) {
         let _ = writeln!(out, "{pad}{} -> {};", id(&start), id(&entry(init)));
     }
+    let to = |t: &Target| match t {
+        Target::State(i) => entry(&m.states[*i]),
+        Target::Exit(name) => format!("{}/outcome:{name}", m.path),
+    };
     for s in &m.states {
         for (o, t) in &s.transitions {
-            let to = match t {
-                Target::State(i) => entry(&m.states[*i]),
-                Target::Exit(name) => format!("{}/outcome:{name}", m.path),
+            let guarded = s.guarded.iter().find(|(g, _)| g == o).map(|(_, alts)| alts);
+            let choice = matches!(s.body, Body::Choice);
+            for (cond, alt) in guarded.into_iter().flatten() {
+                let label = if choice {
+                    format!("if {}", cond.source())
+                } else {
+                    format!("{o} [{}]", cond.source())
+                };
+                let _ = writeln!(
+                    out,
+                    "{pad}{} -> {} [label=\"{}\"];",
+                    id(&exit(s)),
+                    id(&to(alt)),
+                    esc(&label)
+                );
+            }
+            let label = match (guarded.is_some(), choice) {
+                (true, true) => "else".to_owned(),
+                (true, false) => format!("{o} [else]"),
+                _ => o.clone(),
             };
-            let _ = writeln!(out, "{pad}{} -> {} [label=\"{}\"];", id(&exit(s)), id(&to), esc(o));
+            let _ = writeln!(
+                out,
+                "{pad}{} -> {} [label=\"{}\"];",
+                id(&exit(s)),
+                id(&to(t)),
+                esc(&label)
+            );
         }
     }
 }
 
-fn state(out: &mut String, s: &State, depth: usize) {
-    let pad = "  ".repeat(depth);
+/// What a state does besides its body: its guard, entry conditions, loop,
+/// timeout and retry, one per line.
+fn extras_of(s: &State) -> Vec<String> {
     let mut extras = Vec::new();
+    if let Some(g) = &s.guard {
+        extras.push(format!("while {}", g.source()));
+    }
+    for (cond, outcome) in &s.pre {
+        extras.push(format!("{outcome} if {}", cond.source()));
+    }
+    if let Some(l) = &s.looped {
+        let mut parts = Vec::new();
+        if let Some(items) = &l.items {
+            parts.push(format!(
+                "for {} in {}",
+                l.item.as_deref().unwrap_or("_"),
+                items.source()
+            ));
+        }
+        if let Some(t) = &l.times {
+            parts.push(format!("{} times", t.source()));
+        }
+        if let Some(u) = &l.until {
+            parts.push(format!("until {}", u.source()));
+        }
+        extras.push(format!("loop {}", parts.join(", ")));
+    }
     if let Some(t) = s.timeout {
         extras.push(format!("timeout {} s", t.as_secs_f64()));
     }
     if s.retry.attempts > 0 {
-        extras.push(format!("retry {}", s.retry.attempts));
+        extras.push(format!("retry {} on {}", s.retry.attempts, s.retry.on.join("|")));
     }
+    extras
+}
+
+fn state(out: &mut String, s: &State, depth: usize) {
+    let pad = "  ".repeat(depth);
+    let extras = extras_of(s);
     let extras = if extras.is_empty() {
         String::new()
     } else {
-        format!("\\n({})", extras.join(", "))
+        format!("\\n({})", esc(&extras.join(", ")))
     };
     match &s.body {
         Body::Skill(c) => {
@@ -121,6 +178,24 @@ fn state(out: &mut String, s: &State, depth: usize) {
                 );
             }
             let _ = writeln!(out, "{pad}}}");
+        }
+        Body::Set(assign) => {
+            let lines: Vec<String> = assign.iter().map(|(k, e)| format!("{k} = {}", e.source())).collect();
+            let _ = writeln!(
+                out,
+                "{pad}{} [label=\"{}\\n{}{extras}\", shape=box, style=\"rounded,filled\", fillcolor=gray95];",
+                id(&s.path),
+                esc(&s.name),
+                lines.iter().map(|l| esc(l)).collect::<Vec<_>>().join("\\n")
+            );
+        }
+        Body::Choice => {
+            let _ = writeln!(
+                out,
+                "{pad}{} [label=\"{}{extras}\", shape=diamond, style=solid];",
+                id(&s.path),
+                esc(&s.name)
+            );
         }
         Body::Concurrent(c) => {
             let mode = match c.mode {

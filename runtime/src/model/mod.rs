@@ -12,6 +12,7 @@
 //! - [`graph`]: Graphviz output; [`format_schema`]: JSON Schema output.
 
 pub mod diag;
+pub mod expr;
 pub mod format_schema;
 pub mod graph;
 pub mod mission;

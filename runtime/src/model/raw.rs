@@ -236,6 +236,9 @@ pub struct RawMachine {
     pub states: Spanned<SpannedMap<Spanned<RawState>>>,
 }
 
+/// `{entry: expression, ...}`.
+pub type Assignments = SpannedMap<Spanned<SValue>>;
+
 /// `outcome -> {branch: branch outcome}` of a concurrent state.
 pub type OutcomeMap = SpannedMap<Spanned<SpannedMap<Spanned<String>>>>;
 
@@ -279,9 +282,45 @@ pub struct RawState {
     /// Branches this state runs together.
     #[serde(default)]
     pub concurrent: Option<Spanned<RawConcurrent>>,
-    /// Outcome -> next state (or an outcome of the enclosing machine).
+    /// Sets blackboard entries from expressions, in order: `{count: "count + 1"}`
+    /// (a state of its own that ends with `done`).
     #[serde(default)]
-    pub transitions: Option<Spanned<SpannedMap<Spanned<String>>>>,
+    pub set: Option<Spanned<SpannedMap<Spanned<SValue>>>>,
+    /// Chooses the next state by the first condition that holds:
+    /// `[{if: "battery < 0.2", goto: dock}, {goto: patrol}]` (the last
+    /// entry without `if`).
+    #[serde(default)]
+    pub choice: Option<Spanned<Vec<Spanned<SValue>>>>,
+    /// Outcome -> next state (or an outcome of the enclosing machine), or a
+    /// list of `{if: CONDITION, goto: TARGET}` ending with `{goto: TARGET}`.
+    #[serde(default)]
+    pub transitions: Option<Spanned<SpannedMap<Spanned<SValue>>>>,
+    /// A reactive guard: the state runs while this condition holds; when an
+    /// entry it reads changes and it no longer holds, the state is halted
+    /// and ends with `while_false` (not started when it is false at entry).
+    #[serde(default, rename = "while")]
+    pub while_: Option<Spanned<String>>,
+    /// A condition checked at entry: when it holds the state does not run
+    /// and ends with `skipped`.
+    #[serde(default)]
+    pub skip_if: Option<Spanned<String>>,
+    /// A condition checked at entry: when it holds the state does not run
+    /// and ends with `succeeded`.
+    #[serde(default)]
+    pub success_if: Option<Spanned<String>>,
+    /// A condition checked at entry: when it holds the state does not run
+    /// and ends with `failed`.
+    #[serde(default)]
+    pub failure_if: Option<Spanned<String>>,
+    /// Assignments when the state ends: outcome (or `any`, or `halted`) ->
+    /// `{entry: expression}`.
+    #[serde(default)]
+    pub on_exit: Option<Spanned<SpannedMap<Spanned<Assignments>>>>,
+    /// Runs the state again and again: `{for_each: LIST, as: NAME, index:
+    /// NAME}`, `{times: N}`, `{until: CONDITION}` (combinable), with
+    /// `continue_on: [outcome, ...]`.
+    #[serde(default, rename = "loop")]
+    pub loop_: Option<Spanned<SValue>>,
     /// Seconds before the state is halted and ends with `timeout`.
     #[serde(default)]
     pub timeout: Option<Spanned<f64>>,

@@ -41,6 +41,63 @@ pub struct RefUse {
     pub path: String,
     /// The (resolved) schema at that place; `None` when unconstrained.
     pub schema: Option<Value>,
+    /// `${...}`: the expression (its names are the entries it reads; `key`
+    /// and `full` are then its source).
+    pub expr: Option<crate::model::expr::Expr>,
+}
+
+/// If `s` is an expression (`${...}`), its source.
+pub fn as_expression(s: &str) -> Option<&str> {
+    s.strip_prefix("${")?.strip_suffix('}')
+}
+
+/// A reference met with no schema to check it against: its entries must
+/// still be provided (inside an unconstrained parameter, a list, a map).
+fn collect_refs(node: &Spanned<SValue>, path: &str, refs: &mut Vec<RefUse>) {
+    match &node.value {
+        SValue::Str(text) => {
+            if let Some(r) = ref_use(text, node.pos, path, None) {
+                refs.push(r);
+            }
+        }
+        SValue::Seq(items) => {
+            for (i, it) in items.iter().enumerate() {
+                collect_refs(it, &format!("{path}[{i}]"), refs);
+            }
+        }
+        SValue::Map(m) => {
+            for (k, v) in &m.0 {
+                collect_refs(v, &format!("{path}.{}", k.value), refs);
+            }
+        }
+        _ => {}
+    }
+}
+
+/// The reference or expression `text` stands for, if any. A `${...}` that
+/// does not parse is returned with `expr: None` and `key` empty: the
+/// builder reports it.
+pub fn ref_use(text: &str, pos: Pos, path: &str, schema: Option<Value>) -> Option<RefUse> {
+    if let Some(src) = as_expression(text) {
+        let expr = crate::model::expr::Expr::parse(src).ok();
+        return Some(RefUse {
+            key: String::new(),
+            full: src.to_owned(),
+            pos,
+            path: path.to_owned(),
+            schema,
+            expr,
+        });
+    }
+    let r = as_reference(text)?;
+    Some(RefUse {
+        key: crate::model::mission::ref_path(r).next().unwrap_or(r).to_owned(),
+        full: r.to_owned(),
+        pos,
+        path: path.to_owned(),
+        schema,
+        expr: None,
+    })
 }
 
 /// If `s` is a blackboard reference (`$name` or `$name.field`), the
@@ -50,13 +107,38 @@ pub fn as_reference(s: &str) -> Option<&str> {
     if r.starts_with('$') {
         return None;
     }
-    let valid = !r.is_empty()
-        && r.split('.').all(|seg| {
-            let mut c = seg.chars();
-            c.next().is_some_and(|f| f.is_ascii_alphabetic() || f == '_')
-                && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
-        });
-    valid.then_some(r)
+    // `name`, then `.field`, `.0` or `[0]` segments.
+    let name = |seg: &str| {
+        let mut c = seg.chars();
+        c.next().is_some_and(|f| f.is_ascii_alphabetic() || f == '_')
+            && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
+    };
+    let index = |seg: &str| !seg.is_empty() && seg.bytes().all(|b| b.is_ascii_digit());
+    let (head, mut rest) = match r.find(['.', '[']) {
+        Some(i) => (&r[..i], &r[i..]),
+        None => (r, ""),
+    };
+    if !name(head) {
+        return None;
+    }
+    while !rest.is_empty() {
+        if let Some(after) = rest.strip_prefix('[') {
+            let close = after.find(']')?;
+            if !index(&after[..close]) {
+                return None;
+            }
+            rest = &after[close + 1..];
+        } else {
+            let after = rest.strip_prefix('.')?;
+            let end = after.find(['.', '[']).unwrap_or(after.len());
+            let seg = &after[..end];
+            if !name(seg) && !index(seg) {
+                return None;
+            }
+            rest = &after[end..];
+        }
+    }
+    Some(r)
 }
 
 /// A checker bound to one schema document (for `$ref` resolution).
@@ -214,25 +296,25 @@ impl<'a> Checker<'a> {
             help: None,
         };
         if let SValue::Str(text) = &node.value
-            && let Some(r) = as_reference(text)
+            && let Some(r) = ref_use(text, p, path, Some(s.clone()))
         {
-            refs.push(RefUse {
-                key: r.split('.').next().unwrap_or(r).to_owned(),
-                full: r.to_owned(),
-                pos: p,
-                path: path.to_owned(),
-                schema: Some(s.clone()),
-            });
+            refs.push(r);
             return;
         }
         match s {
-            Value::Bool(true) => return,
+            Value::Bool(true) => {
+                collect_refs(node, path, refs);
+                return;
+            }
             Value::Bool(false) => {
                 issues.push(issue("no value is allowed here".to_owned()));
                 return;
             }
             Value::Object(_) => {}
-            _ => return,
+            _ => {
+                collect_refs(node, path, refs);
+                return;
+            }
         }
         if let Some(all) = s.get("allOf").and_then(Value::as_array) {
             for sub in all {
@@ -344,6 +426,10 @@ impl<'a> Checker<'a> {
         if let Some(item_schema) = s.get("items") {
             for (i, it) in items.iter().enumerate() {
                 self.check(item_schema, it, &format!("{path}[{i}]"), issues, refs);
+            }
+        } else {
+            for (i, it) in items.iter().enumerate() {
+                collect_refs(it, &format!("{path}[{i}]"), refs);
             }
         }
         let n = items.len() as u64;

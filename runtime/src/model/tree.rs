@@ -52,17 +52,15 @@ fn strings(v: &[String]) -> Value {
 
 // Built value by value (`json!` would serialise each nested value again).
 fn state_node(s: &State, parent: Option<&Machine>) -> Value {
+    let name_of = |t: &Target| match (t, parent) {
+        (Target::State(i), Some(m)) => m.states[*i].name.clone(),
+        (Target::State(i), None) => i.to_string(),
+        (Target::Exit(x), _) => format!("exit:{x}"),
+    };
     let transitions: serde_json::Map<String, Value> = s
         .transitions
         .iter()
-        .map(|(o, t)| {
-            let to = match (t, parent) {
-                (Target::State(i), Some(m)) => m.states[*i].name.clone(),
-                (Target::State(i), None) => i.to_string(),
-                (Target::Exit(x), _) => format!("exit:{x}"),
-            };
-            (o.clone(), Value::String(to))
-        })
+        .map(|(o, t)| (o.clone(), Value::String(name_of(t))))
         .collect();
     let mut v = serde_json::Map::new();
     v.insert("name".into(), Value::String(s.name.clone()));
@@ -74,13 +72,25 @@ fn state_node(s: &State, parent: Option<&Machine>) -> Value {
     }
     if s.retry.attempts > 0 {
         v.insert("retry".into(), json!(s.retry.attempts));
+        v.insert("retry_on".into(), strings(&s.retry.on));
     }
+    flow_node(s, &mut v, &name_of);
     match &s.body {
         Body::Skill(c) => {
             v.insert("skill".into(), Value::String(c.skill.clone()));
         }
         Body::Machine(mm) => {
             v.insert("machine".into(), structure(mm));
+        }
+        Body::Set(assign) => {
+            let a: serde_json::Map<String, Value> = assign
+                .iter()
+                .map(|(k, e)| (k.clone(), Value::String(e.source().to_owned())))
+                .collect();
+            v.insert("set".into(), Value::Object(a));
+        }
+        Body::Choice => {
+            v.insert("choice".into(), Value::Bool(true));
         }
         Body::Concurrent(c) => {
             v.insert(
@@ -95,4 +105,52 @@ fn state_node(s: &State, parent: Option<&Machine>) -> Value {
         }
     }
     Value::Object(v)
+}
+
+/// The control flow of a state, for the monitors: its conditional
+/// transitions (`[{outcome, if, to}]`, tried in order before the plain
+/// one), `while`, entry conditions and loop.
+fn flow_node(s: &State, v: &mut serde_json::Map<String, Value>, name_of: &dyn Fn(&Target) -> String) {
+    if !s.guarded.is_empty() {
+        let conds: Vec<Value> = s
+            .guarded
+            .iter()
+            .flat_map(|(o, alts)| {
+                alts.iter()
+                    .map(move |(c, t)| json!({"outcome": o, "if": c.source(), "to": name_of(t)}))
+            })
+            .collect();
+        v.insert("conditions".into(), Value::Array(conds));
+    }
+    if let Some(g) = &s.guard {
+        v.insert("while".into(), Value::String(g.source().to_owned()));
+    }
+    for (c, outcome) in &s.pre {
+        let key = match *outcome {
+            crate::model::mission::SKIPPED_OUTCOME => "skip_if",
+            crate::model::mission::SUCCEEDED_OUTCOME => "success_if",
+            _ => "failure_if",
+        };
+        v.insert(key.into(), Value::String(c.source().to_owned()));
+    }
+    if let Some(l) = &s.looped {
+        let mut o = serde_json::Map::new();
+        if let Some(e) = &l.items {
+            o.insert("for_each".into(), Value::String(e.source().to_owned()));
+        }
+        if let Some(n) = &l.item {
+            o.insert("as".into(), Value::String(n.clone()));
+        }
+        if let Some(n) = &l.index {
+            o.insert("index".into(), Value::String(n.clone()));
+        }
+        if let Some(e) = &l.times {
+            o.insert("times".into(), Value::String(e.source().to_owned()));
+        }
+        if let Some(e) = &l.until {
+            o.insert("until".into(), Value::String(e.source().to_owned()));
+        }
+        o.insert("continue_on".into(), strings(&l.continue_on));
+        v.insert("loop".into(), Value::Object(o));
+    }
 }

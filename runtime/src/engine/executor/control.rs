@@ -71,6 +71,20 @@ pub(super) struct Shared {
     pub(super) abandon: Mutex<HookSlot>,
     /// Set once the run has ended (normally or abandoned).
     pub(super) finished: AtomicBool,
+    /// The `while` guards of the states running now, re-checked when an
+    /// entry they read is written.
+    pub(super) guards: Mutex<Vec<Watch>>,
+    /// How many there are (read without the lock on every write).
+    pub(super) n_guards: std::sync::atomic::AtomicUsize,
+}
+
+/// A running state's `while` guard.
+#[derive(Debug)]
+pub(super) struct Watch {
+    pub(super) expr: crate::model::expr::Expr,
+    pub(super) token: Arc<Token>,
+    /// Set (with why) when the guard stopped holding.
+    pub(super) tripped: Arc<Mutex<Option<String>>>,
 }
 
 /// What to do once the watchdog has abandoned an inline skill that ignored

@@ -1,3 +1,5 @@
+use std::cell::Cell;
+
 use super::*;
 
 impl<'a> Executor<'a> {
@@ -10,29 +12,68 @@ impl<'a> Executor<'a> {
             let Some(st) = m.states.get(cur) else {
                 return Exit::Outcome(ERROR_OUTCOME.into(), Some(format!("{} has no state {cur}", m.path)));
             };
-            let next_of = |o: &str| match st.target(o) {
-                Some(Target::State(i)) => Some(m.states[*i].path.to_string()),
-                Some(Target::Exit(name)) => Some(format!("outcome:{name}")),
-                None => Some(format!("outcome:{ERROR_OUTCOME} (unhandled `{o}`)")),
+            // Where the outcome leads is decided once, when the state's
+            // exit is journaled (conditional transitions read the
+            // blackboard then), and followed here.
+            let chosen: Cell<Option<Result<Option<&'a Target>, String>>> = Cell::new(None);
+            let next_of = |o: &str| {
+                let t = self.target_of(st, o);
+                let next = match &t {
+                    Ok(Some(Target::State(i))) => m.states[*i].path.to_string(),
+                    Ok(Some(Target::Exit(name))) => format!("outcome:{name}"),
+                    Ok(None) => format!("outcome:{ERROR_OUTCOME} (unhandled `{o}`)"),
+                    Err(e) => format!("outcome:{ERROR_OUTCOME} ({e})"),
+                };
+                chosen.set(Some(t));
+                Some(next)
             };
             match self.run_state(st, token, &next_of) {
                 Exit::Halted(m) => return Exit::Halted(m),
-                Exit::Outcome(o, msg) => match st.target(&o) {
-                    Some(Target::State(i)) => cur = *i,
-                    Some(Target::Exit(name)) => return Exit::Outcome(Cow::Borrowed(name), msg),
-                    None => {
-                        let why = msg.map(|m| format!(": {m}")).unwrap_or_default();
-                        return Exit::Outcome(
-                            ERROR_OUTCOME.into(),
-                            Some(format!("`{o}` of {} is not handled{why}", st.path)),
-                        );
+                Exit::Outcome(o, msg) => {
+                    let t = chosen.take().unwrap_or_else(|| self.target_of(st, &o));
+                    match t {
+                        Ok(Some(Target::State(i))) => cur = *i,
+                        Ok(Some(Target::Exit(name))) => return Exit::Outcome(Cow::Borrowed(name), msg),
+                        Ok(None) => {
+                            let why = msg.map(|m| format!(": {m}")).unwrap_or_default();
+                            return Exit::Outcome(
+                                ERROR_OUTCOME.into(),
+                                Some(format!("`{o}` of {} is not handled{why}", st.path)),
+                            );
+                        }
+                        Err(e) => return Exit::Outcome(ERROR_OUTCOME.into(), Some(format!("{}: {e}", st.path))),
                     }
-                },
+                }
             }
         }
     }
 
+    /// Where `outcome` of `st` leads now: conditional transitions read the
+    /// blackboard.
+    fn target_of(&self, st: &'a State, outcome: &str) -> Result<Option<&'a Target>, String> {
+        if st.guarded.is_empty() {
+            return Ok(st.target(outcome));
+        }
+        let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
+        st.target_on(outcome, &bb)
+    }
+
+    /// Runs a state: once, or as its loop says.
     pub(super) fn run_state(
+        &self,
+        st: &'a State,
+        parent: &Arc<Token>,
+        next_of: &dyn Fn(&str) -> Option<String>,
+    ) -> Exit<'a> {
+        match &st.looped {
+            Some(l) => self.run_loop(st, l, parent, next_of),
+            None => self.run_once(st, parent, next_of),
+        }
+    }
+
+    /// One run of a state: its entry conditions, its body with its
+    /// timeout, `while` guard and retries, its `on_exit` assignments.
+    pub(super) fn run_once(
         &self,
         st: &'a State,
         parent: &Arc<Token>,
@@ -47,9 +88,11 @@ impl<'a> Executor<'a> {
             0
         };
         loop {
-            let token = match st.timeout {
-                Some(t) => parent.child(Some(Instant::now() + t)),
-                None => Arc::clone(parent),
+            let deadline = st.timeout.map(|t| Instant::now() + t);
+            let token = if deadline.is_some() || st.guard.is_some() {
+                parent.child(deadline)
+            } else {
+                Arc::clone(parent)
             };
             let skill = match &st.body {
                 Body::Skill(c) => Some(c.skill.as_str()),
@@ -61,30 +104,10 @@ impl<'a> Executor<'a> {
                 e.attempt = Some(attempt);
                 e
             });
-            let leaf = skill.is_some();
-            if leaf {
-                self.shared
-                    .active
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .push(Active {
-                        path: st.path.clone(),
-                        attempt,
-                        token: Arc::clone(&token),
-                        halted_at: None,
-                    });
-            }
-            let exit = match &st.body {
-                Body::Skill(c) => self.run_skill(st, c, &token, attempt),
-                Body::Machine(m) => self.run_machine(m, &token),
-                Body::Concurrent(c) => self.run_concurrent(c, &token),
+            let exit = match self.entry_check(st) {
+                Some(exit) => exit,
+                None => self.run_guarded(st, &token, attempt),
             };
-            if leaf {
-                let mut a = self.shared.active.lock().unwrap_or_else(|e| e.into_inner());
-                if let Some(i) = a.iter().rposition(|p| Arc::ptr_eq(&p.path, &st.path)) {
-                    a.remove(i);
-                }
-            }
             let exit = match (exit, st.timeout) {
                 (Exit::Halted(why), Some(t)) if token.own_deadline_passed() && !parent.is_cancelled() => {
                     let why = why.map(|w| format!("; {w}")).unwrap_or_default();
@@ -98,6 +121,7 @@ impl<'a> Executor<'a> {
             let retry = matches!(&exit, Exit::Outcome(o, _) if st.retry.on.iter().any(|r| r == o))
                 && attempt < st.retry.attempts
                 && !parent.is_cancelled();
+            let exit = if retry { exit } else { self.on_exit(st, exit) };
             self.shared.bus.emit_with(|| {
                 let mut e = Event::new(Kind::StateExited).state(&st.path);
                 e.skill = skill.map(str::to_owned);
@@ -124,6 +148,48 @@ impl<'a> Executor<'a> {
                 continue;
             }
             return exit;
+        }
+    }
+
+    /// The body under its `while` guard (when it has one), with the leaf
+    /// registered for the halt watchdog and `active`.
+    fn run_guarded(&self, st: &'a State, token: &Arc<Token>, attempt: u32) -> Exit<'a> {
+        let watch = match &st.guard {
+            Some(g) => match self.watch(g, token) {
+                Ok(w) => Some(w),
+                Err(exit) => return exit,
+            },
+            None => None,
+        };
+        let leaf = matches!(st.body, Body::Skill(_));
+        if leaf {
+            self.shared
+                .active
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push(Active {
+                    path: st.path.clone(),
+                    attempt,
+                    token: Arc::clone(token),
+                    halted_at: None,
+                });
+        }
+        let exit = match &st.body {
+            Body::Skill(c) => self.run_skill(st, c, token, attempt),
+            Body::Machine(m) => self.run_machine(m, token),
+            Body::Concurrent(c) => self.run_concurrent(c, token),
+            Body::Set(assign) => self.run_set(st, assign),
+            Body::Choice => Exit::Outcome(Cow::Borrowed(crate::model::mission::DONE_OUTCOME), None),
+        };
+        if leaf {
+            let mut a = self.shared.active.lock().unwrap_or_else(|e| e.into_inner());
+            if let Some(i) = a.iter().rposition(|p| Arc::ptr_eq(&p.path, &st.path)) {
+                a.remove(i);
+            }
+        }
+        match watch {
+            Some(w) => self.unwatch(w, exit, token),
+            None => exit,
         }
     }
 }

@@ -26,13 +26,14 @@ use mission_bus::Bus as Net;
 
 mod concurrent;
 mod control;
+mod flow;
 mod hostcalls;
 mod machine;
 mod resume;
 mod skill;
 
 pub use control::{AbandonHook, ExecutorHandle, Token};
-use control::{Active, HookSlot, Shared};
+use control::{Active, HookSlot, Shared, Watch};
 pub use resume::{Resume, ResumeError};
 
 /// Outcome of a mission stopped by Ctrl-C.
@@ -139,6 +140,8 @@ impl<'a> Executor<'a> {
             robots: options.robots.clone(),
             abandon: Mutex::new(HookSlot::default()),
             finished: AtomicBool::new(false),
+            guards: Mutex::new(Vec::new()),
+            n_guards: std::sync::atomic::AtomicUsize::new(0),
         });
         if let Some(g) = &options.robots {
             let weak = Arc::downgrade(&shared);
@@ -265,6 +268,7 @@ impl<'a> Executor<'a> {
                     Body::Skill(c) => out.push(&c.skill),
                     Body::Machine(mm) => used(&mm.states, out),
                     Body::Concurrent(c) => used(&c.branches, out),
+                    Body::Set(_) | Body::Choice => {}
                 }
             }
         }
@@ -362,6 +366,9 @@ impl<'a> Executor<'a> {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .insert(key.to_owned(), value);
+        if self.shared.n_guards.load(Ordering::Acquire) > 0 {
+            self.recheck_guards(key);
+        }
         // (Built before the insert, which takes the value, when a sink
         // listens; a sink added in between sees the key only.)
         self.shared.bus.emit_with(|| {
@@ -409,7 +416,7 @@ fn skill_at<'m>(m: &'m Machine, path: &str) -> Option<&'m str> {
             match &st.body {
                 Body::Machine(m) => find(&m.states, path),
                 Body::Concurrent(c) => find(&c.branches, path),
-                Body::Skill(_) => None,
+                Body::Skill(_) | Body::Set(_) | Body::Choice => None,
             }
         })
     }

@@ -10,18 +10,15 @@ impl<'a> Executor<'a> {
             Some(p) => p,
             None => {
                 let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-                let v = c.params.resolve(&|k| bb.get(k).cloned());
+                let v = c.params.resolve(&bb);
                 drop(bb);
                 match v {
                     Ok(v) => {
                         resolved = serde_json::to_vec(&v).unwrap_or_default();
                         &resolved
                     }
-                    Err(k) => {
-                        return Exit::Outcome(
-                            ERROR_OUTCOME.into(),
-                            Some(format!("blackboard entry `{k}` has no value when {} starts", st.path)),
-                        );
+                    Err(why) => {
+                        return Exit::Outcome(ERROR_OUTCOME.into(), Some(format!("{why} when {} starts", st.path)));
                     }
                 }
             }

@@ -1,6 +1,7 @@
 //! The checked mission: what the executor runs, built from the raw file by
 //! [`load_str`] / [`load_file`], which report every problem with its place.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -25,6 +26,7 @@ pub fn path_key(path: &str) -> u64 {
     h
 }
 
+pub use crate::model::expr::Expr;
 pub use crate::model::raw::Isolation;
 
 /// The mission format version this runtime reads.
@@ -32,6 +34,21 @@ pub const FORMAT_VERSION: i64 = 1;
 
 /// Outcome a state ends with when its `timeout` expires.
 pub const TIMEOUT_OUTCOME: &str = "timeout";
+
+/// Outcome a state ends with when its `while` condition no longer holds.
+pub const WHILE_FALSE_OUTCOME: &str = "while_false";
+
+/// Outcome of an assignment (`set`), a choice, and a loop that ran out.
+pub const DONE_OUTCOME: &str = "done";
+
+/// Outcome of a state skipped by `skip_if`.
+pub const SKIPPED_OUTCOME: &str = "skipped";
+
+/// Outcome of a state ended by `success_if`.
+pub const SUCCEEDED_OUTCOME: &str = "succeeded";
+
+/// Outcome of a state ended by `failure_if`.
+pub const FAILED_OUTCOME: &str = "failed";
 
 /// What the loader knows of the world outside the file: skills' manifests,
 /// by name, and the simulated worlds `simulator:` may name.
@@ -78,6 +95,13 @@ impl Mission {
     }
 }
 
+/// A state's transitions: outcome -> where it goes.
+pub type Transitions = Vec<(String, Target)>;
+
+/// A state's conditional transitions: outcome -> `(condition, target)`s,
+/// tried in order before the plain transition.
+pub type Guarded = Vec<(String, Vec<(Expr, Target)>)>;
+
 /// A state machine.
 #[derive(Debug, Clone)]
 pub struct Machine {
@@ -106,7 +130,20 @@ pub struct State {
     /// What it runs.
     pub body: Body,
     /// Outcome -> where to go.
-    pub transitions: Vec<(String, Target)>,
+    pub transitions: Transitions,
+    /// Outcome -> conditional targets, tried in order before the outcome's
+    /// plain transition (which is where it goes when none holds).
+    pub guarded: Guarded,
+    /// `while`: the state runs while this holds.
+    pub guard: Option<Expr>,
+    /// Conditions checked at entry, in order, with the outcome each ends
+    /// the state with (`failure_if`, `success_if`, `skip_if`).
+    pub pre: Vec<(Expr, &'static str)>,
+    /// Assignments when the state ends: outcome (`any`, `halted`) ->
+    /// `(entry, expression)`s.
+    pub on_exit: Vec<(String, Vec<(String, Expr)>)>,
+    /// Run again and again (`loop:`).
+    pub looped: Option<Loop>,
     /// Halt and end with `timeout` after this long.
     pub timeout: Option<Duration>,
     /// Retry policy.
@@ -119,10 +156,46 @@ pub struct State {
 }
 
 impl State {
-    /// Where `outcome` leads, if anywhere.
+    /// Where `outcome` leads, if anywhere, without its conditions.
     pub fn target(&self, outcome: &str) -> Option<&Target> {
         self.transitions.iter().find(|(o, _)| o == outcome).map(|(_, t)| t)
     }
+
+    /// Where `outcome` leads on `board`: the first conditional target whose
+    /// condition holds, else the plain transition. A condition that cannot
+    /// be evaluated is an `Err` naming it.
+    pub fn target_on(&self, outcome: &str, board: &BTreeMap<String, Value>) -> Result<Option<&Target>, String> {
+        if let Some((_, alts)) = self.guarded.iter().find(|(o, _)| o == outcome) {
+            for (cond, t) in alts {
+                match cond.eval_bool(board) {
+                    Ok(true) => return Ok(Some(t)),
+                    Ok(false) => {}
+                    Err(e) => return Err(format!("the condition `{}` of `{outcome}`: {e}", cond.source())),
+                }
+            }
+        }
+        Ok(self.target(outcome))
+    }
+}
+
+/// A state run again and again (`loop:`): over a list, a number of times,
+/// until a condition holds, or all three at once (the first to run out
+/// ends it).
+#[derive(Debug, Clone)]
+pub struct Loop {
+    /// `for_each`: the list, evaluated once when the state starts.
+    pub items: Option<Expr>,
+    /// `as`: the blackboard entry each item is written to.
+    pub item: Option<String>,
+    /// `index`: the entry the iteration's index (from 0) is written to.
+    pub index: Option<String>,
+    /// `times`: how many iterations at most, evaluated once at start.
+    pub times: Option<Expr>,
+    /// `until`: checked after each iteration; the loop ends when it holds.
+    pub until: Option<Expr>,
+    /// Outcomes of an iteration after which the loop goes on; any other
+    /// ends the loop with it.
+    pub continue_on: Vec<String>,
 }
 
 /// What a state runs.
@@ -134,6 +207,11 @@ pub enum Body {
     Machine(Machine),
     /// Branches run together.
     Concurrent(Concurrent),
+    /// Blackboard entries set from expressions, in order (ends `done`).
+    Set(Vec<(String, Expr)>),
+    /// Nothing runs: the state ends `done` and its conditional transitions
+    /// choose where to go (`choice:`).
+    Choice,
 }
 
 /// A skill invocation.
@@ -161,6 +239,8 @@ pub enum Param {
     List(Vec<Param>),
     /// A mapping containing references.
     Obj(Vec<(String, Param)>),
+    /// `${expression}`: evaluated when the state starts.
+    Expr(Expr),
 }
 
 impl Param {
@@ -168,33 +248,57 @@ impl Param {
     pub fn is_constant(&self) -> bool {
         match self {
             Param::Lit(_) => true,
-            Param::Ref(_) => false,
+            Param::Ref(_) | Param::Expr(_) => false,
             Param::List(v) => v.iter().all(Param::is_constant),
             Param::Obj(v) => v.iter().all(|(_, p)| p.is_constant()),
         }
     }
 
-    /// Resolves references with `lookup`; `Err(name)` names a missing entry.
-    pub fn resolve(&self, lookup: &dyn Fn(&str) -> Option<Value>) -> Result<Value, String> {
+    /// Resolves references on `board`; the error says which entry, field
+    /// or item has no value, or why an expression failed.
+    pub fn resolve(&self, board: &BTreeMap<String, Value>) -> Result<Value, String> {
         Ok(match self {
             Param::Lit(v) => v.clone(),
             Param::Ref(r) => {
-                let mut parts = r.split('.');
+                let mut parts = ref_path(r);
                 let head = parts.next().unwrap_or(r);
-                let mut v = lookup(head).ok_or_else(|| head.to_owned())?;
+                let mut v = board
+                    .get(head)
+                    .ok_or_else(|| format!("blackboard entry `{head}` has no value"))?;
                 for p in parts {
-                    v = v.get(p).cloned().ok_or_else(|| r.clone())?;
+                    let next = match v {
+                        Value::Array(items) => p.parse::<usize>().ok().and_then(|i| items.get(i)),
+                        other => other.get(p),
+                    };
+                    v = next.ok_or_else(|| format!("`${r}` has no value: `{p}` is not in {}", short_json(v)))?;
                 }
-                v
+                v.clone()
             }
-            Param::List(items) => Value::Array(items.iter().map(|p| p.resolve(lookup)).collect::<Result<_, _>>()?),
+            Param::List(items) => Value::Array(items.iter().map(|p| p.resolve(board)).collect::<Result<_, _>>()?),
             Param::Obj(fields) => Value::Object(
                 fields
                     .iter()
-                    .map(|(k, p)| Ok((k.clone(), p.resolve(lookup)?)))
+                    .map(|(k, p)| Ok((k.clone(), p.resolve(board)?)))
                     .collect::<Result<_, String>>()?,
             ),
+            Param::Expr(e) => e.eval(board).map_err(|err| format!("`${{{}}}`: {err}", e.source()))?,
         })
+    }
+}
+
+/// The segments of a reference's path: `wps.0.x` and `wps[0].x` are both
+/// `wps`, `0`, `x`.
+pub fn ref_path(r: &str) -> impl Iterator<Item = &str> {
+    r.split(['.', '[', ']']).filter(|s| !s.is_empty())
+}
+
+/// A value in a message, cut short.
+fn short_json(v: &Value) -> String {
+    let s = v.to_string();
+    if s.len() > 60 {
+        format!("{}...", s.chars().take(57).collect::<String>())
+    } else {
+        s
     }
 }
 
@@ -295,6 +399,7 @@ pub fn load_str(file: &Path, text: &str, catalog: Option<&dyn Catalog>) -> Resul
     let mut b = Builder::new(catalog);
     let mission = b.mission(file, raw);
     b.check_refs();
+    b.check_exprs();
     let diags = b.into_diagnostics();
     let report = Report {
         file: file.to_owned(),

@@ -148,7 +148,8 @@ impl Builder<'_> {
             g.add_node(());
         }
         for (i, s) in built.iter().enumerate() {
-            for (_, t) in &s.transitions {
+            let guarded = s.guarded.iter().flat_map(|(_, alts)| alts.iter().map(|(_, t)| t));
+            for t in s.transitions.iter().map(|(_, t)| t).chain(guarded) {
                 if let Target::State(j) = t {
                     g.add_edge(NodeIndex::new(i), NodeIndex::new(*j), ());
                 }
@@ -176,9 +177,12 @@ impl Builder<'_> {
     fn warn_unreached_outcomes(&mut self, ypath: &str, outcomes: &Spanned<Vec<Spanned<String>>>, built: &[State]) {
         for o in &outcomes.value {
             let reached = built.iter().any(|s| {
+                let guarded = s.guarded.iter().flat_map(|(_, alts)| alts.iter().map(|(_, t)| t));
                 s.transitions
                     .iter()
-                    .any(|(_, t)| matches!(t, Target::Exit(e) if *e == o.value))
+                    .map(|(_, t)| t)
+                    .chain(guarded)
+                    .any(|t| matches!(t, Target::Exit(e) if *e == o.value))
             });
             if !reached && !built.is_empty() {
                 self.diags.push(

@@ -6,6 +6,7 @@
 //! that writes the blackboard is known.
 
 mod concurrent;
+mod flow;
 mod machine;
 mod skill_call;
 mod state;
@@ -30,6 +31,10 @@ enum Provider {
     Initial(Value),
     /// A skill result with this schema (`None`: unconstrained).
     Result(Option<Value>),
+    /// An assignment's expression.
+    Computed(crate::model::expr::Expr),
+    /// Each item of a loop's list.
+    ItemOf(crate::model::expr::Expr),
 }
 
 pub(super) struct Builder<'c> {
@@ -37,6 +42,7 @@ pub(super) struct Builder<'c> {
     diags: Vec<Diagnostic>,
     provided: BTreeMap<String, Vec<Provider>>,
     refs: Vec<RefUse>,
+    exprs: Vec<flow::ExprUse>,
 }
 
 fn names(v: &Spanned<Vec<Spanned<String>>>) -> Vec<String> {
@@ -51,6 +57,7 @@ impl<'c> Builder<'c> {
             diags: Vec::new(),
             provided: BTreeMap::new(),
             refs: Vec::new(),
+            exprs: Vec::new(),
         }
     }
 
@@ -140,53 +147,47 @@ impl<'c> Builder<'c> {
     }
 
     /// Every blackboard reference read somewhere: something must provide
-    /// it, with a type that fits.
+    /// it, with a type that fits (its field or item, for `$wp.x` and
+    /// `$wps[0]`; the value, for `${...}`).
     pub(super) fn check_refs(&mut self) {
         let refs = std::mem::take(&mut self.refs);
         for r in refs {
-            let Some(providers) = self.provided.get(&r.key) else {
-                let keys: Vec<&str> = self.provided.keys().map(String::as_str).collect();
-                let help = match did_you_mean(&r.key, keys.iter().copied()) {
-                    Some(k) => format!("did you mean `${k}`?"),
-                    None => format!(
-                        "give it an initial value under `blackboard:` or write it from a skill's `results:`; to pass the literal text, write `$${}`",
-                        r.full
-                    ),
-                };
-                self.err(
-                    r.pos,
-                    &r.path,
-                    format!(
-                        "blackboard entry `{}` is read here, but no initial value or state provides it",
-                        r.key
-                    ),
-                )
-                .help = Some(help);
+            if r.key.is_empty() {
+                self.check_param_expr(&r);
                 continue;
-            };
-            let (Some(want), false) = (&r.schema, r.full.contains('.')) else {
+            }
+            if !self.provided.contains_key(&r.key) {
+                self.not_provided(&r.key, r.pos, &r.path, Some(&r.full));
                 continue;
-            };
+            }
+            let Some(want) = &r.schema else { continue };
             let checker = Checker::new(want);
             let want_types = checker.types(want);
-            for p in providers.clone() {
-                let problem = match &p {
-                    Provider::Initial(v) => checker
-                        .check_json(want, v)
-                        .err()
-                        .map(|e| format!("{e} (initial value {v})")),
-                    Provider::Result(Some(s)) => {
-                        let have = Checker::new(s).types(s);
+            let path: Vec<&str> = super::ref_path(&r.full).skip(1).collect();
+            for p in self.provided[&r.key].clone() {
+                let problem = match self.shape_at(&p, &path) {
+                    Err(missing) => {
+                        self.err(r.pos, &r.path, format!("`${}` has no value: {missing}", r.full));
+                        break;
+                    }
+                    Ok(Shape::Value(v)) => checker.check_json(want, &v).err().map(|e| {
+                        format!(
+                            "{e} ({} {v})",
+                            if path.is_empty() { "initial value" } else { "its value" }
+                        )
+                    }),
+                    Ok(Shape::Schema(s)) => {
+                        let have = Checker::new(&s).types(&s);
                         match (&have, &want_types) {
                             (Some(have), Some(want_t)) if !have.iter().any(|h| type_fits(h, want_t)) => Some(format!(
-                                "expected {}, but a skill result written to it is {}",
+                                "expected {}, but what is written to it is {}",
                                 checker.describe(want),
                                 have.join(" or ")
                             )),
                             _ => None,
                         }
                     }
-                    Provider::Result(None) => None,
+                    Ok(Shape::Unknown) => None,
                 };
                 if let Some(problem) = problem {
                     self.err(r.pos, &r.path, format!("`${}` has the wrong type: {problem}", r.full));
@@ -195,4 +196,177 @@ impl<'c> Builder<'c> {
             }
         }
     }
+
+    /// An entry read but never provided: a located error with a suggestion.
+    fn not_provided(&mut self, key: &str, at: Pos, path: &str, full: Option<&str>) {
+        let keys: Vec<&str> = self.provided.keys().map(String::as_str).collect();
+        let help = match (did_you_mean(key, keys.iter().copied()), full) {
+            (Some(k), Some(_)) => format!("did you mean `${k}`?"),
+            (Some(k), None) => format!("did you mean `{k}`?"),
+            (None, Some(full)) => format!(
+                "give it an initial value under `blackboard:` or write it from a skill's `results:`; to pass the literal text, write `$${full}`"
+            ),
+            (None, None) => {
+                "give it an initial value under `blackboard:`, or write it from a skill's `results:` or a `set:`"
+                    .to_owned()
+            }
+        };
+        self.err(
+            at,
+            path,
+            format!("blackboard entry `{key}` is read here, but no initial value or state provides it"),
+        )
+        .help = Some(help);
+    }
+
+    /// What a provider gives at `path` below the entry: a value, a schema,
+    /// or nothing known; `Err` when the path cannot be there.
+    fn shape_at(&self, p: &Provider, path: &[&str]) -> Result<Shape, String> {
+        let mut shape = match p {
+            Provider::Initial(v) => Shape::Value(v.clone()),
+            Provider::Result(Some(s)) => Shape::Schema(s.clone()),
+            Provider::Result(None) => Shape::Unknown,
+            Provider::Computed(_) | Provider::ItemOf(_) => match self.sample(p, 0) {
+                Some(v) => Shape::Value(v),
+                None => Shape::Unknown,
+            },
+        };
+        for seg in path {
+            shape = match shape {
+                Shape::Unknown => return Ok(Shape::Unknown),
+                Shape::Value(v) => {
+                    let next = match &v {
+                        Value::Array(items) => seg.parse::<usize>().ok().and_then(|i| items.get(i)),
+                        Value::Object(m) => m.get(*seg),
+                        _ => None,
+                    };
+                    match next {
+                        Some(n) => Shape::Value(n.clone()),
+                        None if v.is_array() && seg.parse::<usize>().is_ok() => Shape::Unknown,
+                        None => return Err(missing_field(seg, &v)),
+                    }
+                }
+                Shape::Schema(s) => {
+                    let c = Checker::new(&s);
+                    let here = c.resolve(&s).clone();
+                    if seg.parse::<usize>().is_ok() && here.get("items").is_some() {
+                        Shape::Schema(here["items"].clone())
+                    } else if let Some((_, ps)) = c.properties(&here).into_iter().find(|(n, _)| n == seg) {
+                        Shape::Schema(ps)
+                    } else if c.open(&here) || here.get("type").is_none() {
+                        Shape::Unknown
+                    } else {
+                        let names: Vec<String> = c.properties(&here).into_iter().map(|(n, _)| n).collect();
+                        return Err(format!("it has no field `{seg}` (its fields: {})", list(&names)));
+                    }
+                }
+            };
+        }
+        Ok(shape)
+    }
+
+    /// A sample value of what a provider writes, for checking expressions.
+    fn sample(&self, p: &Provider, depth: u32) -> Option<Value> {
+        if depth > 4 {
+            return None;
+        }
+        match p {
+            Provider::Initial(v) => Some(v.clone()),
+            Provider::Result(Some(s)) => crate::model::expr::sample_of(s),
+            Provider::Result(None) => None,
+            Provider::Computed(e) => e.eval(&self.samples_for(e, depth + 1)?).ok(),
+            Provider::ItemOf(e) => match e.eval(&self.samples_for(e, depth + 1)?).ok()? {
+                Value::Array(items) => items.into_iter().next(),
+                _ => None,
+            },
+        }
+    }
+
+    /// Samples of every entry `e` reads (the first provider's), or `None`
+    /// when one is not known.
+    fn samples_for(&self, e: &crate::model::expr::Expr, depth: u32) -> Option<BTreeMap<String, Value>> {
+        let mut out = BTreeMap::new();
+        for n in e.names() {
+            let providers = self.provided.get(n)?;
+            let v = providers.iter().find_map(|p| self.sample(p, depth))?;
+            out.insert(n.clone(), v);
+        }
+        Some(out)
+    }
+
+    /// Every expression: the entries it reads are provided, and on sample
+    /// values it has the kind of value its place needs.
+    pub(super) fn check_exprs(&mut self) {
+        for u in std::mem::take(&mut self.exprs) {
+            if let Some(missing) = u.expr.names().iter().find(|n| !self.provided.contains_key(*n)) {
+                self.not_provided(missing, u.pos, &u.path, None);
+                continue;
+            }
+            if let Some(samples) = self.samples_for(&u.expr, 0)
+                && let Err(e) = u.expr.check(&samples, u.want)
+            {
+                self.err(u.pos, &u.path, e);
+            }
+        }
+    }
+
+    /// `${...}` in a parameter: it parses, reads provided entries, and its
+    /// value on samples fits the parameter's schema.
+    fn check_param_expr(&mut self, r: &RefUse) {
+        let Some(e) = &r.expr else {
+            let msg = match crate::model::expr::Expr::parse(&r.full) {
+                Err(m) => m,
+                Ok(_) => "it cannot be read".to_owned(),
+            };
+            self.err(r.pos, &r.path, format!("`${{{}}}` is not an expression: {msg}", r.full));
+            return;
+        };
+        if let Some(missing) = e.names().iter().find(|n| !self.provided.contains_key(*n)) {
+            self.not_provided(missing, r.pos, &r.path, None);
+            return;
+        }
+        let Some(samples) = self.samples_for(e, 0) else { return };
+        let value = match e.eval(&samples) {
+            Ok(v) => v,
+            Err(_) => {
+                if let Err(msg) = e.check(&samples, crate::model::expr::Want::Any) {
+                    self.err(r.pos, &r.path, msg);
+                }
+                return;
+            }
+        };
+        if let Some(want) = &r.schema
+            && let Err(msg) = Checker::new(want).check_json(want, &value)
+        {
+            self.err(r.pos, &r.path, format!("`${{{}}}` has the wrong type: {msg}", r.full));
+        }
+    }
+}
+
+/// Why `seg` cannot be read from `v`.
+fn missing_field(seg: &str, v: &Value) -> String {
+    match v {
+        Value::Object(m) => {
+            let names: Vec<&str> = m.keys().map(String::as_str).collect();
+            let help = did_you_mean(seg, names.iter().copied())
+                .map(|n| format!("; did you mean `{n}`?"))
+                .unwrap_or_default();
+            format!("it has no field `{seg}` (its fields: {}){help}", list(&names))
+        }
+        Value::Array(_) => format!("`{seg}` is not an index of its list"),
+        other => format!(
+            "it is {}, which has no field `{seg}`",
+            crate::model::schema::json_type(other)
+        ),
+    }
+}
+
+/// What is known of a value at a path below a blackboard entry.
+enum Shape {
+    /// A value (an initial one, or a sample).
+    Value(Value),
+    /// A schema.
+    Schema(Value),
+    /// Nothing.
+    Unknown,
 }

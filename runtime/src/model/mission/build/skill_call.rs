@@ -8,7 +8,7 @@ use super::{Builder, Provider};
 use crate::model::diag::{Diagnostic, did_you_mean, list};
 use crate::model::mission::{Param, SkillCall, valid_name};
 use crate::model::raw::{RawState, SValue, Spanned, pos};
-use crate::model::schema::{Checker, as_reference};
+use crate::model::schema::{Checker, as_expression, as_reference};
 
 impl<'c> Builder<'c> {
     /// A state's skill call, and the skill's outcomes (`None` when the
@@ -153,7 +153,7 @@ fn call_of(skill: &Spanned<String>, raw: &RawState) -> SkillCall {
         .unwrap_or_default();
     let constant_json = param
         .is_constant()
-        .then(|| param.resolve(&|_| None).ok())
+        .then(|| param.resolve(&std::collections::BTreeMap::new()).ok())
         .flatten()
         .and_then(|v| serde_json::to_vec(&v).ok());
     SkillCall {
@@ -192,13 +192,18 @@ fn inline_refs(root: &Value, schema: &Value) -> Value {
 
 fn to_param(v: &SValue) -> Param {
     match v {
-        SValue::Str(s) => match as_reference(s) {
-            Some(r) => Param::Ref(r.to_owned()),
-            None => match s.strip_prefix("$$") {
-                Some(rest) => Param::Lit(Value::String(format!("${rest}"))),
-                None => Param::Lit(Value::String(s.clone())),
-            },
-        },
+        SValue::Str(s) => {
+            if let Some(r) = as_reference(s) {
+                Param::Ref(r.to_owned())
+            } else if let Some(e) = as_expression(s).and_then(|src| crate::model::expr::Expr::parse(src).ok()) {
+                Param::Expr(e)
+            } else {
+                match s.strip_prefix("$$") {
+                    Some(rest) => Param::Lit(Value::String(format!("${rest}"))),
+                    None => Param::Lit(Value::String(s.clone())),
+                }
+            }
+        }
         SValue::Seq(items) => {
             let ps: Vec<Param> = items.iter().map(|x| to_param(&x.value)).collect();
             if ps.iter().all(Param::is_constant) && !items.iter().any(|x| has_escape(&x.value)) {

@@ -6,7 +6,9 @@ use mission_sdk::ERROR_OUTCOME;
 
 use super::{Builder, Siblings};
 use crate::model::diag::{did_you_mean, list};
-use crate::model::mission::{Body, Machine, Retry, State, TIMEOUT_OUTCOME, Target, path_key, valid_name};
+use crate::model::mission::{
+    Body, DONE_OUTCOME, Guarded, Machine, Retry, State, TIMEOUT_OUTCOME, Transitions, path_key, valid_name,
+};
 use crate::model::raw::{RawState, SValue, Spanned, SpannedMap, pos};
 
 impl Builder<'_> {
@@ -39,12 +41,20 @@ impl Builder<'_> {
         if timeout.is_some() && !outcomes.iter().any(|o| o == TIMEOUT_OUTCOME) {
             outcomes.push(TIMEOUT_OUTCOME.to_owned());
         }
+        let flow = self.flow(ypath, raw, &mut outcomes);
         let retry = match &raw.retry {
             None => Retry::default(),
             Some(r) => self.retry(&format!("{ypath}.retry"), &name, r, &outcomes, known),
         };
-        let transitions = match siblings {
-            None => {
+        let (transitions, guarded) = match (siblings, &raw.choice) {
+            (sib, Some(c)) => {
+                if let Some(t) = &raw.transitions {
+                    self.err(pos(t), &format!("{ypath}.transitions"), "a choice has no transitions")
+                        .help = Some("its entries' `goto` say where it leads".to_owned());
+                }
+                self.choice(&format!("{ypath}.choice"), c, sib)
+            }
+            (None, None) => {
                 if let Some(t) = &raw.transitions {
                     self.err(
                         pos(t),
@@ -53,9 +63,9 @@ impl Builder<'_> {
                     )
                     .help = Some("the concurrent state's own transitions decide what happens next".to_owned());
                 }
-                Vec::new()
+                (Vec::new(), Vec::new())
             }
-            Some(sib) => {
+            (Some(sib), None) => {
                 let own = Own {
                     ypath,
                     name: &name,
@@ -74,6 +84,11 @@ impl Builder<'_> {
             description: raw.description.clone(),
             body,
             transitions,
+            guarded,
+            guard: flow.guard,
+            pre: flow.pre,
+            on_exit: flow.on_exit,
+            looped: flow.looped,
             timeout,
             retry,
             outcomes,
@@ -85,16 +100,22 @@ impl Builder<'_> {
     /// `results` only with a skill.
     fn check_kind(&mut self, ypath: &str, key: &Spanned<String>, raw: &RawState) {
         let name = &key.value;
-        let kinds = [raw.skill.is_some(), raw.machine.is_some(), raw.concurrent.is_some()];
+        let kinds = [
+            raw.skill.is_some(),
+            raw.machine.is_some(),
+            raw.concurrent.is_some(),
+            raw.set.is_some(),
+            raw.choice.is_some(),
+        ];
         let n_kinds = kinds.iter().filter(|k| **k).count();
         if n_kinds != 1 {
             let msg = if n_kinds == 0 {
                 format!("state `{name}` runs nothing")
             } else {
-                format!("state `{name}` has more than one of `skill`, `machine`, `concurrent`")
+                format!("state `{name}` has more than one of `skill`, `machine`, `concurrent`, `set`, `choice`")
             };
             self.err(pos(key), ypath, msg).help =
-                Some("give each state exactly one of `skill`, `machine` or `concurrent`".to_owned());
+                Some("give each state exactly one of `skill`, `machine`, `concurrent`, `set` or `choice`".to_owned());
         }
         if raw.skill.is_none() {
             if let Some(p) = &raw.params {
@@ -129,6 +150,11 @@ impl Builder<'_> {
             let (cc, outs) = self.concurrent(path, &format!("{ypath}.concurrent"), c);
             let known = cc.branches.iter().all(|b| b.outcomes_known);
             (Body::Concurrent(cc), outs, known)
+        } else if let Some(m) = &raw.set {
+            let a = self.assignments(&format!("{ypath}.set"), m);
+            (Body::Set(a), vec![DONE_OUTCOME.to_owned()], true)
+        } else if raw.choice.is_some() {
+            (Body::Choice, vec![DONE_OUTCOME.to_owned()], true)
         } else {
             let empty = Machine {
                 path: path.to_owned(),
@@ -162,9 +188,9 @@ impl Builder<'_> {
     fn transitions(
         &mut self,
         own: &Own<'_>,
-        t: Option<&Spanned<SpannedMap<Spanned<String>>>>,
-        (states, index, machine_outcomes): Siblings<'_>,
-    ) -> Vec<(String, Target)> {
+        t: Option<&Spanned<SpannedMap<Spanned<SValue>>>>,
+        sib: Siblings<'_>,
+    ) -> (Transitions, Guarded) {
         let Own {
             ypath,
             name,
@@ -174,6 +200,7 @@ impl Builder<'_> {
             body,
         } = *own;
         let mut transitions = Vec::new();
+        let mut guarded = Vec::new();
         let empty = SpannedMap::default();
         let tmap = t.map_or(&empty, |t| &t.value);
         for (o, target) in &tmap.0 {
@@ -190,24 +217,13 @@ impl Builder<'_> {
                 });
                 continue;
             }
-            if let Some(&i) = index.get(target.value.as_str()) {
-                transitions.push((o.value.clone(), Target::State(i)));
-            } else if machine_outcomes.contains(&target.value) {
-                transitions.push((o.value.clone(), Target::Exit(target.value.clone())));
-            } else {
-                let cands = states.iter().chain(machine_outcomes.iter()).map(String::as_str);
-                self.err(
-                    pos(target),
-                    &tp(),
-                    format!(
-                        "transition to `{}`, which is neither a state nor an outcome of this machine",
-                        target.value
-                    ),
-                )
-                .help = Some(match did_you_mean(&target.value, cands) {
-                    Some(m) => format!("did you mean `{m}`?"),
-                    None => format!("states: {}; outcomes: {}", list(states), list(machine_outcomes)),
-                });
+            if matches!(target.value, SValue::Seq(_)) {
+                if let Some((alts, fallback)) = self.guarded_list(&tp(), target, sib, "conditional transition") {
+                    guarded.push((o.value.clone(), alts));
+                    transitions.push((o.value.clone(), fallback));
+                }
+            } else if let Some(t) = self.target_node(&tp(), target, sib) {
+                transitions.push((o.value.clone(), t));
             }
         }
         let tpos = t.map_or(pos(key), pos);
@@ -220,6 +236,7 @@ impl Builder<'_> {
                 Body::Skill(c) => format!("skill `{}`", c.skill),
                 Body::Machine(_) => "its machine".to_owned(),
                 Body::Concurrent(_) => "its branches".to_owned(),
+                Body::Set(_) | Body::Choice => "it".to_owned(),
             };
             self.err(
                 tpos,
@@ -231,7 +248,7 @@ impl Builder<'_> {
             )
             .help = Some(format!("add `{}: <state or outcome>` under `transitions`", missing[0]));
         }
-        transitions
+        (transitions, guarded)
     }
 
     /// `retry: N` or `retry: {attempts: N, on: [outcome, ...]}`.

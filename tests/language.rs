@@ -1,0 +1,412 @@
+//! The mission language, from the journals of real runs: expressions in
+//! parameters and references with indices, assignments, choices,
+//! conditional transitions, the `while` guard (inline and hosted), entry
+//! conditions, `on_exit`, loops over lists and counted or conditional
+//! repeats; and the validation of each, located in the file.
+
+use std::path::Path;
+
+use mission_e2e::{mission, registry, run};
+use mission_runtime::engine::events::{Event, Kind};
+use mission_runtime::model::mission::load_str;
+use mission_runtime::plugins::plugin::Isolation;
+use serde_json::{Value, json};
+
+fn exits(ev: &[Event]) -> Vec<(String, String)> {
+    ev.iter()
+        .filter(|e| e.event == Kind::StateExited)
+        .map(|e| {
+            (
+                e.state.clone().unwrap_or_default(),
+                e.outcome.clone().unwrap_or_default(),
+            )
+        })
+        .collect()
+}
+
+fn sets<'a>(ev: &'a [Event], key: &str) -> Vec<&'a Value> {
+    ev.iter()
+        .filter(|e| e.event == Kind::BlackboardSet && e.key.as_deref() == Some(key))
+        .filter_map(|e| e.value.as_ref())
+        .collect()
+}
+
+/// Errors of a mission that must not load, as `LINE:COL message`.
+fn errors(yaml: &str) -> Vec<String> {
+    let reg = registry();
+    match load_str(Path::new("t.yaml"), yaml, Some(&reg)) {
+        Ok(_) => Vec::new(),
+        Err(r) => r
+            .diagnostics
+            .iter()
+            .filter(|d| d.severity == mission_runtime::model::diag::Severity::Error)
+            .map(|d| format!("{}:{} {}", d.pos.line, d.pos.col, d.message))
+            .collect(),
+    }
+}
+
+fn has(errs: &[String], at: &str, text: &str) -> bool {
+    errs.iter().any(|e| e.starts_with(at) && e.contains(text))
+}
+
+const PATROL: &str = r#"
+version: 1
+name: patrol
+blackboard:
+  waypoints: [{x: 1.0, y: 0.0}, {x: 2.0, y: 1.0}, {x: 3.0, y: 0.5}, {x: 0.0, y: 0.0}]
+  reached: 0
+outcomes: [ok]
+success: [ok]
+initial: visit
+states:
+  visit:
+    loop: {for_each: waypoints, as: wp, index: i}
+    skill: Echo
+    params: {x: $wp.x, y: "${wp.y * 2.0}", n: $i}
+    results: {x: last_x}
+    on_exit: {done: {reached: "reached + 1"}}
+    transitions: {done: ok}
+"#;
+
+#[test]
+fn a_loop_visits_every_waypoint_in_order_with_its_index() {
+    let reg = registry();
+    let (s, ev) = run(&reg, &mission(&reg, PATROL), 0);
+    assert_eq!(s.outcome, "ok", "{:?}", exits(&ev));
+    let i: Vec<&Value> = sets(&ev, "i");
+    assert_eq!(i, [&json!(0), &json!(1), &json!(2), &json!(3)]);
+    let xs: Vec<&Value> = sets(&ev, "last_x");
+    assert_eq!(xs, [&json!(1.0), &json!(2.0), &json!(3.0), &json!(0.0)]);
+    assert_eq!(sets(&ev, "reached").last(), Some(&&json!(4)));
+    // Four runs of the state; the last is journaled with the loop's
+    // outcome's next state, the others with the next iteration.
+    let visits: Vec<&Event> = ev
+        .iter()
+        .filter(|e| e.event == Kind::StateExited && e.state.as_deref() == Some("patrol/visit"))
+        .collect();
+    assert_eq!(visits.len(), 4);
+    assert_eq!(visits[0].next.as_deref(), Some("patrol/visit (iteration 1)"));
+    assert_eq!(visits[3].next.as_deref(), Some("outcome:ok"));
+    assert_eq!(s.blackboard["wp"], json!({"x": 0.0, "y": 0.0}));
+}
+
+#[test]
+fn assignments_choices_and_conditional_transitions_count_and_branch() {
+    let yaml = r#"
+version: 1
+name: count
+blackboard: {n: 0, limit: 3, log: []}
+outcomes: [ok, big]
+success: [ok]
+initial: add
+states:
+  add:
+    set: {n: "n + 1", log: "log + [n]"}
+    transitions:
+      done:
+        - {if: "n < limit", goto: add}
+        - {goto: decide}
+  decide:
+    choice:
+      - {if: "n > 10", goto: big}
+      - {if: "size(log) == 3 && log[2] == 3", goto: ok}
+      - {goto: big}
+"#;
+    let reg = registry();
+    let (s, ev) = run(&reg, &mission(&reg, yaml), 0);
+    assert_eq!(s.outcome, "ok", "{:?}", exits(&ev));
+    assert_eq!(s.blackboard["n"], json!(3));
+    assert_eq!(s.blackboard["log"], json!([1, 2, 3]));
+    let adds: Vec<Option<&str>> = ev
+        .iter()
+        .filter(|e| e.event == Kind::StateExited && e.state.as_deref() == Some("count/add"))
+        .map(|e| e.next.as_deref())
+        .collect();
+    assert_eq!(adds, [Some("count/add"), Some("count/add"), Some("count/decide")]);
+}
+
+fn guard_mission(isolation: &str) -> String {
+    format!(
+        r#"
+version: 1
+name: guard
+isolation: {isolation}
+blackboard: {{battery: 1.0}}
+outcomes: [ok, low]
+success: [ok]
+initial: work
+states:
+  work:
+    concurrent:
+      mode: all
+      branches:
+        drive:
+          while: "battery >= 0.2"
+          skill: Sleep
+          params: {{seconds: 20.0, report_every: 0.05}}
+        drain:
+          machine:
+            outcomes: [drained]
+            initial: wait
+            states:
+              wait: {{skill: Sleep, params: {{seconds: 0.3}}, transitions: {{done: drop}}}}
+              drop: {{set: {{battery: 0.1}}, transitions: {{done: drained}}}}
+      outcome_map:
+        low: {{drive: while_false, drain: drained}}
+      otherwise: ok
+    transitions: {{low: low, ok: ok}}
+"#
+    )
+}
+
+/// A guard that stops holding halts its running skill through the halt
+/// path: the skill's exit follows the write at once (well inside the
+/// skill's 20 s and its 50 ms feedback period).
+fn guard_halts(isolation: Isolation, name: &str) {
+    let mut reg = registry();
+    let _ = reg.set_isolation(isolation);
+    let (s, ev) = run(&reg, &mission(&reg, &guard_mission(name)), 0);
+    assert_eq!(s.outcome, "low", "{:?}", exits(&ev));
+    let set = ev
+        .iter()
+        .position(|e| e.event == Kind::BlackboardSet && e.key.as_deref() == Some("battery"))
+        .expect("battery written");
+    let halted = ev
+        .iter()
+        .position(|e| e.event == Kind::StateExited && e.state.as_deref() == Some("guard/work/drive"))
+        .expect("drive exited");
+    assert!(halted > set, "the guarded state ended before the write");
+    assert_eq!(ev[halted].outcome.as_deref(), Some("while_false"));
+    let msg = ev[halted].message.as_deref().unwrap_or_default();
+    assert!(
+        msg.contains("battery >= 0.2") && msg.contains("`battery` changed"),
+        "{msg}"
+    );
+    let lag = ev[halted].elapsed - ev[set].elapsed;
+    assert!(lag < 0.5, "the guard took {lag} s to halt its skill");
+    assert!(ev[halted].elapsed < 5.0, "the run took {} s", ev[halted].elapsed);
+}
+
+#[test]
+fn a_while_guard_halts_an_inline_skill_when_its_entry_changes() {
+    guard_halts(Isolation::Inline, "inline");
+}
+
+#[test]
+fn a_while_guard_halts_a_hosted_skill_when_its_entry_changes() {
+    guard_halts(Isolation::Process, "process");
+}
+
+#[test]
+fn a_guard_false_at_entry_runs_nothing_and_entry_conditions_end_states() {
+    let yaml = r#"
+version: 1
+name: pre
+blackboard: {battery: 0.1, armed: false, tries: 0}
+outcomes: [ok, bad]
+success: [ok]
+initial: g
+states:
+  g:
+    while: "battery > 0.5"
+    skill: Fail
+    transitions: {while_false: s}
+  s:
+    skip_if: "!armed"
+    skill: Fail
+    transitions: {skipped: f}
+  f:
+    failure_if: "battery < 0.2"
+    skill: Noop
+    on_exit: {failed: {tries: "tries + 1"}, any: {armed: "true"}}
+    transitions: {failed: w, done: bad}
+  w:
+    success_if: "armed && tries == 1"
+    skill: Fail
+    transitions: {succeeded: ok}
+"#;
+    let reg = registry();
+    let (s, ev) = run(&reg, &mission(&reg, yaml), 0);
+    assert_eq!(s.outcome, "ok", "{:?}", exits(&ev));
+    assert_eq!(
+        exits(&ev),
+        [
+            ("pre/g".into(), "while_false".into()),
+            ("pre/s".into(), "skipped".into()),
+            ("pre/f".into(), "failed".into()),
+            ("pre/w".into(), "succeeded".into()),
+        ]
+    );
+    assert_eq!(s.blackboard["tries"], json!(1));
+}
+
+#[test]
+fn counted_and_conditional_repeats_end_when_they_should() {
+    let yaml = r#"
+version: 1
+name: rep
+blackboard: {n: 2, total: 0}
+outcomes: [ok]
+success: [ok]
+initial: times
+states:
+  times:
+    loop: {times: "n + 1", index: k}
+    set: {total: "total + k"}
+    transitions: {done: until}
+  until:
+    loop: {until: "total >= 10"}
+    set: {total: "total + 4"}
+    transitions: {done: ok}
+"#;
+    let reg = registry();
+    let (s, ev) = run(&reg, &mission(&reg, yaml), 0);
+    assert_eq!(s.outcome, "ok", "{:?}", exits(&ev));
+    // 0 + 1 + 2 = 3, then 7, 11.
+    assert_eq!(sets(&ev, "k"), [&json!(0), &json!(1), &json!(2)]);
+    assert_eq!(s.blackboard["total"], json!(11));
+    let until = ev
+        .iter()
+        .filter(|e| e.event == Kind::StateExited && e.state.as_deref() == Some("rep/until"))
+        .count();
+    assert_eq!(until, 2);
+}
+
+#[test]
+fn a_loop_stops_at_an_outcome_it_does_not_go_on_after() {
+    let yaml = r#"
+version: 1
+name: stop
+blackboard: {xs: [0.9, 0.1, 0.8]}
+outcomes: [ok, failed]
+success: [ok]
+initial: each
+states:
+  each:
+    loop: {for_each: xs, as: x, continue_on: [high]}
+    skill: Random
+    params: {min: $x, max: "${x + 0.01}", threshold: 0.5}
+    transitions: {done: ok, high: failed, low: failed}
+"#;
+    let reg = registry();
+    let (s, ev) = run(&reg, &mission(&reg, yaml), 0);
+    assert_eq!(s.outcome, "failed", "{:?}", exits(&ev));
+    assert_eq!(sets(&ev, "x"), [&json!(0.9), &json!(0.1)]);
+}
+
+#[test]
+fn references_read_list_items_by_index() {
+    let yaml = r#"
+version: 1
+name: idx
+blackboard: {wps: [{x: 1.5}, {x: 2.5}], rs: [0.25]}
+outcomes: [ok]
+success: [ok]
+initial: e
+states:
+  e:
+    skill: Echo
+    params: {a: $wps.1.x, b: "$wps[0].x", c: [$rs.0, "${rs[0] * 2.0}"]}
+    results: {a: a, b: b, c: c}
+    transitions: {done: ok}
+"#;
+    let reg = registry();
+    let (s, _) = run(&reg, &mission(&reg, yaml), 0);
+    assert_eq!(s.blackboard["a"], json!(2.5));
+    assert_eq!(s.blackboard["b"], json!(1.5));
+    assert_eq!(s.blackboard["c"], json!([0.25, 0.5]));
+}
+
+#[test]
+fn expressions_are_checked_at_load_with_their_place() {
+    let yaml = r#"
+version: 1
+name: bad
+blackboard: {battery: 0.5, n: 3, wp: {x: 1.0}}
+outcomes: [ok]
+success: [ok]
+initial: a
+states:
+  a:
+    while: "batery > 0.2"
+    skill: Noop
+    transitions: {done: b, while_false: ok}
+  b:
+    set: {m: "n * 0.5", s: "wp.z + 1.0", t: "n +"}
+    transitions: {done: c}
+  c:
+    choice:
+      - {if: "n + 1", goto: ok}
+      - {if: "n > 1", goto: ok}
+  d:
+    loop: {for_each: n}
+    skill: Noop
+    transitions: {done: ok}
+"#;
+    let errs = errors(yaml);
+    assert!(has(&errs, "10:12", "`batery`"), "{errs:#?}");
+    assert!(has(&errs, "14:14", "does not mix int and double"), "{errs:#?}");
+    assert!(has(&errs, "14:28", "no field `z`"), "{errs:#?}");
+    assert!(
+        has(&errs, "14:45", "`n +` is not an expression: syntax error at column 4"),
+        "{errs:#?}"
+    );
+    assert!(
+        has(&errs, "18:14", "`n + 1` is an int here, but true or false is needed"),
+        "{errs:#?}"
+    );
+    assert!(has(&errs, "18:7", "no entry without `if`"), "{errs:#?}");
+    assert!(
+        has(&errs, "21:22", "`n` is an int here, but a list is needed"),
+        "{errs:#?}"
+    );
+    assert!(has(&errs, "20:3", "never be reached"), "{errs:#?}");
+}
+
+#[test]
+fn the_validation_holes_are_located_errors() {
+    let yaml = r#"
+version: 1
+name: holes
+blackboard: {wp: {w1: {x: 1.0, y: 2.0}}, r: 0.5}
+outcomes: [ok]
+success: [ok]
+initial: a
+states:
+  a:
+    skill: Echo
+    params: {list: [$r_4], z: $wp.w1.z}
+    transitions: {done: b}
+  b:
+    skill: Sleep
+    params: {seconds: $wp.w1}
+    transitions: {done: c}
+  c:
+    loop: {times: 2}
+    skill: Random
+    transitions: {low: ok, high: ok, done: ok}
+"#;
+    let errs = errors(yaml);
+    assert!(has(&errs, "11:21", "`r_4`"), "{errs:#?}");
+    assert!(
+        has(
+            &errs,
+            "11:31",
+            "`$wp.w1.z` has no value: it has no field `z` (its fields: `x`, `y`)"
+        ),
+        "{errs:#?}"
+    );
+    assert!(
+        has(
+            &errs,
+            "15:23",
+            "`$wp.w1` has the wrong type: expected a number, found object"
+        ),
+        "{errs:#?}"
+    );
+    assert!(
+        has(&errs, "18:11", "say after which outcomes the loop goes on"),
+        "{errs:#?}"
+    );
+    assert_eq!(errs.len(), 4, "{errs:#?}");
+}
