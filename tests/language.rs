@@ -410,3 +410,64 @@ states:
     );
     assert_eq!(errs.len(), 4, "{errs:#?}");
 }
+
+#[test]
+fn feedback_reaches_the_blackboard_as_it_arrives_and_a_guard_watches_it() {
+    let yaml = r#"
+version: 1
+name: live
+blackboard: {elapsed: 0.0}
+outcomes: [ok, stopped]
+success: [stopped]
+initial: wait
+states:
+  wait:
+    while: "elapsed < 0.3"
+    skill: Sleep
+    params: {seconds: 10.0, report_every: 0.05}
+    feedback: {elapsed: elapsed}
+    transitions: {done: ok, while_false: stopped}
+"#;
+    for isolation in [Isolation::Inline, Isolation::Process] {
+        let mut reg = registry();
+        let _ = reg.set_isolation(isolation);
+        let (s, ev) = run(&reg, &mission(&reg, yaml), 0);
+        assert_eq!(s.outcome, "stopped", "{isolation:?}: {:?}", exits(&ev));
+        let written: Vec<f64> = sets(&ev, "elapsed").iter().filter_map(|v| v.as_f64()).collect();
+        assert!(written.len() >= 6, "{isolation:?}: {written:?}");
+        assert!(written.windows(2).all(|w| w[0] < w[1]), "{written:?}");
+        // Halted at the first value at or past 0.3 s, not at the end.
+        assert!(
+            *written.last().unwrap() >= 0.3 && *written.last().unwrap() < 0.4,
+            "{written:?}"
+        );
+        assert!(s.blackboard["elapsed"].as_f64().unwrap() < 1.0);
+    }
+}
+
+#[test]
+fn feedback_fields_are_checked_against_the_declared_feedback() {
+    let yaml = r#"
+version: 1
+name: fb
+outcomes: [ok]
+success: [ok]
+initial: a
+states:
+  a:
+    skill: Sleep
+    params: {seconds: 0.1}
+    feedback: {elapsd: e}
+    transitions: {done: b}
+  b:
+    skill: Noop
+    feedback: {x: y}
+    transitions: {done: ok}
+"#;
+    let errs = errors(yaml);
+    assert!(
+        has(&errs, "11:16", "skill `Sleep` reports no feedback `elapsd`"),
+        "{errs:#?}"
+    );
+    assert!(has(&errs, "15:16", "skill `Noop` reports no feedback `x`"), "{errs:#?}");
+}

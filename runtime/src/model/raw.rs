@@ -276,6 +276,10 @@ pub struct RawState {
     /// Skill result -> blackboard entry to write it to.
     #[serde(default)]
     pub results: Option<Spanned<SpannedMap<Spanned<String>>>>,
+    /// Skill feedback field -> blackboard entry, written as each feedback
+    /// value arrives (so guards can watch live values).
+    #[serde(default)]
+    pub feedback: Option<Spanned<SpannedMap<Spanned<String>>>>,
     /// A nested machine this state runs.
     #[serde(default)]
     pub machine: Option<Spanned<RawMachine>>,

@@ -90,28 +90,6 @@ impl<'a> Executor<'a> {
         }
     }
 
-    /// After `key` was written: every guard reading it is checked, and one
-    /// that no longer holds halts its state.
-    pub(super) fn recheck_guards(&self, key: &str) {
-        let guards = self.shared.guards.lock().unwrap_or_else(|e| e.into_inner());
-        for g in guards.iter().filter(|g| g.expr.reads(key)) {
-            let holds = {
-                let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-                g.expr.eval_bool(&bb)
-            };
-            let why = match holds {
-                Ok(true) => continue,
-                Ok(false) => format!("`{}` no longer holds (`{key}` changed)", g.expr.source()),
-                Err(e) => format!("the condition `{}`: {e}", g.expr.source()),
-            };
-            let mut t = g.tripped.lock().unwrap_or_else(|e| e.into_inner());
-            if t.is_none() {
-                *t = Some(why);
-                self.shared.cancel(&g.token);
-            }
-        }
-    }
-
     /// `set:`: each entry from its expression, in order (a later one reads
     /// what an earlier one wrote).
     pub(super) fn run_set(&self, st: &'a State, assign: &'a [(String, Expr)]) -> Exit<'a> {
@@ -251,5 +229,57 @@ impl<'a> Executor<'a> {
             None => None,
         };
         Ok((items, times))
+    }
+}
+
+impl Shared {
+    /// Writes a blackboard entry, journals it, then re-checks the `while`
+    /// guards that read it (a guard that no longer holds halts its state
+    /// before the writer goes on).
+    pub(super) fn set(&self, state: &str, key: &str, value: Value) {
+        let e = self.bus.listened().then(|| {
+            let mut e = Event::new(Kind::BlackboardSet).state(state);
+            e.key = Some(key.to_owned());
+            e.value = Some(value.clone());
+            e
+        });
+        self.blackboard
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(key.to_owned(), value);
+        // (Built before the insert, which takes the value, when a sink
+        // listens; a sink added in between sees the key only.)
+        self.bus.emit_with(|| {
+            e.unwrap_or_else(|| {
+                let mut e = Event::new(Kind::BlackboardSet).state(state);
+                e.key = Some(key.to_owned());
+                e
+            })
+        });
+        if self.n_guards.load(Ordering::Acquire) > 0 {
+            self.recheck_guards(key);
+        }
+    }
+
+    /// After `key` was written: every guard reading it is checked, and one
+    /// that no longer holds halts its state.
+    fn recheck_guards(&self, key: &str) {
+        let guards = self.guards.lock().unwrap_or_else(|e| e.into_inner());
+        for g in guards.iter().filter(|g| g.expr.reads(key)) {
+            let holds = {
+                let bb = self.blackboard.lock().unwrap_or_else(|e| e.into_inner());
+                g.expr.eval_bool(&bb)
+            };
+            let why = match holds {
+                Ok(true) => continue,
+                Ok(false) => format!("`{}` no longer holds (`{key}` changed)", g.expr.source()),
+                Err(e) => format!("the condition `{}`: {e}", g.expr.source()),
+            };
+            let mut t = g.tripped.lock().unwrap_or_else(|e| e.into_inner());
+            if t.is_none() {
+                *t = Some(why);
+                self.cancel(&g.token);
+            }
+        }
     }
 }

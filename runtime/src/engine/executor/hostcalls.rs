@@ -8,11 +8,18 @@ use super::*;
 /// Runs `f` with the host table of one skill run of `state`: its calls see
 /// `shared` and `token`; what the skill declared on the bus is undeclared
 /// when `f` returns.
-pub(super) fn with_host_api<R>(shared: &Shared, token: &Arc<Token>, state: &str, f: impl FnOnce(&HostApi) -> R) -> R {
+pub(super) fn with_host_api<R>(
+    shared: &Shared,
+    token: &Arc<Token>,
+    state: &str,
+    feedback: &[(String, String)],
+    f: impl FnOnce(&HostApi) -> R,
+) -> R {
     let host = SkillHost {
         shared,
         token,
         state,
+        feedback,
         decls: Mutex::new(BTreeMap::new()),
     };
     let api = HostApi {
@@ -41,6 +48,8 @@ struct SkillHost<'a> {
     shared: &'a Shared,
     token: &'a Arc<Token>,
     state: &'a str,
+    /// Feedback field -> blackboard entry (`feedback:` of the state).
+    feedback: &'a [(String, String)],
     /// Subscriptions and tokens the skill declared, by handle; all dropped
     /// (undeclared) when the run ends.
     decls: Mutex<BTreeMap<i64, Decl>>,
@@ -298,6 +307,17 @@ unsafe extern "C" fn h_feedback(ctx: *mut c_void, json: RStr) {
         e.data = Some(data.into());
         e
     });
+    // Fields the state maps to the blackboard, written after the feedback
+    // is journaled (a guard reading them is re-checked by the write).
+    if !h.feedback.is_empty()
+        && let Ok(Value::Object(mut fields)) = serde_json::from_slice::<Value>(bytes)
+    {
+        for (field, key) in h.feedback {
+            if let Some(v) = fields.remove(field) {
+                h.shared.set(h.state, key, v);
+            }
+        }
+    }
 }
 
 unsafe extern "C" fn h_log(ctx: *mut c_void, level: u32, message: RStr) {

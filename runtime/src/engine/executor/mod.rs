@@ -355,29 +355,7 @@ impl<'a> Executor<'a> {
     }
 
     fn set(&self, state: &str, key: &str, value: Value) {
-        let e = self.shared.bus.listened().then(|| {
-            let mut e = Event::new(Kind::BlackboardSet).state(state);
-            e.key = Some(key.to_owned());
-            e.value = Some(value.clone());
-            e
-        });
-        self.shared
-            .blackboard
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .insert(key.to_owned(), value);
-        if self.shared.n_guards.load(Ordering::Acquire) > 0 {
-            self.recheck_guards(key);
-        }
-        // (Built before the insert, which takes the value, when a sink
-        // listens; a sink added in between sees the key only.)
-        self.shared.bus.emit_with(|| {
-            e.unwrap_or_else(|| {
-                let mut e = Event::new(Kind::BlackboardSet).state(state);
-                e.key = Some(key.to_owned());
-                e
-            })
-        });
+        self.shared.set(state, key, value);
     }
 
     /// The state of `m` to start at: the initial one, or, resuming, the

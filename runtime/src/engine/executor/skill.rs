@@ -29,7 +29,7 @@ impl<'a> Executor<'a> {
             seed: seed_for(self.options.seed, st.seed_key, attempt),
             attempt,
         };
-        let returned = hostcalls::with_host_api(&self.shared, token, &st.path, |api| {
+        let returned = hostcalls::with_host_api(&self.shared, token, &st.path, &c.feedback, |api| {
             self.registry.run(entry, &call, api, self.grace())
         });
         let r = returned.reply();

@@ -223,6 +223,8 @@ pub struct SkillCall {
     pub params: Param,
     /// Skill result -> blackboard entry.
     pub results: Vec<(String, String)>,
+    /// Skill feedback field -> blackboard entry, written as feedback arrives.
+    pub feedback: Vec<(String, String)>,
     /// The parameters as JSON when they read no blackboard entry (encoded
     /// once, at load).
     pub constant_json: Option<Vec<u8>>,

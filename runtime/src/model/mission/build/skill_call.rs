@@ -23,13 +23,14 @@ impl<'c> Builder<'c> {
         // Without a catalog (structure only), or for an unknown skill,
         // nothing about parameters, results or outcomes can be checked.
         let Some(m) = self.manifest_of(ypath, skill) else {
-            for (_, v) in &call.results {
+            for (_, v) in call.results.iter().chain(&call.feedback) {
                 self.provided.entry(v.clone()).or_default().push(Provider::Result(None));
             }
             return (call, None);
         };
         self.check_params(ypath, skill, raw, m);
         self.check_results(ypath, raw, m);
+        self.check_feedback(ypath, raw, m);
         (call, Some(m.outcomes.clone()))
     }
 
@@ -128,6 +129,52 @@ impl<'c> Builder<'c> {
     }
 }
 
+impl Builder<'_> {
+    /// The `feedback` mapping: each a field of the skill's declared
+    /// feedback, written to a valid blackboard key, which then has that
+    /// field's schema.
+    fn check_feedback(&mut self, ypath: &str, raw: &RawState, m: &SkillManifest) {
+        let Some(fb) = &raw.feedback else { return };
+        let declared = !m.feedback.is_null();
+        let checker = Checker::new(&m.feedback);
+        let props = if declared {
+            checker.properties(&m.feedback)
+        } else {
+            Vec::new()
+        };
+        for (k, v) in &fb.value.0 {
+            let kp = format!("{ypath}.feedback.{}", k.value);
+            let schema = props
+                .iter()
+                .find(|(n, _)| *n == k.value)
+                .map(|(_, s)| inline_refs(&m.feedback, s));
+            if schema.is_none() {
+                let names: Vec<&str> = props.iter().map(|(n, _)| n.as_str()).collect();
+                self.err(
+                    pos(k),
+                    &kp,
+                    format!("skill `{}` reports no feedback `{}`", m.name, k.value),
+                )
+                .help = Some(if !declared {
+                    "it declares no feedback".to_owned()
+                } else {
+                    match did_you_mean(&k.value, names.iter().copied()) {
+                        Some(n) => format!("did you mean `{n}`?"),
+                        None => format!("its feedback fields are {}", list(names)),
+                    }
+                });
+            }
+            if !valid_name(&v.value) {
+                self.err(pos(v), &kp, format!("invalid blackboard key `{}`", v.value));
+            }
+            self.provided
+                .entry(v.value.clone())
+                .or_default()
+                .push(Provider::Result(schema));
+        }
+    }
+}
+
 /// The call as the executor makes it: parameters (constant ones encoded
 /// once, here) and the results to keep.
 fn call_of(skill: &Spanned<String>, raw: &RawState) -> SkillCall {
@@ -151,6 +198,17 @@ fn call_of(skill: &Spanned<String>, raw: &RawState) -> SkillCall {
                 .collect()
         })
         .unwrap_or_default();
+    let feedback: Vec<(String, String)> = raw
+        .feedback
+        .as_ref()
+        .map(|r| {
+            r.value
+                .0
+                .iter()
+                .map(|(k, v)| (k.value.clone(), v.value.clone()))
+                .collect()
+        })
+        .unwrap_or_default();
     let constant_json = param
         .is_constant()
         .then(|| param.resolve(&std::collections::BTreeMap::new()).ok())
@@ -160,6 +218,7 @@ fn call_of(skill: &Spanned<String>, raw: &RawState) -> SkillCall {
         skill: skill.value.clone(),
         params: param,
         results,
+        feedback,
         constant_json,
     }
 }

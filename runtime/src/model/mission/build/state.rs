@@ -132,6 +132,13 @@ impl Builder<'_> {
                     "`results` only applies to a state that runs a skill",
                 );
             }
+            if let Some(r) = &raw.feedback {
+                self.err(
+                    pos(r),
+                    &format!("{ypath}.feedback"),
+                    "`feedback` only applies to a state that runs a skill",
+                );
+            }
         }
     }
 
