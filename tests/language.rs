@@ -471,3 +471,130 @@ states:
     );
     assert!(has(&errs, "15:16", "skill `Noop` reports no feedback `x`"), "{errs:#?}");
 }
+
+fn load_at(dir: &Path, name: &str) -> Result<mission_runtime::model::mission::Mission, String> {
+    let reg = registry();
+    mission_runtime::model::mission::load_file(&dir.join(name), Some(&reg))
+        .map(|l| l.mission)
+        .map_err(|r| r.to_string())
+}
+
+#[test]
+fn a_machine_with_inputs_and_outputs_keeps_its_entries_to_itself() {
+    let yaml = r#"
+version: 1
+name: scoped
+blackboard: {tmp: outer, total: 10}
+outcomes: [ok]
+success: [ok]
+initial: sum
+states:
+  sum:
+    inputs: {start: $total}
+    outputs: {result: total}
+    machine:
+      inputs: {start: 0, step: 5}
+      outputs: [result]
+      blackboard: {tmp: inner}
+      outcomes: [done]
+      initial: add
+      states:
+        add: {set: {result: "start + step", tmp: "'changed'"}, transitions: {done: done}}
+    transitions: {done: ok}
+"#;
+    let reg = registry();
+    let (s, ev) = run(&reg, &mission(&reg, yaml), 0);
+    assert_eq!(s.outcome, "ok", "{:?}", exits(&ev));
+    assert_eq!(s.blackboard["total"], json!(15));
+    assert_eq!(s.blackboard["tmp"], json!("outer"), "a local entry leaked out");
+    assert_eq!(s.blackboard["scoped/sum:tmp"], json!("changed"));
+}
+
+#[test]
+fn an_included_file_runs_with_its_inputs_and_its_entries_stay_local() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("lib")).unwrap();
+    std::fs::write(
+        dir.path().join("lib/count.yaml"),
+        r#"
+version: 1
+name: count
+inputs: {items: ~, step: 1}
+outputs: [n]
+blackboard: {n: 0, scratch: 0}
+outcomes: [done]
+success: [done]
+initial: each
+states:
+  each:
+    loop: {for_each: items, as: item}
+    set: {n: "n + step", scratch: item}
+    transitions: {done: done}
+"#,
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("main.yaml"),
+        r#"
+version: 1
+name: main
+blackboard: {route: [a, b, c, d], scratch: keep, n: -1}
+outcomes: [ok]
+success: [ok]
+initial: twice
+states:
+  twice:
+    include: lib/count.yaml
+    inputs: {items: $route, step: 2}
+    outputs: {n: visited}
+    transitions: {done: ok}
+"#,
+    )
+    .unwrap();
+    let m = load_at(dir.path(), "main.yaml").unwrap();
+    let reg = registry();
+    let (s, ev) = run(&reg, &m, 0);
+    assert_eq!(s.outcome, "ok", "{:?}", exits(&ev));
+    assert_eq!(s.blackboard["visited"], json!(8));
+    assert_eq!(s.blackboard["scratch"], json!("keep"), "a local entry leaked out");
+    assert_eq!(
+        s.blackboard["n"],
+        json!(-1),
+        "an output went to its own name, not where it was mapped"
+    );
+    assert!(exits(&ev).iter().any(|(p, _)| p == "main/twice/each"));
+}
+
+#[test]
+fn include_errors_are_located_in_the_included_file_and_cycles_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("bad.yaml"),
+        "version: 1\nname: bad\noutcomes: [done]\nsuccess: [done]\ninitial: a\nstates:\n  a: {skill: Slep, transitions: {done: done}}\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("a.yaml"),
+        "version: 1\nname: a\noutcomes: [ok]\nsuccess: [ok]\ninitial: x\nstates:\n  x: {include: b.yaml, transitions: {done: ok}}\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("b.yaml"),
+        "version: 1\nname: b\noutcomes: [done]\nsuccess: [done]\ninitial: y\nstates:\n  y: {include: a.yaml, transitions: {ok: done}}\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("main.yaml"),
+        "version: 1\nname: main\noutcomes: [ok]\nsuccess: [ok]\ninitial: s\nstates:\n  s:\n    include: bad.yaml\n    inputs: {nope: 1}\n    transitions: {done: ok}\n",
+    )
+    .unwrap();
+    let e = load_at(dir.path(), "main.yaml").unwrap_err();
+    assert!(e.contains("main.yaml:8:14: error: the included file"), "{e}");
+    assert!(e.contains("bad.yaml:7:14: error: unknown skill `Slep`"), "{e}");
+    assert!(
+        e.contains("main.yaml:9:14: error: the machine has no input `nope`"),
+        "{e}"
+    );
+    let e = load_at(dir.path(), "a.yaml").unwrap_err();
+    assert!(e.contains("include cycle"), "{e}");
+}

@@ -31,6 +31,9 @@ pub struct Expr {
     source: Arc<str>,
     program: Arc<Program>,
     names: Arc<[String]>,
+    /// The blackboard key each name reads: the name itself, or, inside a
+    /// machine with its own blackboard, the name under its prefix.
+    keys: Arc<[String]>,
 }
 
 impl fmt::Debug for Expr {
@@ -69,11 +72,16 @@ thread_local! {
 
 /// Reads blackboard entries as CEL variables, converting on demand (only
 /// the entries an expression reads are converted).
-struct Board<'b>(&'b BTreeMap<String, Value>);
+struct Board<'b> {
+    map: &'b BTreeMap<String, Value>,
+    names: &'b [String],
+    keys: &'b [String],
+}
 
 impl cel::context::VariableResolver for Board<'_> {
     fn resolve(&self, name: &str) -> Option<cel::Value> {
-        self.0.get(name).map(to_cel)
+        let i = self.names.iter().position(|n| n == name)?;
+        self.map.get(&self.keys[i]).map(to_cel)
     }
 }
 
@@ -90,11 +98,27 @@ impl Expr {
         free_names(program.expression(), &mut Vec::new(), &mut names);
         names.sort();
         names.dedup();
+        let names: Arc<[String]> = names.into();
         Ok(Self {
             source: source.into(),
             program: Arc::new(program),
-            names: names.into(),
+            keys: Arc::clone(&names),
+            names,
         })
+    }
+
+    /// The same expression reading its names under `prefix` (inside a
+    /// machine with its own blackboard).
+    pub fn in_scope(&self, prefix: &str) -> Self {
+        Self {
+            keys: self.keys.iter().map(|k| format!("{prefix}{k}")).collect(),
+            ..self.clone()
+        }
+    }
+
+    /// The blackboard keys it reads (its names, under their scope's prefix).
+    pub fn keys(&self) -> &[String] {
+        &self.keys
     }
 
     /// The source text.
@@ -108,9 +132,9 @@ impl Expr {
         &self.names
     }
 
-    /// True when it reads `key`.
+    /// True when it reads the blackboard entry `key`.
     pub fn reads(&self, key: &str) -> bool {
-        self.names.iter().any(|n| n == key)
+        self.keys.iter().any(|n| n == key)
     }
 
     /// Evaluates it on `board`.
@@ -135,7 +159,11 @@ impl Expr {
     }
 
     fn eval_cel(&self, board: &BTreeMap<String, Value>) -> Result<cel::Value, ExecutionError> {
-        let board = Board(board);
+        let board = Board {
+            map: board,
+            names: &self.names,
+            keys: &self.keys,
+        };
         ROOT.with(|root| {
             let mut ctx = root.new_inner_scope();
             ctx.set_variable_resolver(&board);
@@ -144,8 +172,8 @@ impl Expr {
     }
 
     fn explain(&self, board: &BTreeMap<String, Value>, e: ExecutionError) -> EvalError {
-        if let Some(missing) = self.names.iter().find(|n| !board.contains_key(*n)) {
-            return EvalError::Missing(missing.clone());
+        if let Some(i) = self.keys.iter().position(|k| !board.contains_key(k)) {
+            return EvalError::Missing(self.names[i].clone());
         }
         EvalError::Cel(describe(&e))
     }

@@ -214,6 +214,15 @@ pub struct RawMission {
     /// Initial blackboard values.
     #[serde(default)]
     pub blackboard: SpannedMap<Spanned<SValue>>,
+    /// Inputs, when the file is included by another (`include:`): each
+    /// with its default (`~`: it must be given). Run on its own, the
+    /// defaults are initial blackboard values.
+    #[serde(default)]
+    pub inputs: Option<Spanned<SpannedMap<Spanned<SValue>>>>,
+    /// Outputs, when the file is included: the entries written back to
+    /// the including blackboard when it ends.
+    #[serde(default)]
+    pub outputs: Option<Spanned<Vec<Spanned<String>>>>,
     /// Which of the mission's outcomes count as success (exit 0).
     pub success: Spanned<Vec<Spanned<String>>>,
     /// Outcomes of the mission.
@@ -228,6 +237,18 @@ pub struct RawMission {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawMachine {
+    /// Declared inputs, each with its default (`~`: none, it must be
+    /// given): a machine with `inputs` or `outputs` has its own blackboard.
+    #[serde(default)]
+    pub inputs: Option<Spanned<SpannedMap<Spanned<SValue>>>>,
+    /// Declared outputs: the entries written back to the enclosing
+    /// blackboard when the machine ends.
+    #[serde(default)]
+    pub outputs: Option<Spanned<Vec<Spanned<String>>>>,
+    /// Initial values of the machine's own entries (with `inputs` or
+    /// `outputs` only).
+    #[serde(default)]
+    pub blackboard: SpannedMap<Spanned<SValue>>,
     /// Outcomes of this machine (targets its states' transitions may name).
     pub outcomes: Spanned<Vec<Spanned<String>>>,
     /// First state.
@@ -283,6 +304,19 @@ pub struct RawState {
     /// A nested machine this state runs.
     #[serde(default)]
     pub machine: Option<Spanned<RawMachine>>,
+    /// Another mission file this state runs as a machine with its own
+    /// blackboard (path relative to this file).
+    #[serde(default)]
+    pub include: Option<Spanned<String>>,
+    /// Values for the machine's (or included file's) inputs: input ->
+    /// value (`$entry`, `${expression}` or a literal) read from this
+    /// blackboard when the state starts.
+    #[serde(default)]
+    pub inputs: Option<Spanned<SpannedMap<Spanned<SValue>>>>,
+    /// Where its outputs go: output -> entry of this blackboard (an
+    /// output not listed is written to the entry of its own name).
+    #[serde(default)]
+    pub outputs: Option<Spanned<SpannedMap<Spanned<String>>>>,
     /// Branches this state runs together.
     #[serde(default)]
     pub concurrent: Option<Spanned<RawConcurrent>>,

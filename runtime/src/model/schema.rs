@@ -53,7 +53,7 @@ pub fn as_expression(s: &str) -> Option<&str> {
 
 /// A reference met with no schema to check it against: its entries must
 /// still be provided (inside an unconstrained parameter, a list, a map).
-fn collect_refs(node: &Spanned<SValue>, path: &str, refs: &mut Vec<RefUse>) {
+pub fn collect_refs(node: &Spanned<SValue>, path: &str, refs: &mut Vec<RefUse>) {
     match &node.value {
         SValue::Str(text) => {
             if let Some(r) = ref_use(text, node.pos, path, None) {

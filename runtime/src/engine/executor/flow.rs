@@ -3,7 +3,7 @@
 //! thread, so a guard that stops holding halts its state before the
 //! writer goes on), assignments, `on_exit` and loops.
 
-use crate::model::mission::{DONE_OUTCOME, Expr, Loop, WHILE_FALSE_OUTCOME};
+use crate::model::mission::{DONE_OUTCOME, Expr, Loop, Scope, WHILE_FALSE_OUTCOME};
 
 use super::*;
 
@@ -199,6 +199,44 @@ impl<'a> Executor<'a> {
             i += 1;
         }
         Exit::Outcome(Cow::Borrowed(DONE_OUTCOME), Some(format!("{i} iterations")))
+    }
+
+    /// A machine's own blackboard at its start: its defaults, then its
+    /// inputs read from the enclosing blackboard.
+    pub(super) fn enter_scope(&self, path: &str, sc: &Scope) -> Result<(), String> {
+        for (k, v) in &sc.defaults {
+            self.set(path, k, v.clone());
+        }
+        for (k, p) in &sc.inputs {
+            let v = {
+                let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
+                p.resolve(&bb)
+            };
+            match v {
+                Ok(v) => self.set(path, k, v),
+                Err(e) => {
+                    let name = k.strip_prefix(&sc.prefix).unwrap_or(k);
+                    return Err(format!("input `{name}` of {path}: {e}"));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Its outputs written back to the enclosing blackboard.
+    pub(super) fn leave_scope(&self, path: &str, sc: &Scope) {
+        for (from, to) in &sc.outputs {
+            let v = self
+                .shared
+                .blackboard
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .get(from)
+                .cloned();
+            if let Some(v) = v {
+                self.set(path, to, v);
+            }
+        }
     }
 
     /// True when `e` holds now (false when it cannot be evaluated).

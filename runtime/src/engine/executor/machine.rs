@@ -3,7 +3,24 @@ use std::cell::Cell;
 use super::*;
 
 impl<'a> Executor<'a> {
+    /// Runs a machine: on its own blackboard, when it has one, whose
+    /// entries are set from its defaults and inputs first and whose
+    /// outputs are written back when it ends with an outcome.
     pub(super) fn run_machine(&self, m: &'a Machine, token: &Arc<Token>) -> Exit<'a> {
+        let Some(sc) = &m.scope else {
+            return self.run_states(m, token);
+        };
+        if let Err(e) = self.enter_scope(&m.path, sc) {
+            return Exit::Outcome(ERROR_OUTCOME.into(), Some(e));
+        }
+        let exit = self.run_states(m, token);
+        if matches!(exit, Exit::Outcome(..)) {
+            self.leave_scope(&m.path, sc);
+        }
+        exit
+    }
+
+    fn run_states(&self, m: &'a Machine, token: &Arc<Token>) -> Exit<'a> {
         let mut cur = self.start_of(m);
         loop {
             if !self.shared.wait_unpaused(token) || token.is_cancelled() {

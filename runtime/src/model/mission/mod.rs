@@ -113,6 +113,26 @@ pub struct Machine {
     pub states: Vec<State>,
     /// Outcomes the machine can end with.
     pub outcomes: Vec<String>,
+    /// Its own blackboard, when it declares inputs or outputs (or is an
+    /// included file).
+    pub scope: Option<Scope>,
+}
+
+/// A machine's own blackboard: its entries are kept under `prefix` (the
+/// machine's path and `:`), so nothing it writes reaches the enclosing
+/// blackboard but its outputs.
+#[derive(Debug, Clone, Default)]
+pub struct Scope {
+    /// What every key of the machine is prefixed with.
+    pub prefix: String,
+    /// Initial values of its entries (its `blackboard:` and the inputs'
+    /// defaults), full keys.
+    pub defaults: Vec<(String, Value)>,
+    /// Inputs given by the state: full key <- value read from the
+    /// enclosing blackboard.
+    pub inputs: Vec<(String, Param)>,
+    /// Outputs: full key -> the enclosing blackboard's key.
+    pub outputs: Vec<(String, String)>,
 }
 
 /// A state.

@@ -8,7 +8,7 @@ use petgraph::visit::Dfs;
 use super::{Builder, names};
 use crate::model::diag::{Diagnostic, did_you_mean, list};
 use crate::model::mission::{Machine, State, Target, valid_name};
-use crate::model::raw::{RawMachine, RawState, Spanned, SpannedMap, pos};
+use crate::model::raw::{RawState, Spanned, SpannedMap, pos};
 
 /// A YAML path under `ypath` ("" at top level).
 fn under(ypath: &str, k: &str) -> String {
@@ -70,6 +70,7 @@ impl Builder<'_> {
             initial: initial_idx,
             states: built,
             outcomes: outs,
+            scope: None,
         }
     }
 
@@ -195,11 +196,5 @@ impl Builder<'_> {
                 );
             }
         }
-    }
-
-    /// A state's nested machine.
-    pub(super) fn nested(&mut self, path: &str, ypath: &str, m: &Spanned<RawMachine>) -> Machine {
-        let r = &m.value;
-        self.machine(path, ypath, &r.outcomes, &r.initial, &r.states)
     }
 }

@@ -8,6 +8,7 @@
 mod concurrent;
 mod flow;
 mod machine;
+mod scope;
 mod skill_call;
 mod state;
 
@@ -43,6 +44,10 @@ pub(super) struct Builder<'c> {
     provided: BTreeMap<String, Vec<Provider>>,
     refs: Vec<RefUse>,
     exprs: Vec<flow::ExprUse>,
+    /// The file being built (includes are relative to it).
+    file: std::path::PathBuf,
+    /// The files including this one, outermost first (for cycles).
+    stack: Vec<std::path::PathBuf>,
 }
 
 fn names(v: &Spanned<Vec<Spanned<String>>>) -> Vec<String> {
@@ -58,6 +63,8 @@ impl<'c> Builder<'c> {
             provided: BTreeMap::new(),
             refs: Vec::new(),
             exprs: Vec::new(),
+            file: std::path::PathBuf::new(),
+            stack: Vec::new(),
         }
     }
 
@@ -74,6 +81,7 @@ impl<'c> Builder<'c> {
     }
 
     pub(super) fn mission(&mut self, file: &Path, raw: RawMission) -> Mission {
+        self.file = file.to_owned();
         if raw.version.value != FORMAT_VERSION {
             self.err(
                 pos(&raw.version),
@@ -114,6 +122,18 @@ impl<'c> Builder<'c> {
                 .or_default()
                 .push(Provider::Initial(value.clone()));
             blackboard.push((k.value.clone(), value));
+        }
+        // A file made to be included, run on its own: its inputs' defaults
+        // are initial values; one without a default is given by `--set`.
+        for (k, v) in raw.inputs.as_ref().map(|i| i.value.0.as_slice()).unwrap_or_default() {
+            let value = v.value.to_json();
+            let p = if value.is_null() {
+                Provider::Result(None)
+            } else {
+                blackboard.push((k.value.clone(), value.clone()));
+                Provider::Initial(value)
+            };
+            self.provided.entry(k.value.clone()).or_default().push(p);
         }
         let outcomes = names(&raw.outcomes);
         let success = names(&raw.success);

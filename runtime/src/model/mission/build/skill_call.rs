@@ -249,7 +249,7 @@ fn inline_refs(root: &Value, schema: &Value) -> Value {
     go(root, schema, 0)
 }
 
-fn to_param(v: &SValue) -> Param {
+pub(super) fn to_param(v: &SValue) -> Param {
     match v {
         SValue::Str(s) => {
             if let Some(r) = as_reference(s) {

@@ -106,16 +106,24 @@ impl Builder<'_> {
             raw.concurrent.is_some(),
             raw.set.is_some(),
             raw.choice.is_some(),
+            raw.include.is_some(),
         ];
         let n_kinds = kinds.iter().filter(|k| **k).count();
         if n_kinds != 1 {
             let msg = if n_kinds == 0 {
                 format!("state `{name}` runs nothing")
             } else {
-                format!("state `{name}` has more than one of `skill`, `machine`, `concurrent`, `set`, `choice`")
+                format!(
+                    "state `{name}` has more than one of `skill`, `machine`, `concurrent`, `set`, `choice`, `include`"
+                )
             };
-            self.err(pos(key), ypath, msg).help =
-                Some("give each state exactly one of `skill`, `machine`, `concurrent`, `set` or `choice`".to_owned());
+            self.err(pos(key), ypath, msg).help = Some(
+                "give each state exactly one of `skill`, `machine`, `concurrent`, `set`, `choice` or `include`"
+                    .to_owned(),
+            );
+        }
+        if raw.machine.is_none() && raw.include.is_none() {
+            self.no_binding(ypath, raw);
         }
         if raw.skill.is_none() {
             if let Some(p) = &raw.params {
@@ -150,9 +158,14 @@ impl Builder<'_> {
             let known = outs.is_some();
             (Body::Skill(call), outs.unwrap_or_default(), known)
         } else if let Some(m) = &raw.machine {
-            let mm = self.nested(path, &format!("{ypath}.machine"), m);
+            let mm = self.nested(path, &format!("{ypath}.machine"), m, raw);
             let outcomes = mm.outcomes.clone();
             (Body::Machine(mm), outcomes, true)
+        } else if let Some(inc) = &raw.include {
+            let mm = self.include(path, ypath, inc, raw);
+            let known = !mm.states.is_empty();
+            let outcomes = mm.outcomes.clone();
+            (Body::Machine(mm), outcomes, known)
         } else if let Some(c) = &raw.concurrent {
             let (cc, outs) = self.concurrent(path, &format!("{ypath}.concurrent"), c);
             let known = cc.branches.iter().all(|b| b.outcomes_known);
@@ -168,6 +181,7 @@ impl Builder<'_> {
                 initial: 0,
                 states: Vec::new(),
                 outcomes: Vec::new(),
+                scope: None,
             };
             (Body::Machine(empty), Vec::new(), true)
         }
