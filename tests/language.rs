@@ -286,7 +286,7 @@ states:
     loop: {for_each: xs, as: x, continue_on: [high]}
     skill: Random
     params: {min: $x, max: "${x + 0.01}", threshold: 0.5}
-    transitions: {done: ok, high: failed, low: failed}
+    transitions: {done: ok, low: failed}
 "#;
     let reg = registry();
     let (s, ev) = run(&reg, &mission(&reg, yaml), 0);
@@ -597,4 +597,45 @@ fn include_errors_are_located_in_the_included_file_and_cycles_refused() {
     );
     let e = load_at(dir.path(), "a.yaml").unwrap_err();
     assert!(e.contains("include cycle"), "{e}");
+}
+
+/// Runs a shipped example with `mission run` and returns its exit code and
+/// its last line.
+fn run_example(file: &str, extra: &[&str]) -> (i32, String, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let journal = dir.path().join("j.jsonl");
+    let listen = format!("tcp/127.0.0.1:{}", mission_e2e::free_port());
+    let mut args = vec!["run", file, "--seed", "1", "--listen", &listen, "--journal"];
+    let j = journal.to_string_lossy().into_owned();
+    args.push(&j);
+    args.extend_from_slice(extra);
+    let out = mission_e2e::mission_out(&args);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let text = format!("{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    let last = stdout
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or_default()
+        .to_owned();
+    (out.status.code().unwrap_or(-1), last, text)
+}
+
+#[test]
+fn the_shipped_examples_run_to_the_outcome_they_describe() {
+    for (file, want) in [
+        ("missions/examples/count.yaml", "count: "),
+        ("missions/examples/repeat.yaml", "repeat: done"),
+        ("missions/examples/battery.yaml", "battery: low_battery"),
+        ("missions/examples/patrol.yaml", "patrol: low_battery"),
+        ("missions/examples/reuse.yaml", "reuse: done"),
+        ("missions/lib/visit.yaml", "visit: done"),
+    ] {
+        let (code, last, text) = run_example(file, &[]);
+        assert!(last.contains(want), "{file}: {last}\n{text}");
+        assert!(
+            code == 0 || file.ends_with("count.yaml"),
+            "{file} exited {code}:\n{text}"
+        );
+    }
 }

@@ -80,13 +80,15 @@ fn valid_fixtures_and_shipped_missions_load() {
     let reg = mission_e2e::full_registry();
     let mut files = fixtures("valid-");
     files.extend(fixtures("remote-"));
-    files.extend(
-        std::fs::read_dir(root().join("missions"))
-            .expect("missions dir")
-            .filter_map(Result::ok)
-            .map(|e| e.path())
-            .filter(|p| p.extension().is_some_and(|e| e == "yaml")),
-    );
+    for dir in ["missions", "missions/examples", "missions/lib"] {
+        files.extend(
+            std::fs::read_dir(root().join(dir))
+                .expect("missions dir")
+                .filter_map(Result::ok)
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|e| e == "yaml")),
+        );
+    }
     // What editors check against: `mission schema`, read by an independent
     // JSON Schema validator, must accept every file the loader accepts.
     let schema = mission_runtime::model::format_schema::mission_schema(&reg);

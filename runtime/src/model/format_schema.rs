@@ -7,7 +7,7 @@ use serde_json::{Map, Value, json};
 use crate::model::mission::Catalog;
 
 /// Pattern of a blackboard reference, accepted wherever a parameter is.
-const REF_PATTERN: &str = "^\\$[A-Za-z_][A-Za-z0-9_.-]*$";
+const REF_PATTERN: &str = r"^\$([A-Za-z_][A-Za-z0-9_-]*((\.[A-Za-z0-9_-]+)|(\[[0-9]+\]))*|\{.*\})$";
 
 /// Builds the schema for the skills in `catalog`.
 pub fn mission_schema(catalog: &dyn Catalog) -> Value {
@@ -81,14 +81,23 @@ fn skill_condition(name: &str, m: &mission_sdk::manifest::SkillManifest, defs: &
             })
         };
         let mut outcomes: Vec<Value> = m.outcomes.iter().map(|o| Value::String(o.clone())).collect();
-        outcomes.push(Value::String("error".into()));
-        outcomes.push(Value::String("timeout".into()));
+        for o in [
+            "error",
+            "timeout",
+            "while_false",
+            "skipped",
+            "succeeded",
+            "failed",
+            "done",
+        ] {
+            outcomes.push(Value::String(o.into()));
+        }
         json!({
             "if": {"properties": {"skill": {"const": name}}, "required": ["skill"]},
             "then": {"properties": {
                 "params": params,
                 "results": results_schema,
-                "transitions": {"type": "object", "propertyNames": {"enum": outcomes}, "additionalProperties": {"type": "string"}}
+                "transitions": {"type": "object", "propertyNames": {"enum": outcomes}}
             }}
         })
     }
@@ -107,12 +116,21 @@ fn structure_definitions(defs: &mut Map<String, Value>, skill: Value, conditions
             "type": "object", "additionalProperties": false,
             "required": ["outcomes", "initial", "states"],
             "properties": {
+                "inputs": {"type": "object", "description": "declared inputs and their defaults (`~`: must be given); the machine then has its own blackboard"},
+                "outputs": names_list,
+                "blackboard": {"type": "object", "description": "initial values of the machine's own entries"},
                 "outcomes": names_list,
                 "initial": {"type": "string"},
                 "states": {"$ref": "#/definitions/states"}
             }
         }),
     );
+    let expr = json!({"type": ["string", "number", "boolean"], "description": "a CEL expression over the blackboard"});
+    let assignments = json!({"type": "object", "additionalProperties": expr, "description": "entry -> expression"});
+    let guarded = json!({"type": "array", "minItems": 1, "items": {
+        "type": "object", "additionalProperties": false, "required": ["goto"],
+        "properties": {"if": expr, "goto": {"type": "string"}}
+    }});
     defs.insert(
         "concurrent".into(),
         json!({
@@ -133,7 +151,22 @@ fn structure_definitions(defs: &mut Map<String, Value>, skill: Value, conditions
                 "results": {"type": "object", "additionalProperties": {"type": "string"}},
                 "machine": {"$ref": "#/definitions/machine"},
                 "concurrent": {"$ref": "#/definitions/concurrent"},
-                "transitions": {"type": "object", "additionalProperties": {"type": "string"}, "description": "outcome -> next state or machine outcome"},
+                "transitions": {"type": "object", "additionalProperties": {"oneOf": [{"type": "string"}, guarded]}, "description": "outcome -> next state or machine outcome, or [{if, goto}, ..., {goto}]"},
+                "set": assignments,
+                "choice": guarded,
+                "include": {"type": "string", "description": "a mission file run as a machine with its own blackboard (relative to this file)"},
+                "inputs": {"type": "object", "description": "the machine's or included file's inputs: input -> $entry, ${expression} or a literal"},
+                "outputs": {"type": "object", "additionalProperties": {"type": "string"}, "description": "output -> entry of this blackboard"},
+                "feedback": {"type": "object", "additionalProperties": {"type": "string"}, "description": "skill feedback field -> blackboard entry, written as it arrives"},
+                "while": {"type": "string", "description": "runs while this holds; ends `while_false` when it stops holding"},
+                "skip_if": {"type": "string", "description": "ends `skipped` without running when this holds at entry"},
+                "success_if": {"type": "string", "description": "ends `succeeded` without running when this holds at entry"},
+                "failure_if": {"type": "string", "description": "ends `failed` without running when this holds at entry"},
+                "on_exit": {"type": "object", "additionalProperties": assignments, "description": "outcome (or `any`, `halted`) -> assignments"},
+                "loop": {"type": "object", "additionalProperties": false, "properties": {
+                    "for_each": expr, "as": {"type": "string"}, "index": {"type": "string"},
+                    "times": expr, "until": expr, "continue_on": names_list
+                }},
                 "timeout": {"type": "number", "exclusiveMinimum": 0, "description": "seconds; then the state is halted and ends with `timeout`"},
                 "retry": {"oneOf": [
                     {"type": "integer", "minimum": 0},
@@ -151,7 +184,10 @@ fn structure_definitions(defs: &mut Map<String, Value>, skill: Value, conditions
             "oneOf": [
                 {"required": ["skill"]},
                 {"required": ["machine"]},
-                {"required": ["concurrent"]}
+                {"required": ["concurrent"]},
+                {"required": ["set"]},
+                {"required": ["choice"]},
+                {"required": ["include"]}
             ],
             "allOf": conditions
         }),
@@ -174,6 +210,8 @@ fn top_properties(catalog: &dyn Catalog) -> Value {
         "isolation": {"enum": ["process", "inline"], "description": "where skills run: process (host processes, the default) or inline (in the runtime)"},
         "templates": {"description": "free-form: put YAML anchors here for reuse"},
         "blackboard": {"type": "object", "description": "initial blackboard values"},
+        "inputs": {"type": "object", "description": "when included: inputs and their defaults (`~`: must be given)"},
+        "outputs": names_list,
         "outcomes": names_list,
         "success": names_list,
         "initial": {"type": "string"},

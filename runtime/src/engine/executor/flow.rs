@@ -163,6 +163,10 @@ impl<'a> Executor<'a> {
         };
         let mut i = 0usize;
         while i < n {
+            // A loop of instant steps still stops, and pauses, when asked.
+            if !self.shared.wait_unpaused(parent) || parent.is_cancelled() {
+                return Exit::Halted(None);
+            }
             if let Some(name) = &l.index {
                 self.set(&st.path, name, Value::from(i));
             }
@@ -184,13 +188,13 @@ impl<'a> Executor<'a> {
                     Some(format!("{} (iteration {})", st.path, i + 1))
                 }
             };
-            match self.run_once(st, parent, &next_iter) {
+            match self.run_once(st, parent, &next_iter, i as u64) {
                 Exit::Outcome(o, m) if !l.continue_on.iter().any(|c| *c == o) => return Exit::Outcome(o, m),
                 Exit::Outcome(o, _) => {
                     if ends.get() {
                         return Exit::Outcome(
                             Cow::Borrowed(DONE_OUTCOME),
-                            Some(format!("{} iterations; the last ended `{o}`", i + 1)),
+                            Some(format!("{}; the last ended `{o}`", iterations(i + 1))),
                         );
                     }
                 }
@@ -198,7 +202,7 @@ impl<'a> Executor<'a> {
             }
             i += 1;
         }
-        Exit::Outcome(Cow::Borrowed(DONE_OUTCOME), Some(format!("{i} iterations")))
+        Exit::Outcome(Cow::Borrowed(DONE_OUTCOME), Some(iterations(i)))
     }
 
     /// A machine's own blackboard at its start: its defaults, then its
@@ -319,5 +323,13 @@ impl Shared {
                 self.cancel(&g.token);
             }
         }
+    }
+}
+
+fn iterations(n: usize) -> String {
+    if n == 1 {
+        "1 iteration".to_owned()
+    } else {
+        format!("{n} iterations")
     }
 }

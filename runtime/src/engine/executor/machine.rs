@@ -84,17 +84,19 @@ impl<'a> Executor<'a> {
     ) -> Exit<'a> {
         match &st.looped {
             Some(l) => self.run_loop(st, l, parent, next_of),
-            None => self.run_once(st, parent, next_of),
+            None => self.run_once(st, parent, next_of, 0),
         }
     }
 
-    /// One run of a state: its entry conditions, its body with its
-    /// timeout, `while` guard and retries, its `on_exit` assignments.
+    /// One run of a state (iteration `iteration` of its loop): its entry
+    /// conditions, its body with its timeout, `while` guard and retries,
+    /// its `on_exit` assignments.
     pub(super) fn run_once(
         &self,
         st: &'a State,
         parent: &Arc<Token>,
         next_of: &dyn Fn(&str) -> Option<String>,
+        iteration: u64,
     ) -> Exit<'a> {
         let mut attempt = if self.resuming.load(Ordering::Acquire) {
             let mut plan = self.resume_at.lock().unwrap_or_else(|e| e.into_inner());
@@ -123,7 +125,7 @@ impl<'a> Executor<'a> {
             });
             let exit = match self.entry_check(st) {
                 Some(exit) => exit,
-                None => self.run_guarded(st, &token, attempt),
+                None => self.run_guarded(st, &token, attempt, iteration),
             };
             let exit = match (exit, st.timeout) {
                 (Exit::Halted(why), Some(t)) if token.own_deadline_passed() && !parent.is_cancelled() => {
@@ -170,7 +172,7 @@ impl<'a> Executor<'a> {
 
     /// The body under its `while` guard (when it has one), with the leaf
     /// registered for the halt watchdog and `active`.
-    fn run_guarded(&self, st: &'a State, token: &Arc<Token>, attempt: u32) -> Exit<'a> {
+    fn run_guarded(&self, st: &'a State, token: &Arc<Token>, attempt: u32, iteration: u64) -> Exit<'a> {
         let watch = match &st.guard {
             Some(g) => match self.watch(g, token) {
                 Ok(w) => Some(w),
@@ -192,7 +194,7 @@ impl<'a> Executor<'a> {
                 });
         }
         let exit = match &st.body {
-            Body::Skill(c) => self.run_skill(st, c, token, attempt),
+            Body::Skill(c) => self.run_skill(st, c, token, attempt, iteration),
             Body::Machine(m) => self.run_machine(m, token),
             Body::Concurrent(c) => self.run_concurrent(c, token),
             Body::Set(assign) => self.run_set(st, assign),

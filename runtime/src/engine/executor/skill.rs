@@ -1,7 +1,14 @@
 use super::*;
 
 impl<'a> Executor<'a> {
-    pub(super) fn run_skill(&self, st: &'a State, c: &'a SkillCall, token: &Arc<Token>, attempt: u32) -> Exit<'a> {
+    pub(super) fn run_skill(
+        &self,
+        st: &'a State,
+        c: &'a SkillCall,
+        token: &Arc<Token>,
+        attempt: u32,
+        iteration: u64,
+    ) -> Exit<'a> {
         let Some(entry) = self.registry.skills.get(&c.skill) else {
             return Exit::Outcome(ERROR_OUTCOME.into(), Some(format!("skill `{}` is not loaded", c.skill)));
         };
@@ -26,7 +33,9 @@ impl<'a> Executor<'a> {
         let call = Call {
             state: &st.path,
             params,
-            seed: seed_for(self.options.seed, st.seed_key, attempt),
+            // Each iteration of a loop draws afresh (the first as a state
+            // without a loop does).
+            seed: seed_for(self.options.seed, st.seed_key ^ iteration_key(iteration), attempt),
             attempt,
         };
         let returned = hostcalls::with_host_api(&self.shared, token, &st.path, &c.feedback, |api| {
@@ -63,5 +72,14 @@ impl<'a> Executor<'a> {
             None => Cow::Owned(r.outcome.to_owned()),
         };
         Exit::Outcome(outcome, r.message.map(str::to_owned))
+    }
+}
+
+/// An iteration's share of a skill's seed: 0 for the first.
+fn iteration_key(iteration: u64) -> u64 {
+    if iteration == 0 {
+        0
+    } else {
+        iteration.wrapping_mul(0xd6e8_feb8_6659_fd93).rotate_left(17) | 1
     }
 }

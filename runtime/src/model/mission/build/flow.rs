@@ -244,14 +244,16 @@ impl Builder<'_> {
                 }
             }
         }
-        let looped = raw
-            .loop_
-            .as_ref()
-            .and_then(|l| self.loop_of(&format!("{ypath}.loop"), l, outcomes));
+        // `on_exit` runs after each run of the state (each iteration of a
+        // loop), so its keys are the outcomes of one run.
         let on_exit = match &raw.on_exit {
             Some(m) => self.on_exit(&format!("{ypath}.on_exit"), m, outcomes),
             None => Vec::new(),
         };
+        let looped = raw
+            .loop_
+            .as_ref()
+            .and_then(|l| self.loop_of(&format!("{ypath}.loop"), l, outcomes));
         Flow {
             guard,
             pre,
@@ -338,6 +340,8 @@ impl Builder<'_> {
         }
         self.loop_provides(&l);
         l.continue_on = self.continue_on(ypath, node, continue_on, outcomes);
+        // An outcome the loop goes on after never ends it; `done` does.
+        outcomes.retain(|o| !l.continue_on.contains(o));
         if !outcomes.iter().any(|o| o == DONE_OUTCOME) {
             outcomes.push(DONE_OUTCOME.to_owned());
         }
