@@ -639,3 +639,28 @@ fn the_shipped_examples_run_to_the_outcome_they_describe() {
         );
     }
 }
+
+#[test]
+fn a_result_kept_but_not_returned_fails_its_state_instead_of_writing_nothing() {
+    let yaml = r#"
+version: 1
+name: res
+outcomes: [ok, failed]
+success: [ok]
+initial: e
+states:
+  e:
+    skill: Echo
+    params: {x: 1}
+    results: {x: got, colour: shade}
+    transitions: {done: ok, error: failed}
+"#;
+    let reg = registry();
+    let (s, ev) = run(&reg, &mission(&reg, yaml), 0);
+    assert_eq!(s.outcome, "failed");
+    let e = ev.iter().find(|e| e.event == Kind::StateExited).unwrap();
+    assert_eq!(
+        e.message.as_deref(),
+        Some("skill `Echo` returned no result `colour` (for `shade`)")
+    );
+}

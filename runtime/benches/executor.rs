@@ -28,6 +28,8 @@ mod common;
 use common::{chain, plugin};
 use std::path::Path;
 
+use std::fmt::Write as _;
+
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mission_runtime::engine::events::{Bus, Journal, Sink};
 use mission_runtime::engine::executor::{Executor, RunOptions};
@@ -98,6 +100,43 @@ fn bench(c: &mut Criterion) {
         g.finish();
         plugin_call(c, reg, tag);
     }
+    language(c, &reg);
+}
+
+/// The mission language's costs: a typical guard evaluated alone, and a
+/// chain of assignments with and without a `while` guard re-checked on
+/// every write.
+fn language(c: &mut Criterion, reg: &Registry) {
+    let guard = mission_runtime::model::expr::Expr::parse("battery >= 0.2 && pose.x < 3.0").expect("parses");
+    let mut board = std::collections::BTreeMap::new();
+    board.insert("battery".to_owned(), serde_json::json!(0.8));
+    board.insert(
+        "pose".to_owned(),
+        serde_json::json!({"x": 1.5, "y": -0.5, "theta": 0.1}),
+    );
+    for i in 0..8 {
+        board.insert(format!("other{i}"), serde_json::json!([1, 2, 3]));
+    }
+    c.bench_function("language/guard_eval", |b| {
+        b.iter(|| assert!(guard.eval_bool(std::hint::black_box(&board)).expect("evaluates")))
+    });
+    let mut g = c.benchmark_group("transitions");
+    g.throughput(Throughput::Elements(STATES as u64));
+    for (name, text) in [
+        ("set_chain", set_chain(STATES, None)),
+        ("set_chain_guarded", set_chain(STATES, Some("n >= 0"))),
+    ] {
+        let m = load_str(Path::new("bench.yaml"), &text, Some(reg))
+            .expect("valid")
+            .mission;
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let exec = Executor::new(&m, reg, Bus::new(Vec::new()), opts());
+                assert!(exec.run().success);
+            });
+        });
+    }
+    g.finish();
 }
 
 fn plugin_call(c: &mut Criterion, reg: &Registry, tag: &str) {
@@ -119,6 +158,36 @@ fn plugin_call(c: &mut Criterion, reg: &Registry, tag: &str) {
             assert_eq!(r.reply().outcome, "done");
         });
     });
+}
+
+/// A mission of `n` assignments in a row (`n = n + 1`) inside one machine,
+/// guarded by `guard` (`while:`, re-checked on every write) when given.
+fn set_chain(n: usize, guard: Option<&str>) -> String {
+    let mut y = String::from(
+        "version: 1\nname: bench\nblackboard: {n: 0}\noutcomes: [ok]\nsuccess: [ok]\ninitial: m\nstates:\n  m:\n",
+    );
+    if let Some(g) = guard {
+        let _ = writeln!(y, "    while: \"{g}\"");
+    }
+    y.push_str("    machine:\n      outcomes: [done]\n      initial: s0\n      states:\n");
+    for i in 0..n {
+        let next = if i + 1 == n {
+            "done".to_owned()
+        } else {
+            format!("s{}", i + 1)
+        };
+        let _ = writeln!(
+            y,
+            "        s{i}: {{set: {{n: \"n + 1\"}}, transitions: {{done: {next}}}}}"
+        );
+    }
+    let tail = if guard.is_some() {
+        "{done: ok, while_false: ok}"
+    } else {
+        "{done: ok}"
+    };
+    let _ = writeln!(y, "    transitions: {tail}");
+    y
 }
 
 criterion_group!(benches, bench);

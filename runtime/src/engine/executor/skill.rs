@@ -54,6 +54,11 @@ impl<'a> Executor<'a> {
                     for (rk, bk) in &c.results {
                         if let Some(v) = results.remove(rk) {
                             self.set(&st.path, bk, v);
+                        } else if c.unlisted.contains(rk) {
+                            return Exit::Outcome(
+                                ERROR_OUTCOME.into(),
+                                Some(format!("skill `{}` returned no result `{rk}` (for `{bk}`)", c.skill)),
+                            );
                         }
                     }
                 }

@@ -245,6 +245,10 @@ pub struct SkillCall {
     pub results: Vec<(String, String)>,
     /// Skill feedback field -> blackboard entry, written as feedback arrives.
     pub feedback: Vec<(String, String)>,
+    /// Results kept that the skill's schema does not list (it may return
+    /// others): one that is not returned ends the state with `error`
+    /// rather than leaving its entry unwritten.
+    pub unlisted: Vec<String>,
     /// The parameters as JSON when they read no blackboard entry (encoded
     /// once, at load).
     pub constant_json: Option<Vec<u8>>,

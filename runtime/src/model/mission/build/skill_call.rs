@@ -29,7 +29,8 @@ impl<'c> Builder<'c> {
             return (call, None);
         };
         self.check_params(ypath, skill, raw, m);
-        self.check_results(ypath, raw, m);
+        let mut call = call;
+        call.unlisted = self.check_results(ypath, raw, m);
         self.check_feedback(ypath, raw, m);
         (call, Some(m.outcomes.clone()))
     }
@@ -92,16 +93,20 @@ impl<'c> Builder<'c> {
 
     /// The `results` mapping: each a result the skill returns, written to
     /// a valid blackboard key, which then has that result's schema.
-    fn check_results(&mut self, ypath: &str, raw: &RawState, m: &SkillManifest) {
+    fn check_results(&mut self, ypath: &str, raw: &RawState, m: &SkillManifest) -> Vec<String> {
         let rchecker = Checker::new(&m.results);
         let rprops = rchecker.properties(&m.results);
         let ropen = rchecker.returns_unlisted(&m.results);
-        let Some(rs) = &raw.results else { return };
+        let mut unlisted = Vec::new();
+        let Some(rs) = &raw.results else { return unlisted };
         for (k, v) in &rs.value.0 {
             let schema = rprops
                 .iter()
                 .find(|(n, _)| *n == k.value)
                 .map(|(_, s)| inline_refs(&m.results, s));
+            if schema.is_none() && ropen {
+                unlisted.push(k.value.clone());
+            }
             if schema.is_none() && !ropen {
                 let names: Vec<&str> = rprops.iter().map(|(n, _)| n.as_str()).collect();
                 self.err(
@@ -126,6 +131,7 @@ impl<'c> Builder<'c> {
                 .or_default()
                 .push(Provider::Result(schema));
         }
+        unlisted
     }
 }
 
@@ -219,6 +225,7 @@ fn call_of(skill: &Spanned<String>, raw: &RawState) -> SkillCall {
         params: param,
         results,
         feedback,
+        unlisted: Vec::new(),
         constant_json,
     }
 }
