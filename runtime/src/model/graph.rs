@@ -155,10 +155,16 @@ fn state(out: &mut String, s: &State, depth: usize) {
         }
         Body::Machine(m) => {
             let _ = writeln!(out, "{pad}subgraph {} {{", id(&format!("cluster_{}", s.path)));
+            let own = match m.scope.as_ref().map(|sc| &sc.include) {
+                Some(Some(file)) => format!(" (include {file})"),
+                Some(None) => " (own blackboard)".to_owned(),
+                None => String::new(),
+            };
             let _ = writeln!(
                 out,
-                "{pad}  label=\"{}{extras}\"; style=rounded; color=gray40;",
-                esc(&s.name)
+                "{pad}  label=\"{}{}{extras}\"; style=rounded; color=gray40;",
+                esc(&s.name),
+                esc(&own)
             );
             let _ = writeln!(out, "{pad}  {} [shape=point, style=invis];", id(&entry(s)));
             let _ = writeln!(out, "{pad}  {} [shape=point, width=0.08, label=\"\"];", id(&exit(s)));

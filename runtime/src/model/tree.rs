@@ -81,6 +81,11 @@ fn state_node(s: &State, parent: Option<&Machine>) -> Value {
         }
         Body::Machine(mm) => {
             v.insert("machine".into(), structure(mm));
+            if let Some(sc) = &mm.scope {
+                v.insert("include".into(), sc.include.clone().map_or(Value::Null, Value::String));
+                let outs: Vec<Value> = sc.outputs.iter().map(|(_, to)| Value::String(to.clone())).collect();
+                v.insert("outputs".into(), Value::Array(outs));
+            }
         }
         Body::Set(assign) => {
             let a: serde_json::Map<String, Value> = assign

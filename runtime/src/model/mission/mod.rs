@@ -133,6 +133,8 @@ pub struct Scope {
     pub inputs: Vec<(String, Param)>,
     /// Outputs: full key -> the enclosing blackboard's key.
     pub outputs: Vec<(String, String)>,
+    /// The file it was included from (`include:` as written), if any.
+    pub include: Option<String>,
 }
 
 /// A state.

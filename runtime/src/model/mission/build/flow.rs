@@ -221,7 +221,7 @@ impl Builder<'_> {
 
     /// The control-flow keys of a state; the outcomes they add are pushed
     /// onto `outcomes`.
-    pub(super) fn flow(&mut self, ypath: &str, raw: &RawState, outcomes: &mut Vec<String>) -> Flow {
+    pub(super) fn flow(&mut self, ypath: &str, raw: &RawState, outcomes: &mut Vec<String>, known: bool) -> Flow {
         let mut add = |o: &str| {
             if !outcomes.iter().any(|x| x == o) {
                 outcomes.push(o.to_owned());
@@ -247,13 +247,13 @@ impl Builder<'_> {
         // `on_exit` runs after each run of the state (each iteration of a
         // loop), so its keys are the outcomes of one run.
         let on_exit = match &raw.on_exit {
-            Some(m) => self.on_exit(&format!("{ypath}.on_exit"), m, outcomes),
+            Some(m) => self.on_exit(&format!("{ypath}.on_exit"), m, outcomes, known),
             None => Vec::new(),
         };
         let looped = raw
             .loop_
             .as_ref()
-            .and_then(|l| self.loop_of(&format!("{ypath}.loop"), l, outcomes));
+            .and_then(|l| self.loop_of(&format!("{ypath}.loop"), l, outcomes, known));
         Flow {
             guard,
             pre,
@@ -267,11 +267,12 @@ impl Builder<'_> {
         ypath: &str,
         m: &Spanned<SpannedMap<Spanned<Assignments>>>,
         outcomes: &[String],
+        known: bool,
     ) -> Vec<(String, Vec<(String, Expr)>)> {
         let mut out = Vec::new();
         for (k, v) in &m.value.0 {
             let kp = format!("{ypath}.{}", k.value);
-            if k.value != "any" && k.value != "halted" && !outcomes.contains(&k.value) {
+            if known && k.value != "any" && k.value != "halted" && !outcomes.contains(&k.value) {
                 self.err(pos(k), &kp, format!("the state never ends with `{}`", k.value))
                     .help = Some(format!(
                     "`on_exit` keys are outcomes ({}), `any` or `halted`",
@@ -286,7 +287,13 @@ impl Builder<'_> {
     }
 
     /// `loop: {for_each, as, index, times, until, continue_on}`.
-    fn loop_of(&mut self, ypath: &str, node: &Spanned<SValue>, outcomes: &mut Vec<String>) -> Option<Loop> {
+    fn loop_of(
+        &mut self,
+        ypath: &str,
+        node: &Spanned<SValue>,
+        outcomes: &mut Vec<String>,
+        known: bool,
+    ) -> Option<Loop> {
         let SValue::Map(m) = &node.value else {
             self.err(
                 pos(node),
@@ -339,7 +346,7 @@ impl Builder<'_> {
             self.err(pos(node), ypath, "`as` names each item of `for_each`, which is missing");
         }
         self.loop_provides(&l);
-        l.continue_on = self.continue_on(ypath, node, continue_on, outcomes);
+        l.continue_on = self.continue_on(ypath, node, continue_on, outcomes, known);
         // An outcome the loop goes on after never ends it; `done` does.
         outcomes.retain(|o| !l.continue_on.contains(o));
         if !outcomes.iter().any(|o| o == DONE_OUTCOME) {
@@ -373,12 +380,16 @@ impl Builder<'_> {
         node: &Spanned<SValue>,
         given: Option<(&Spanned<SValue>, String)>,
         outcomes: &[String],
+        known: bool,
     ) -> Vec<String> {
         let ordinary: Vec<&String> = outcomes
             .iter()
             .filter(|o| ![ERROR_OUTCOME, TIMEOUT_OUTCOME, WHILE_FALSE_OUTCOME].contains(&o.as_str()))
             .collect();
         let Some((v, kp)) = given else {
+            if !known {
+                return ordinary.into_iter().cloned().collect();
+            }
             if ordinary.len() == 1 {
                 return vec![ordinary[0].clone()];
             }
@@ -396,7 +407,7 @@ impl Builder<'_> {
         let mut out = Vec::new();
         for it in items {
             match &it.value {
-                SValue::Str(o) if outcomes.contains(o) => out.push(o.clone()),
+                SValue::Str(o) if !known || outcomes.contains(o) => out.push(o.clone()),
                 SValue::Str(o) => {
                     self.err(pos(it), &kp, format!("the state never ends with `{o}`")).help =
                         Some(format!("it can end with {}", list(outcomes)));

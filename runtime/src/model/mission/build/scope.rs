@@ -113,7 +113,11 @@ impl<'c> Builder<'c> {
             let diags = std::mem::take(&mut sub.diags);
             self.included_errors(at, &ip, &file, text, diags);
         }
-        self.bind(path, ypath, mm, &iface, raw)
+        let mut mm = self.bind(path, ypath, mm, &iface, raw);
+        if let Some(sc) = &mut mm.scope {
+            sc.include = Some(inc.value.clone());
+        }
+        mm
     }
 
     /// An included file's errors, as one error at the include site that

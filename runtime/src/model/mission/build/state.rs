@@ -41,7 +41,7 @@ impl Builder<'_> {
         if timeout.is_some() && !outcomes.iter().any(|o| o == TIMEOUT_OUTCOME) {
             outcomes.push(TIMEOUT_OUTCOME.to_owned());
         }
-        let flow = self.flow(ypath, raw, &mut outcomes);
+        let flow = self.flow(ypath, raw, &mut outcomes, known);
         let retry = match &raw.retry {
             None => Retry::default(),
             Some(r) => self.retry(&format!("{ypath}.retry"), &name, r, &outcomes, known),
