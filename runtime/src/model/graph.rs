@@ -112,11 +112,10 @@ fn extras_of(s: &State) -> Vec<String> {
     if let Some(l) = &s.looped {
         let mut parts = Vec::new();
         if let Some(items) = &l.items {
-            parts.push(format!(
-                "for {} in {}",
-                l.item.as_deref().unwrap_or("_"),
-                items.source()
-            ));
+            // The name as written (inside its own blackboard, the key has
+            // the machine's prefix).
+            let item = l.item.as_deref().map_or("_", |k| k.rsplit(':').next().unwrap_or(k));
+            parts.push(format!("for {item} in {}", items.source()));
         }
         if let Some(t) = &l.times {
             parts.push(format!("{} times", t.source()));

@@ -144,10 +144,12 @@ fn flow_node(s: &State, v: &mut serde_json::Map<String, Value>, name_of: &dyn Fn
             o.insert("for_each".into(), Value::String(e.source().to_owned()));
         }
         if let Some(n) = &l.item {
-            o.insert("as".into(), Value::String(n.clone()));
+            let written = n.rsplit(':').next().unwrap_or(n);
+            o.insert("as".into(), Value::String(written.to_owned()));
         }
         if let Some(n) = &l.index {
-            o.insert("index".into(), Value::String(n.clone()));
+            let written = n.rsplit(':').next().unwrap_or(n);
+            o.insert("index".into(), Value::String(written.to_owned()));
         }
         if let Some(e) = &l.times {
             o.insert("times".into(), Value::String(e.source().to_owned()));
