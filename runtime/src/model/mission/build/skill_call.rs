@@ -193,28 +193,19 @@ fn call_of(skill: &Spanned<String>, raw: &RawState) -> SkillCall {
                 .collect(),
         )
     });
-    let results: Vec<(String, String)> = raw
-        .results
-        .as_ref()
-        .map(|r| {
-            r.value
-                .0
-                .iter()
-                .map(|(k, v)| (k.value.clone(), v.value.clone()))
-                .collect()
-        })
-        .unwrap_or_default();
-    let feedback: Vec<(String, String)> = raw
-        .feedback
-        .as_ref()
-        .map(|r| {
-            r.value
-                .0
-                .iter()
-                .map(|(k, v)| (k.value.clone(), v.value.clone()))
-                .collect()
-        })
-        .unwrap_or_default();
+    let pairs = |m: &Option<Spanned<crate::model::raw::SpannedMap<Spanned<String>>>>| -> Vec<(String, String)> {
+        m.as_ref()
+            .map(|r| {
+                r.value
+                    .0
+                    .iter()
+                    .map(|(k, v)| (k.value.clone(), v.value.clone()))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let results = pairs(&raw.results);
+    let feedback = pairs(&raw.feedback);
     let constant_json = param
         .is_constant()
         .then(|| param.resolve(&std::collections::BTreeMap::new()).ok())
