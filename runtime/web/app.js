@@ -355,7 +355,7 @@ function machineBox(m, s) {
   const queue = [start];
   while (queue.length) {
     const i = queue.shift();
-    for (const to of Object.values(m.states[i].transitions || {})) {
+    for (const to of targetsOf(m.states[i]).map((t) => t[0])) {
       const j = index.get(to);
       if (j !== undefined && layer[j] < 0) { layer[j] = layer[i] + 1; queue.push(j); }
     }
@@ -403,6 +403,22 @@ function place(box, x, y, out) {
   out.machines.push({ box, path });
 }
 
+/// Where a state can go, each with its label: its conditional transitions
+/// (`outcome [condition]`, or `if condition` for a choice) before the plain
+/// ones (`outcome [else]` when the outcome has conditions).
+function targetsOf(st) {
+  const out = [];
+  const guarded = new Set();
+  for (const c of st.conditions || []) {
+    out.push([c.to, st.choice ? `if ${c.if}` : `${c.outcome} [${c.if}]`]);
+    guarded.add(c.outcome);
+  }
+  for (const [o, to] of Object.entries(st.transitions || {})) {
+    out.push([to, guarded.has(o) ? (st.choice ? 'else' : `${o} [else]`) : o]);
+  }
+  return out;
+}
+
 function edgesOf(mbox, out) {
   const m = mbox.m;
   const index = new Map(m.states.map((x, i) => [x.name, i]));
@@ -411,7 +427,7 @@ function edgesOf(mbox, out) {
   m.states.forEach((st, i) => {
     const src = mbox.kids[i];
     const groups = new Map();
-    for (const [o, to] of Object.entries(st.transitions || {})) groups.set(to, [...(groups.get(to) || []), o]);
+    for (const [to, o] of targetsOf(st)) groups.set(to, [...(groups.get(to) || []), o]);
     for (const [to, outs] of groups) {
       let tgt;
       let back = false;
@@ -487,12 +503,16 @@ function buildGraph() {
   for (const l of out.leaves) {
     const grp = svg('g', { class: 'leaf state', 'data-path': l.s.path }, world);
     const title = svg('title', {}, grp);
-    title.textContent = l.s.path + (l.s.timeout ? `  (timeout ${l.s.timeout} s)` : '') + (l.s.retry ? `  (retry ${l.s.retry})` : '');
+    title.textContent = l.s.path + (l.s.timeout ? `  (timeout ${l.s.timeout} s)` : '') + (l.s.retry ? `  (retry ${l.s.retry} on ${(l.s.retry_on || []).join('|')})` : '')
+      + (l.s.while ? `  (while ${l.s.while})` : '') + (l.s.loop ? `  (loop ${l.s.loop.for_each ? 'for ' + (l.s.loop.as || '_') + ' in ' + l.s.loop.for_each : ''}${l.s.loop.times ? ' ' + l.s.loop.times + ' times' : ''}${l.s.loop.until ? ' until ' + l.s.loop.until : ''})` : '');
     svg('rect', { x: l.x, y: l.y, width: l.w, height: l.h, rx: 6 }, grp);
     const n = svg('text', { x: l.x + 8, y: l.y + 15 }, grp);
     n.textContent = l.s.name;
     const sk = svg('text', { x: l.x + 8, y: l.y + 28, class: 'skill' }, grp);
-    sk.textContent = l.s.skill || '';
+    // What the state runs: its skill, or the kind of step it is.
+    sk.textContent = l.s.skill || (l.s.set ? 'set ' + Object.keys(l.s.set).join(', ') : '') || (l.s.choice ? 'choice' : '');
+    if (l.s.loop) sk.textContent += ' (loop)';
+    else if (l.s.while) sk.textContent += ' (while)';
     const stat = svg('text', { x: l.x + 8, y: l.y + 42, class: 'stat' }, grp);
     App.nodes.set(l.s.path, { g: grp, kind: 'leaf', stat, sig: '' });
   }
