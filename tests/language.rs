@@ -664,3 +664,35 @@ states:
         Some("skill `Echo` returned no result `colour` (for `shade`)")
     );
 }
+
+#[test]
+fn a_resumed_loop_goes_on_with_the_iteration_it_was_in() {
+    let reg = registry();
+    let m = mission(&reg, PATROL);
+    let (_, full) = run(&reg, &m, 0);
+    // The run dies in its third iteration: the journal ends at its entry.
+    let third = full
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.event == Kind::StateEntered && e.state.as_deref() == Some("patrol/visit"))
+        .nth(2)
+        .map(|(i, _)| i)
+        .unwrap();
+    let cut = &full[..=third];
+    let resume = mission_runtime::engine::executor::Resume::from_journal(cut).unwrap();
+    assert_eq!(resume.iterations.get("patrol/visit"), Some(&2));
+    let mem = mission_runtime::engine::events::Memory::default();
+    let mut opts = mission_e2e::options(0);
+    opts.resume = Some(resume);
+    let exec = mission_runtime::engine::executor::Executor::new(
+        &m,
+        &reg,
+        mission_runtime::engine::events::Bus::new(vec![Box::new(mem.clone())]),
+        opts,
+    );
+    let s = exec.run();
+    let ev = mem.events();
+    assert_eq!(s.outcome, "ok", "{:?}", exits(&ev));
+    assert_eq!(sets(&ev, "i"), [&json!(2), &json!(3)]);
+    assert_eq!(s.blackboard["reached"], json!(4));
+}

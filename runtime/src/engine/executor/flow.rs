@@ -161,7 +161,17 @@ impl<'a> Executor<'a> {
             (None, Some(t)) => t,
             (None, None) => usize::MAX,
         };
-        let mut i = 0usize;
+        // Resuming a loop under way: the iterations that ended are not run
+        // again.
+        let mut i = match self.resuming.load(Ordering::Acquire) {
+            true => self
+                .resume_iterations
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .remove(&*st.path)
+                .map_or(0, |i| usize::try_from(i).unwrap_or(usize::MAX)),
+            false => 0,
+        };
         while i < n {
             // A loop of instant steps still stops, and pauses, when asked.
             if !self.shared.wait_unpaused(parent) || parent.is_cancelled() {

@@ -123,6 +123,8 @@ pub struct Executor<'a> {
     /// True while `resume_at` is not empty (keeps its lock off the path
     /// of every state of an ordinary run).
     resuming: AtomicBool,
+    /// Resuming: loops under way and the iteration each goes on with.
+    resume_iterations: Mutex<BTreeMap<String, u64>>,
 }
 
 impl<'a> Executor<'a> {
@@ -162,6 +164,7 @@ impl<'a> Executor<'a> {
             options,
             resume_at: Mutex::new(BTreeMap::new()),
             resuming: AtomicBool::new(false),
+            resume_iterations: Mutex::new(BTreeMap::new()),
         }
     }
 
@@ -232,6 +235,7 @@ impl<'a> Executor<'a> {
         self.shared.bus.emit(e);
         *self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner()) = r.blackboard.clone();
         *self.resume_at.lock().unwrap_or_else(|e| e.into_inner()) = r.open.clone();
+        *self.resume_iterations.lock().unwrap_or_else(|e| e.into_inner()) = r.iterations.clone();
         self.resuming.store(!r.open.is_empty(), Ordering::Release);
     }
 

@@ -12,6 +12,9 @@ pub struct Resume {
     pub last_seq: u64,
     /// Its `elapsed`.
     pub elapsed: f64,
+    /// Loops under way: state path -> the iteration to go on with (the
+    /// iterations before it ended and go on after).
+    pub iterations: BTreeMap<String, u64>,
 }
 
 impl Resume {
@@ -43,6 +46,10 @@ impl Resume {
                 Kind::StateExited => {
                     if let Some(s) = &e.state {
                         r.open.remove(s);
+                        match e.next.as_deref().and_then(next_iteration) {
+                            Some(i) => r.iterations.insert(s.clone(), i),
+                            None => r.iterations.remove(s),
+                        };
                     }
                 }
                 _ => {}
@@ -52,6 +59,11 @@ impl Resume {
         }
         Ok(r)
     }
+}
+
+/// The iteration an exit's `next` names (`PATH (iteration N)`).
+fn next_iteration(next: &str) -> Option<u64> {
+    next.strip_suffix(')')?.rsplit_once(" (iteration ")?.1.parse().ok()
 }
 
 /// Why a journal cannot be resumed.
