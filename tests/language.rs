@@ -696,3 +696,58 @@ fn a_resumed_loop_goes_on_with_the_iteration_it_was_in() {
     assert_eq!(sets(&ev, "i"), [&json!(2), &json!(3)]);
     assert_eq!(s.blackboard["reached"], json!(4));
 }
+
+#[test]
+fn a_guard_on_a_machine_or_a_concurrent_state_halts_everything_inside() {
+    let yaml = r#"
+version: 1
+name: outer
+blackboard: {go: true}
+outcomes: [ok, stopped]
+success: [stopped]
+initial: both
+states:
+  both:
+    concurrent:
+      mode: all
+      branches:
+        work:
+          while: "go"
+          machine:
+            outcomes: [done]
+            initial: long
+            states:
+              long: {skill: Sleep, params: {seconds: 20.0}, transitions: {done: done}}
+        group:
+          while: "go"
+          concurrent:
+            mode: all
+            branches:
+              a: {skill: Sleep, params: {seconds: 20.0}}
+              b: {skill: Sleep, params: {seconds: 20.0}}
+            outcome_map: {done: {a: done, b: done}}
+            otherwise: error
+        stop:
+          machine:
+            outcomes: [done]
+            initial: wait
+            states:
+              wait: {skill: Sleep, params: {seconds: 0.2}, transitions: {done: flip}}
+              flip: {set: {go: "false"}, transitions: {done: done}}
+      outcome_map:
+        stopped: {work: while_false, group: while_false, stop: done}
+      otherwise: ok
+    transitions: {stopped: stopped, ok: ok}
+"#;
+    let reg = registry();
+    let (s, ev) = run(&reg, &mission(&reg, yaml), 0);
+    assert_eq!(s.outcome, "stopped", "{:?}", exits(&ev));
+    for inner in ["outer/both/work/long", "outer/both/group/a", "outer/both/group/b"] {
+        let e = ev
+            .iter()
+            .find(|e| e.event == Kind::StateExited && e.state.as_deref() == Some(inner))
+            .unwrap_or_else(|| panic!("{inner} did not exit"));
+        assert_eq!(e.halted, Some(true), "{inner}");
+        assert!(e.elapsed < 5.0, "{inner} ended after {} s", e.elapsed);
+    }
+}
