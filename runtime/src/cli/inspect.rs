@@ -158,6 +158,7 @@ fn count_states(m: &Machine) -> usize {
             1 + match &s.body {
                 Body::Machine(mm) => count_states(mm),
                 Body::Concurrent(c) => c.branches.len(),
+                Body::Tree(t) => t.children.len(),
                 Body::Skill(_) | Body::Set(_) | Body::Choice => 0,
             }
         })

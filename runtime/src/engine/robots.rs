@@ -455,6 +455,7 @@ pub fn named_robots(mission: &Mission, registry: &Registry) -> Vec<String> {
                 }
                 Body::Machine(m) => walk(&m.states, registry, out),
                 Body::Concurrent(c) => walk(&c.branches, registry, out),
+                Body::Tree(t) => walk(&t.children, registry, out),
                 Body::Set(_) | Body::Choice => {}
             }
         }

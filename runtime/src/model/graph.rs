@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use crate::model::mission::{Body, Machine, Mission, Mode, State, Target};
+use crate::model::mission::{Body, Machine, Mission, Mode, Node, State, Target, Tree};
 
 fn id(path: &str) -> String {
     format!("\"{}\"", path.replace('"', "\\\""))
@@ -16,7 +16,8 @@ fn esc(s: &str) -> String {
 /// Node a transition into `s` points at (a cluster's entry point).
 fn entry(s: &State) -> String {
     match &s.body {
-        Body::Machine(_) | Body::Concurrent(_) => format!("{}/__entry", s.path),
+        Body::Tree(t) if matches!(t.kind, Node::Condition(_)) => s.path.to_string(),
+        Body::Machine(_) | Body::Concurrent(_) | Body::Tree(_) => format!("{}/__entry", s.path),
         Body::Skill(_) | Body::Set(_) | Body::Choice => s.path.to_string(),
     }
 }
@@ -24,7 +25,8 @@ fn entry(s: &State) -> String {
 /// Node a transition out of `s` starts from.
 fn exit(s: &State) -> String {
     match &s.body {
-        Body::Machine(_) | Body::Concurrent(_) => format!("{}/__exit", s.path),
+        Body::Tree(t) if matches!(t.kind, Node::Condition(_)) => s.path.to_string(),
+        Body::Machine(_) | Body::Concurrent(_) | Body::Tree(_) => format!("{}/__exit", s.path),
         Body::Skill(_) | Body::Set(_) | Body::Choice => s.path.to_string(),
     }
 }
@@ -217,5 +219,49 @@ fn state(out: &mut String, s: &State, depth: usize) {
             }
             let _ = writeln!(out, "{pad}}}");
         }
+        Body::Tree(t) => tree(out, s, t, &extras, depth),
     }
+}
+
+/// A tree node: a condition is a hexagon; another node a cluster labelled
+/// with its kind and parameters, its children inside, numbered in the
+/// order they run (`parallel`: together, unnumbered).
+fn tree(out: &mut String, s: &State, t: &Tree, extras: &str, depth: usize) {
+    let pad = "  ".repeat(depth);
+    if let Node::Condition(e) = &t.kind {
+        let _ = writeln!(
+            out,
+            "{pad}{} [label=\"{}\\n{}{extras}\", shape=hexagon, style=solid];",
+            id(&s.path),
+            esc(&s.name),
+            esc(e.source())
+        );
+        return;
+    }
+    let _ = writeln!(out, "{pad}subgraph {} {{", id(&format!("cluster_{}", s.path)));
+    let _ = writeln!(
+        out,
+        "{pad}  label=\"{} ({}){extras}\"; style=\"rounded,bold\"; color=darkorange;",
+        esc(&s.name),
+        esc(&t.label())
+    );
+    let _ = writeln!(out, "{pad}  {} [shape=point, width=0.08, label=\"\"];", id(&entry(s)));
+    let _ = writeln!(out, "{pad}  {} [shape=point, width=0.08, label=\"\"];", id(&exit(s)));
+    let ordered = !matches!(t.kind, Node::Parallel { .. });
+    for (i, c) in t.children.iter().enumerate() {
+        state(out, c, depth + 1);
+        let label = if ordered && t.children.len() > 1 {
+            format!(", label=\"{}\"", i + 1)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            out,
+            "{pad}  {} -> {} [style=dotted{label}];",
+            id(&entry(s)),
+            id(&entry(c))
+        );
+        let _ = writeln!(out, "{pad}  {} -> {} [style=dotted];", id(&exit(c)), id(&exit(s)));
+    }
+    let _ = writeln!(out, "{pad}}}");
 }

@@ -11,6 +11,9 @@ use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use crate::model::diag::Pos;
 pub use crate::model::yaml::Spanned;
 
+mod bt;
+pub use bt::{RawChild, RawComposite, RawDecorator, RawNode, RawWrap};
+
 /// Where a mission's skills run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -258,6 +261,18 @@ pub struct RawConcurrent {
     /// `all` mode: the outcome when no `outcome_map` entry holds.
     #[serde(default)]
     pub otherwise: Option<Spanned<String>>,
+    /// `all` mode: this many branches ending with a success outcome end the
+    /// state at once with `succeeded`, halting the rest.
+    #[serde(default)]
+    pub succeed_when: Option<Spanned<i64>>,
+    /// `all` mode: this many branches ending with a failure outcome end the
+    /// state at once with `failed`, halting the rest.
+    #[serde(default)]
+    pub fail_when: Option<Spanned<i64>>,
+    /// The branch outcomes `succeed_when` and `fail_when` count as success
+    /// (default: all but `skipped` and the failure outcomes).
+    #[serde(default)]
+    pub success: Option<Spanned<Vec<Spanned<String>>>>,
 }
 
 /// One state (or one branch of a concurrent state).
@@ -328,6 +343,51 @@ pub struct RawState {
     /// (checked by the loader, which knows every node's place).
     #[serde(default)]
     pub retry: Option<Spanned<SValue>>,
+    // Behaviour-tree nodes (docs/mission-format.md, "Behaviour-tree nodes").
+    /// A condition: ends `success` when the expression holds, else `failure`.
+    #[serde(default)]
+    pub condition: Option<Spanned<String>>,
+    /// Children in order until one fails.
+    #[serde(default)]
+    pub sequence: Option<Spanned<RawComposite>>,
+    /// Children in order until one succeeds.
+    #[serde(default)]
+    pub fallback: Option<Spanned<RawComposite>>,
+    /// A sequence whose passed conditions halt the running child when one
+    /// stops holding.
+    #[serde(default)]
+    pub reactive_sequence: Option<Spanned<RawComposite>>,
+    /// A fallback whose failed conditions halt the running child when one
+    /// starts holding.
+    #[serde(default)]
+    pub reactive_fallback: Option<Spanned<RawComposite>>,
+    /// Children together, ended by success and failure thresholds.
+    #[serde(default)]
+    pub parallel: Option<Spanned<RawComposite>>,
+    /// Its child's success is a failure and the other way round.
+    #[serde(default)]
+    pub inverter: Option<Spanned<RawWrap>>,
+    /// Succeeds whenever its child ends.
+    #[serde(default)]
+    pub force_success: Option<Spanned<RawWrap>>,
+    /// Fails whenever its child ends.
+    #[serde(default)]
+    pub force_failure: Option<Spanned<RawWrap>>,
+    /// Runs its child again while it succeeds, `times` times.
+    #[serde(default)]
+    pub repeat: Option<Spanned<RawWrap>>,
+    /// Runs its child again while it fails, `attempts` tries at most.
+    #[serde(default)]
+    pub retry_until_successful: Option<Spanned<RawWrap>>,
+    /// Waits `seconds`, then runs its child.
+    #[serde(default)]
+    pub delay: Option<Spanned<RawWrap>>,
+    /// Runs its child on its first entry only.
+    #[serde(default)]
+    pub run_once: Option<Spanned<RawWrap>>,
+    /// Runs its child again while it succeeds, until it fails.
+    #[serde(default)]
+    pub keep_running_until_failure: Option<Spanned<RawWrap>>,
 }
 
 /// The field names serde's derive gives a struct: the keys the loader

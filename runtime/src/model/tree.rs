@@ -32,8 +32,10 @@ fn described(mission: &Mission) -> &(Value, Arc<RawValue>) {
 /// The machine tree as JSON: what a monitor draws. Each state has its
 /// name, path, transitions (outcome -> sibling name or `exit:OUTCOME`), its
 /// timeout and retry when set, and one of `skill`, `machine` (nested, same
-/// shape) or `concurrent` (the branches, each a state without transitions,
-/// plus the `mode`).
+/// shape), `concurrent` (the branches, each a state without transitions,
+/// plus the `mode` and its thresholds) or, for a behaviour-tree node,
+/// `node` (its key: `sequence`, `parallel`, ...), `label` (the kind and
+/// its parameters) and `children` (states without transitions).
 pub fn structure(m: &Machine) -> Value {
     let mut o = serde_json::Map::new();
     o.insert("path".into(), Value::String(m.path.clone()));
@@ -102,6 +104,20 @@ fn state_node(s: &State, parent: Option<&Machine>) -> Value {
                 Mode::All => "all",
             };
             v.insert("mode".into(), Value::String(mode.into()));
+            if let Some(k) = c.succeed_when {
+                v.insert("succeed_when".into(), json!(k));
+            }
+            if let Some(k) = c.fail_when {
+                v.insert("fail_when".into(), json!(k));
+            }
+        }
+        Body::Tree(t) => {
+            v.insert("node".into(), Value::String(t.kind.key().into()));
+            v.insert("label".into(), Value::String(t.label()));
+            v.insert(
+                "children".into(),
+                Value::Array(t.children.iter().map(|b| state_node(b, None)).collect()),
+            );
         }
     }
     Value::Object(v)

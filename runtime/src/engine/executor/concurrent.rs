@@ -31,7 +31,18 @@ impl<'a> Executor<'a> {
                 }
                 Mode::All => {
                     let mut results: Vec<Option<Exit>> = vec![None; c.branches.len()];
+                    let mut tally = super::bt::Tally::new(c.branches.len(), c.succeed_when, c.fail_when);
                     for (i, e) in rx {
+                        // `succeed_when` / `fail_when`: decided as each branch ends.
+                        if let Exit::Outcome(o, _) = &e
+                            && let Some(v) = tally.add(i, c.judge.class(o))
+                        {
+                            self.shared.cancel(&group);
+                            if token.is_cancelled() {
+                                return Exit::Halted(None);
+                            }
+                            return self.threshold_met(c, &tally, v);
+                        }
                         results[i] = Some(e);
                     }
                     if token.is_cancelled() {

@@ -180,6 +180,7 @@ impl<'a> Executor<'a> {
             Body::Concurrent(c) => self.run_concurrent(c, token),
             Body::Set(assign) => self.run_set(st, assign),
             Body::Choice => Exit::Outcome(Cow::Borrowed(crate::model::mission::DONE_OUTCOME), None),
+            Body::Tree(t) => self.run_tree(st, t, token),
         };
         if leaf {
             let mut a = self.shared.active.lock().unwrap_or_else(|e| e.into_inner());

@@ -24,6 +24,7 @@ use crate::model::mission::{Body, Concurrent, Machine, Mission, Mode, SkillCall,
 use crate::plugins::plugin::{Call, Isolation, Registry};
 use mission_bus::Bus as Net;
 
+mod bt;
 mod concurrent;
 mod control;
 mod flow;
@@ -123,6 +124,8 @@ pub struct Executor<'a> {
     /// True while `resume_at` is not empty (keeps its lock off the path
     /// of every state of an ordinary run).
     resuming: AtomicBool,
+    /// What each `run_once` node's first run returned.
+    once: bt::Once,
 }
 
 impl<'a> Executor<'a> {
@@ -162,6 +165,7 @@ impl<'a> Executor<'a> {
             options,
             resume_at: Mutex::new(BTreeMap::new()),
             resuming: AtomicBool::new(false),
+            once: bt::Once::default(),
         }
     }
 
@@ -268,6 +272,7 @@ impl<'a> Executor<'a> {
                     Body::Skill(c) => out.push(&c.skill),
                     Body::Machine(mm) => used(&mm.states, out),
                     Body::Concurrent(c) => used(&c.branches, out),
+                    Body::Tree(t) => used(&t.children, out),
                     Body::Set(_) | Body::Choice => {}
                 }
             }
@@ -416,6 +421,7 @@ fn skill_at<'m>(m: &'m Machine, path: &str) -> Option<&'m str> {
             match &st.body {
                 Body::Machine(m) => find(&m.states, path),
                 Body::Concurrent(c) => find(&c.branches, path),
+                Body::Tree(t) => find(&t.children, path),
                 Body::Skill(_) | Body::Set(_) | Body::Choice => None,
             }
         })

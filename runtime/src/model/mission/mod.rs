@@ -8,7 +8,9 @@ use std::time::Duration;
 use mission_sdk::manifest::SkillManifest;
 use serde_json::Value;
 
+mod bt;
 mod build;
+pub use bt::{Class, FAILURE_OUTCOME, FAILURE_OUTCOMES, Judge, Node, SUCCESS_OUTCOME, Tree};
 use build::Builder;
 
 use crate::model::diag::{Diagnostic, Pos, Report};
@@ -212,6 +214,9 @@ pub enum Body {
     /// Nothing runs: the state ends `done` and its conditional transitions
     /// choose where to go (`choice:`).
     Choice,
+    /// A behaviour-tree node (`condition`, `sequence`, `parallel`,
+    /// `inverter`, ...).
+    Tree(Tree),
 }
 
 /// A skill invocation.
@@ -322,6 +327,12 @@ pub struct Concurrent {
     pub outcome_map: Vec<(String, Vec<(usize, String)>)>,
     /// `all` mode: outcome when no entry of `outcome_map` holds.
     pub otherwise: Option<String>,
+    /// `all` mode: successful branches that end it with `succeeded`.
+    pub succeed_when: Option<usize>,
+    /// `all` mode: failed branches that end it with `failed`.
+    pub fail_when: Option<usize>,
+    /// How the branches' outcomes count for the thresholds.
+    pub judge: Judge,
 }
 
 /// Where a transition leads.

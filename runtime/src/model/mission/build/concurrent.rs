@@ -26,15 +26,19 @@ impl Builder<'_> {
         for (k, b) in &r.branches.value.0 {
             branches.push(self.state(path, &format!("{ypath}.branches.{}", k.value), k, b, None));
         }
-        let (outcome_map, outcomes) = match mode {
+        let (outcome_map, mut outcomes) = match mode {
             Mode::First => (Vec::new(), self.first_outcomes(ypath, r, &branches)),
             Mode::All => self.all_outcomes(ypath, c, &branches),
         };
+        let (succeed_when, fail_when, judge) = self.thresholds(ypath, r, mode, &branches, &mut outcomes);
         let cc = Concurrent {
             mode,
             branches,
             outcome_map,
             otherwise: r.otherwise.as_ref().map(|o| o.value.clone()),
+            succeed_when,
+            fail_when,
+            judge,
         };
         (cc, outcomes)
     }

@@ -5,6 +5,7 @@
 //! mission itself and the blackboard references, checked once everything
 //! that writes the blackboard is known.
 
+mod bt;
 mod concurrent;
 mod flow;
 mod machine;

@@ -107,15 +107,18 @@ impl Builder<'_> {
             raw.set.is_some(),
             raw.choice.is_some(),
         ];
-        let n_kinds = kinds.iter().filter(|k| **k).count();
+        let n_kinds = kinds.iter().filter(|k| **k).count() + super::bt::kinds(raw);
         if n_kinds != 1 {
             let msg = if n_kinds == 0 {
                 format!("state `{name}` runs nothing")
             } else {
-                format!("state `{name}` has more than one of `skill`, `machine`, `concurrent`, `set`, `choice`")
+                format!(
+                    "state `{name}` has more than one of `skill`, `machine`, `concurrent`, `set`, `choice` and the tree nodes"
+                )
             };
-            self.err(pos(key), ypath, msg).help =
-                Some("give each state exactly one of `skill`, `machine`, `concurrent`, `set` or `choice`".to_owned());
+            self.err(pos(key), ypath, msg).help = Some(
+                "give each state exactly one of `skill`, `machine`, `concurrent`, `set`, `choice`, `condition` or a tree node (`sequence`, `fallback`, `parallel`, `inverter`, ...)".to_owned(),
+            );
         }
         if raw.skill.is_none() {
             if let Some(p) = &raw.params {
@@ -155,6 +158,8 @@ impl Builder<'_> {
             (Body::Set(a), vec![DONE_OUTCOME.to_owned()], true)
         } else if raw.choice.is_some() {
             (Body::Choice, vec![DONE_OUTCOME.to_owned()], true)
+        } else if let Some(tree) = self.tree(path, ypath, raw) {
+            tree
         } else {
             let empty = Machine {
                 path: path.to_owned(),
@@ -236,7 +241,7 @@ impl Builder<'_> {
                 Body::Skill(c) => format!("skill `{}`", c.skill),
                 Body::Machine(_) => "its machine".to_owned(),
                 Body::Concurrent(_) => "its branches".to_owned(),
-                Body::Set(_) | Body::Choice => "it".to_owned(),
+                Body::Set(_) | Body::Choice | Body::Tree(_) => "it".to_owned(),
             };
             self.err(
                 tpos,
