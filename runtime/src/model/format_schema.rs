@@ -122,7 +122,10 @@ fn structure_definitions(defs: &mut Map<String, Value>, skill: Value, conditions
                 "mode": {"enum": ["first", "all"], "description": "first: the first branch to end decides; all: wait for all, outcome_map decides"},
                 "branches": {"$ref": "#/definitions/states"},
                 "outcome_map": {"type": "object", "additionalProperties": {"type": "object", "additionalProperties": {"type": "string"}}},
-                "otherwise": {"type": "string"}
+                "otherwise": {"type": "string"},
+                "succeed_when": {"type": "integer", "minimum": 1, "description": "mode all: this many branches succeeding end the state with `succeeded`, halting the rest"},
+                "fail_when": {"type": "integer", "minimum": 1, "description": "mode all: this many branches failing end the state with `failed`, halting the rest"},
+                "success": names_list
             }
         }),
     );
@@ -141,21 +144,99 @@ fn structure_definitions(defs: &mut Map<String, Value>, skill: Value, conditions
                      "properties": {"attempts": {"type": "integer", "minimum": 0}, "on": names_list}}
                 ]}
     });
+    let kinds = tree_definitions(defs, &mut state_props);
     cover::<crate::model::raw::RawState>(&mut state_props);
+    let one_of: Vec<Value> = ["skill", "machine", "concurrent", "set", "choice"]
+        .into_iter()
+        .chain(kinds)
+        .map(|k| json!({"required": [k]}))
+        .collect();
     defs.insert(
         "state".into(),
         json!({
             "type": "object",
             "additionalProperties": false,
             "properties": state_props,
-            "oneOf": [
-                {"required": ["skill"]},
-                {"required": ["machine"]},
-                {"required": ["concurrent"]}
-            ],
+            "oneOf": one_of,
             "allOf": conditions
         }),
     );
+}
+
+/// The behaviour-tree nodes: a child (a state, or `NAME: state`), a
+/// composite (its children, or `{children, success, ...}`), a decorator
+/// (its child, or `{child, ...}`), and their keys in a state's
+/// properties; returns the node keys.
+fn tree_definitions(defs: &mut Map<String, Value>, state_props: &mut Value) -> Vec<&'static str> {
+    let names_list = names_list();
+    defs.insert(
+        "child".into(),
+        json!({"anyOf": [
+            {"$ref": "#/definitions/state"},
+            {"type": "object", "minProperties": 1, "maxProperties": 1, "additionalProperties": {"$ref": "#/definitions/state"},
+             "description": "a named child: NAME: {state}"}
+        ]}),
+    );
+    let mut node = json!({
+        "children": {"type": "array", "minItems": 1, "items": {"$ref": "#/definitions/child"}},
+        "success": names_list,
+        "success_count": {"type": "integer", "description": "parallel: successes that end it with success (-1: all)"},
+        "failure_count": {"type": "integer", "description": "parallel: failures that end it with failure (-1: all)"}
+    });
+    cover::<crate::model::raw::RawNode>(&mut node);
+    defs.insert(
+        "composite".into(),
+        json!({"anyOf": [
+            {"type": "array", "minItems": 1, "items": {"$ref": "#/definitions/child"}},
+            {"type": "object", "additionalProperties": false, "required": ["children"], "properties": node}
+        ]}),
+    );
+    let mut deco = json!({
+        "child": {"$ref": "#/definitions/child"},
+        "success": names_list,
+        "times": {"type": "integer", "description": "repeat: successes to end with (-1: forever)"},
+        "attempts": {"type": "integer", "description": "retry_until_successful: tries at most (-1: forever)"},
+        "seconds": {"type": "number", "minimum": 0, "description": "delay: seconds before the child starts"},
+        "then_skip": {"type": "boolean", "description": "run_once: later entries end `skipped` (true) or as the first (false)"}
+    });
+    cover::<crate::model::raw::RawDecorator>(&mut deco);
+    defs.insert(
+        "decorator".into(),
+        json!({"anyOf": [
+            {"$ref": "#/definitions/child"},
+            {"type": "object", "additionalProperties": false, "required": ["child"], "properties": deco}
+        ]}),
+    );
+    let composites = [
+        "sequence",
+        "fallback",
+        "reactive_sequence",
+        "reactive_fallback",
+        "parallel",
+    ];
+    let decorators = [
+        "inverter",
+        "force_success",
+        "force_failure",
+        "repeat",
+        "retry_until_successful",
+        "delay",
+        "run_once",
+        "keep_running_until_failure",
+    ];
+    if let Some(p) = state_props.as_object_mut() {
+        p.insert(
+            "condition".into(),
+            json!({"type": "string", "description": "a condition (CEL): ends `success` when it holds, else `failure`"}),
+        );
+        for k in composites {
+            p.insert(k.into(), json!({"$ref": "#/definitions/composite"}));
+        }
+        for k in decorators {
+            p.insert(k.into(), json!({"$ref": "#/definitions/decorator"}));
+        }
+    }
+    ["condition"].into_iter().chain(composites).chain(decorators).collect()
 }
 
 /// The mission file's top-level keys.
@@ -275,6 +356,22 @@ mod tests {
             assert!(
                 s["definitions"]["concurrent"]["properties"].get(*f).is_some(),
                 "concurrent key {f}"
+            );
+        }
+        for f in crate::model::raw::fields_of::<crate::model::raw::RawNode>() {
+            assert!(
+                s["definitions"]["composite"]["anyOf"][1]["properties"]
+                    .get(*f)
+                    .is_some(),
+                "tree node key {f}"
+            );
+        }
+        for f in crate::model::raw::fields_of::<crate::model::raw::RawDecorator>() {
+            assert!(
+                s["definitions"]["decorator"]["anyOf"][1]["properties"]
+                    .get(*f)
+                    .is_some(),
+                "decorator key {f}"
             );
         }
     }
