@@ -335,10 +335,11 @@ function leafBox(s) {
 
 function stateBox(s) {
   if (s.machine) return machineBox(s.machine, s);
-  if (s.concurrent) {
-    // Branches side by side.
-    const kids = s.concurrent.map(stateBox);
-    const w = Math.max(kids.reduce((a, k) => a + k.w, 0) + G.BX * (kids.length - 1) + 2 * G.PAD, s.name.length * G.CH + 80);
+  if (s.concurrent || (s.children && s.children.length)) {
+    // Branches (a tree node's children: in their order) side by side.
+    const kids = (s.concurrent || s.children).map(stateBox);
+    const title = s.name.length + (s.label ? s.label.length + 4 : 0);
+    const w = Math.max(kids.reduce((a, k) => a + k.w, 0) + G.BX * (kids.length - 1) + 2 * G.PAD, title * G.CH + 80);
     const h = G.HEAD + G.PAD + Math.max(0, ...kids.map((k) => k.h)) + G.PAD;
     return { kind: 'concurrent', s, w, h, kids };
   }
@@ -466,7 +467,8 @@ function buildGraph() {
     const grp = svg('g', { class: 'cluster' + (c.kind === 'concurrent' ? ' concurrent' : ''), 'data-path': path }, world);
     svg('rect', { x: c.x, y: c.y, width: c.w, height: c.h, rx: 8 }, grp);
     const t = svg('text', { x: c.x + 10, y: c.y + 15, class: 'name' }, grp);
-    t.textContent = c.s.name + (c.kind === 'concurrent' ? `  ‖ ${c.s.mode || ''}` : '');
+    const kind = c.s.label ? `  ▸ ${c.s.label}` : `  ‖ ${c.s.mode || ''}`;
+    t.textContent = c.s.name + (c.kind === 'concurrent' ? kind : '');
     const stat = svg('text', { x: c.x + c.w - 10, y: c.y + 15, class: 'stat', 'text-anchor': 'end' }, grp);
     App.nodes.set(path, { g: grp, kind: c.kind, stat, sig: '' });
     if (c.kind === 'machine') {
