@@ -152,13 +152,19 @@ impl ReplayCmd {
 }
 
 fn count_states(m: &Machine) -> usize {
-    m.states
+    count_in(&m.states)
+}
+
+/// States in `states` and below them (a concurrent state's branches, one
+/// level; a machine's and a tree node's, all the way down).
+fn count_in(states: &[crate::model::mission::State]) -> usize {
+    states
         .iter()
         .map(|s| {
             1 + match &s.body {
                 Body::Machine(mm) => count_states(mm),
                 Body::Concurrent(c) => c.branches.len(),
-                Body::Tree(t) => t.children.len(),
+                Body::Tree(t) => count_in(&t.children),
                 Body::Skill(_) | Body::Set(_) | Body::Choice => 0,
             }
         })
