@@ -630,6 +630,9 @@ fn the_shipped_examples_run_to_the_outcome_they_describe() {
         ("missions/examples/patrol.yaml", "patrol: low_battery"),
         ("missions/examples/reuse.yaml", "reuse: done"),
         ("missions/lib/visit.yaml", "visit: done"),
+        ("missions/examples/two-of-three.yaml", "two-of-three: found"),
+        ("missions/examples/fallback.yaml", "fallback: inside"),
+        ("missions/examples/bt-patrol.yaml", "bt-patrol: done"),
     ] {
         let (code, last, text) = run_example(file, &[]);
         assert!(last.contains(want), "{file}: {last}\n{text}");

@@ -24,6 +24,7 @@ use crate::model::mission::{Body, Concurrent, Machine, Mission, Mode, SkillCall,
 use crate::plugins::plugin::{Call, Isolation, Registry};
 use mission_bus::Bus as Net;
 
+mod bt;
 mod concurrent;
 mod control;
 mod flow;
@@ -125,6 +126,8 @@ pub struct Executor<'a> {
     resuming: AtomicBool,
     /// Resuming: loops under way and the iteration each goes on with.
     resume_iterations: Mutex<BTreeMap<String, u64>>,
+    /// What each `run_once` node's first run returned.
+    once: bt::Once,
 }
 
 impl<'a> Executor<'a> {
@@ -165,6 +168,7 @@ impl<'a> Executor<'a> {
             resume_at: Mutex::new(BTreeMap::new()),
             resuming: AtomicBool::new(false),
             resume_iterations: Mutex::new(BTreeMap::new()),
+            once: bt::Once::default(),
         }
     }
 
@@ -272,6 +276,7 @@ impl<'a> Executor<'a> {
                     Body::Skill(c) => out.push(&c.skill),
                     Body::Machine(mm) => used(&mm.states, out),
                     Body::Concurrent(c) => used(&c.branches, out),
+                    Body::Tree(t) => used(&t.children, out),
                     Body::Set(_) | Body::Choice => {}
                 }
             }
@@ -398,6 +403,7 @@ fn skill_at<'m>(m: &'m Machine, path: &str) -> Option<&'m str> {
             match &st.body {
                 Body::Machine(m) => find(&m.states, path),
                 Body::Concurrent(c) => find(&c.branches, path),
+                Body::Tree(t) => find(&t.children, path),
                 Body::Skill(_) | Body::Set(_) | Body::Choice => None,
             }
         })

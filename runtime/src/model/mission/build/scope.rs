@@ -395,6 +395,17 @@ pub(super) fn rename_state(st: &mut State, prefix: &str) {
                 rename_state(b, prefix);
             }
         }
+        Body::Tree(t) => {
+            if let crate::model::mission::Node::Condition(e) = &mut t.kind {
+                *e = e.in_scope(prefix);
+            }
+            for e in t.watch.iter_mut().flatten() {
+                *e = e.in_scope(prefix);
+            }
+            for c in &mut t.children {
+                rename_state(c, prefix);
+            }
+        }
         Body::Choice => {}
     }
 }

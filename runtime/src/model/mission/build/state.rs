@@ -108,18 +108,17 @@ impl Builder<'_> {
             raw.choice.is_some(),
             raw.include.is_some(),
         ];
-        let n_kinds = kinds.iter().filter(|k| **k).count();
+        let n_kinds = kinds.iter().filter(|k| **k).count() + super::bt::kinds(raw);
         if n_kinds != 1 {
             let msg = if n_kinds == 0 {
                 format!("state `{name}` runs nothing")
             } else {
                 format!(
-                    "state `{name}` has more than one of `skill`, `machine`, `concurrent`, `set`, `choice`, `include`"
+                    "state `{name}` has more than one of `skill`, `machine`, `concurrent`, `set`, `choice`, `include` and the tree nodes"
                 )
             };
             self.err(pos(key), ypath, msg).help = Some(
-                "give each state exactly one of `skill`, `machine`, `concurrent`, `set`, `choice` or `include`"
-                    .to_owned(),
+                "give each state exactly one of `skill`, `machine`, `concurrent`, `set`, `choice`, `include`, `condition` or a tree node (`sequence`, `fallback`, `parallel`, `inverter`, ...)".to_owned(),
             );
         }
         if raw.machine.is_none() && raw.include.is_none() {
@@ -175,6 +174,8 @@ impl Builder<'_> {
             (Body::Set(a), vec![DONE_OUTCOME.to_owned()], true)
         } else if raw.choice.is_some() {
             (Body::Choice, vec![DONE_OUTCOME.to_owned()], true)
+        } else if let Some(tree) = self.tree(path, ypath, raw) {
+            tree
         } else {
             let empty = Machine {
                 path: path.to_owned(),
@@ -257,7 +258,7 @@ impl Builder<'_> {
                 Body::Skill(c) => format!("skill `{}`", c.skill),
                 Body::Machine(_) => "its machine".to_owned(),
                 Body::Concurrent(_) => "its branches".to_owned(),
-                Body::Set(_) | Body::Choice => "it".to_owned(),
+                Body::Set(_) | Body::Choice | Body::Tree(_) => "it".to_owned(),
             };
             self.err(
                 tpos,
