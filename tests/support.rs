@@ -107,6 +107,7 @@ pub fn options(seed: u64) -> RunOptions {
         world: None,
         map: None,
         robots: None,
+        clock: None,
     }
 }
 

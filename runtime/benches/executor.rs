@@ -47,6 +47,7 @@ fn opts() -> RunOptions {
         world: None,
         map: None,
         robots: None,
+        clock: None,
     }
 }
 

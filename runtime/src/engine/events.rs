@@ -55,8 +55,13 @@ pub struct Event {
     #[serde(with = "rfc3339")]
     #[schemars(with = "String")]
     pub time: SystemTime,
-    /// Seconds since the run began.
+    /// Seconds since the run began (wall time).
     pub elapsed: f64,
+    /// Seconds on the mission's clock when that is a robot's (a lockstep
+    /// robot's time, which `timeout:` and skills' waits follow); absent
+    /// when the mission's clock is wall time (then `elapsed` is it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clock: Option<f64>,
     /// What happened.
     pub event: Kind,
     /// Full state path.
@@ -184,6 +189,7 @@ impl Event {
             seq: 0,
             time: SystemTime::UNIX_EPOCH,
             elapsed: 0.0,
+            clock: None,
             event: kind,
             state: None,
             skill: None,
@@ -249,6 +255,8 @@ pub struct Bus {
     listened: AtomicBool,
     start: Instant,
     wall: SystemTime,
+    /// The mission's clock, when it is set ([`Bus::set_clock`]).
+    clock: std::sync::OnceLock<crate::engine::clock::Clock>,
 }
 
 impl std::fmt::Debug for Bus {
@@ -280,7 +288,14 @@ impl Bus {
             seq: AtomicU64::new(seq),
             start,
             wall: SystemTime::now() - now.duration_since(start),
+            clock: std::sync::OnceLock::new(),
         }
+    }
+
+    /// Stamps every later event with the time on `clock` too (as `clock`,
+    /// when it is a robot's); the first clock set stays.
+    pub fn set_clock(&self, clock: crate::engine::clock::Clock) {
+        let _ = self.clock.set(clock);
     }
 
     /// Adds a sink.
@@ -318,6 +333,11 @@ impl Bus {
         e.seq = self.seq.fetch_add(1, Ordering::AcqRel);
         e.time = self.wall + elapsed;
         e.elapsed = round6(elapsed);
+        e.clock = self
+            .clock
+            .get()
+            .filter(|c| c.is_robot())
+            .map(|c| (c.now() * 1e6).round() / 1e6);
         for s in &mut g.sinks {
             s.event(&e);
         }

@@ -1,5 +1,7 @@
 //! The engine: runs a checked mission.
 //!
+//! - [`clock`]: the mission's clock (the lockstep robot's, or wall time)
+//!   that timeouts and skills' waits run on.
 //! - [`executor`]: the hierarchical executor, its run control (tokens,
 //!   pause, stop, the [`executor::ExecutorHandle`]), resume and the table
 //!   of calls a skill makes back into the runtime.
@@ -8,6 +10,7 @@
 //! - [`robots`]: which robot a run drives; one robot per name.
 //! - [`memory`]: the allocator kept from handing memory back.
 
+pub mod clock;
 pub mod events;
 pub mod executor;
 pub mod memory;

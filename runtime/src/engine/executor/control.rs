@@ -1,35 +1,44 @@
 use super::*;
+use crate::engine::clock::Clock;
 
-/// A cancellation token; cancelling one cancels its descendants.
+/// A cancellation token; cancelling one cancels its descendants. Its
+/// deadline is a time on the mission's [`Clock`].
 #[derive(Debug)]
 pub struct Token {
     pub(super) parent: Option<Arc<Token>>,
     pub(super) cancelled: AtomicBool,
-    pub(super) deadline: Option<Instant>,
+    pub(super) deadline: Option<f64>,
+    pub(super) clock: Clock,
 }
 
 impl Token {
-    pub(super) fn root() -> Arc<Self> {
+    pub(super) fn root(clock: Clock) -> Arc<Self> {
         Arc::new(Self {
             parent: None,
             cancelled: AtomicBool::new(false),
             deadline: None,
+            clock,
         })
     }
 
-    pub(super) fn child(self: &Arc<Self>, deadline: Option<Instant>) -> Arc<Self> {
+    pub(super) fn child(self: &Arc<Self>, deadline: Option<f64>) -> Arc<Self> {
         Arc::new(Self {
             parent: Some(Arc::clone(self)),
             cancelled: AtomicBool::new(false),
             deadline,
+            clock: self.clock.clone(),
         })
     }
 
     /// True when this token, an ancestor, or a deadline on the way has fired.
     pub fn is_cancelled(&self) -> bool {
+        let mut now = None;
         let mut t = Some(self);
         while let Some(x) = t {
-            if x.cancelled.load(Ordering::Acquire) || x.deadline.is_some_and(|d| Instant::now() >= d) {
+            if x.cancelled.load(Ordering::Acquire)
+                || x.deadline
+                    .is_some_and(|d| *now.get_or_insert_with(|| self.clock.now()) >= d)
+            {
                 return true;
             }
             t = x.parent.as_deref();
@@ -38,11 +47,12 @@ impl Token {
     }
 
     pub(super) fn own_deadline_passed(&self) -> bool {
-        self.deadline.is_some_and(|d| Instant::now() >= d)
+        self.deadline.is_some_and(|d| self.clock.now() >= d)
     }
 
-    pub(super) fn nearest_deadline(&self) -> Option<Instant> {
-        let mut best: Option<Instant> = None;
+    /// The nearest deadline on the way up, on the mission's clock.
+    pub(super) fn nearest_deadline(&self) -> Option<f64> {
+        let mut best: Option<f64> = None;
         let mut t = Some(self);
         while let Some(x) = t {
             if let Some(d) = x.deadline {
@@ -51,6 +61,11 @@ impl Token {
             t = x.parent.as_deref();
         }
         best
+    }
+
+    /// Seconds on the mission's clock to the nearest deadline.
+    pub(super) fn time_left(&self) -> Option<f64> {
+        self.nearest_deadline().map(|d| (d - self.clock.now()).max(0.0))
     }
 }
 
@@ -128,21 +143,36 @@ impl Shared {
         self.notify();
     }
 
-    /// Blocks up to `d` or until `t` is cancelled; true when cancelled.
+    /// Blocks for `d` on the mission's clock (a lockstep robot is stepped
+    /// meanwhile) or until `t` is cancelled; true when cancelled.
     pub(super) fn wait(&self, t: &Token, d: Duration) -> bool {
-        let end = Instant::now() + d.min(Duration::from_secs(86_400 * 365));
+        let clock = &t.clock;
+        let end = clock.now() + d.as_secs_f64().min(86_400.0 * 365.0);
         let mut g = self.wake.0.lock().unwrap_or_else(|e| e.into_inner());
         loop {
             if t.is_cancelled() {
                 return true;
             }
-            let now = Instant::now();
-            if now >= end {
+            if clock.now() >= end {
                 return false;
             }
             let until = t.nearest_deadline().map_or(end, |dl| dl.min(end));
-            let step = until.saturating_duration_since(now).max(Duration::from_micros(100));
-            g = self.wake.1.wait_timeout(g, step).unwrap_or_else(|e| e.into_inner()).0;
+            let hold = self.paused.load(Ordering::Acquire);
+            let pass = if clock.is_robot() && !hold {
+                // Stepping a robot is done without the lock (cancels go on
+                // meanwhile); the loop looks at the token again at once.
+                drop(g);
+                let p = clock.pass(until, hold);
+                g = self.wake.0.lock().unwrap_or_else(|e| e.into_inner());
+                p
+            } else {
+                clock.pass(until, hold)
+            };
+            if let crate::engine::clock::Pass::Park(step) = pass
+                && !step.is_zero()
+            {
+                g = self.wake.1.wait_timeout(g, step).unwrap_or_else(|e| e.into_inner()).0;
+            }
         }
     }
 

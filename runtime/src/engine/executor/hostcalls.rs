@@ -196,6 +196,11 @@ mod netcalls {
         let p = unsafe { payload.as_bytes() };
         match net.query(&key, (!p.is_empty()).then_some(p), timeout(seconds)) {
             Ok(replies) => {
+                // A lockstep robot's step reply moves the mission's clock
+                // before the skill sees it.
+                if let Some(r) = replies.iter().find(|r| r.ok) {
+                    h.token.clock.observe_reply(&key, &r.payload);
+                }
                 if let Some(g) = guard
                     && let Err(m) = g.check_replies(&key, &replies)
                 {
@@ -277,10 +282,7 @@ unsafe extern "C" fn h_wait(ctx: *mut c_void, seconds: f64) -> bool {
 }
 
 unsafe extern "C" fn h_time_left(ctx: *mut c_void) -> f64 {
-    match host(ctx).token.nearest_deadline() {
-        Some(d) => d.saturating_duration_since(Instant::now()).as_secs_f64(),
-        None => f64::INFINITY,
-    }
+    host(ctx).token.time_left().unwrap_or(f64::INFINITY)
 }
 
 unsafe extern "C" fn h_paused(ctx: *mut c_void) -> bool {
@@ -329,6 +331,10 @@ unsafe extern "C" fn h_call(ctx: *mut c_void, service: RStr, request: RStr) -> R
     let (service, request) = unsafe { (service.to_string_lossy(), request.as_bytes()) };
     let req: Value = serde_json::from_slice(request).unwrap_or(Value::Null);
     let reply = match service.as_str() {
+        "clock.now" => serde_json::json!({
+            "now": h.token.clock.now(),
+            "source": if h.token.clock.is_robot() { "robot" } else { "wall" },
+        }),
         "blackboard.get" => {
             let key = req.get("key").and_then(Value::as_str).unwrap_or("");
             let bb = h.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());

@@ -88,7 +88,7 @@ impl<'a> Executor<'a> {
             0
         };
         loop {
-            let deadline = st.timeout.map(|t| Instant::now() + t);
+            let deadline = st.timeout.map(|t| parent.clock.now() + t.as_secs_f64());
             let token = if deadline.is_some() || st.guard.is_some() {
                 parent.child(deadline)
             } else {

@@ -19,6 +19,7 @@ use mission_sdk::ERROR_OUTCOME;
 use mission_sdk::abi::{HostApi, RBytes, RStr};
 use serde_json::Value;
 
+use crate::engine::clock::Clock;
 use crate::engine::events::{Bus, Data, Event, Kind};
 use crate::model::mission::{Body, Concurrent, Machine, Mission, Mode, SkillCall, State, TIMEOUT_OUTCOME, Target};
 use crate::plugins::plugin::{Call, Isolation, Registry};
@@ -91,6 +92,9 @@ pub struct RunOptions {
     /// The guard that keeps skills' commands to one robot per name (and
     /// knows which robots the run drives); none: unguarded.
     pub robots: Option<Arc<crate::engine::robots::RobotGuard>>,
+    /// The mission's clock (`timeout:`, skills' waits and deadlines); none:
+    /// wall time from the start of the run.
+    pub clock: Option<Clock>,
 }
 
 /// Default of [`RunOptions::halt_grace`].
@@ -128,9 +132,11 @@ pub struct Executor<'a> {
 impl<'a> Executor<'a> {
     /// Prepares a run; events go to `bus`.
     pub fn new(mission: &'a Mission, registry: &'a Registry, bus: Bus, options: RunOptions) -> Self {
+        let clock = options.clock.clone().unwrap_or_else(Clock::wall);
+        bus.set_clock(clock.clone());
         let shared = Arc::new(Shared {
             bus,
-            root: Token::root(),
+            root: Token::root(clock),
             paused: AtomicBool::new(false),
             stop: AtomicU8::new(0),
             wake: (Mutex::new(()), Condvar::new()),
@@ -286,6 +292,7 @@ impl<'a> Executor<'a> {
         let mut d = vec![
             ("machine", Data::Encoded(crate::model::tree::encoded(self.mission))),
             ("feedback", Data::Value(Value::Object(skills))),
+            ("clock", Data::Value(self.shared.root.clock.describe())),
         ];
         if let Some(w) = &self.options.world {
             d.push(("world", Data::Value(Value::String(w.clone()))));
