@@ -488,6 +488,8 @@ fn serve(api: &HostApi, op: Op) -> (i64, Vec<u8>) {
             )),
             Op::Token { key } => (api.bus_token)(api.ctx, RStr::new(key.as_bytes()), o),
             Op::Alive { key, timeout } => i64::from((api.bus_alive)(api.ctx, RStr::new(key.as_bytes()), timeout, o)),
+            Op::Wait { seconds } => i64::from((api.wait)(api.ctx, seconds)),
+            Op::TimeLeft => return (0, (api.time_left)(api.ctx).to_le_bytes().to_vec()),
         }
     };
     // SAFETY: `out` is empty or was filled by the runtime's from_vec.

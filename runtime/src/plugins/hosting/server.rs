@@ -10,8 +10,7 @@ use std::io::{BufReader, Write};
 use std::os::fd::FromRawFd;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Condvar, Mutex, OnceLock};
-use std::time::{Duration, Instant};
+use std::sync::{Mutex, OnceLock};
 
 use mission_sdk::abi::{BUS_ERROR, HostApi, RBytes, RStr, RunArgs};
 
@@ -28,8 +27,6 @@ struct Proxy {
     next: AtomicU64,
     cancelled: AtomicBool,
     paused: AtomicBool,
-    deadline: Mutex<Option<Instant>>,
-    wake: (Mutex<()>, Condvar),
 }
 
 static PROXY: OnceLock<Proxy> = OnceLock::new();
@@ -59,18 +56,10 @@ impl Proxy {
             .unwrap_or((i64::from(BUS_ERROR), b"the runtime went away".to_vec()))
     }
 
+    /// Asked to halt: the runtime says so (also when a deadline on the
+    /// mission's clock passed), within its poll.
     fn is_cancelled(&self) -> bool {
         self.cancelled.load(Ordering::Acquire)
-            || self
-                .deadline
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .is_some_and(|d| Instant::now() >= d)
-    }
-
-    fn notify(&self) {
-        let _g = self.wake.0.lock().unwrap_or_else(|e| e.into_inner());
-        self.wake.1.notify_all();
     }
 }
 
@@ -92,8 +81,6 @@ fn install_proxy() {
         next: AtomicU64::new(1),
         cancelled: AtomicBool::new(false),
         paused: AtomicBool::new(false),
-        deadline: Mutex::new(None),
-        wake: (Mutex::new(()), Condvar::new()),
     });
 }
 
@@ -112,7 +99,6 @@ fn spawn_reader(p: &'static Proxy) -> flume::Receiver<ToHost> {
                     }
                     Ok(Some(ToHost::Cancel)) => {
                         p.cancelled.store(true, Ordering::Release);
-                        p.notify();
                     }
                     Ok(Some(ToHost::Paused(b))) => p.paused.store(b, Ordering::Release),
                     Ok(Some(ToHost::Reply { id, code, out })) => {
@@ -186,14 +172,12 @@ pub fn serve(protocol: &str, file: &Path, shown: &Path) -> ! {
         attempt,
         state,
         params,
-        time_left,
+        time_left: _,
         paused,
     }) = runs.recv()
     {
         p.cancelled.store(false, Ordering::Release);
         p.paused.store(paused, Ordering::Release);
-        *p.deadline.lock().unwrap_or_else(|e| e.into_inner()) = (time_left.is_finite() && time_left >= 0.0)
-            .then(|| Instant::now() + Duration::from_secs_f64(time_left.min(1e9)));
         let args = RunArgs {
             size: std::mem::size_of::<RunArgs>(),
             seed,
@@ -229,35 +213,22 @@ unsafe extern "C" fn x_cancelled(_: *mut c_void) -> bool {
     proxy().is_cancelled()
 }
 
+/// Waits on the mission's clock: the runtime waits (stepping a lockstep
+/// robot) and answers when the time has come or the skill is halted.
 unsafe extern "C" fn x_wait(_: *mut c_void, seconds: f64) -> bool {
     let p = proxy();
-    let d = if seconds.is_finite() && seconds > 0.0 {
-        Duration::from_secs_f64(seconds.min(1e9))
-    } else {
-        Duration::ZERO
-    };
-    let end = Instant::now() + d;
-    let mut g = p.wake.0.lock().unwrap_or_else(|e| e.into_inner());
-    loop {
-        if p.is_cancelled() {
-            return true;
-        }
-        let now = Instant::now();
-        if now >= end {
-            return false;
-        }
-        let dl = *p.deadline.lock().unwrap_or_else(|e| e.into_inner());
-        let until = dl.map_or(end, |x| x.min(end));
-        let step = until.saturating_duration_since(now).max(Duration::from_micros(100));
-        g = p.wake.1.wait_timeout(g, step).unwrap_or_else(|e| e.into_inner()).0;
+    if p.is_cancelled() {
+        return true;
     }
+    let (code, _) = p.call(Op::Wait { seconds });
+    code != 0 || p.is_cancelled()
 }
 
 unsafe extern "C" fn x_time_left(_: *mut c_void) -> f64 {
-    match *proxy().deadline.lock().unwrap_or_else(|e| e.into_inner()) {
-        Some(d) => d.saturating_duration_since(Instant::now()).as_secs_f64(),
-        None => f64::INFINITY,
-    }
+    let (_, out) = proxy().call(Op::TimeLeft);
+    out.get(..8)
+        .and_then(|b| <[u8; 8]>::try_from(b).ok())
+        .map_or(f64::INFINITY, f64::from_le_bytes)
 }
 
 unsafe extern "C" fn x_paused(_: *mut c_void) -> bool {

@@ -11,7 +11,11 @@ use std::io::{self, Read, Write};
 
 /// Version of this protocol; a host started with another refuses to serve
 /// (`ToRuntime::Refused`, whose frame never changes).
-pub const PROTOCOL: u32 = 1;
+///
+/// - 1: runs, cancel, pause, the host calls but waiting.
+/// - 2: waits and the time left are asked of the runtime ([`Op::Wait`],
+///   [`Op::TimeLeft`]), so they follow the mission's clock.
+pub const PROTOCOL: u32 = 2;
 
 /// Largest frame either side accepts (a skill's result or a query reply
 /// can be large; a corrupt length must not allocate gigabytes).
@@ -106,6 +110,15 @@ pub enum Op {
         /// Seconds.
         timeout: f64,
     },
+    /// `HostApi::wait`, on the mission's clock: code 1 when the skill was
+    /// asked to halt meanwhile, else 0.
+    Wait {
+        /// Seconds on the mission's clock.
+        seconds: f64,
+    },
+    /// `HostApi::time_left`: the output is the seconds left (an `f64`,
+    /// little-endian; infinite when there is no deadline).
+    TimeLeft,
 }
 
 /// From a host to the runtime.
@@ -302,6 +315,8 @@ impl ToRuntime {
                     Op::Query { key, payload, timeout } => e.u8(5).bytes(key.as_bytes()).bytes(payload).f64(*timeout),
                     Op::Token { key } => e.u8(6).bytes(key.as_bytes()),
                     Op::Alive { key, timeout } => e.u8(7).bytes(key.as_bytes()).f64(*timeout),
+                    Op::Wait { seconds } => e.u8(8).f64(*seconds),
+                    Op::TimeLeft => e.u8(9),
                 }
             }
             ToRuntime::Undeclare(h) => Enc::new(6).i64(*h),
@@ -350,6 +365,8 @@ impl ToRuntime {
                         key: d.string()?,
                         timeout: d.f64()?,
                     },
+                    8 => Op::Wait { seconds: d.f64()? },
+                    9 => Op::TimeLeft,
                     t => return Err(bad(&format!("unknown call {t}"))),
                 };
                 ToRuntime::Call { id, op }
@@ -452,6 +469,8 @@ mod tests {
                 key: "a/**".into(),
                 timeout: 0.2,
             },
+            Op::Wait { seconds: 1.5 },
+            Op::TimeLeft,
         ];
         let mut to_rt: Vec<ToRuntime> = ops.into_iter().map(|op| ToRuntime::Call { id: 5, op }).collect();
         to_rt.extend([
