@@ -15,7 +15,7 @@
 //! finds it in the build output), replace the skills, and list them in
 //! `export_plugin!`.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use mission_sdk::rand::RngExt;
 use mission_sdk::{Context, FeedbackSchema, Level, NoResults, Outcome, Skill, SkillError, export_plugin};
@@ -56,14 +56,16 @@ impl Skill for Sleep {
         }
         let total = Duration::from_secs_f64(p.seconds);
         let step = Duration::from_secs_f64(p.report_every.max(0.01));
-        let start = Instant::now();
+        // The mission's clock: robot time in a lockstep run, so a sleep
+        // lasts as long as it would against the robot.
+        let start = ctx.now();
         loop {
-            let elapsed = start.elapsed();
+            let elapsed = ctx.now().saturating_sub(start);
             if elapsed >= total {
                 return Ok(Outcome::new("done"));
             }
             ctx.sleep((total - elapsed).min(step))?;
-            let done = start.elapsed().min(total).as_secs_f64();
+            let done = ctx.now().saturating_sub(start).min(total).as_secs_f64();
             if done < p.seconds {
                 ctx.feedback(&SleepFeedback {
                     elapsed: round3(done),
@@ -257,7 +259,7 @@ mod tests {
             std::thread::sleep(Duration::from_millis(50));
             cancel();
         });
-        let start = Instant::now();
+        let start = std::time::Instant::now();
         let r = host.run::<Sleep>(json!({"seconds": 30.0}), 0);
         t.join().expect("canceller thread");
         assert!(r.halted, "{r:?}");

@@ -309,8 +309,9 @@ impl Context {
         }
     }
 
-    /// Sleeps for `duration`, waking at once when asked to halt (then
-    /// returns `Err(SkillError::Halted)`).
+    /// Sleeps for `duration` on the mission's clock ([`Context::now`]: on
+    /// a lockstep robot, the runtime steps it meanwhile), waking at once
+    /// when asked to halt (then returns `Err(SkillError::Halted)`).
     pub fn sleep(&self, duration: Duration) -> Result<(), SkillError> {
         let api = self.api();
         // SAFETY: as in is_cancelled.
@@ -318,7 +319,44 @@ impl Context {
         if halted { Err(SkillError::Halted) } else { Ok(()) }
     }
 
-    /// Time left before the state's deadline, if it has one.
+    /// The time now on the mission's clock, the one `timeout:`,
+    /// [`Context::sleep`] and [`Context::time_left`] follow: the robot's
+    /// time when the run drives a lockstep robot (the embedded simulator),
+    /// else wall time since the run began. Measure a skill's own waits on
+    /// it, not on `std::time::Instant`, so they last as long in a lockstep
+    /// run as against the robot. (A host that does not offer the clock:
+    /// wall time since this process first asked.)
+    pub fn now(&self) -> Duration {
+        let reply = self.host_call("clock.now", &serde_json::Value::Null);
+        match reply.get("now").and_then(serde_json::Value::as_f64) {
+            Some(t) if t.is_finite() => Duration::from_secs_f64(t.max(0.0)),
+            _ => {
+                static FIRST: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+                FIRST.get_or_init(std::time::Instant::now).elapsed()
+            }
+        }
+    }
+
+    /// Sleeps until `t` on the mission's clock ([`Context::now`]), waking
+    /// at once when asked to halt (then returns `Err(SkillError::Halted)`).
+    pub fn sleep_until(&self, t: Duration) -> Result<(), SkillError> {
+        loop {
+            let now = self.now();
+            if now >= t {
+                return self.check();
+            }
+            self.sleep(t - now)?;
+        }
+    }
+
+    /// When the state's deadline comes, on the mission's clock
+    /// ([`Context::now`]), if it has one.
+    pub fn deadline(&self) -> Option<Duration> {
+        self.time_left().map(|left| self.now() + left)
+    }
+
+    /// Time left before the state's deadline, if it has one (on the
+    /// mission's clock).
     pub fn time_left(&self) -> Option<Duration> {
         let api = self.api();
         // SAFETY: as in is_cancelled.
