@@ -10,6 +10,7 @@ use mission_bus::{Bus as Net, BusError, BusOptions};
 
 use super::error::CliError;
 use super::options::{NetArgs, RunArgs, SimClock};
+use crate::engine::clock::Clock;
 use crate::engine::robots::{RobotError, RobotGuard, named_robots};
 use crate::model::mission::Mission;
 use crate::plugins::plugin::Registry;
@@ -210,6 +211,24 @@ fn verify_named(
         }
     }
     Ok(())
+}
+
+/// The mission's clock for a run driving `d`: the embedded world's robot's
+/// when it runs in lockstep, else the first robot the mission names that
+/// says it runs in lockstep (a `sim serve --clock lockstep` world), else
+/// wall time.
+pub(super) fn mission_clock(mission: &Mission, reg: &Registry, d: &Driven) -> Clock {
+    let candidates: Vec<String> = match &d.server {
+        Some(s) => vec![s.robot.clone()],
+        None => named_robots(mission, reg),
+    };
+    for robot in candidates {
+        match Clock::lockstep(&d.net, &robot) {
+            Ok(c) => return c,
+            Err(e) => tracing::debug!("mission clock: {e}"),
+        }
+    }
+    Clock::wall()
 }
 
 fn start_embedded(net: &Net, world: &str, seed: u64, clock: SimClock) -> Result<super::embedded::Embedded, String> {

@@ -16,6 +16,8 @@ pub struct Embedded {
     /// The world's map as monitors draw it (walls, start, objects), for
     /// the run to journal; `None` for worlds without a floor plan.
     pub map: Option<Value>,
+    /// The name of the robot the world serves.
+    pub robot: String,
     _served: Box<dyn std::any::Any + Send>,
 }
 
@@ -64,9 +66,11 @@ pub fn start(
     {
         let spec = sim::worlds::build_any(world, seed)?;
         let map = map_of(&spec);
+        let robot = spec.robot().to_owned();
         let served = sim::worlds::serve(net, spec, None, clock, seed).map_err(|e| e.to_string())?;
         Ok(Embedded {
             map,
+            robot,
             _served: Box::new(served),
         })
     }

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use serde_json::Value;
 
 use super::context::{Context, parse_set};
-use super::drive::{Driven, choose_robots, open_run_session};
+use super::drive::{Driven, choose_robots, mission_clock, open_run_session};
 use super::error::{CliError, CliResult};
 use super::error::{EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK};
 pub use super::options::{ExecArgs, NetArgs, ResumeFrom, RunArgs, SimClock};
@@ -236,6 +236,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> CliResult
         ),
         None => Bus::new(sinks),
     };
+    let clock = mission_clock(&mission, reg, &driven);
     let Driven {
         world,
         net: robot_net,
@@ -256,6 +257,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> CliResult
             world,
             map: server.as_ref().and_then(|s| s.map.clone()),
             robots: Some(Arc::clone(&guard)),
+            clock: Some(clock),
         },
     );
     exit_when_abandoned(&exec, &mission.name, &journal_path, args.exec.linger);
