@@ -49,6 +49,7 @@ fn opts() -> RunOptions {
         world: None,
         map: None,
         robots: None,
+        clock: None,
     }
 }
 
