@@ -121,9 +121,31 @@ fn language(c: &mut Criterion, reg: &Registry) {
     c.bench_function("language/guard_eval", |b| {
         b.iter(|| assert!(guard.eval_bool(std::hint::black_box(&board)).expect("evaluates")))
     });
+    let scalar = mission_runtime::model::expr::Expr::parse("battery >= 0.2").expect("parses");
+    c.bench_function("language/guard_scalar", |b| {
+        b.iter(|| assert!(scalar.eval_bool(std::hint::black_box(&board)).expect("evaluates")))
+    });
     let mut g = c.benchmark_group("transitions");
     g.throughput(Throughput::Elements(STATES as u64));
+    // The plain chain under a guard that reads an entry no state writes:
+    // what a guard costs the steps that do not touch what it watches.
+    let mut guarded_noops = String::from(
+        "version: 1\nname: bench\nblackboard: {battery: 1.0}\noutcomes: [ok]\nsuccess: [ok]\ninitial: m\nstates:\n  m:\n    while: \"battery >= 0.2\"\n    machine:\n      outcomes: [done]\n      initial: s0\n      states:\n",
+    );
+    for i in 0..STATES {
+        let next = if i + 1 == STATES {
+            "done".to_owned()
+        } else {
+            format!("s{}", i + 1)
+        };
+        let _ = writeln!(
+            guarded_noops,
+            "        s{i}: {{skill: Noop, transitions: {{done: {next}}}}}"
+        );
+    }
+    guarded_noops.push_str("    transitions: {done: ok, while_false: ok}\n");
     for (name, text) in [
+        ("noop_chain_guarded", guarded_noops),
         ("set_chain", set_chain(STATES, None)),
         ("set_chain_guarded", set_chain(STATES, Some("n >= 0"))),
     ] {

@@ -20,8 +20,9 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::sync::Arc;
 
+use cel::common::ast::IdedExpr;
 use cel::objects::{Key, Map};
-use cel::{Context, ExecutionError, Program};
+use cel::{Context, ExecutionError};
 use serde_json::Value;
 
 /// A parsed expression: its source, its program and the blackboard entries
@@ -29,11 +30,15 @@ use serde_json::Value;
 #[derive(Clone)]
 pub struct Expr {
     source: Arc<str>,
-    program: Arc<Program>,
+    /// The parsed expression, its field selections on entries flattened
+    /// ([`flatten`]).
+    ast: Arc<IdedExpr>,
     names: Arc<[String]>,
     /// The blackboard key each name reads: the name itself, or, inside a
     /// machine with its own blackboard, the name under its prefix.
     keys: Arc<[String]>,
+    /// The last conversions of what it read (shared by its clones).
+    cache: Arc<Converted>,
 }
 
 impl fmt::Debug for Expr {
@@ -76,12 +81,57 @@ struct Board<'b> {
     map: &'b BTreeMap<String, Value>,
     names: &'b [String],
     keys: &'b [String],
+    cache: &'b Converted,
 }
 
 impl cel::context::VariableResolver for Board<'_> {
     fn resolve(&self, name: &str) -> Option<cel::Value> {
-        let i = self.names.iter().position(|n| n == name)?;
-        self.map.get(&self.keys[i]).map(to_cel)
+        // `pose.x` is a field selection flattened at parse time: the field
+        // is read from the JSON, without converting the whole entry.
+        let (root, path) = match name.split_once('.') {
+            Some((r, p)) => (r, Some(p)),
+            None => (name, None),
+        };
+        let i = self.names.iter().position(|n| n == root)?;
+        let mut v = self.map.get(&self.keys[i])?;
+        let Some(path) = path else {
+            return Some(self.cache.get(i, v));
+        };
+        for seg in path.split('.') {
+            v = v.as_object()?.get(seg)?;
+        }
+        Some(to_cel(v))
+    }
+}
+
+/// The CEL values of the entries an expression last read, with the JSON
+/// they came from: a structured entry (a pose, a list) is converted again
+/// only when it changed, which is what a guard re-checked on every write
+/// sees most (comparing the JSON costs a tenth of converting it).
+#[derive(Debug, Default)]
+struct Converted(std::sync::Mutex<Vec<Option<(Value, cel::Value)>>>);
+
+impl Converted {
+    fn get(&self, i: usize, v: &Value) -> cel::Value {
+        // Scalars convert for nothing.
+        if !matches!(v, Value::Array(_) | Value::Object(_)) {
+            return to_cel(v);
+        }
+        let Ok(mut slots) = self.0.try_lock() else {
+            // Evaluated on another thread right now: convert.
+            return to_cel(v);
+        };
+        if slots.len() <= i {
+            slots.resize(i + 1, None);
+        }
+        match &slots[i] {
+            Some((json, cel)) if json == v => cel.clone(),
+            _ => {
+                let cel = to_cel(v);
+                slots[i] = Some((v.clone(), cel.clone()));
+                cel
+            }
+        }
     }
 }
 
@@ -91,19 +141,21 @@ impl Expr {
         if source.trim().is_empty() {
             return Err("the expression is empty".to_owned());
         }
-        let program = std::panic::catch_unwind(|| Program::compile(source))
+        let mut ast = std::panic::catch_unwind(|| cel::parser::Parser::default().parse(source))
             .map_err(|_| "the expression cannot be parsed".to_owned())?
             .map_err(|e| parse_message(&e.to_string()))?;
         let mut names = Vec::new();
-        free_names(program.expression(), &mut Vec::new(), &mut names);
+        free_names(&ast, &mut Vec::new(), &mut names);
+        flatten(&mut ast, &mut Vec::new());
         names.sort();
         names.dedup();
         let names: Arc<[String]> = names.into();
         Ok(Self {
             source: source.into(),
-            program: Arc::new(program),
+            ast: Arc::new(ast),
             keys: Arc::clone(&names),
             names,
+            cache: Arc::default(),
         })
     }
 
@@ -112,6 +164,7 @@ impl Expr {
     pub fn in_scope(&self, prefix: &str) -> Self {
         Self {
             keys: self.keys.iter().map(|k| format!("{prefix}{k}")).collect(),
+            cache: Arc::default(),
             ..self.clone()
         }
     }
@@ -163,11 +216,12 @@ impl Expr {
             map: board,
             names: &self.names,
             keys: &self.keys,
+            cache: &self.cache,
         };
         ROOT.with(|root| {
             let mut ctx = root.new_inner_scope();
             ctx.set_variable_resolver(&board);
-            self.program.execute(&ctx)
+            cel::Value::resolve(&self.ast, &ctx)
         })
     }
 
@@ -226,6 +280,76 @@ fn parse_message(raw: &str) -> String {
         }
         _ => rest.to_owned(),
     }
+}
+
+/// Flattens field selections on free variables into one name
+/// (`pose.x`, `wp.w1.z`), which the resolver reads from the JSON: CEL would
+/// otherwise convert the whole entry into its own map on every evaluation.
+/// `has(pose.x)` (a test) is kept as CEL writes it.
+fn flatten(e: &mut IdedExpr, bound: &mut Vec<String>) {
+    use cel::common::ast::{EntryExpr, Expr as E};
+    if let E::Select(sel) = &e.expr
+        && let Some(path) = select_path(sel, bound)
+    {
+        e.expr = E::Ident(path);
+        return;
+    }
+    match &mut e.expr {
+        E::Select(sel) => flatten(&mut sel.operand, bound),
+        E::Call(c) => {
+            if let Some(t) = &mut c.target {
+                flatten(t, bound);
+            }
+            c.args.iter_mut().for_each(|a| flatten(a, bound));
+        }
+        E::Comprehension(c) => {
+            flatten(&mut c.iter_range, bound);
+            let n = bound.len();
+            bound.push(c.accu_var.clone());
+            flatten(&mut c.accu_init, bound);
+            bound.push(c.iter_var.clone());
+            bound.extend(c.iter_var2.iter().cloned());
+            flatten(&mut c.loop_cond, bound);
+            flatten(&mut c.loop_step, bound);
+            flatten(&mut c.result, bound);
+            bound.truncate(n);
+        }
+        E::List(l) => l.elements.iter_mut().for_each(|x| flatten(x, bound)),
+        E::Map(m) => {
+            for en in &mut m.entries {
+                if let EntryExpr::MapEntry(me) = &mut en.expr {
+                    flatten(&mut me.key, bound);
+                    flatten(&mut me.value, bound);
+                }
+            }
+        }
+        E::Struct(st) => {
+            for en in &mut st.entries {
+                match &mut en.expr {
+                    EntryExpr::StructField(f) => flatten(&mut f.value, bound),
+                    EntryExpr::MapEntry(me) => {
+                        flatten(&mut me.key, bound);
+                        flatten(&mut me.value, bound);
+                    }
+                }
+            }
+        }
+        E::Ident(_) | E::Literal(_) | E::Unspecified => {}
+    }
+}
+
+/// `a.b.c` as one name, when `a` is a free variable and no step is a test.
+fn select_path(sel: &cel::common::ast::SelectExpr, bound: &[String]) -> Option<String> {
+    use cel::common::ast::Expr as E;
+    if sel.test {
+        return None;
+    }
+    let base = match &sel.operand.expr {
+        E::Ident(n) if !n.starts_with('@') && !bound.contains(n) => n.clone(),
+        E::Select(inner) => select_path(inner, bound)?,
+        _ => return None,
+    };
+    Some(format!("{base}.{}", sel.field))
 }
 
 /// The variables `e` reads that no comprehension (`l.all(x, ...)`) binds.
@@ -367,7 +491,11 @@ fn leaf_kinds(v: &Value, ints: &mut bool, doubles: &mut bool) {
 fn describe(e: &ExecutionError) -> String {
     match e {
         ExecutionError::NoSuchKey(k) => format!("no field `{k}`"),
-        ExecutionError::UndeclaredReference(n) => format!("unknown name `{n}`"),
+        ExecutionError::UndeclaredReference(n) => match n.rsplit_once('.') {
+            // A flattened field selection the value does not have.
+            Some((_, field)) => format!("no field `{field}`"),
+            None => format!("unknown name `{n}`"),
+        },
         ExecutionError::UnsupportedBinaryOperator(op, a, b) => {
             let (a, b) = (type_name(a), type_name(b));
             if (a == "an int" && b == "a double") || (a == "a double" && b == "an int") {

@@ -233,7 +233,7 @@ pub struct RawMission {
     /// First state.
     pub initial: Spanned<String>,
     /// The states.
-    pub states: Spanned<SpannedMap<Spanned<RawState>>>,
+    pub states: Spanned<SpannedMap<Spanned<Box<RawState>>>>,
 }
 
 /// A nested machine: its own initial state, states and outcomes.
@@ -257,7 +257,7 @@ pub struct RawMachine {
     /// First state.
     pub initial: Spanned<String>,
     /// The states.
-    pub states: Spanned<SpannedMap<Spanned<RawState>>>,
+    pub states: Spanned<SpannedMap<Spanned<Box<RawState>>>>,
 }
 
 /// `{entry: expression, ...}`.
@@ -274,7 +274,7 @@ pub struct RawConcurrent {
     /// `all` (wait for every branch, then `outcome_map` decides).
     pub mode: Spanned<String>,
     /// The branches, each a skill or a machine (no transitions).
-    pub branches: Spanned<SpannedMap<Spanned<RawState>>>,
+    pub branches: Spanned<SpannedMap<Spanned<Box<RawState>>>>,
     /// `all` mode: outcome -> the branch outcomes that produce it; the first
     /// entry whose every condition holds wins.
     #[serde(default)]

@@ -167,7 +167,7 @@ pub struct State {
     /// `(entry, expression)`s.
     pub on_exit: Vec<(String, Vec<(String, Expr)>)>,
     /// Run again and again (`loop:`).
-    pub looped: Option<Loop>,
+    pub looped: Option<Box<Loop>>,
     /// Halt and end with `timeout` after this long.
     pub timeout: Option<Duration>,
     /// Retry policy.

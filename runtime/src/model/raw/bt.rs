@@ -23,7 +23,7 @@ pub struct RawChild {
     pub name: Option<Spanned<String>>,
     /// The state. Written directly, its place is that of the list item
     /// (or of the decorator) holding it.
-    pub state: Spanned<RawState>,
+    pub state: Spanned<Box<RawState>>,
 }
 
 /// A composite node's long form: `{children: [...], success: [...],
@@ -156,7 +156,7 @@ fn child_from<'de, A: MapAccess<'de>>(first: Spanned<String>, mut map: A) -> Res
     Ok(RawChild {
         name: Some(first),
         state: Spanned {
-            value: state.value.0,
+            value: Box::new(state.value.0),
             pos: state.pos,
         },
     })

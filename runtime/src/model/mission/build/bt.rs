@@ -254,7 +254,7 @@ impl Builder<'_> {
 
     /// A child state: built as a concurrent branch is (no transitions), its
     /// diagnostics worded for a tree node.
-    fn child(&mut self, path: &str, ypath: &str, key: &Spanned<String>, st: &Spanned<RawState>) -> State {
+    fn child(&mut self, path: &str, ypath: &str, key: &Spanned<String>, st: &Spanned<Box<RawState>>) -> State {
         let n = self.diags.len();
         let s = self.state(path, ypath, key, st, None);
         for d in &mut self.diags[n..] {

@@ -28,7 +28,7 @@ impl Builder<'_> {
         ypath: &str,
         outcomes: &Spanned<Vec<Spanned<String>>>,
         initial: &Spanned<String>,
-        states: &Spanned<SpannedMap<Spanned<RawState>>>,
+        states: &Spanned<SpannedMap<Spanned<Box<RawState>>>>,
     ) -> Machine {
         let outs = self.machine_outcomes(ypath, outcomes);
         let state_names: Vec<String> = states.value.keys().map(str::to_owned).collect();
@@ -136,7 +136,7 @@ impl Builder<'_> {
     fn check_reachable(
         &mut self,
         built: &[State],
-        states: &Spanned<SpannedMap<Spanned<RawState>>>,
+        states: &Spanned<SpannedMap<Spanned<Box<RawState>>>>,
         initial: &Spanned<String>,
         initial_idx: usize,
         states_yp: &str,

@@ -19,7 +19,7 @@ impl Builder<'_> {
         parent: &str,
         ypath: &str,
         key: &Spanned<String>,
-        st: &Spanned<RawState>,
+        st: &Spanned<Box<RawState>>,
         siblings: Option<Siblings<'_>>,
     ) -> State {
         let name = key.value.clone();
@@ -88,7 +88,7 @@ impl Builder<'_> {
             guard: flow.guard,
             pre: flow.pre,
             on_exit: flow.on_exit,
-            looped: flow.looped,
+            looped: flow.looped.map(Box::new),
             timeout,
             retry,
             outcomes,
