@@ -318,7 +318,7 @@ pub struct RawState {
     pub feedback: Option<Spanned<SpannedMap<Spanned<String>>>>,
     /// A nested machine this state runs.
     #[serde(default)]
-    pub machine: Option<Spanned<RawMachine>>,
+    pub machine: Option<Box<Spanned<RawMachine>>>,
     /// Another mission file this state runs as a machine with its own
     /// blackboard (path relative to this file).
     #[serde(default)]
@@ -334,7 +334,7 @@ pub struct RawState {
     pub outputs: Option<Spanned<SpannedMap<Spanned<String>>>>,
     /// Branches this state runs together.
     #[serde(default)]
-    pub concurrent: Option<Spanned<RawConcurrent>>,
+    pub concurrent: Option<Box<Spanned<RawConcurrent>>>,
     /// Sets blackboard entries from expressions, in order: `{count: "count + 1"}`
     /// (a state of its own that ends with `done`).
     #[serde(default)]
@@ -387,45 +387,45 @@ pub struct RawState {
     pub condition: Option<Spanned<String>>,
     /// Children in order until one fails.
     #[serde(default)]
-    pub sequence: Option<Spanned<RawComposite>>,
+    pub sequence: Option<Box<Spanned<RawComposite>>>,
     /// Children in order until one succeeds.
     #[serde(default)]
-    pub fallback: Option<Spanned<RawComposite>>,
+    pub fallback: Option<Box<Spanned<RawComposite>>>,
     /// A sequence whose passed conditions halt the running child when one
     /// stops holding.
     #[serde(default)]
-    pub reactive_sequence: Option<Spanned<RawComposite>>,
+    pub reactive_sequence: Option<Box<Spanned<RawComposite>>>,
     /// A fallback whose failed conditions halt the running child when one
     /// starts holding.
     #[serde(default)]
-    pub reactive_fallback: Option<Spanned<RawComposite>>,
+    pub reactive_fallback: Option<Box<Spanned<RawComposite>>>,
     /// Children together, ended by success and failure thresholds.
     #[serde(default)]
-    pub parallel: Option<Spanned<RawComposite>>,
+    pub parallel: Option<Box<Spanned<RawComposite>>>,
     /// Its child's success is a failure and the other way round.
     #[serde(default)]
-    pub inverter: Option<Spanned<RawWrap>>,
+    pub inverter: Option<Box<Spanned<RawWrap>>>,
     /// Succeeds whenever its child ends.
     #[serde(default)]
-    pub force_success: Option<Spanned<RawWrap>>,
+    pub force_success: Option<Box<Spanned<RawWrap>>>,
     /// Fails whenever its child ends.
     #[serde(default)]
-    pub force_failure: Option<Spanned<RawWrap>>,
+    pub force_failure: Option<Box<Spanned<RawWrap>>>,
     /// Runs its child again while it succeeds, `times` times.
     #[serde(default)]
-    pub repeat: Option<Spanned<RawWrap>>,
+    pub repeat: Option<Box<Spanned<RawWrap>>>,
     /// Runs its child again while it fails, `attempts` tries at most.
     #[serde(default)]
-    pub retry_until_successful: Option<Spanned<RawWrap>>,
+    pub retry_until_successful: Option<Box<Spanned<RawWrap>>>,
     /// Waits `seconds`, then runs its child.
     #[serde(default)]
-    pub delay: Option<Spanned<RawWrap>>,
+    pub delay: Option<Box<Spanned<RawWrap>>>,
     /// Runs its child on its first entry only.
     #[serde(default)]
-    pub run_once: Option<Spanned<RawWrap>>,
+    pub run_once: Option<Box<Spanned<RawWrap>>>,
     /// Runs its child again while it succeeds, until it fails.
     #[serde(default)]
-    pub keep_running_until_failure: Option<Spanned<RawWrap>>,
+    pub keep_running_until_failure: Option<Box<Spanned<RawWrap>>>,
 }
 
 /// The field names serde's derive gives a struct: the keys the loader

@@ -16,25 +16,25 @@ use crate::model::raw::{RawChild, RawComposite, RawState, RawWrap, Spanned, fiel
 /// The composite keys of a state, in the order they are looked for.
 fn composites(raw: &RawState) -> [(&'static str, Option<&Spanned<RawComposite>>); 5] {
     [
-        ("sequence", raw.sequence.as_ref()),
-        ("fallback", raw.fallback.as_ref()),
-        ("reactive_sequence", raw.reactive_sequence.as_ref()),
-        ("reactive_fallback", raw.reactive_fallback.as_ref()),
-        ("parallel", raw.parallel.as_ref()),
+        ("sequence", raw.sequence.as_deref()),
+        ("fallback", raw.fallback.as_deref()),
+        ("reactive_sequence", raw.reactive_sequence.as_deref()),
+        ("reactive_fallback", raw.reactive_fallback.as_deref()),
+        ("parallel", raw.parallel.as_deref()),
     ]
 }
 
 /// The decorator keys of a state.
 fn decorators(raw: &RawState) -> [(&'static str, Option<&Spanned<RawWrap>>); 8] {
     [
-        ("inverter", raw.inverter.as_ref()),
-        ("force_success", raw.force_success.as_ref()),
-        ("force_failure", raw.force_failure.as_ref()),
-        ("repeat", raw.repeat.as_ref()),
-        ("retry_until_successful", raw.retry_until_successful.as_ref()),
-        ("delay", raw.delay.as_ref()),
-        ("run_once", raw.run_once.as_ref()),
-        ("keep_running_until_failure", raw.keep_running_until_failure.as_ref()),
+        ("inverter", raw.inverter.as_deref()),
+        ("force_success", raw.force_success.as_deref()),
+        ("force_failure", raw.force_failure.as_deref()),
+        ("repeat", raw.repeat.as_deref()),
+        ("retry_until_successful", raw.retry_until_successful.as_deref()),
+        ("delay", raw.delay.as_deref()),
+        ("run_once", raw.run_once.as_deref()),
+        ("keep_running_until_failure", raw.keep_running_until_failure.as_deref()),
     ]
 }
 
