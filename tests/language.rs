@@ -754,3 +754,28 @@ states:
         assert!(e.elapsed < 5.0, "{inner} ended after {} s", e.elapsed);
     }
 }
+
+#[test]
+fn now_reads_the_mission_clock_robot_time_in_a_lockstep_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let journal = dir.path().join("j.jsonl");
+    let listen = format!("tcp/127.0.0.1:{}", mission_e2e::free_port());
+    let started = std::time::Instant::now();
+    let out = mission_e2e::mission_out(&[
+        "run",
+        "tests/missions/valid-clock-now.yaml",
+        "--listen",
+        &listen,
+        "--journal",
+        &journal.to_string_lossy(),
+    ]);
+    let wall = started.elapsed().as_secs_f64();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let dt = mission_e2e::journal_json(&journal)
+        .into_iter()
+        .find(|e| e["event"] == "blackboard_set" && e["key"] == "dt")
+        .and_then(|e| e["value"].as_f64())
+        .expect("dt written");
+    assert!((dt - 3.0).abs() < 0.1, "now - t0 = {dt} s of robot time");
+    assert!(wall < 3.0, "the run took {wall} s of wall time");
+}

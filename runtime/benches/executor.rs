@@ -119,11 +119,11 @@ fn language(c: &mut Criterion, reg: &Registry) {
         board.insert(format!("other{i}"), serde_json::json!([1, 2, 3]));
     }
     c.bench_function("language/guard_eval", |b| {
-        b.iter(|| assert!(guard.eval_bool(std::hint::black_box(&board)).expect("evaluates")))
+        b.iter(|| assert!(guard.eval_bool(std::hint::black_box(&board), 0.0).expect("evaluates")))
     });
     let scalar = mission_runtime::model::expr::Expr::parse("battery >= 0.2").expect("parses");
     c.bench_function("language/guard_scalar", |b| {
-        b.iter(|| assert!(scalar.eval_bool(std::hint::black_box(&board)).expect("evaluates")))
+        b.iter(|| assert!(scalar.eval_bool(std::hint::black_box(&board), 0.0).expect("evaluates")))
     });
     let mut g = c.benchmark_group("transitions");
     g.throughput(Throughput::Elements(STATES as u64));

@@ -69,6 +69,11 @@ pub enum EvalError {
     NotJson(String),
 }
 
+/// The name that reads the mission clock's time in seconds (the robot's
+/// in a lockstep run, wall time since the start otherwise), unless the
+/// blackboard has an entry of that name.
+pub const NOW: &str = "now";
+
 thread_local! {
     /// CEL's standard functions and macros, registered once per thread:
     /// each evaluation opens a child scope of it.
@@ -82,6 +87,8 @@ struct Board<'b> {
     names: &'b [String],
     keys: &'b [String],
     cache: &'b Converted,
+    /// The mission clock's time, read as `now` (when no entry is called so).
+    now: f64,
 }
 
 impl cel::context::VariableResolver for Board<'_> {
@@ -93,7 +100,9 @@ impl cel::context::VariableResolver for Board<'_> {
             None => (name, None),
         };
         let i = self.names.iter().position(|n| n == root)?;
-        let mut v = self.map.get(&self.keys[i])?;
+        let Some(mut v) = self.map.get(&self.keys[i]) else {
+            return (name == NOW).then_some(cel::Value::Float(self.now));
+        };
         let Some(path) = path else {
             return Some(self.cache.get(i, v));
         };
@@ -190,17 +199,17 @@ impl Expr {
         self.keys.iter().any(|n| n == key)
     }
 
-    /// Evaluates it on `board`.
-    pub fn eval(&self, board: &BTreeMap<String, Value>) -> Result<Value, EvalError> {
-        match self.eval_cel(board) {
+    /// Evaluates it on `board`, `now` (s) the mission clock's time.
+    pub fn eval(&self, board: &BTreeMap<String, Value>, now: f64) -> Result<Value, EvalError> {
+        match self.eval_cel(board, now) {
             Ok(v) => from_cel(&v),
             Err(e) => Err(self.explain(board, e)),
         }
     }
 
     /// Evaluates a condition: true or false, or why it is neither.
-    pub fn eval_bool(&self, board: &BTreeMap<String, Value>) -> Result<bool, EvalError> {
-        match self.eval_cel(board) {
+    pub fn eval_bool(&self, board: &BTreeMap<String, Value>, now: f64) -> Result<bool, EvalError> {
+        match self.eval_cel(board, now) {
             Ok(cel::Value::Bool(b)) => Ok(b),
             Ok(other) => Err(EvalError::Cel(format!(
                 "the condition `{}` is {}, not true or false",
@@ -211,12 +220,13 @@ impl Expr {
         }
     }
 
-    fn eval_cel(&self, board: &BTreeMap<String, Value>) -> Result<cel::Value, ExecutionError> {
+    fn eval_cel(&self, board: &BTreeMap<String, Value>, now: f64) -> Result<cel::Value, ExecutionError> {
         let board = Board {
             map: board,
             names: &self.names,
             keys: &self.keys,
             cache: &self.cache,
+            now,
         };
         ROOT.with(|root| {
             let mut ctx = root.new_inner_scope();
@@ -226,7 +236,7 @@ impl Expr {
     }
 
     fn explain(&self, board: &BTreeMap<String, Value>, e: ExecutionError) -> EvalError {
-        if let Some(i) = self.keys.iter().position(|k| !board.contains_key(k)) {
+        if let Some(i) = (0..self.keys.len()).find(|&i| !board.contains_key(&self.keys[i]) && self.names[i] != NOW) {
             return EvalError::Missing(self.names[i].clone());
         }
         EvalError::Cel(describe(&e))
@@ -240,7 +250,7 @@ impl Expr {
     /// ([`sample_of`]): a field it lacks is a field the value never has.
     /// `want` is the kind of value the place needs (`bool` for a condition).
     pub fn check(&self, samples: &BTreeMap<String, Value>, want: Want) -> Result<(), String> {
-        match self.eval_cel(samples) {
+        match self.eval_cel(samples, 0.0) {
             Ok(v) => want.accepts(&v).then_some(()).ok_or_else(|| {
                 format!(
                     "`{}` is {} here, but {} is needed",
@@ -670,27 +680,27 @@ mod tests {
     #[test]
     fn reads_fields_indices_and_sizes() {
         let b = board(json!({"wps": [{"x": 1.5}, {"x": 2.5}], "i": 1, "battery": 0.4}));
-        assert_eq!(Expr::parse("wps[i].x").unwrap().eval(&b).unwrap(), json!(2.5));
+        assert_eq!(Expr::parse("wps[i].x").unwrap().eval(&b, 0.0).unwrap(), json!(2.5));
         assert!(
             Expr::parse("size(wps) == 2 && battery >= 0.2")
                 .unwrap()
-                .eval_bool(&b)
+                .eval_bool(&b, 0.0)
                 .unwrap()
         );
-        assert!(!Expr::parse("battery < 0.2").unwrap().eval_bool(&b).unwrap());
-        assert_eq!(Expr::parse("i + 1").unwrap().eval(&b).unwrap(), json!(2));
+        assert!(!Expr::parse("battery < 0.2").unwrap().eval_bool(&b, 0.0).unwrap());
+        assert_eq!(Expr::parse("i + 1").unwrap().eval(&b, 0.0).unwrap(), json!(2));
         let e = Expr::parse("wps[i].x > battery && i < 3").unwrap();
         assert_eq!(e.names(), ["battery", "i", "wps"]);
         let e = Expr::parse("wps.all(w, w.x > battery)").unwrap();
         assert_eq!(e.names(), ["battery", "wps"]);
-        assert!(e.eval_bool(&b).unwrap());
+        assert!(e.eval_bool(&b, 0.0).unwrap());
     }
 
     #[test]
     fn a_missing_entry_is_named() {
         let b = board(json!({"a": 1}));
         let e = Expr::parse("a + b").unwrap();
-        assert_eq!(e.eval(&b), Err(EvalError::Missing("b".into())));
+        assert_eq!(e.eval(&b, 0.0), Err(EvalError::Missing("b".into())));
     }
 
     #[test]

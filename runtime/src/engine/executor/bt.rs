@@ -141,8 +141,9 @@ impl<'a> Executor<'a> {
     /// `condition: EXPR` on the blackboard now.
     fn condition(&self, e: &Expr) -> Exit<'a> {
         let holds = {
+            let now = self.shared.now();
             let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-            e.eval_bool(&bb)
+            e.eval_bool(&bb, now)
         };
         match holds {
             Ok(true) => Exit::Outcome(Cow::Borrowed(SUCCESS_OUTCOME), None),

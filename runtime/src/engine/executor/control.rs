@@ -133,6 +133,11 @@ impl std::fmt::Debug for HookSlot {
 }
 
 impl Shared {
+    /// The mission clock's time (s).
+    pub(super) fn now(&self) -> f64 {
+        self.root.clock.now()
+    }
+
     pub(super) fn notify(&self) {
         let _g = self.wake.0.lock().unwrap_or_else(|e| e.into_inner());
         self.wake.1.notify_all();

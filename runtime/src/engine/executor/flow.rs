@@ -14,9 +14,10 @@ impl<'a> Executor<'a> {
         if st.pre.is_empty() {
             return None;
         }
+        let now = self.shared.now();
         let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
         for (cond, outcome) in &st.pre {
-            match cond.eval_bool(&bb) {
+            match cond.eval_bool(&bb, now) {
                 Ok(true) => {
                     return Some(Exit::Outcome(
                         Cow::Borrowed(outcome),
@@ -43,8 +44,9 @@ impl<'a> Executor<'a> {
         // Checked under the guards' lock: a write between this check and
         // the registration is re-checked by its writer.
         let holds = {
+            let now = self.shared.now();
             let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-            g.eval_bool(&bb)
+            g.eval_bool(&bb, now)
         };
         match holds {
             Ok(true) => {}
@@ -102,8 +104,9 @@ impl<'a> Executor<'a> {
     fn assign(&self, st: &'a State, assign: &[(String, Expr)]) -> Result<(), String> {
         for (key, e) in assign {
             let v = {
+                let now = self.shared.now();
                 let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-                e.eval(&bb)
+                e.eval(&bb, now)
             };
             match v {
                 Ok(v) => self.set(&st.path, key, v),
@@ -223,8 +226,9 @@ impl<'a> Executor<'a> {
         }
         for (k, p) in &sc.inputs {
             let v = {
+                let now = self.shared.now();
                 let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-                p.resolve(&bb)
+                p.resolve(&bb, now)
             };
             match v {
                 Ok(v) => self.set(path, k, v),
@@ -255,15 +259,17 @@ impl<'a> Executor<'a> {
 
     /// True when `e` holds now (false when it cannot be evaluated).
     fn holds(&self, e: &Expr) -> bool {
+        let now = self.shared.now();
         let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-        e.eval_bool(&bb).unwrap_or(false)
+        e.eval_bool(&bb, now).unwrap_or(false)
     }
 
     /// The loop's items and count, read at its start.
     fn loop_bounds(&self, l: &Loop) -> Result<(Option<Vec<Value>>, Option<usize>), String> {
+        let now = self.shared.now();
         let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
         let items = match &l.items {
-            Some(e) => match e.eval(&bb) {
+            Some(e) => match e.eval(&bb, now) {
                 Ok(Value::Array(v)) => Some(v),
                 Ok(other) => return Err(format!("`for_each: {}` is {other}, not a list", e.source())),
                 Err(err) => return Err(format!("`for_each: {}`: {err}", e.source())),
@@ -271,7 +277,7 @@ impl<'a> Executor<'a> {
             None => None,
         };
         let times = match &l.times {
-            Some(e) => match e.eval(&bb) {
+            Some(e) => match e.eval(&bb, now) {
                 Ok(v) => match v.as_u64() {
                     Some(t) => Some(usize::try_from(t).unwrap_or(usize::MAX)),
                     None => return Err(format!("`times: {}` is {v}, not a whole number", e.source())),
@@ -319,8 +325,9 @@ impl Shared {
         let guards = self.guards.lock().unwrap_or_else(|e| e.into_inner());
         for g in guards.iter().filter(|g| g.expr.reads(key)) {
             let holds = {
+                let now = self.now();
                 let bb = self.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-                g.expr.eval_bool(&bb)
+                g.expr.eval_bool(&bb, now)
             };
             let why = match holds {
                 Ok(true) => continue,

@@ -71,8 +71,9 @@ impl<'a> Executor<'a> {
         if st.guarded.is_empty() {
             return Ok(st.target(outcome));
         }
+        let now = self.shared.now();
         let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-        st.target_on(outcome, &bb)
+        st.target_on(outcome, &bb, now)
     }
 
     /// Runs a state: once, or as its loop says.

@@ -16,8 +16,9 @@ impl<'a> Executor<'a> {
         let params: &[u8] = match &c.constant_json {
             Some(p) => p,
             None => {
+                let now = self.shared.now();
                 let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-                let v = c.params.resolve(&bb);
+                let v = c.params.resolve(&bb, now);
                 drop(bb);
                 match v {
                     Ok(v) => {

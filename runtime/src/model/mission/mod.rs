@@ -188,10 +188,15 @@ impl State {
     /// Where `outcome` leads on `board`: the first conditional target whose
     /// condition holds, else the plain transition. A condition that cannot
     /// be evaluated is an `Err` naming it.
-    pub fn target_on(&self, outcome: &str, board: &BTreeMap<String, Value>) -> Result<Option<&Target>, String> {
+    pub fn target_on(
+        &self,
+        outcome: &str,
+        board: &BTreeMap<String, Value>,
+        now: f64,
+    ) -> Result<Option<&Target>, String> {
         if let Some((_, alts)) = self.guarded.iter().find(|(o, _)| o == outcome) {
             for (cond, t) in alts {
-                match cond.eval_bool(board) {
+                match cond.eval_bool(board, now) {
                     Ok(true) => return Ok(Some(t)),
                     Ok(false) => {}
                     Err(e) => return Err(format!("the condition `{}` of `{outcome}`: {e}", cond.source())),
@@ -289,7 +294,7 @@ impl Param {
 
     /// Resolves references on `board`; the error says which entry, field
     /// or item has no value, or why an expression failed.
-    pub fn resolve(&self, board: &BTreeMap<String, Value>) -> Result<Value, String> {
+    pub fn resolve(&self, board: &BTreeMap<String, Value>, now: f64) -> Result<Value, String> {
         Ok(match self {
             Param::Lit(v) => v.clone(),
             Param::Ref(r) => {
@@ -307,14 +312,16 @@ impl Param {
                 }
                 v.clone()
             }
-            Param::List(items) => Value::Array(items.iter().map(|p| p.resolve(board)).collect::<Result<_, _>>()?),
+            Param::List(items) => Value::Array(items.iter().map(|p| p.resolve(board, now)).collect::<Result<_, _>>()?),
             Param::Obj(fields) => Value::Object(
                 fields
                     .iter()
-                    .map(|(k, p)| Ok((k.clone(), p.resolve(board)?)))
+                    .map(|(k, p)| Ok((k.clone(), p.resolve(board, now)?)))
                     .collect::<Result<_, String>>()?,
             ),
-            Param::Expr(e) => e.eval(board).map_err(|err| format!("`${{{}}}`: {err}", e.source()))?,
+            Param::Expr(e) => e
+                .eval(board, now)
+                .map_err(|err| format!("`${{{}}}`: {err}", e.source()))?,
         })
     }
 }

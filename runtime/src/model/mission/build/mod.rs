@@ -295,8 +295,8 @@ impl<'c> Builder<'c> {
             Provider::Initial(v) => Some(v.clone()),
             Provider::Result(Some(s)) => crate::model::expr::sample_of(s),
             Provider::Result(None) => None,
-            Provider::Computed(e) => e.eval(&self.samples_for(e, depth + 1)?).ok(),
-            Provider::ItemOf(e) => match e.eval(&self.samples_for(e, depth + 1)?).ok()? {
+            Provider::Computed(e) => e.eval(&self.samples_for(e, depth + 1)?, 0.0).ok(),
+            Provider::ItemOf(e) => match e.eval(&self.samples_for(e, depth + 1)?, 0.0).ok()? {
                 Value::Array(items) => items.into_iter().next(),
                 _ => None,
             },
@@ -308,7 +308,13 @@ impl<'c> Builder<'c> {
     fn samples_for(&self, e: &crate::model::expr::Expr, depth: u32) -> Option<BTreeMap<String, Value>> {
         let mut out = BTreeMap::new();
         for n in e.names() {
-            let providers = self.provided.get(n)?;
+            let Some(providers) = self.provided.get(n) else {
+                if n == crate::model::expr::NOW {
+                    out.insert(n.clone(), Value::from(0.0));
+                    continue;
+                }
+                return None;
+            };
             let v = providers.iter().find_map(|p| self.sample(p, depth))?;
             out.insert(n.clone(), v);
         }
@@ -319,7 +325,12 @@ impl<'c> Builder<'c> {
     /// values it has the kind of value its place needs.
     pub(super) fn check_exprs(&mut self) {
         for u in std::mem::take(&mut self.exprs) {
-            if let Some(missing) = u.expr.names().iter().find(|n| !self.provided.contains_key(*n)) {
+            if let Some(missing) = u
+                .expr
+                .names()
+                .iter()
+                .find(|n| !self.provided.contains_key(*n) && *n != crate::model::expr::NOW)
+            {
                 self.not_provided(missing, u.pos, &u.path, None);
                 continue;
             }
@@ -342,12 +353,16 @@ impl<'c> Builder<'c> {
             self.err(r.pos, &r.path, format!("`${{{}}}` is not an expression: {msg}", r.full));
             return;
         };
-        if let Some(missing) = e.names().iter().find(|n| !self.provided.contains_key(*n)) {
+        if let Some(missing) = e
+            .names()
+            .iter()
+            .find(|n| !self.provided.contains_key(*n) && *n != crate::model::expr::NOW)
+        {
             self.not_provided(missing, r.pos, &r.path, None);
             return;
         }
         let Some(samples) = self.samples_for(e, 0) else { return };
-        let value = match e.eval(&samples) {
+        let value = match e.eval(&samples, 0.0) {
             Ok(v) => v,
             Err(_) => {
                 if let Err(msg) = e.check(&samples, crate::model::expr::Want::Any) {

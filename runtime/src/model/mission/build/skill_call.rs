@@ -208,7 +208,7 @@ fn call_of(skill: &Spanned<String>, raw: &RawState) -> SkillCall {
     let feedback = pairs(&raw.feedback);
     let constant_json = param
         .is_constant()
-        .then(|| param.resolve(&std::collections::BTreeMap::new()).ok())
+        .then(|| param.resolve(&std::collections::BTreeMap::new(), 0.0).ok())
         .flatten()
         .and_then(|v| serde_json::to_vec(&v).ok());
     SkillCall {
