@@ -101,6 +101,8 @@ fn bench(c: &mut Criterion) {
         g.finish();
         plugin_call(c, reg, tag);
     }
+    // The language's benches run inline, as `transitions/noop_chain` does.
+    assert!(reg.set_isolation(Isolation::Inline).is_empty());
     language(c, &reg);
 }
 
