@@ -5,11 +5,8 @@
 //! branch succeeds; reactive nodes halting their running child within one
 //! blackboard write; and the load errors of wrong node shapes, located.
 
-use std::path::Path;
-
-use mission_e2e::{mission, registry, run};
+use mission_e2e::{has_error, load_errors, mission, registry, run};
 use mission_runtime::engine::events::{Event, Kind};
-use mission_runtime::model::mission::load_str;
 use mission_runtime::plugins::plugin::Isolation;
 use serde_json::json;
 
@@ -49,25 +46,6 @@ fn entry_of<'a>(ev: &'a [Event], state: &str) -> &'a Event {
     ev.iter()
         .find(|e| e.event == Kind::StateEntered && e.state.as_deref() == Some(state))
         .unwrap_or_else(|| panic!("{state} never entered: {:?}", entered(ev)))
-}
-
-/// Errors of a mission that must not load, as `LINE:COL message`.
-fn errors(yaml: &str) -> Vec<String> {
-    let reg = registry();
-    match load_str(Path::new("t.yaml"), yaml, Some(&reg)) {
-        Ok(_) => Vec::new(),
-        Err(r) => r
-            .diagnostics
-            .iter()
-            .filter(|d| d.severity == mission_runtime::model::diag::Severity::Error)
-            .map(|d| format!("{}:{} {}", d.pos.line, d.pos.col, d.message))
-            .collect(),
-    }
-}
-
-fn has(errs: &[String], at: &str, text: &str) -> bool {
-    errs.iter()
-        .any(|e| e.starts_with(&format!("{at} ")) && e.contains(text))
 }
 
 /// A mission whose one state `main` is `body` (indented under it), ending
@@ -557,25 +535,28 @@ states:
       otherwise: ok
     transitions: {ok: ok}
 "#;
-    let errs = errors(yaml);
+    let errs = load_errors(yaml);
     assert!(
-        has(&errs, "10:22", "`success_count: 4` cannot be met by 3 children"),
+        has_error(&errs, "10:22", "`success_count: 4` cannot be met by 3 children"),
         "{errs:#?}"
     );
     assert!(
-        has(&errs, "13:38", "a child of a tree node has no transitions"),
+        has_error(&errs, "13:38", "a child of a tree node has no transitions"),
         "{errs:#?}"
     );
-    assert!(has(&errs, "17:26", "no child ends with `hgih`"), "{errs:#?}");
+    assert!(has_error(&errs, "17:26", "no child ends with `hgih`"), "{errs:#?}");
     assert!(
-        has(&errs, "17:123", "`failure_count` only applies to `parallel`"),
+        has_error(&errs, "17:123", "`failure_count` only applies to `parallel`"),
         "{errs:#?}"
     );
-    assert!(has(&errs, "18:18", "no transition for `failure`"), "{errs:#?}");
-    assert!(has(&errs, "20:45", "`times` only applies to `repeat`"), "{errs:#?}");
-    assert!(has(&errs, "23:13", "`repeat` needs `times`"), "{errs:#?}");
+    assert!(has_error(&errs, "18:18", "no transition for `failure`"), "{errs:#?}");
     assert!(
-        has(&errs, "28:21", "`succeed_when: 4` cannot be met by 2 branches"),
+        has_error(&errs, "20:45", "`times` only applies to `repeat`"),
+        "{errs:#?}"
+    );
+    assert!(has_error(&errs, "23:13", "`repeat` needs `times`"), "{errs:#?}");
+    assert!(
+        has_error(&errs, "28:21", "`succeed_when: 4` cannot be met by 2 branches"),
         "{errs:#?}"
     );
     assert_eq!(errs.len(), 8, "{errs:#?}");
@@ -599,7 +580,7 @@ fn a_child_that_is_not_a_state_is_a_located_error() {
         let yaml = format!(
             "version: 1\nname: bad\noutcomes: [ok]\nsuccess: [ok]\ninitial: a\nstates:\n  a:\n    description: x\n    {shape}\n    transitions: {{success: ok, failure: ok}}\n"
         );
-        let errs = errors(&yaml);
-        assert!(has(&errs, at, text), "{shape}: {errs:#?}");
+        let errs = load_errors(&yaml);
+        assert!(has_error(&errs, at, text), "{shape}: {errs:#?}");
     }
 }

@@ -6,9 +6,8 @@
 
 use std::path::Path;
 
-use mission_e2e::{mission, registry, run};
+use mission_e2e::{has_error, load_errors, mission, registry, run};
 use mission_runtime::engine::events::{Event, Kind};
-use mission_runtime::model::mission::load_str;
 use mission_runtime::plugins::plugin::Isolation;
 use serde_json::{Value, json};
 
@@ -29,24 +28,6 @@ fn sets<'a>(ev: &'a [Event], key: &str) -> Vec<&'a Value> {
         .filter(|e| e.event == Kind::BlackboardSet && e.key.as_deref() == Some(key))
         .filter_map(|e| e.value.as_ref())
         .collect()
-}
-
-/// Errors of a mission that must not load, as `LINE:COL message`.
-fn errors(yaml: &str) -> Vec<String> {
-    let reg = registry();
-    match load_str(Path::new("t.yaml"), yaml, Some(&reg)) {
-        Ok(_) => Vec::new(),
-        Err(r) => r
-            .diagnostics
-            .iter()
-            .filter(|d| d.severity == mission_runtime::model::diag::Severity::Error)
-            .map(|d| format!("{}:{} {}", d.pos.line, d.pos.col, d.message))
-            .collect(),
-    }
-}
-
-fn has(errs: &[String], at: &str, text: &str) -> bool {
-    errs.iter().any(|e| e.starts_with(at) && e.contains(text))
 }
 
 const PATROL: &str = r#"
@@ -343,24 +324,24 @@ states:
     skill: Noop
     transitions: {done: ok}
 "#;
-    let errs = errors(yaml);
-    assert!(has(&errs, "10:12", "`batery`"), "{errs:#?}");
-    assert!(has(&errs, "14:14", "does not mix int and double"), "{errs:#?}");
-    assert!(has(&errs, "14:28", "no field `z`"), "{errs:#?}");
+    let errs = load_errors(yaml);
+    assert!(has_error(&errs, "10:12", "`batery`"), "{errs:#?}");
+    assert!(has_error(&errs, "14:14", "does not mix int and double"), "{errs:#?}");
+    assert!(has_error(&errs, "14:28", "no field `z`"), "{errs:#?}");
     assert!(
-        has(&errs, "14:45", "`n +` is not an expression: syntax error at column 4"),
+        has_error(&errs, "14:45", "`n +` is not an expression: syntax error at column 4"),
         "{errs:#?}"
     );
     assert!(
-        has(&errs, "18:14", "`n + 1` is an int here, but true or false is needed"),
+        has_error(&errs, "18:14", "`n + 1` is an int here, but true or false is needed"),
         "{errs:#?}"
     );
-    assert!(has(&errs, "18:7", "no entry without `if`"), "{errs:#?}");
+    assert!(has_error(&errs, "18:7", "no entry without `if`"), "{errs:#?}");
     assert!(
-        has(&errs, "21:22", "`n` is an int here, but a list is needed"),
+        has_error(&errs, "21:22", "`n` is an int here, but a list is needed"),
         "{errs:#?}"
     );
-    assert!(has(&errs, "20:3", "never be reached"), "{errs:#?}");
+    assert!(has_error(&errs, "20:3", "never be reached"), "{errs:#?}");
 }
 
 #[test]
@@ -386,10 +367,10 @@ states:
     skill: Random
     transitions: {low: ok, high: ok, done: ok}
 "#;
-    let errs = errors(yaml);
-    assert!(has(&errs, "11:21", "`r_4`"), "{errs:#?}");
+    let errs = load_errors(yaml);
+    assert!(has_error(&errs, "11:21", "`r_4`"), "{errs:#?}");
     assert!(
-        has(
+        has_error(
             &errs,
             "11:31",
             "`$wp.w1.z` has no value: it has no field `z` (its fields: `x`, `y`)"
@@ -397,7 +378,7 @@ states:
         "{errs:#?}"
     );
     assert!(
-        has(
+        has_error(
             &errs,
             "15:23",
             "`$wp.w1` has the wrong type: expected a number, found object"
@@ -405,7 +386,7 @@ states:
         "{errs:#?}"
     );
     assert!(
-        has(&errs, "18:11", "say after which outcomes the loop goes on"),
+        has_error(&errs, "18:11", "say after which outcomes the loop goes on"),
         "{errs:#?}"
     );
     assert_eq!(errs.len(), 4, "{errs:#?}");
@@ -464,12 +445,15 @@ states:
     feedback: {x: y}
     transitions: {done: ok}
 "#;
-    let errs = errors(yaml);
+    let errs = load_errors(yaml);
     assert!(
-        has(&errs, "11:16", "skill `Sleep` reports no feedback `elapsd`"),
+        has_error(&errs, "11:16", "skill `Sleep` reports no feedback `elapsd`"),
         "{errs:#?}"
     );
-    assert!(has(&errs, "15:16", "skill `Noop` reports no feedback `x`"), "{errs:#?}");
+    assert!(
+        has_error(&errs, "15:16", "skill `Noop` reports no feedback `x`"),
+        "{errs:#?}"
+    );
 }
 
 fn load_at(dir: &Path, name: &str) -> Result<mission_runtime::model::mission::Mission, String> {

@@ -185,3 +185,24 @@ pub fn code_and_text(out: &Output) -> (i32, String) {
         ),
     )
 }
+
+/// The errors of a mission that must not load (with the example plugin), as
+/// `LINE:COL message`.
+pub fn load_errors(yaml: &str) -> Vec<String> {
+    let reg = registry();
+    match load_str(Path::new("t.yaml"), yaml, Some(&reg)) {
+        Ok(_) => Vec::new(),
+        Err(r) => r
+            .diagnostics
+            .iter()
+            .filter(|d| d.severity == mission_runtime::model::diag::Severity::Error)
+            .map(|d| format!("{}:{} {}", d.pos.line, d.pos.col, d.message))
+            .collect(),
+    }
+}
+
+/// True when one of `errs` is at `at` (`LINE:COL`) and says `text`.
+pub fn has_error(errs: &[String], at: &str, text: &str) -> bool {
+    errs.iter()
+        .any(|e| e.starts_with(&format!("{at} ")) && e.contains(text))
+}
