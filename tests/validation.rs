@@ -161,3 +161,26 @@ fn an_outcome_no_transition_reaches_is_a_warning_not_an_error() {
             .starts_with("w.yaml:3:16: warning: no transition ends this machine with `never`")
     );
 }
+
+#[test]
+fn a_file_nested_a_hundred_thousand_deep_is_refused_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("deep.yaml");
+    let text = format!(
+        "version: 1\nname: x\noutcomes: [ok]\nsuccess: [ok]\ninitial: a\nstates: {}",
+        "[".repeat(100_000)
+    );
+    std::fs::write(&f, text).unwrap();
+    let t0 = std::time::Instant::now();
+    let out = mission_out(&["validate", &f.to_string_lossy()]);
+    let took = t0.elapsed().as_secs_f64();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("deep.yaml:6:520: error: the document nests more than 512 collections deep"),
+        "{err}"
+    );
+    // The snippet is cut around the place, not the whole 100 KB line.
+    assert!(err.lines().all(|l| l.len() < 300), "{err}");
+    assert!(took < 10.0, "validate took {took} s");
+}

@@ -145,6 +145,8 @@ pub fn render(file: &Path, source: &str, d: &Diagnostic) -> String {
         let pad = " ".repeat(width);
         let text = text.replace('\t', " ");
         let col = (d.pos.col as usize).saturating_sub(1).min(text.chars().count());
+        // A very long line is shown around the column, cut with `...`.
+        let (text, col) = window(&text, col);
         let avail = text.chars().count().saturating_sub(col).max(1);
         let len = (d.pos.len as usize).clamp(1, avail);
         let _ = writeln!(out, "{pad} |");
@@ -158,6 +160,30 @@ pub fn render(file: &Path, source: &str, d: &Diagnostic) -> String {
     }
     out
 }
+
+/// The characters of `text` around `col` (at most [`SNIPPET`] of them),
+/// with `...` where it was cut, and the column within what is kept.
+fn window(text: &str, col: usize) -> (String, usize) {
+    let n = text.chars().count();
+    if n <= SNIPPET {
+        return (text.to_owned(), col);
+    }
+    let start = col.saturating_sub(SNIPPET / 2).min(n - SNIPPET);
+    let mut out = String::new();
+    let mut shift = start;
+    if start > 0 {
+        out.push_str("...");
+        shift = start.saturating_sub(3);
+    }
+    out.extend(text.chars().skip(start).take(SNIPPET));
+    if start + SNIPPET < n {
+        out.push_str("...");
+    }
+    (out, col - shift)
+}
+
+/// The most characters of a source line a diagnostic shows.
+const SNIPPET: usize = 120;
 
 /// The closest candidate to `word`, if it is close enough to suggest.
 pub fn did_you_mean<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {

@@ -255,6 +255,12 @@ struct Open {
 /// "billion laughs").
 pub const MAX_NODES: usize = 1_000_000;
 
+/// The deepest a document may nest collections: a mission nests states
+/// in machines and tree nodes a few dozen levels at most, and a parser's
+/// work per token grows with the depth (100,000 nested `[` kept libyaml's
+/// scanner busy for minutes).
+pub const MAX_DEPTH: usize = 512;
+
 /// Nodes in a tree.
 fn size(n: &Node) -> usize {
     1 + match &n.kind {
@@ -282,6 +288,19 @@ fn attach(stack: &mut [Open], root: &mut Option<Node>, done: Node) {
         },
         Some(o) => o.items.push(done),
     }
+}
+
+/// An error when one more collection would nest deeper than [`MAX_DEPTH`].
+fn too_deep(stack: &[Open], pos: Pos) -> Result<(), Error> {
+    if stack.len() < MAX_DEPTH {
+        return Ok(());
+    }
+    Err(Error::new(
+        pos,
+        format!(
+            "the document nests more than {MAX_DEPTH} collections deep; a mission needs a few dozen levels at most"
+        ),
+    ))
 }
 
 /// Parses the first document of `text` into a tree (an empty document is
@@ -329,6 +348,7 @@ pub fn parse(text: &str) -> Result<Node, Error> {
                 Node { pos, ..n.clone() }
             }
             Event::SeqStart { pos, anchor } => {
+                too_deep(&stack, pos)?;
                 stack.push(Open {
                     pos,
                     anchor,
@@ -338,6 +358,7 @@ pub fn parse(text: &str) -> Result<Node, Error> {
                 continue;
             }
             Event::MapStart { pos, anchor } => {
+                too_deep(&stack, pos)?;
                 stack.push(Open {
                     pos,
                     anchor,
@@ -802,6 +823,19 @@ mod tests {
         assert!(e.pos.unwrap().line >= 2, "{e:?}");
         let e = parse("a: *nowhere\n").unwrap_err();
         assert_eq!(e.message, "unknown anchor `nowhere`");
+    }
+
+    #[test]
+    fn a_document_nested_too_deep_is_refused_at_once() {
+        let text = format!("states: {}", "[".repeat(100_000));
+        let t0 = std::time::Instant::now();
+        let e = parse(&text).unwrap_err();
+        assert!(e.message.contains("nests more than 512"), "{}", e.message);
+        assert_eq!(e.pos.map(|p| (p.line, p.col)), Some((1, 8 + MAX_DEPTH as u32)));
+        assert!(t0.elapsed().as_secs_f64() < 2.0, "took {:?}", t0.elapsed());
+        // Deep but within the limit is fine.
+        let ok = format!("a: {}1{}", "[".repeat(100), "]".repeat(100));
+        assert!(parse(&ok).is_ok());
     }
 
     #[test]
