@@ -242,3 +242,25 @@ fn concurrent_runs_on_one_machine_are_all_listed_and_each_drives_its_own_robot()
         );
     }
 }
+
+#[test]
+fn a_journal_that_cannot_be_written_is_said_last_and_in_the_exit_status() {
+    // /dev/full: every write fails with "No space left on device".
+    let listen = format!("tcp/127.0.0.1:{}", mission_e2e::free_port());
+    let out = mission_e2e::mission_out(&[
+        "run",
+        "missions/examples/count.yaml",
+        "--listen",
+        &listen,
+        "--journal",
+        "/dev/full",
+    ]);
+    assert_eq!(out.status.code(), Some(3), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let last = stdout.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or_default();
+    assert!(
+        last.contains("journal /dev/full is INCOMPLETE: a write failed (No space left on device"),
+        "{last}"
+    );
+    assert!(last.contains("later event(s) not written"), "{last}");
+}

@@ -10,6 +10,9 @@ pub const EXIT_OK: u8 = 0;
 pub const EXIT_FAILURE: u8 = 1;
 /// Exit status: invalid input (mission file, journal, arguments).
 pub const EXIT_INVALID: u8 = 2;
+/// Exit status: the run ended but its journal is incomplete (a write
+/// failed: a full disk, a lost mount).
+pub const EXIT_JOURNAL: u8 = 3;
 /// Exit status: interrupted by Ctrl-C.
 pub const EXIT_INTERRUPTED: u8 = 130;
 

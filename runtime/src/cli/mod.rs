@@ -28,7 +28,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub use context::Context;
-pub use error::{CliError, CliResult, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK};
+pub use error::{CliError, CliResult, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_JOURNAL, EXIT_OK};
 pub use options::{ExecArgs, NetArgs, ResumeFrom, RunArgs, SimClock};
 pub use run::new_run_id;
 

@@ -10,9 +10,9 @@ use serde_json::Value;
 use super::context::{Context, parse_set};
 use super::drive::{Driven, choose_robots, mission_clock, open_run_session};
 use super::error::{CliError, CliResult};
-use super::error::{EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK};
+use super::error::{EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_JOURNAL, EXIT_OK};
 pub use super::options::{ExecArgs, NetArgs, ResumeFrom, RunArgs, SimClock};
-use crate::engine::events::{Bus, Journal, Sink, Trace};
+use crate::engine::events::{Bus, Journal, JournalHealth, Sink, Trace};
 use crate::engine::executor::{Executor, RunOptions, RunSummary, Stop};
 use crate::model::mission::{Mission, load_file, valid_name};
 use crate::net::remote::Telemetry;
@@ -146,17 +146,18 @@ fn prepare(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> Result<(Missi
 }
 
 /// The journal (created, or appended to on resume) and the live trace.
-fn sinks(path: &Path, args: &RunArgs<'_>) -> Result<Vec<Box<dyn Sink>>, CliError> {
+fn sinks(path: &Path, args: &RunArgs<'_>) -> Result<(Vec<Box<dyn Sink>>, JournalHealth), CliError> {
     let opened = match args.resume {
         Some(_) => Journal::append(path),
         None => Journal::create(path),
     };
     let journal = opened.map_err(|e| fail(format!("cannot create journal {}: {e}", path.display())))?;
+    let health = journal.health();
     let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(journal)];
     if !args.exec.quiet {
         sinks.push(Box::new(Trace::new(std::io::stdout(), args.exec.verbose)));
     }
-    Ok(sinks)
+    Ok((sinks, health))
 }
 
 /// The exit status of a finished run.
@@ -227,7 +228,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> CliResult
         || PathBuf::from("runs").join(format!("{run_id}.jsonl")),
         Path::to_path_buf,
     );
-    let sinks = sinks(&journal_path, args)?;
+    let (sinks, health) = sinks(&journal_path, args)?;
     let bus = match args.resume {
         Some(r) => Bus::continuing(
             sinks,
@@ -282,11 +283,23 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> CliResult
     drop(server);
     robot_net.close();
     net.close();
+    // The journal was flushed when the executor's bus was dropped.
+    let kind = if summary.success { "success" } else { "failure" };
+    if let Some((why, lost)) = health.problem() {
+        // Said last, and in the exit status: a sweep or a supervisor must
+        // not take the record for a whole one.
+        println!(
+            "{}: {} ({kind}); journal {} is INCOMPLETE: a write failed ({why}); {lost} later event(s) not written",
+            mission.name,
+            summary.outcome,
+            journal_path.display()
+        );
+        return Ok(EXIT_JOURNAL);
+    }
     println!(
-        "{}: {} ({}); journal {}",
+        "{}: {} ({kind}); journal {}",
         mission.name,
         summary.outcome,
-        if summary.success { "success" } else { "failure" },
         journal_path.display()
     );
     Ok(status_of(&summary))

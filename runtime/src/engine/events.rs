@@ -397,6 +397,10 @@ struct JournalOut {
     dirty: bool,
     failed: bool,
     stopping: bool,
+    /// What the failed write said.
+    error: Option<String>,
+    /// Events not written since it failed.
+    lost: u64,
 }
 
 impl JournalOut {
@@ -413,7 +417,8 @@ impl JournalOut {
             && !self.failed
         {
             self.failed = true;
-            tracing::error!("journal write failed: {err}; the run goes on, later events may be missing");
+            self.error = Some(err.to_string());
+            tracing::error!("journal write failed: {err}; the run goes on, later events are not written");
         }
     }
 }
@@ -447,6 +452,8 @@ impl Journal {
                 dirty: false,
                 failed: false,
                 stopping: false,
+                error: None,
+                lost: 0,
             }),
             stop: std::sync::Condvar::new(),
         });
@@ -471,6 +478,25 @@ impl Journal {
     fn out(&self) -> std::sync::MutexGuard<'_, JournalOut> {
         self.shared.out.lock().unwrap_or_else(|e| e.into_inner())
     }
+
+    /// A handle that says, after the run, whether every event was written.
+    pub fn health(&self) -> JournalHealth {
+        JournalHealth(std::sync::Arc::clone(&self.shared))
+    }
+}
+
+/// Whether a [`Journal`] wrote every event (see [`Journal::health`]).
+#[derive(Debug, Clone)]
+pub struct JournalHealth(std::sync::Arc<JournalShared>);
+
+impl JournalHealth {
+    /// `None` when every event so far was written; else what the failed
+    /// write said and how many events were not written after it (the
+    /// one being written then may be cut short).
+    pub fn problem(&self) -> Option<(String, u64)> {
+        let g = self.0.out.lock().unwrap_or_else(|e| e.into_inner());
+        g.error.clone().map(|e| (e, g.lost))
+    }
 }
 
 impl Drop for Journal {
@@ -489,6 +515,12 @@ impl Drop for Journal {
 impl Sink for Journal {
     fn event(&mut self, e: &Event) {
         let mut g = self.out();
+        // After a failed write nothing more is written (it would only add
+        // torn lines); the events are counted.
+        if g.failed {
+            g.lost += 1;
+            return;
+        }
         let r = serde_json::to_writer(&mut g.w, e)
             .map_err(io::Error::other)
             .and_then(|()| g.w.write_all(b"\n"));
