@@ -3,12 +3,11 @@
 //! embedded simulator, far faster than real time) and wall time against a
 //! real-time robot, so a simulated run predicts which timeouts fire.
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use mission_e2e::{Proc, free_port, journal_json, mission_cmd, sim_bin, state_exits, wait_exit};
+use mission_e2e::{Proc, free_port, journal_json, mission_cmd, state_exits, wait_exit};
 use serde_json::Value;
 
 /// Runs `mission` (a file) to its end; its exit code, journal and the wall
@@ -157,16 +156,7 @@ fn sleep_sleeps_robot_time_in_a_lockstep_run() {
 
 /// `sim serve room` in real time on `port`; ends by itself.
 fn serve_realtime(port: u16) -> Proc {
-    let mut c = Command::new(sim_bin())
-        .args(["serve", "room", "--clock", "realtime", "--max-seconds", "60"])
-        .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("sim starts");
-    let mut line = String::new();
-    BufReader::new(c.stdout.take().unwrap()).read_line(&mut line).unwrap();
-    assert!(line.contains("serving"), "{line}");
-    Proc(c)
+    mission_e2e::serve_room(port, "realtime", 60)
 }
 
 #[test]

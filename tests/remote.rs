@@ -4,24 +4,15 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use mission_bus::{Bus, BusOptions};
-use mission_e2e::{Proc, free_port, journal_json as journal, mission_cmd, root, sim_bin, wait_exit, wait_for};
+use mission_e2e::{Proc, free_port, journal_json as journal, mission_cmd, root, wait_exit, wait_for};
 use robot_interface::{self as ri, RobotState};
 
 fn sim(port: u16, clock: &str) -> Proc {
-    let mut c = Command::new(sim_bin())
-        .args(["serve", "room", "--clock", clock, "--max-seconds", "120"])
-        .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("sim starts");
-    let mut line = String::new();
-    BufReader::new(c.stdout.take().unwrap()).read_line(&mut line).unwrap();
-    assert!(line.contains("serving"), "{line}");
-    Proc(c)
+    mission_e2e::serve_room(port, clock, 120)
 }
 
 fn run(mission: &str, sim_port: u16, listen: u16, run_id: &str, journal: &Path, extra: &[&str]) -> Proc {

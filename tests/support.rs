@@ -206,3 +206,29 @@ pub fn has_error(errs: &[String], at: &str, text: &str) -> bool {
     errs.iter()
         .any(|e| e.starts_with(&format!("{at} ")) && e.contains(text))
 }
+
+/// `sim serve room` on `tcp/127.0.0.1:PORT` with `clock` (`lockstep` or
+/// `realtime`), once it says it serves; it ends by itself after
+/// `max_seconds`.
+pub fn serve_room(port: u16, clock: &str, max_seconds: u32) -> Proc {
+    use std::io::BufRead as _;
+    let mut c = std::process::Command::new(sim_bin())
+        .args([
+            "serve",
+            "room",
+            "--clock",
+            clock,
+            "--max-seconds",
+            &max_seconds.to_string(),
+        ])
+        .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("sim starts");
+    let mut line = String::new();
+    std::io::BufReader::new(c.stdout.take().expect("piped"))
+        .read_line(&mut line)
+        .expect("sim's first line");
+    assert!(line.contains("serving"), "{line}");
+    Proc(c)
+}
