@@ -608,7 +608,7 @@ fn run_example(file: &str, extra: &[&str]) -> (i32, String, String) {
 #[test]
 fn the_shipped_examples_run_to_the_outcome_they_describe() {
     for (file, want) in [
-        ("missions/examples/count.yaml", "count: "),
+        ("missions/examples/count.yaml", "count: enough (success)"),
         ("missions/examples/repeat.yaml", "repeat: done"),
         ("missions/examples/battery.yaml", "battery: low_battery"),
         ("missions/examples/patrol.yaml", "patrol: low_battery"),
@@ -620,10 +620,7 @@ fn the_shipped_examples_run_to_the_outcome_they_describe() {
     ] {
         let (code, last, text) = run_example(file, &[]);
         assert!(last.contains(want), "{file}: {last}\n{text}");
-        assert!(
-            code == 0 || file.ends_with("count.yaml"),
-            "{file} exited {code}:\n{text}"
-        );
+        assert_eq!(code, 0, "{file} exited {code}:\n{text}");
     }
 }
 

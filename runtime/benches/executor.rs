@@ -131,25 +131,16 @@ fn language(c: &mut Criterion, reg: &Registry) {
     g.throughput(Throughput::Elements(STATES as u64));
     // The plain chain under a guard that reads an entry no state writes:
     // what a guard costs the steps that do not touch what it watches.
-    let mut guarded_noops = String::from(
-        "version: 1\nname: bench\nblackboard: {battery: 1.0}\noutcomes: [ok]\nsuccess: [ok]\ninitial: m\nstates:\n  m:\n    while: \"battery >= 0.2\"\n    machine:\n      outcomes: [done]\n      initial: s0\n      states:\n",
-    );
-    for i in 0..STATES {
-        let next = if i + 1 == STATES {
-            "done".to_owned()
-        } else {
-            format!("s{}", i + 1)
-        };
-        let _ = writeln!(
-            guarded_noops,
-            "        s{i}: {{skill: Noop, transitions: {{done: {next}}}}}"
-        );
-    }
-    guarded_noops.push_str("    transitions: {done: ok, while_false: ok}\n");
     for (name, text) in [
-        ("noop_chain_guarded", guarded_noops),
-        ("set_chain", set_chain(STATES, None)),
-        ("set_chain_guarded", set_chain(STATES, Some("n >= 0"))),
+        (
+            "noop_chain_guarded",
+            machine_chain("skill: Noop", STATES, Some("battery >= 0.2")),
+        ),
+        ("set_chain", machine_chain("set: {n: \"n + 1\"}", STATES, None)),
+        (
+            "set_chain_guarded",
+            machine_chain("set: {n: \"n + 1\"}", STATES, Some("n >= 0")),
+        ),
     ] {
         let m = load_str(Path::new("bench.yaml"), &text, Some(reg))
             .expect("valid")
@@ -185,11 +176,12 @@ fn plugin_call(c: &mut Criterion, reg: &Registry, tag: &str) {
     });
 }
 
-/// A mission of `n` assignments in a row (`n = n + 1`) inside one machine,
-/// guarded by `guard` (`while:`, re-checked on every write) when given.
-fn set_chain(n: usize, guard: Option<&str>) -> String {
+/// A mission of `n` states in a row each doing `step` (`skill: Noop`,
+/// `set: {...}`) inside one machine, guarded by `guard` (`while:`,
+/// re-checked on every write of an entry it reads) when given.
+fn machine_chain(step: &str, n: usize, guard: Option<&str>) -> String {
     let mut y = String::from(
-        "version: 1\nname: bench\nblackboard: {n: 0}\noutcomes: [ok]\nsuccess: [ok]\ninitial: m\nstates:\n  m:\n",
+        "version: 1\nname: bench\nblackboard: {n: 0, battery: 1.0}\noutcomes: [ok]\nsuccess: [ok]\ninitial: m\nstates:\n  m:\n",
     );
     if let Some(g) = guard {
         let _ = writeln!(y, "    while: \"{g}\"");
@@ -201,10 +193,7 @@ fn set_chain(n: usize, guard: Option<&str>) -> String {
         } else {
             format!("s{}", i + 1)
         };
-        let _ = writeln!(
-            y,
-            "        s{i}: {{set: {{n: \"n + 1\"}}, transitions: {{done: {next}}}}}"
-        );
+        let _ = writeln!(y, "        s{i}: {{{step}, transitions: {{done: {next}}}}}");
     }
     let tail = if guard.is_some() {
         "{done: ok, while_false: ok}"

@@ -29,25 +29,6 @@ impl<'a> Executor<'a> {
             let Some(st) = m.states.get(cur) else {
                 return Exit::Outcome(ERROR_OUTCOME.into(), Some(format!("{} has no state {cur}", m.path)));
             };
-            if st.guarded.is_empty() {
-                // The shortest path: where each outcome leads is fixed.
-                let next_of = |o: &str| match st.target(o) {
-                    Some(Target::State(i)) => Some(m.states[*i].path.to_string()),
-                    Some(Target::Exit(name)) => Some(format!("outcome:{name}")),
-                    None => Some(format!("outcome:{ERROR_OUTCOME} (unhandled `{o}`)")),
-                };
-                match self.run_state(st, token, &next_of) {
-                    Exit::Halted(m) => return Exit::Halted(m),
-                    Exit::Outcome(o, msg) => match st.target(&o) {
-                        Some(Target::State(i)) => {
-                            cur = *i;
-                            continue;
-                        }
-                        Some(Target::Exit(name)) => return Exit::Outcome(Cow::Borrowed(name), msg),
-                        None => return unhandled(&o, st, msg),
-                    },
-                }
-            }
             // Where the outcome leads is decided once, when the state's
             // exit is journaled (conditional transitions read the
             // blackboard then), and followed here.
@@ -137,7 +118,7 @@ impl<'a> Executor<'a> {
                 e.attempt = Some(attempt);
                 e
             });
-            let exit = match if st.plain { None } else { self.entry_check(st) } {
+            let exit = match self.entry_check(st) {
                 Some(exit) => exit,
                 None => self.run_guarded(st, &token, attempt, iteration),
             };
@@ -154,11 +135,7 @@ impl<'a> Executor<'a> {
             let retry = matches!(&exit, Exit::Outcome(o, _) if st.retry.on.iter().any(|r| r == o))
                 && attempt < st.retry.attempts
                 && !parent.is_cancelled();
-            let exit = if retry || st.plain {
-                exit
-            } else {
-                self.on_exit(st, exit)
-            };
+            let exit = if retry { exit } else { self.on_exit(st, exit) };
             self.shared.bus.emit_with(|| {
                 let mut e = Event::new(Kind::StateExited).state(&st.path);
                 e.skill = skill.map(str::to_owned);

@@ -168,9 +168,6 @@ pub struct State {
     pub on_exit: Vec<(String, Vec<(String, Expr)>)>,
     /// Run again and again (`loop:`).
     pub looped: Option<Box<Loop>>,
-    /// None of the above (no conditional transitions, guard, entry
-    /// conditions, `on_exit` or loop): the executor's shortest path.
-    pub plain: bool,
     /// Halt and end with `timeout` after this long.
     pub timeout: Option<Duration>,
     /// Retry policy.

@@ -77,11 +77,6 @@ impl Builder<'_> {
                 self.transitions(&own, raw.transitions.as_ref(), sib)
             }
         };
-        let plain = flow.guard.is_none()
-            && flow.pre.is_empty()
-            && flow.on_exit.is_empty()
-            && flow.looped.is_none()
-            && guarded.is_empty();
         State {
             name,
             seed_key: path_key(&path),
@@ -93,7 +88,6 @@ impl Builder<'_> {
             guard: flow.guard,
             pre: flow.pre,
             on_exit: flow.on_exit,
-            plain,
             looped: flow.looped.map(Box::new),
             timeout,
             retry,
