@@ -69,7 +69,7 @@ fn machine(out: &mut String, m: &Machine, success: &[String], depth: usize) {
     };
     for s in &m.states {
         for (o, t) in &s.transitions {
-            let guarded = s.guarded.iter().find(|(g, _)| g == o).map(|(_, alts)| alts);
+            let guarded = s.guarded().iter().find(|(g, _)| g == o).map(|(_, alts)| alts);
             let choice = matches!(s.body, Body::Choice);
             for (cond, alt) in guarded.into_iter().flatten() {
                 let label = if choice {
@@ -105,13 +105,13 @@ fn machine(out: &mut String, m: &Machine, success: &[String], depth: usize) {
 /// timeout and retry, one per line.
 fn extras_of(s: &State) -> Vec<String> {
     let mut extras = Vec::new();
-    if let Some(g) = &s.guard {
+    if let Some(g) = s.guard() {
         extras.push(format!("while {}", g.source()));
     }
-    for (cond, outcome) in &s.pre {
+    for (cond, outcome) in s.pre() {
         extras.push(format!("{outcome} if {}", cond.source()));
     }
-    if let Some(l) = &s.looped {
+    if let Some(l) = s.looped() {
         let mut parts = Vec::new();
         if let Some(items) = &l.items {
             // The name as written (inside its own blackboard, the key has

@@ -132,9 +132,9 @@ fn state_node(s: &State, parent: Option<&Machine>) -> Value {
 /// transitions (`[{outcome, if, to}]`, tried in order before the plain
 /// one), `while`, entry conditions and loop.
 fn flow_node(s: &State, v: &mut serde_json::Map<String, Value>, name_of: &dyn Fn(&Target) -> String) {
-    if !s.guarded.is_empty() {
+    if !s.guarded().is_empty() {
         let conds: Vec<Value> = s
-            .guarded
+            .guarded()
             .iter()
             .flat_map(|(o, alts)| {
                 alts.iter()
@@ -143,10 +143,10 @@ fn flow_node(s: &State, v: &mut serde_json::Map<String, Value>, name_of: &dyn Fn
             .collect();
         v.insert("conditions".into(), Value::Array(conds));
     }
-    if let Some(g) = &s.guard {
+    if let Some(g) = s.guard() {
         v.insert("while".into(), Value::String(g.source().to_owned()));
     }
-    for (c, outcome) in &s.pre {
+    for (c, outcome) in s.pre() {
         let key = match *outcome {
             crate::model::mission::SKIPPED_OUTCOME => "skip_if",
             crate::model::mission::SUCCEEDED_OUTCOME => "success_if",
@@ -154,7 +154,7 @@ fn flow_node(s: &State, v: &mut serde_json::Map<String, Value>, name_of: &dyn Fn
         };
         v.insert(key.into(), Value::String(c.source().to_owned()));
     }
-    if let Some(l) = &s.looped {
+    if let Some(l) = s.looped() {
         let mut o = serde_json::Map::new();
         if let Some(e) = &l.items {
             o.insert("for_each".into(), Value::String(e.source().to_owned()));

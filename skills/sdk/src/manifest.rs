@@ -153,6 +153,11 @@ impl<'a> Reply<'a> {
             }
             let (s, tail) = tail.split_at(len);
             rest = tail;
+            if s.is_ascii() {
+                // SAFETY: ASCII is UTF-8 (outcomes and most messages are
+                // ASCII: checked first, as it is the cheaper test).
+                return Ok(unsafe { std::str::from_utf8_unchecked(s) });
+            }
             std::str::from_utf8(s).map_err(|_| format!("the result's {what} is not UTF-8"))
         };
         let outcome = text("outcome")?;

@@ -172,7 +172,7 @@ impl<'a> Executor<'a> {
     /// The `n`-th run of child `c` by a repeating decorator: each run
     /// draws from its own seed, as a loop's iterations do.
     fn child_nth(&self, t: &Tree, c: &'a State, token: &Arc<Token>, n: u32) -> Ended {
-        let exit = match &c.looped {
+        let exit = match c.looped() {
             Some(_) => self.run_state(c, token, &|_| None),
             None => self.run_once(c, token, &|_| None, u64::from(n)),
         };

@@ -11,12 +11,12 @@ impl<'a> Executor<'a> {
     /// `failure_if`, `success_if`, `skip_if`: the first that holds ends
     /// the state before it runs.
     pub(super) fn entry_check(&self, st: &'a State) -> Option<Exit<'a>> {
-        if st.pre.is_empty() {
+        if st.pre().is_empty() {
             return None;
         }
         let now = self.shared.now();
         let bb = self.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-        for (cond, outcome) in &st.pre {
+        for (cond, outcome) in st.pre() {
             match cond.eval_bool(&bb, now) {
                 Ok(true) => {
                     return Some(Exit::Outcome(
@@ -120,21 +120,21 @@ impl<'a> Executor<'a> {
     /// of `halted`), then those of `any`. A failing one ends the state
     /// with `error`.
     pub(super) fn on_exit(&self, st: &'a State, exit: Exit<'a>) -> Exit<'a> {
-        if st.on_exit.is_empty() {
+        if st.on_exit().is_empty() {
             return exit;
         }
         let key = match &exit {
             Exit::Outcome(o, _) => o.as_ref(),
             Exit::Halted(_) => "halted",
         };
-        for (k, assign) in &st.on_exit {
+        for (k, assign) in st.on_exit() {
             if k == key
                 && let Err(e) = self.assign(st, assign)
             {
                 return Exit::Outcome(ERROR_OUTCOME.into(), Some(format!("on_exit {k}: {e}")));
             }
         }
-        if let Some((_, assign)) = st.on_exit.iter().find(|(k, _)| k == "any")
+        if let Some((_, assign)) = st.on_exit().iter().find(|(k, _)| k == "any")
             && let Err(e) = self.assign(st, assign)
         {
             return Exit::Outcome(ERROR_OUTCOME.into(), Some(format!("on_exit any: {e}")));
@@ -301,10 +301,29 @@ impl Shared {
             e.value = Some(value.clone());
             e
         });
-        self.blackboard
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .insert(key.to_owned(), value);
+        // With guards watching, the write and their re-check are one step
+        // under the guards' lock (taken before the blackboard's, as `watch`
+        // takes them): no guard comes or goes in between, and the
+        // blackboard is locked once.
+        let guards =
+            (self.n_guards.load(Ordering::Acquire) > 0).then(|| self.guards.lock().unwrap_or_else(|e| e.into_inner()));
+        let mut trips: Vec<(usize, String)> = Vec::new();
+        {
+            let mut bb = self.blackboard.lock().unwrap_or_else(|e| e.into_inner());
+            bb.insert(key.to_owned(), value);
+            for (i, g) in guards.iter().flat_map(|g| g.iter().enumerate()) {
+                if !g.expr.reads(key) {
+                    continue;
+                }
+                // Reading the clock costs more than most guards do.
+                let now = if g.expr.reads_clock() { self.now() } else { 0.0 };
+                match g.expr.eval_bool(&bb, now) {
+                    Ok(true) => {}
+                    Ok(false) => trips.push((i, format!("`{}` no longer holds (`{key}` changed)", g.expr.source()))),
+                    Err(err) => trips.push((i, format!("the condition `{}`: {err}", g.expr.source()))),
+                }
+            }
+        }
         // (Built before the insert, which takes the value, when a sink
         // listens; a sink added in between sees the key only.)
         self.bus.emit_with(|| {
@@ -314,30 +333,14 @@ impl Shared {
                 e
             })
         });
-        if self.n_guards.load(Ordering::Acquire) > 0 {
-            self.recheck_guards(key);
-        }
-    }
-
-    /// After `key` was written: every guard reading it is checked, and one
-    /// that no longer holds halts its state.
-    fn recheck_guards(&self, key: &str) {
-        let guards = self.guards.lock().unwrap_or_else(|e| e.into_inner());
-        for g in guards.iter().filter(|g| g.expr.reads(key)) {
-            let holds = {
-                let now = self.now();
-                let bb = self.blackboard.lock().unwrap_or_else(|e| e.into_inner());
-                g.expr.eval_bool(&bb, now)
-            };
-            let why = match holds {
-                Ok(true) => continue,
-                Ok(false) => format!("`{}` no longer holds (`{key}` changed)", g.expr.source()),
-                Err(e) => format!("the condition `{}`: {e}", g.expr.source()),
-            };
-            let mut t = g.tripped.lock().unwrap_or_else(|e| e.into_inner());
-            if t.is_none() {
-                *t = Some(why);
-                self.cancel(&g.token);
+        if let Some(guards) = guards {
+            for (i, why) in trips {
+                let g = &guards[i];
+                let mut t = g.tripped.lock().unwrap_or_else(|e| e.into_inner());
+                if t.is_none() {
+                    *t = Some(why);
+                    self.cancel(&g.token);
+                }
             }
         }
     }

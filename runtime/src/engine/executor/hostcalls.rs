@@ -8,6 +8,7 @@ use super::*;
 /// Runs `f` with the host table of one skill run of `state`: its calls see
 /// `shared` and `token`; what the skill declared on the bus is undeclared
 /// when `f` returns.
+#[inline(always)]
 pub(super) fn with_host_api<R>(
     shared: &Shared,
     token: &Arc<Token>,
@@ -20,7 +21,7 @@ pub(super) fn with_host_api<R>(
         token,
         state,
         feedback,
-        decls: Mutex::new(BTreeMap::new()),
+        decls: Mutex::new(Decls::default()),
     };
     let api = HostApi {
         size: std::mem::size_of::<HostApi>(),
@@ -52,12 +53,36 @@ struct SkillHost<'a> {
     feedback: &'a [(String, String)],
     /// Subscriptions and tokens the skill declared, by handle; all dropped
     /// (undeclared) when the run ends.
-    decls: Mutex<BTreeMap<i64, Decl>>,
+    decls: Mutex<Decls>,
 }
 
 enum Decl {
     Sub(mission_bus::Subscription),
     Token(#[allow(dead_code)] mission_bus::Token),
+}
+
+/// What one skill run declared, by handle (from 1, never reused within the
+/// run). A run declares a few at most: a list, searched.
+#[derive(Default)]
+struct Decls {
+    last: i64,
+    items: Vec<(i64, Decl)>,
+}
+
+impl Decls {
+    fn add(&mut self, d: Decl) -> i64 {
+        self.last += 1;
+        self.items.push((self.last, d));
+        self.last
+    }
+
+    fn get(&self, handle: &i64) -> Option<&Decl> {
+        self.items.iter().find(|(h, _)| h == handle).map(|(_, d)| d)
+    }
+
+    fn remove(&mut self, handle: i64) {
+        self.items.retain(|(h, _)| *h != handle);
+    }
 }
 
 /// The `bus_*` host calls: the skill's synchronous view of the session.
@@ -91,15 +116,6 @@ mod netcalls {
         } else {
             Duration::ZERO
         }
-    }
-
-    fn next_handle(h: &SkillHost<'_>) -> i64 {
-        h.decls
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .keys()
-            .next_back()
-            .map_or(1, |k| k + 1)
     }
 
     pub(super) unsafe extern "C" fn put(ctx: *mut c_void, key: RStr, payload: RStr, out: *mut RBytes) -> i32 {
@@ -140,14 +156,7 @@ mod netcalls {
             net.subscribe(&key, cap)
         };
         match sub {
-            Ok(s) => {
-                let id = next_handle(h);
-                h.decls
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .insert(id, Decl::Sub(s));
-                id
-            }
+            Ok(s) => h.decls.lock().unwrap_or_else(|e| e.into_inner()).add(Decl::Sub(s)),
             Err(e) => i64::from(fail(out, e)),
         }
     }
@@ -232,14 +241,7 @@ mod netcalls {
             return i64::from(BUS_UNAVAILABLE);
         };
         match net.declare_token(&text(key)) {
-            Ok(t) => {
-                let id = next_handle(h);
-                h.decls
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .insert(id, Decl::Token(t));
-                id
-            }
+            Ok(t) => h.decls.lock().unwrap_or_else(|e| e.into_inner()).add(Decl::Token(t)),
             Err(e) => i64::from(fail(out, e)),
         }
     }
@@ -263,11 +265,7 @@ mod netcalls {
     }
 
     pub(super) unsafe extern "C" fn undeclare(ctx: *mut c_void, handle: i64) {
-        host(ctx)
-            .decls
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .remove(&handle);
+        host(ctx).decls.lock().unwrap_or_else(|e| e.into_inner()).remove(handle);
     }
 }
 

@@ -61,8 +61,9 @@ impl<'a> Executor<'a> {
 
     /// Where `outcome` of `st` leads now: conditional transitions read the
     /// blackboard.
+    #[inline]
     fn target_of(&self, st: &'a State, outcome: &str) -> Result<Option<&'a Target>, String> {
-        if st.guarded.is_empty() {
+        if st.guarded().is_empty() {
             return Ok(st.target(outcome));
         }
         let now = self.shared.now();
@@ -71,13 +72,14 @@ impl<'a> Executor<'a> {
     }
 
     /// Runs a state: once, or as its loop says.
+    #[inline]
     pub(super) fn run_state(
         &self,
         st: &'a State,
         parent: &Arc<Token>,
         next_of: &dyn Fn(&str) -> Option<String>,
     ) -> Exit<'a> {
-        match &st.looped {
+        match st.looped() {
             Some(l) => self.run_loop(st, l, parent, next_of),
             None => self.run_once(st, parent, next_of, 0),
         }
@@ -103,7 +105,7 @@ impl<'a> Executor<'a> {
         };
         loop {
             let deadline = st.timeout.map(|t| parent.clock.now() + t.as_secs_f64());
-            let token = if deadline.is_some() || st.guard.is_some() {
+            let token = if deadline.is_some() || st.guard().is_some() {
                 parent.child(deadline)
             } else {
                 Arc::clone(parent)
@@ -167,8 +169,9 @@ impl<'a> Executor<'a> {
 
     /// The body under its `while` guard (when it has one), with the leaf
     /// registered for the halt watchdog and `active`.
+    #[inline(always)]
     fn run_guarded(&self, st: &'a State, token: &Arc<Token>, attempt: u32, iteration: u64) -> Exit<'a> {
-        let watch = match &st.guard {
+        let watch = match st.guard() {
             Some(g) => match self.watch(g, token) {
                 Ok(w) => Some(w),
                 Err(exit) => return exit,

@@ -140,21 +140,45 @@ pub struct Scope {
 }
 
 /// A state.
+///
+/// Laid out in declaration order (`repr(C)`), the fields every step reads
+/// first: a step of a plain skill chain touches the first few cache lines
+/// of its state only, and what the mission language adds is one pointer
+/// ([`State::flow`]), absent on a state that uses none of it.
 #[derive(Debug, Clone)]
+#[repr(C)]
 pub struct State {
-    /// Name within its machine.
-    pub name: String,
     /// Full path, e.g. `namo/clear_obstacle/Clear`.
     pub path: std::sync::Arc<str>,
     /// The path's share of its skill's seed
     /// ([`path_key`]), computed at load.
     pub seed_key: u64,
-    /// Free text.
-    pub description: Option<String>,
-    /// What it runs.
-    pub body: Body,
+    /// Its conditions, guard, loop and exit assignments; `None` when it
+    /// has none of them.
+    pub flow: Option<Box<Flow>>,
+    /// Halt and end with `timeout` after this long.
+    pub timeout: Option<Duration>,
     /// Outcome -> where to go.
     pub transitions: Transitions,
+    /// Retry policy.
+    pub retry: Retry,
+    /// What it runs.
+    pub body: Body,
+    /// Name within its machine.
+    pub name: String,
+    /// Free text.
+    pub description: Option<String>,
+    /// Every outcome the state can end with (for graphs and checks).
+    pub outcomes: Vec<String>,
+    /// False when the outcomes are not known (a skill that is not loaded,
+    /// or loading without a catalog): they are then not checked.
+    pub outcomes_known: bool,
+}
+
+/// What the mission language adds to a state beyond its body, transitions,
+/// timeout and retries.
+#[derive(Debug, Clone, Default)]
+pub struct Flow {
     /// Outcome -> conditional targets, tried in order before the outcome's
     /// plain transition (which is where it goes when none holds).
     pub guarded: Guarded,
@@ -167,22 +191,49 @@ pub struct State {
     /// `(entry, expression)`s.
     pub on_exit: Vec<(String, Vec<(String, Expr)>)>,
     /// Run again and again (`loop:`).
-    pub looped: Option<Box<Loop>>,
-    /// Halt and end with `timeout` after this long.
-    pub timeout: Option<Duration>,
-    /// Retry policy.
-    pub retry: Retry,
-    /// Every outcome the state can end with (for graphs and checks).
-    pub outcomes: Vec<String>,
-    /// False when the outcomes are not known (a skill that is not loaded,
-    /// or loading without a catalog): they are then not checked.
-    pub outcomes_known: bool,
+    pub looped: Option<Loop>,
+}
+
+impl Flow {
+    /// True when it says nothing (the state needs no [`Flow`]).
+    pub fn is_empty(&self) -> bool {
+        self.guarded.is_empty()
+            && self.guard.is_none()
+            && self.pre.is_empty()
+            && self.on_exit.is_empty()
+            && self.looped.is_none()
+    }
 }
 
 impl State {
     /// Where `outcome` leads, if anywhere, without its conditions.
     pub fn target(&self, outcome: &str) -> Option<&Target> {
         self.transitions.iter().find(|(o, _)| o == outcome).map(|(_, t)| t)
+    }
+
+    /// Its conditional transitions.
+    pub fn guarded(&self) -> &[(String, Vec<(Expr, Target)>)] {
+        self.flow.as_ref().map_or(&[], |f| &f.guarded)
+    }
+
+    /// Its `while` guard.
+    pub fn guard(&self) -> Option<&Expr> {
+        self.flow.as_ref().and_then(|f| f.guard.as_ref())
+    }
+
+    /// Its entry conditions.
+    pub fn pre(&self) -> &[(Expr, &'static str)] {
+        self.flow.as_ref().map_or(&[], |f| &f.pre)
+    }
+
+    /// Its exit assignments.
+    pub fn on_exit(&self) -> &[(String, Vec<(String, Expr)>)] {
+        self.flow.as_ref().map_or(&[], |f| &f.on_exit)
+    }
+
+    /// Its loop.
+    pub fn looped(&self) -> Option<&Loop> {
+        self.flow.as_ref().and_then(|f| f.looped.as_ref())
     }
 
     /// Where `outcome` leads on `board`: the first conditional target whose
@@ -194,7 +245,7 @@ impl State {
         board: &BTreeMap<String, Value>,
         now: f64,
     ) -> Result<Option<&Target>, String> {
-        if let Some((_, alts)) = self.guarded.iter().find(|(o, _)| o == outcome) {
+        if let Some((_, alts)) = self.guarded().iter().find(|(o, _)| o == outcome) {
             for (cond, t) in alts {
                 match cond.eval_bool(board, now) {
                     Ok(true) => return Ok(Some(t)),
@@ -246,13 +297,16 @@ pub enum Body {
     Tree(Tree),
 }
 
-/// A skill invocation.
+/// A skill invocation (laid out in declaration order, `repr(C)`: what
+/// every call reads first, the parameters to resolve last).
 #[derive(Debug, Clone)]
+#[repr(C)]
 pub struct SkillCall {
     /// Skill name.
     pub skill: String,
-    /// Parameters (may read the blackboard).
-    pub params: Param,
+    /// The parameters as JSON when they read no blackboard entry (encoded
+    /// once, at load).
+    pub constant_json: Option<Vec<u8>>,
     /// Skill result -> blackboard entry.
     pub results: Vec<(String, String)>,
     /// Skill feedback field -> blackboard entry, written as feedback arrives.
@@ -261,9 +315,8 @@ pub struct SkillCall {
     /// others): one that is not returned ends the state with `error`
     /// rather than leaving its entry unwritten.
     pub unlisted: Vec<String>,
-    /// The parameters as JSON when they read no blackboard entry (encoded
-    /// once, at load).
-    pub constant_json: Option<Vec<u8>>,
+    /// Parameters (may read the blackboard).
+    pub params: Param,
 }
 
 /// A parameter value: literal, blackboard reference, or a structure of them.

@@ -77,10 +77,10 @@ fn can_skip(st: &State, judge: &Judge) -> bool {
 /// when `s` is not one (it runs something, or has a key that changes how
 /// it runs).
 fn pure_source(s: &State) -> Option<String> {
-    let plain = s.guard.is_none()
-        && s.pre.is_empty()
-        && s.on_exit.is_empty()
-        && s.looped.is_none()
+    let plain = s.guard().is_none()
+        && s.pre().is_empty()
+        && s.on_exit().is_empty()
+        && s.looped().is_none()
         && s.timeout.is_none()
         && s.retry.attempts == 0;
     let Body::Tree(t) = &s.body else { return None };

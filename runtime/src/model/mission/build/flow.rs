@@ -11,7 +11,7 @@ use super::{Builder, Provider, Siblings};
 use crate::model::diag::{Pos, did_you_mean, list};
 use crate::model::expr::{Expr, Want};
 use crate::model::mission::{
-    DONE_OUTCOME, FAILED_OUTCOME, Guarded, Loop, SKIPPED_OUTCOME, SUCCEEDED_OUTCOME, TIMEOUT_OUTCOME, Target,
+    DONE_OUTCOME, FAILED_OUTCOME, Flow, Guarded, Loop, SKIPPED_OUTCOME, SUCCEEDED_OUTCOME, TIMEOUT_OUTCOME, Target,
     Transitions, WHILE_FALSE_OUTCOME, valid_name,
 };
 use crate::model::raw::{Assignments, RawState, SValue, Spanned, SpannedMap, pos};
@@ -23,14 +23,6 @@ pub(super) struct ExprUse {
     pub(super) pos: Pos,
     pub(super) path: String,
     pub(super) want: Want,
-}
-
-/// The control-flow keys of a state, read once.
-pub(super) struct Flow {
-    pub(super) guard: Option<Expr>,
-    pub(super) pre: Vec<(Expr, &'static str)>,
-    pub(super) on_exit: Vec<(String, Vec<(String, Expr)>)>,
-    pub(super) looped: Option<Loop>,
 }
 
 impl Builder<'_> {
@@ -255,6 +247,7 @@ impl Builder<'_> {
             .as_ref()
             .and_then(|l| self.loop_of(&format!("{ypath}.loop"), l, outcomes, known));
         Flow {
+            guarded: Vec::new(),
             guard,
             pre,
             on_exit,

@@ -149,7 +149,7 @@ impl Builder<'_> {
             g.add_node(());
         }
         for (i, s) in built.iter().enumerate() {
-            let guarded = s.guarded.iter().flat_map(|(_, alts)| alts.iter().map(|(_, t)| t));
+            let guarded = s.guarded().iter().flat_map(|(_, alts)| alts.iter().map(|(_, t)| t));
             for t in s.transitions.iter().map(|(_, t)| t).chain(guarded) {
                 if let Target::State(j) = t {
                     g.add_edge(NodeIndex::new(i), NodeIndex::new(*j), ());
@@ -178,7 +178,7 @@ impl Builder<'_> {
     fn warn_unreached_outcomes(&mut self, ypath: &str, outcomes: &Spanned<Vec<Spanned<String>>>, built: &[State]) {
         for o in &outcomes.value {
             let reached = built.iter().any(|s| {
-                let guarded = s.guarded.iter().flat_map(|(_, alts)| alts.iter().map(|(_, t)| t));
+                let guarded = s.guarded().iter().flat_map(|(_, alts)| alts.iter().map(|(_, t)| t));
                 s.transitions
                     .iter()
                     .map(|(_, t)| t)

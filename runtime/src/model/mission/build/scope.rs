@@ -337,29 +337,31 @@ impl<'c> Builder<'c> {
 /// writes to this one is renamed.
 pub(super) fn rename_state(st: &mut State, prefix: &str) {
     let key = |k: &mut String| *k = format!("{prefix}{k}");
-    if let Some(g) = &mut st.guard {
-        *g = g.in_scope(prefix);
-    }
-    for (e, _) in &mut st.pre {
-        *e = e.in_scope(prefix);
-    }
-    for (_, alts) in &mut st.guarded {
-        for (e, _) in alts {
+    if let Some(f) = &mut st.flow {
+        if let Some(g) = &mut f.guard {
+            *g = g.in_scope(prefix);
+        }
+        for (e, _) in &mut f.pre {
             *e = e.in_scope(prefix);
         }
-    }
-    for (_, assign) in &mut st.on_exit {
-        for (k, e) in assign {
-            key(k);
-            *e = e.in_scope(prefix);
+        for (_, alts) in &mut f.guarded {
+            for (e, _) in alts {
+                *e = e.in_scope(prefix);
+            }
         }
-    }
-    if let Some(l) = &mut st.looped {
-        for e in [&mut l.items, &mut l.times, &mut l.until].into_iter().flatten() {
-            *e = e.in_scope(prefix);
+        for (_, assign) in &mut f.on_exit {
+            for (k, e) in assign {
+                key(k);
+                *e = e.in_scope(prefix);
+            }
         }
-        for n in [&mut l.item, &mut l.index].into_iter().flatten() {
-            key(n);
+        if let Some(l) = &mut f.looped {
+            for e in [&mut l.items, &mut l.times, &mut l.until].into_iter().flatten() {
+                *e = e.in_scope(prefix);
+            }
+            for n in [&mut l.item, &mut l.index].into_iter().flatten() {
+                key(n);
+            }
         }
     }
     match &mut st.body {

@@ -41,7 +41,7 @@ impl Builder<'_> {
         if timeout.is_some() && !outcomes.iter().any(|o| o == TIMEOUT_OUTCOME) {
             outcomes.push(TIMEOUT_OUTCOME.to_owned());
         }
-        let flow = self.flow(ypath, raw, &mut outcomes, known);
+        let mut flow = self.flow(ypath, raw, &mut outcomes, known);
         let retry = match &raw.retry {
             None => Retry::default(),
             Some(r) => self.retry(&format!("{ypath}.retry"), &name, r, &outcomes, known),
@@ -84,11 +84,10 @@ impl Builder<'_> {
             description: raw.description.clone(),
             body,
             transitions,
-            guarded,
-            guard: flow.guard,
-            pre: flow.pre,
-            on_exit: flow.on_exit,
-            looped: flow.looped.map(Box::new),
+            flow: {
+                flow.guarded = guarded;
+                (!flow.is_empty()).then(|| Box::new(flow))
+            },
             timeout,
             retry,
             outcomes,

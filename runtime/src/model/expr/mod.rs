@@ -20,6 +20,8 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::sync::Arc;
 
+mod quick;
+
 use cel::common::ast::IdedExpr;
 use cel::objects::{Key, Map};
 use cel::{Context, ExecutionError};
@@ -39,6 +41,9 @@ pub struct Expr {
     keys: Arc<[String]>,
     /// The last conversions of what it read (shared by its clones).
     cache: Arc<Converted>,
+    /// The condition in the form evaluated without the interpreter, when it
+    /// has one ([`quick`]).
+    quick: Option<Arc<quick::Quick>>,
 }
 
 impl fmt::Debug for Expr {
@@ -161,6 +166,7 @@ impl Expr {
         let names: Arc<[String]> = names.into();
         Ok(Self {
             source: source.into(),
+            quick: quick::Quick::of(&ast, &names).map(Arc::new),
             ast: Arc::new(ast),
             keys: Arc::clone(&names),
             names,
@@ -194,6 +200,12 @@ impl Expr {
         &self.names
     }
 
+    /// True when it reads the mission clock's time (`now`): the caller can
+    /// leave the time out (pass any value) when it does not.
+    pub fn reads_clock(&self) -> bool {
+        self.names.iter().any(|n| n == NOW)
+    }
+
     /// True when it reads the blackboard entry `key`.
     pub fn reads(&self, key: &str) -> bool {
         self.keys.iter().any(|n| n == key)
@@ -209,6 +221,13 @@ impl Expr {
 
     /// Evaluates a condition: true or false, or why it is neither.
     pub fn eval_bool(&self, board: &BTreeMap<String, Value>, now: f64) -> Result<bool, EvalError> {
+        if let Some(b) = self
+            .quick
+            .as_ref()
+            .and_then(|q| q.eval(board, &self.names, &self.keys, now))
+        {
+            return Ok(b);
+        }
         match self.eval_cel(board, now) {
             Ok(cel::Value::Bool(b)) => Ok(b),
             Ok(other) => Err(EvalError::Cel(format!(
@@ -675,6 +694,85 @@ mod tests {
             .iter()
             .map(|(k, v)| (k.clone(), v.clone()))
             .collect()
+    }
+
+    /// Wherever the quick form gives a value, CEL gives the same; where
+    /// CEL would refuse or might differ, it gives none.
+    #[test]
+    fn quick_conditions_agree_with_cel() {
+        let boards = [
+            json!({"b": 0.8, "n": 3, "s": "dock", "t": true, "f": false, "pose": {"x": 1.5, "y": -2},
+                   "big": 18_446_744_073_709_551_615_u64, "l": [1, 2], "nul": null, "z": 0.0, "i0": 0}),
+            json!({}),
+            json!({"now": 5, "b": 0.1, "n": -7, "s": "", "t": false, "f": true, "pose": {"x": 9}}),
+        ];
+        let exprs = [
+            "b >= 0.2",
+            "b < 0.2",
+            "n > 2",
+            "n == 3",
+            "n == 3.0",
+            "b == 0.8",
+            "n != 2",
+            "s == \"dock\"",
+            "s < \"e\"",
+            "s == 1",
+            "t",
+            "!t",
+            "f || t",
+            "t && f",
+            "pose.x < 3.0 && !f",
+            "pose.y == -2",
+            "pose.q > 1",
+            "big > 1",
+            "l == 1",
+            "nul == null",
+            "n > 1.5",
+            "1.5 < n",
+            "b > n",
+            "missing > 1",
+            "now > 1.0",
+            "now > 1",
+            "t == true",
+            "z == 0",
+            "i0 == 0.0",
+            "t < f",
+            "b >= 0.2 && missing",
+            "n",
+            "s",
+            "pose.x >= pose.y",
+            "n <= 3 || s != \"x\"",
+            "n <= 3",
+            "b >= 0.8",
+            "n >= 3",
+            "b <= 0.8",
+        ];
+        let (mut quick, mut all) = (0, 0);
+        for b in &boards {
+            let bb = board(b.clone());
+            for src in exprs {
+                let e = Expr::parse(src).unwrap();
+                all += 1;
+                let Some(v) = e.quick.as_ref().and_then(|q| q.eval(&bb, &e.names, &e.keys, 2.0)) else {
+                    continue;
+                };
+                quick += 1;
+                let cel = e.eval_cel(&bb, 2.0);
+                assert!(
+                    matches!(cel, Ok(cel::Value::Bool(c)) if c == v),
+                    "`{src}` on {b}: quick {v}, CEL {cel:?}"
+                );
+            }
+        }
+        // Most take the quick path on the two boards that have the
+        // entries (none can on the empty one).
+        assert!(quick >= 40, "{quick} of {all}");
+        let b = board(json!({"battery": 0.8, "pose": {"x": 1.5}}));
+        let e = Expr::parse("battery >= 0.2 && pose.x < 3.0").unwrap();
+        assert_eq!(
+            e.quick.as_ref().and_then(|q| q.eval(&b, &e.names, &e.keys, 0.0)),
+            Some(true)
+        );
     }
 
     #[test]
