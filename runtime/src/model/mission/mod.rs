@@ -308,13 +308,13 @@ pub struct SkillCall {
     /// once, at load).
     pub constant_json: Option<Vec<u8>>,
     /// Skill result -> blackboard entry.
-    pub results: Vec<(String, String)>,
+    pub results: Box<[(String, String)]>,
     /// Skill feedback field -> blackboard entry, written as feedback arrives.
-    pub feedback: Vec<(String, String)>,
+    pub feedback: Box<[(String, String)]>,
     /// Results kept that the skill's schema does not list (it may return
     /// others): one that is not returned ends the state with `error`
     /// rather than leaving its entry unwritten.
-    pub unlisted: Vec<String>,
+    pub unlisted: Box<[String]>,
     /// Parameters (may read the blackboard).
     pub params: Param,
 }
@@ -438,7 +438,7 @@ pub struct Retry {
     /// Extra attempts after the first.
     pub attempts: u32,
     /// Outcomes that cause a retry.
-    pub on: Vec<String>,
+    pub on: Box<[String]>,
 }
 
 /// A loaded mission and the warnings found while checking it.

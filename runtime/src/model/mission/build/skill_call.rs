@@ -30,7 +30,7 @@ impl<'c> Builder<'c> {
         };
         self.check_params(ypath, skill, raw, m);
         let mut call = call;
-        call.unlisted = self.check_results(ypath, raw, m);
+        call.unlisted = self.check_results(ypath, raw, m).into();
         self.check_feedback(ypath, raw, m);
         (call, Some(m.outcomes.clone()))
     }
@@ -214,9 +214,9 @@ fn call_of(skill: &Spanned<String>, raw: &RawState) -> SkillCall {
     SkillCall {
         skill: skill.value.clone(),
         params: param,
-        results,
-        feedback,
-        unlisted: Vec::new(),
+        results: results.into(),
+        feedback: feedback.into(),
+        unlisted: Box::default(),
         constant_json,
     }
 }

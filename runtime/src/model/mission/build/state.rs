@@ -297,7 +297,7 @@ impl Builder<'_> {
         };
         let mut retry = Retry {
             attempts: 0,
-            on: vec![ERROR_OUTCOME.to_owned(), TIMEOUT_OUTCOME.to_owned()],
+            on: Box::new([ERROR_OUTCOME.to_owned(), TIMEOUT_OUTCOME.to_owned()]),
         };
         let SValue::Map(m) = &r.value else {
             if matches!(r.value, SValue::Int(_)) {
@@ -325,10 +325,10 @@ impl Builder<'_> {
                         self.err(pos(v), &format!("{ypath}.on"), "retry `on` must be a list of outcomes");
                         continue;
                     };
-                    retry.on.clear();
+                    let mut on = Vec::new();
                     for it in items {
                         match &it.value {
-                            SValue::Str(o) if !known || outcomes.contains(o) => retry.on.push(o.clone()),
+                            SValue::Str(o) if !known || outcomes.contains(o) => on.push(o.clone()),
                             SValue::Str(o) => {
                                 self.err(
                                     pos(it),
@@ -346,6 +346,7 @@ impl Builder<'_> {
                             }
                         }
                     }
+                    retry.on = on.into();
                 }
                 other => {
                     self.err(
