@@ -262,5 +262,155 @@ fn a_journal_that_cannot_be_written_is_said_last_and_in_the_exit_status() {
         last.contains("journal /dev/full is INCOMPLETE: a write failed (No space left on device"),
         "{last}"
     );
-    assert!(last.contains("later event(s) not written"), "{last}");
+    assert!(last.contains("event(s) not written; the run was halted"), "{last}");
+}
+
+/// `mission run missions/examples/patrol.yaml` (a journal of about 18 KB)
+/// with its journal's writes failing past 8 KiB, as on a full disk (the
+/// runtime's test hook `MISSION_JOURNAL_FAULT_AFTER`: a tmpfs needs a
+/// mount, and a file size limit stops the plugins' in-memory copies too).
+fn run_with_journal_limit(journal: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let listen = format!("tcp/127.0.0.1:{}", mission_e2e::free_port());
+    let mut args = vec![
+        "run",
+        "missions/examples/patrol.yaml",
+        "--listen",
+        &listen,
+        "--journal",
+        journal.to_str().expect("utf8"),
+    ];
+    args.extend(extra);
+    mission_e2e::mission_cmd()
+        .args(&args)
+        .env("MISSION_JOURNAL_FAULT_AFTER", "8192")
+        .output()
+        .expect("mission runs")
+}
+
+/// Every line of the journal is a whole event, and there are `n` of them.
+fn whole_lines(journal: &std::path::Path) -> usize {
+    let text = std::fs::read_to_string(journal).expect("journal");
+    assert!(
+        text.is_empty() || text.ends_with('\n'),
+        "a torn last line: {:?}",
+        &text[text.len().saturating_sub(80)..]
+    );
+    for (i, line) in text.lines().enumerate() {
+        serde_json::from_str::<serde_json::Value>(line).unwrap_or_else(|e| panic!("line {}: {e}: {line}", i + 1));
+    }
+    text.lines().count()
+}
+
+#[test]
+fn a_disk_filling_mid_run_halts_it_and_leaves_whole_lines() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let journal = dir.path().join("patrol.jsonl");
+    let out = run_with_journal_limit(&journal, &[]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let last = stdout.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or_default();
+    assert!(last.starts_with("patrol: aborted (failure); journal "), "{last}");
+    assert!(last.contains("is INCOMPLETE: a write failed (No space left on device"), "{last}");
+    assert!(last.ends_with("event(s) not written; the run was halted"), "{last}");
+    // The trace (and every monitor) was told, and the run halted.
+    assert!(stdout.contains("FAULT: journal"), "{stdout}");
+    assert!(stdout.contains("halting the run (--on-journal-error halt)"), "{stdout}");
+    let lines = whole_lines(&journal);
+    assert!(lines > 5, "{lines} lines");
+    assert!(std::fs::metadata(&journal).expect("journal").len() <= 8192);
+}
+
+#[test]
+fn on_journal_error_continue_goes_on_and_says_so() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let journal = dir.path().join("patrol.jsonl");
+    let out = run_with_journal_limit(&journal, &["--on-journal-error", "continue"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let last = stdout.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or_default();
+    assert!(last.starts_with("patrol: low_battery (success); journal "), "{last}");
+    assert!(
+        last.ends_with("event(s) not written; the run went on without it"),
+        "{last}"
+    );
+    assert!(stdout.contains("the run goes on without a record"), "{stdout}");
+    // The count on the last line is what the file lacks.
+    let n: usize = last
+        .split("; ")
+        .find_map(|p| p.strip_suffix(" event(s) not written"))
+        .and_then(|n| n.parse().ok())
+        .expect("a count");
+    let written = whole_lines(&journal);
+    let full = {
+        let j = dir.path().join("full.jsonl");
+        let o = mission_e2e::mission_out(&[
+            "run",
+            "missions/examples/patrol.yaml",
+            "--listen",
+            &format!("tcp/127.0.0.1:{}", mission_e2e::free_port()),
+            "--journal",
+            j.to_str().expect("utf8"),
+        ]);
+        assert_eq!(o.status.code(), Some(0));
+        whole_lines(&j)
+    };
+    // The run without a limit has the same events, plus none for the fault.
+    assert_eq!(
+        written + n,
+        full + 1,
+        "{written} written + {n} lost vs {full} in a whole run"
+    );
+}
+
+#[test]
+fn journal_reserve_finds_a_full_disk_before_anything_runs() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let journal = dir.path().join("r.jsonl");
+    let listen = format!("tcp/127.0.0.1:{}", mission_e2e::free_port());
+    let j = journal.to_str().expect("utf8");
+    let out = mission_e2e::mission_out(&[
+        "run",
+        "missions/examples/count.yaml",
+        "--listen",
+        &listen,
+        "--journal",
+        j,
+        "--journal-reserve",
+        "1EiB",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("cannot reserve 1152921504606846976 bytes for the journal"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("nothing was run"), "{stderr}");
+    assert!(!String::from_utf8_lossy(&out.stdout).contains("->"), "a state ran");
+    // A reservation that fits: the run goes on, the file holds its lines
+    // only, synced at every state.
+    let out = mission_e2e::mission_out(&[
+        "run",
+        "missions/examples/count.yaml",
+        "--listen",
+        &listen,
+        "--journal",
+        j,
+        "--journal-reserve",
+        "1MiB",
+        "--journal-sync",
+        "state",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(whole_lines(&journal) > 5);
+    assert!(std::fs::metadata(&journal).expect("journal").len() < 1 << 20);
 }

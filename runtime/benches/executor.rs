@@ -31,8 +31,9 @@ use std::path::Path;
 use std::fmt::Write as _;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use mission_runtime::engine::events::{Bus, Journal, Sink};
+use mission_runtime::engine::events::{Bus, Sink};
 use mission_runtime::engine::executor::{Executor, RunOptions};
+use mission_runtime::engine::journal::Journal;
 use mission_runtime::model::mission::load_str;
 use mission_runtime::plugins::plugin::{Call, Isolation, Registry, Search};
 

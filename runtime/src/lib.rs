@@ -38,8 +38,9 @@ pub mod model;
 pub mod net;
 pub mod plugins;
 
-pub use engine::events::{Bus, Event, Journal, JournalError, Kind, Memory, Sink, read_journal};
+pub use engine::events::{Bus, Event, JournalError, Kind, Memory, Sink, read_journal};
 pub use engine::executor::{Executor, ExecutorHandle, RunOptions, RunSummary, Stop};
+pub use engine::journal::Journal;
 pub use engine::robots::{RobotError, RobotGuard};
 pub use model::diag::{Report, Severity};
 pub use model::mission::{Catalog, Loaded, Mission, load_file, load_str};

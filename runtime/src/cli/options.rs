@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::engine::events::Event;
 use crate::engine::executor::Resume;
+use crate::engine::journal::JournalSync;
 use crate::plugins::plugin::Isolation;
 
 /// Clock of the embedded simulator.
@@ -46,6 +47,44 @@ pub struct ExecArgs {
     /// start.
     #[arg(long, value_parser = humantime::parse_duration, default_value = "5s")]
     pub robot_wait: std::time::Duration,
+    #[command(flatten)]
+    pub journal: JournalArgs,
+}
+
+/// What a run does when its journal cannot be written.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnJournalError {
+    /// Halt the mission through the halt path (skills halted, the robot
+    /// stopped as an abort stops it): nothing runs unrecorded.
+    #[default]
+    Halt,
+    /// Go on without a journal (said in the trace, to monitors, on the
+    /// last line and in the exit status).
+    Continue,
+}
+
+/// The journal's options.
+#[derive(Debug, Clone, clap::Args)]
+pub struct JournalArgs {
+    /// When the journal cannot be written (a full disk): halt the mission,
+    /// or go on without a record. Either way the last line says so and the
+    /// exit status is 3.
+    #[arg(long, value_enum, default_value_t = OnJournalError::Halt)]
+    pub on_journal_error: OnJournalError,
+    /// What is synced to the disk before the run goes on: never (a power
+    /// cut loses what the kernel had not written back), state (every state
+    /// entry and exit, start, end and commands) or event.
+    #[arg(long, value_enum, default_value_t = JournalSync::Never)]
+    pub journal_sync: JournalSync,
+    /// Disk to reserve for the journal before anything runs (e.g. 64MiB):
+    /// a full disk is found before the robot moves.
+    #[arg(long, value_name = "SIZE", value_parser = parse_bytes)]
+    pub journal_reserve: Option<u64>,
+}
+
+/// `64MiB`, `10MB`, `4096`.
+fn parse_bytes(s: &str) -> Result<u64, String> {
+    parse_size::parse_size(s).map_err(|e| format!("{e} (write a size such as 64MiB, 10MB or 4096)"))
 }
 
 /// Network options of `mission run`.

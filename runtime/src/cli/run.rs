@@ -11,9 +11,10 @@ use super::context::{Context, parse_set};
 use super::drive::{Driven, choose_robots, mission_clock, open_run_session};
 use super::error::{CliError, CliResult};
 use super::error::{EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_JOURNAL, EXIT_OK};
-pub use super::options::{ExecArgs, NetArgs, ResumeFrom, RunArgs, SimClock};
-use crate::engine::events::{Bus, Journal, JournalHealth, Sink, Trace};
+pub use super::options::{ExecArgs, NetArgs, OnJournalError, ResumeFrom, RunArgs, SimClock};
+use crate::engine::events::{Bus, Sink, Trace};
 use crate::engine::executor::{Executor, RunOptions, RunSummary, Stop};
+use crate::engine::journal::{Journal, JournalHealth};
 use crate::model::mission::{Mission, load_file, valid_name};
 use crate::net::remote::Telemetry;
 use crate::plugins::plugin::Registry;
@@ -145,13 +146,24 @@ fn prepare(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> Result<(Missi
     Ok((loaded.mission, overrides))
 }
 
-/// The journal (created, or appended to on resume) and the live trace.
+/// The journal (created, or appended to on resume, its disk reserved when
+/// asked) and the live trace.
 fn sinks(path: &Path, args: &RunArgs<'_>) -> Result<(Vec<Box<dyn Sink>>, JournalHealth), CliError> {
     let opened = match args.resume {
         Some(_) => Journal::append(path),
         None => Journal::create(path),
     };
-    let journal = opened.map_err(|e| fail(format!("cannot create journal {}: {e}", path.display())))?;
+    let journal = opened
+        .map_err(|e| fail(format!("cannot create journal {}: {e}", path.display())))?
+        .with_sync(args.exec.journal.journal_sync);
+    if let Some(bytes) = args.exec.journal.journal_reserve {
+        journal.reserve(bytes).map_err(|e| {
+            fail(format!(
+                "cannot reserve {bytes} bytes for the journal {}: {e}; nothing was run (free space, or reserve less with --journal-reserve)",
+                path.display()
+            ))
+        })?;
+    }
     let health = journal.health();
     let mut sinks: Vec<Box<dyn Sink>> = vec![Box::new(journal)];
     if !args.exec.quiet {
@@ -190,6 +202,26 @@ fn exit_when_abandoned(exec: &Executor<'_>, mission: &str, journal: &Path, linge
     }));
 }
 
+/// A journal that cannot be written is a fault said to every other sink;
+/// by default the run halts (nothing runs unrecorded).
+fn halt_on_journal_failure(exec: &Executor<'_>, health: &JournalHealth, journal: &Path, policy: OnJournalError) {
+    let handle = exec.handle();
+    let shown = journal.display().to_string();
+    health.on_failure(move |why| {
+        let halt = policy == OnJournalError::Halt;
+        let then = if halt {
+            "halting the run (--on-journal-error halt)"
+        } else {
+            "the run goes on without a record (--on-journal-error continue)"
+        };
+        handle.fault(
+            &format!("journal {shown} cannot be written ({why}); {then}"),
+            "journal",
+            halt,
+        );
+    });
+}
+
 /// Ctrl-C halts the running skills; a second one quits at once.
 fn halt_on_ctrl_c(exec: &Executor<'_>) {
     let handle = exec.handle();
@@ -216,6 +248,13 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> CliResult
     if !valid_name(&run_id) {
         return Err(fail(format!("run id `{run_id}` must be letters, digits, `_` and `-`")));
     }
+    let journal_path = args.journal.map_or_else(
+        || PathBuf::from("runs").join(format!("{run_id}.jsonl")),
+        Path::to_path_buf,
+    );
+    // The journal first: a disk too full for it is found before the
+    // network opens and before any robot is looked for.
+    let (sinks, health) = sinks(&journal_path, args)?;
     let (net, joined) = open_run_session(&args.exec.net).map_err(fail)?;
     let driven = match choose_robots(&mission, reg, &net, joined, args) {
         Ok(d) => d,
@@ -224,11 +263,6 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> CliResult
             return Err(e);
         }
     };
-    let journal_path = args.journal.map_or_else(
-        || PathBuf::from("runs").join(format!("{run_id}.jsonl")),
-        Path::to_path_buf,
-    );
-    let (sinks, health) = sinks(&journal_path, args)?;
     let bus = match args.resume {
         Some(r) => Bus::continuing(
             sinks,
@@ -262,6 +296,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> CliResult
         },
     );
     exit_when_abandoned(&exec, &mission.name, &journal_path, args.exec.linger);
+    halt_on_journal_failure(&exec, &health, &journal_path, args.exec.journal.on_journal_error);
     let (telemetry, sink) = Telemetry::start(&net, &run_id, &mission, exec.handle())
         .map_err(|e| fail(format!("cannot publish the run: {e}")))?;
     if let Some(r) = args.resume {
@@ -284,23 +319,28 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> CliResult
     robot_net.close();
     net.close();
     // The journal was flushed when the executor's bus was dropped.
+    Ok(report(&mission.name, &summary, &journal_path, &health, args))
+}
+
+/// The run's last line, and its exit status.
+fn report(mission: &str, summary: &RunSummary, journal: &Path, health: &JournalHealth, args: &RunArgs<'_>) -> u8 {
     let kind = if summary.success { "success" } else { "failure" };
     if let Some((why, lost)) = health.problem() {
         // Said last, and in the exit status: a sweep or a supervisor must
         // not take the record for a whole one.
+        let policy = match args.exec.journal.on_journal_error {
+            // (A write that failed as the run ended halted nothing.)
+            OnJournalError::Halt if summary.stopped.is_none() => "the run had ended",
+            OnJournalError::Halt => "the run was halted",
+            OnJournalError::Continue => "the run went on without it",
+        };
         println!(
-            "{}: {} ({kind}); journal {} is INCOMPLETE: a write failed ({why}); {lost} later event(s) not written",
-            mission.name,
+            "{mission}: {} ({kind}); journal {} is INCOMPLETE: a write failed ({why}); {lost} event(s) not written; {policy}",
             summary.outcome,
-            journal_path.display()
+            journal.display()
         );
-        return Ok(EXIT_JOURNAL);
+        return EXIT_JOURNAL;
     }
-    println!(
-        "{}: {} ({kind}); journal {}",
-        mission.name,
-        summary.outcome,
-        journal_path.display()
-    );
-    Ok(status_of(&summary))
+    println!("{mission}: {} ({kind}); journal {}", summary.outcome, journal.display());
+    status_of(summary)
 }

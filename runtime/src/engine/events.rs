@@ -1,8 +1,7 @@
 //! Run events, the bus that numbers them, and the sinks that receive them:
 //! the JSON Lines journal and the live terminal trace.
 
-use std::fs::File;
-use std::io::{self, BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -42,6 +41,10 @@ pub enum Kind {
     /// ids answering on its name, `refused` when its commands stop because
     /// two robots answer).
     Robot,
+    /// A fault the runtime met and what it does about it (message; a
+    /// journal that cannot be written: the run halts or goes on without
+    /// one).
+    Fault,
     /// The run ended (outcome, success).
     MissionFinished,
 }
@@ -354,188 +357,6 @@ fn round6(d: Duration) -> f64 {
     (d.as_secs_f64() * 1e6).round() / 1e6
 }
 
-/// How long an event may wait in the journal's buffer before the flusher
-/// thread writes it.
-pub const JOURNAL_FLUSH_EVERY: Duration = Duration::from_millis(50);
-
-/// The JSON Lines journal: one event per line.
-///
-/// Events are written through to the operating system at the points a
-/// resume depends on, and in between at most [`JOURNAL_FLUSH_EVERY`]
-/// late:
-/// - a state's entry, the start and end of the run, pause, resume and
-///   control commands are written before the event returns, together with
-///   everything buffered before them, in one write: a state's exit (with
-///   the blackboard entries of its results) and the next state's entry go
-///   to the file together, before the next skill is called;
-/// - feedback, log lines, blackboard writes and exits are buffered, and a
-///   thread writes them out within [`JOURNAL_FLUSH_EVERY`].
-///
-/// A process killed with SIGKILL keeps every event up to the last
-/// state entry, and everything older than [`JOURNAL_FLUSH_EVERY`]; the
-/// file may end in half a line (`mission resume` removes it). Nothing is
-/// fsynced: a power cut loses what the kernel had not written back (on
-/// Linux up to about 30 s of it).
-#[derive(Debug)]
-pub struct Journal {
-    shared: std::sync::Arc<JournalShared>,
-    /// Whether the flusher thread runs (if it could not be started, every
-    /// event is written at once).
-    flusher: bool,
-}
-
-#[derive(Debug)]
-struct JournalShared {
-    out: Mutex<JournalOut>,
-    stop: std::sync::Condvar,
-}
-
-#[derive(Debug)]
-struct JournalOut {
-    w: BufWriter<File>,
-    /// Buffered bytes not yet written.
-    dirty: bool,
-    failed: bool,
-    stopping: bool,
-    /// What the failed write said.
-    error: Option<String>,
-    /// Events not written since it failed.
-    lost: u64,
-}
-
-impl JournalOut {
-    fn flush(&mut self) {
-        if self.dirty {
-            let r = self.w.flush();
-            self.dirty = false;
-            self.check(r);
-        }
-    }
-
-    fn check(&mut self, r: io::Result<()>) {
-        if let Err(err) = r
-            && !self.failed
-        {
-            self.failed = true;
-            self.error = Some(err.to_string());
-            tracing::error!("journal write failed: {err}; the run goes on, later events are not written");
-        }
-    }
-}
-
-impl Journal {
-    /// Creates (or truncates) the journal file, creating its directory.
-    pub fn create(path: &Path) -> io::Result<Self> {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)?;
-        }
-        Ok(Self::over(File::create(path)?))
-    }
-
-    /// Opens an existing journal to go on writing it (`mission resume`).
-    /// A last line cut short by the dead process is removed first, so the
-    /// file stays one JSON object per line.
-    pub fn append(path: &Path) -> io::Result<Self> {
-        let text = std::fs::read(path)?;
-        let keep = text.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1);
-        let f = std::fs::OpenOptions::new().write(true).open(path)?;
-        f.set_len(keep as u64)?;
-        drop(f);
-        let f = std::fs::OpenOptions::new().append(true).open(path)?;
-        Ok(Self::over(f))
-    }
-
-    fn over(f: File) -> Self {
-        let shared = std::sync::Arc::new(JournalShared {
-            out: Mutex::new(JournalOut {
-                w: BufWriter::with_capacity(64 * 1024, f),
-                dirty: false,
-                failed: false,
-                stopping: false,
-                error: None,
-                lost: 0,
-            }),
-            stop: std::sync::Condvar::new(),
-        });
-        let s = shared.clone();
-        let flusher = std::thread::Builder::new()
-            .name("journal-flush".into())
-            .spawn(move || {
-                let mut g = s.out.lock().unwrap_or_else(|e| e.into_inner());
-                while !g.stopping {
-                    g = s
-                        .stop
-                        .wait_timeout(g, JOURNAL_FLUSH_EVERY)
-                        .unwrap_or_else(|e| e.into_inner())
-                        .0;
-                    g.flush();
-                }
-            })
-            .is_ok();
-        Self { shared, flusher }
-    }
-
-    fn out(&self) -> std::sync::MutexGuard<'_, JournalOut> {
-        self.shared.out.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
-    /// A handle that says, after the run, whether every event was written.
-    pub fn health(&self) -> JournalHealth {
-        JournalHealth(std::sync::Arc::clone(&self.shared))
-    }
-}
-
-/// Whether a [`Journal`] wrote every event (see [`Journal::health`]).
-#[derive(Debug, Clone)]
-pub struct JournalHealth(std::sync::Arc<JournalShared>);
-
-impl JournalHealth {
-    /// `None` when every event so far was written; else what the failed
-    /// write said and how many events were not written after it (the
-    /// one being written then may be cut short).
-    pub fn problem(&self) -> Option<(String, u64)> {
-        let g = self.0.out.lock().unwrap_or_else(|e| e.into_inner());
-        g.error.clone().map(|e| (e, g.lost))
-    }
-}
-
-impl Drop for Journal {
-    /// Writes what is buffered; the flusher thread ends on its own (not
-    /// joined: on a busy machine waiting for it to be scheduled took
-    /// milliseconds).
-    fn drop(&mut self) {
-        let mut g = self.out();
-        g.stopping = true;
-        g.flush();
-        drop(g);
-        self.shared.stop.notify_all();
-    }
-}
-
-impl Sink for Journal {
-    fn event(&mut self, e: &Event) {
-        let mut g = self.out();
-        // After a failed write nothing more is written (it would only add
-        // torn lines); the events are counted.
-        if g.failed {
-            g.lost += 1;
-            return;
-        }
-        let r = serde_json::to_writer(&mut g.w, e)
-            .map_err(io::Error::other)
-            .and_then(|()| g.w.write_all(b"\n"));
-        g.dirty = true;
-        g.check(r);
-        let durable = !matches!(
-            e.event,
-            Kind::SkillFeedback | Kind::SkillLog | Kind::BlackboardSet | Kind::StateExited
-        );
-        if durable || !self.flusher {
-            g.flush();
-        }
-    }
-}
-
 /// Collects events in memory (tests, benches, `mission replay`).
 #[derive(Debug, Default, Clone)]
 pub struct Memory(pub std::sync::Arc<Mutex<Vec<Event>>>);
@@ -731,6 +552,7 @@ pub fn format_event(e: &Event, verbose: bool) -> Option<String> {
             e.level.as_deref().unwrap_or("info"),
             e.message.as_deref().unwrap_or("")
         ),
+        Kind::Fault => format!("{t} FAULT: {}", e.message.as_deref().unwrap_or("")),
         Kind::Paused => format!("{t} paused{msg}"),
         Kind::Resumed => format!("{t} resumed{msg}"),
         Kind::Command => format!(

@@ -13,5 +13,6 @@
 pub mod clock;
 pub mod events;
 pub mod executor;
+pub mod journal;
 pub mod memory;
 pub mod robots;

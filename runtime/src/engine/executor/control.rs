@@ -307,6 +307,19 @@ impl ExecutorHandle {
         robots
     }
 
+    /// Says a fault the runtime met (a [`Kind::Fault`] event to every sink
+    /// that still works: the trace, monitors); with `halt`, then halts the
+    /// run as an abort from `from` does (skills halted, robots stopped).
+    pub fn fault(&self, message: &str, from: &str, halt: bool) {
+        let mut e = Event::new(Kind::Fault);
+        e.level = Some("error".to_owned());
+        e.message = Some(message.to_owned());
+        self.0.bus.emit(e);
+        if halt {
+            self.abort(from);
+        }
+    }
+
     /// Halts every running skill and ends the mission with `interrupted`
     /// (what Ctrl-C does).
     pub fn interrupt(&self) {
