@@ -6,6 +6,9 @@
 //! - `transitions/noop_chain_journal`: the same with the JSON Lines journal
 //!   written (to /dev/null), flushed per event as in a real run.
 //! - `plugin_call/noop`: one call across the plugin boundary alone.
+//! - `journal_sync/{never,state,event}`: a 100-`Noop` chain journaled to
+//!   a file on the temp directory's disk under each `--journal-sync`
+//!   policy.
 //! - `load/N`: parsing and validating a chain of N `Noop` states
 //!   (`load_str` with the registry: YAML, structure, skills, parameters).
 //!
@@ -33,7 +36,7 @@ use std::fmt::Write as _;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mission_runtime::engine::events::{Bus, Sink};
 use mission_runtime::engine::executor::{Executor, RunOptions};
-use mission_runtime::engine::journal::Journal;
+use mission_runtime::engine::journal::{Journal, JournalSync};
 use mission_runtime::model::mission::load_str;
 use mission_runtime::plugins::plugin::{Call, Isolation, Registry, Search};
 
@@ -105,6 +108,35 @@ fn bench(c: &mut Criterion) {
     // The language's benches run inline, as `transitions/noop_chain` does.
     assert!(reg.set_isolation(Isolation::Inline).is_empty());
     language(c, &reg);
+    journal_sync(c, &reg);
+}
+
+/// `--journal-sync`: a 100-`Noop` chain journaled to a file in the temp
+/// directory (its disk), with each policy; reported per transition.
+fn journal_sync(c: &mut Criterion, reg: &Registry) {
+    const N: usize = 100;
+    let m = load_str(Path::new("bench.yaml"), &chain("Noop", "{}", N), Some(reg))
+        .expect("valid")
+        .mission;
+    let path = std::env::temp_dir().join(format!("mission-bench-journal-{}.jsonl", std::process::id()));
+    let mut g = c.benchmark_group("journal_sync");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(N as u64));
+    for (name, sync) in [
+        ("never", JournalSync::Never),
+        ("state", JournalSync::State),
+        ("event", JournalSync::Event),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let j = Journal::create(&path).expect("journal").with_sync(sync);
+                let exec = Executor::new(&m, reg, Bus::new(vec![Box::new(j) as Box<dyn Sink>]), opts());
+                assert!(exec.run().success);
+            });
+        });
+    }
+    g.finish();
+    let _ = std::fs::remove_file(&path);
 }
 
 /// The mission language's costs: a typical guard evaluated alone, and a
