@@ -315,7 +315,10 @@ fn a_disk_filling_mid_run_halts_it_and_leaves_whole_lines() {
     );
     let last = stdout.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or_default();
     assert!(last.starts_with("patrol: aborted (failure); journal "), "{last}");
-    assert!(last.contains("is INCOMPLETE: a write failed (No space left on device"), "{last}");
+    assert!(
+        last.contains("is INCOMPLETE: a write failed (No space left on device"),
+        "{last}"
+    );
     assert!(last.ends_with("event(s) not written; the run was halted"), "{last}");
     // The trace (and every monitor) was told, and the run halted.
     assert!(stdout.contains("FAULT: journal"), "{stdout}");

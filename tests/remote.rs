@@ -310,6 +310,7 @@ fn a_slow_monitor_loses_its_queue_resynchronises_and_never_slows_the_run() {
         print: false,
         queue: 2,
         delay: Duration::from_millis(5),
+        reconnect: Duration::from_secs(5),
     };
     let report = mission_runtime::net::monitor::monitor(&net, &opts).unwrap();
     assert_eq!(wait_exit(&mut m, Duration::from_secs(20)), 0);

@@ -97,7 +97,15 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
     let j = d.path("run.jsonl");
     let mut run = Proc(
         mission_cmd()
-            .args(["run", "tests/missions/remote-circle.yaml", "-q", "--run-id", "routed"])
+            .args([
+                "run",
+                "tests/missions/remote-circle.yaml",
+                "-q",
+                "--run-id",
+                "routed",
+                "--link-grace",
+                "1s",
+            ])
             .arg("--zenoh-config")
             .arg(d.client("runtime", "runtime-pw"))
             .arg("--journal")
@@ -149,7 +157,8 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
     );
 
     // A frozen robot (its process stopped, its socket open) is dropped by the
-    // router after its 2 s lease: the skill ends link_lost.
+    // router after its 2 s lease, and the run's 1 s link grace passes: the
+    // skill ends link_lost.
     std::thread::sleep(Duration::from_millis(500));
     let stopped = Command::new("kill")
         .args(["-STOP", &sim.0.id().to_string()])
@@ -157,7 +166,7 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
         .unwrap();
     assert!(stopped.success());
     let frozen = Instant::now();
-    wait_for("link_lost", Duration::from_secs(6), || {
+    wait_for("link_lost", Duration::from_secs(8), || {
         journal(&j)
             .iter()
             .any(|e| e["event"] == "state_exited" && e["outcome"] == "link_lost")
@@ -165,8 +174,8 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
     let took = frozen.elapsed();
     eprintln!("link_lost {took:?} after the robot froze");
     assert!(
-        took < Duration::from_secs(4),
-        "link_lost {took:?} after the robot froze"
+        took < Duration::from_secs(5),
+        "link_lost {took:?} after the robot froze (lease 2 s + grace 1 s)"
     );
     assert_eq!(wait_exit(&mut run, Duration::from_secs(10)), 1);
     assert_eq!(journal(&j).last().unwrap()["outcome"], "robot_lost");
@@ -439,4 +448,65 @@ fn a_run_given_the_network_keeps_its_embedded_simulator_private() {
     assert_eq!(ev[0]["data"]["drives"]["source"], "embedded");
     assert_eq!(ev[0]["data"]["drives"]["world"], "room");
     drop(run);
+}
+
+/// The router killed 2 s into a real-time `missions/room.yaml` run and
+/// started again 1.5 s later: the run rides the gap out (its link grace,
+/// 5 s by default), reaches its goal, and the monitor, which waited for the
+/// run to come back, fills what it missed from the run's history: its
+/// record equals the journal.
+#[test]
+fn a_router_restart_mid_run_is_ridden_out_by_the_run_and_the_monitor() {
+    let d = Deployment::new();
+    let mut router = start_router(&d);
+    let (sim, _) = serve_room(&d, "60");
+    let j = d.path("restart.jsonl");
+    let mut run = run_room(&d, "restart", &j, &[]);
+    let rec = d.path("restart-monitor.jsonl");
+    let mut monitor = Proc(
+        mission_cmd()
+            .args(["monitor", "restart", "--wait", "30s", "--zenoh-config"])
+            .arg(d.client("monitor", "monitor-pw"))
+            .arg("--record")
+            .arg(&rec)
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    wait_for("the run to drive", Duration::from_secs(30), || {
+        journal(&j).iter().filter(|e| e["event"] == "skill_feedback").count() >= 3
+    });
+    router.0.kill().unwrap();
+    router.0.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let _router = start_router(&d);
+    assert_eq!(
+        wait_exit(&mut run, Duration::from_secs(40)),
+        0,
+        "{}",
+        stderr_of(&mut run)
+    );
+    let all = journal(&j);
+    assert_eq!(all.last().unwrap()["outcome"], "done", "the run reached its goal");
+    let said = |text: &str| {
+        all.iter()
+            .any(|e| e["event"] == "skill_log" && e["message"].as_str().is_some_and(|m| m.contains(text)))
+    };
+    assert!(
+        said("link to robot `base` is down"),
+        "the trace says the link went down"
+    );
+    assert!(said("link to robot `base` is back after"), "and that it came back");
+    assert_eq!(wait_exit(&mut monitor, Duration::from_secs(20)), 0);
+    let mut out = String::new();
+    std::io::Read::read_to_string(monitor.0.stdout.as_mut().unwrap(), &mut out).unwrap();
+    assert!(out.contains("link down"), "{out}");
+    assert!(out.contains("filling what was missed from its history"), "{out}");
+    let seen = journal(&rec);
+    assert_eq!(seen.len(), all.len(), "the monitor missed events: {out}");
+    assert!(
+        seen.iter().zip(&all).all(|(a, b)| a == b),
+        "the monitor's events differ from the journal"
+    );
+    drop(sim);
 }

@@ -108,6 +108,7 @@ pub fn options(seed: u64) -> RunOptions {
         map: None,
         robots: None,
         clock: None,
+        link_grace: None,
     }
 }
 

@@ -54,6 +54,7 @@ fn opts() -> RunOptions {
         map: None,
         robots: None,
         clock: None,
+        link_grace: None,
     }
 }
 

@@ -47,6 +47,12 @@ pub struct ExecArgs {
     /// start.
     #[arg(long, value_parser = humantime::parse_duration, default_value = "5s")]
     pub robot_wait: std::time::Duration,
+    /// How long a robot's link may be down (its liveliness token gone: a
+    /// router restarting) before its skill ends `link_lost`, e.g. 3s;
+    /// meanwhile no command goes to it. Default: the mission's
+    /// `link_grace:`, else 5s.
+    #[arg(long, value_parser = humantime::parse_duration)]
+    pub link_grace: Option<std::time::Duration>,
     #[command(flatten)]
     pub journal: JournalArgs,
 }

@@ -293,6 +293,7 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> CliResult
             map: server.as_ref().and_then(|s| s.map.clone()),
             robots: Some(Arc::clone(&guard)),
             clock: Some(clock),
+            link_grace: args.exec.link_grace,
         },
     );
     exit_when_abandoned(&exec, &mission.name, &journal_path, args.exec.linger);

@@ -42,6 +42,11 @@ pub struct MonitorCmd {
     /// How long to wait for the run to appear.
     #[arg(long, value_parser = humantime::parse_duration, default_value = "10s")]
     pub wait: Duration,
+    /// How long the run may be unreachable (a router restarting) before
+    /// the monitor gives up on it; when it comes back, what was missed is
+    /// filled from its history.
+    #[arg(long, value_parser = humantime::parse_duration, default_value = "15s")]
+    pub reconnect: Duration,
     /// Print only the summary.
     #[arg(short, long)]
     pub quiet: bool,
@@ -92,6 +97,7 @@ impl MonitorCmd {
             print: !self.quiet,
             queue: 65_536,
             delay: Duration::ZERO,
+            reconnect: self.reconnect,
         };
         match monitor(&net, &opts).map_err(fail)? {
             r if r.outcome.is_some() => Ok(EXIT_OK),

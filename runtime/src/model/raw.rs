@@ -211,6 +211,11 @@ pub struct RawMission {
     /// `inline` (in the runtime process). `mission run --isolation` wins.
     #[serde(default)]
     pub isolation: Option<Spanned<Isolation>>,
+    /// Seconds a robot's link may be down (its liveliness token gone: a
+    /// router restarting) before its skill ends `link_lost`.
+    /// `mission run --link-grace` wins.
+    #[serde(default)]
+    pub link_grace: Option<Spanned<f64>>,
     /// Free-form; a place to put YAML anchors for reuse. Never read.
     #[serde(default)]
     pub templates: Option<IgnoredAny>,

@@ -36,6 +36,10 @@ pub struct MonitorOptions {
     /// Time spent on each event after applying it: stands in for a slow
     /// terminal or a slow link in tests (zero in `mission monitor`).
     pub delay: Duration,
+    /// How long the run's liveliness token may be gone (a router
+    /// restarting) before the run counts as lost; when it comes back
+    /// within it, what was missed is filled from the run's history.
+    pub reconnect: Duration,
 }
 
 /// What a monitor saw.
@@ -51,8 +55,11 @@ pub struct MonitorReport {
     pub gaps: u64,
     /// The run's final outcome, if it finished while watched.
     pub outcome: Option<String>,
-    /// True when the run's liveliness token disappeared.
+    /// True when the run's liveliness token disappeared for longer than
+    /// [`MonitorOptions::reconnect`].
     pub liveliness_lost: bool,
+    /// Times the token came back after it had gone (the gap filled).
+    pub reconnections: u64,
     /// The blackboard as the events describe it.
     pub blackboard: BTreeMap<String, Value>,
     /// Messages that did not parse.
@@ -233,14 +240,31 @@ pub fn monitor(net: &Net, opts: &MonitorOptions) -> Result<MonitorReport, String
     }
     let mut dropped_seen = 0;
     let mut last_status = Instant::now();
+    let mut down: Option<Instant> = None;
     loop {
         if view.report.outcome.is_some() {
             break;
         }
         while let Some(s) = alive.try_recv() {
-            if !s.put {
-                view.report.liveliness_lost = true;
+            if !s.put && down.is_none() {
+                down = Some(Instant::now());
+                println!(
+                    "== run {run}: link down (its liveliness token is gone); waiting up to {:.1} s for it to come back",
+                    opts.reconnect.as_secs_f64()
+                );
+            } else if s.put
+                && let Some(t) = down.take()
+            {
+                println!(
+                    "== run {run}: back after {:.1} s; filling what was missed from its history",
+                    t.elapsed().as_secs_f64()
+                );
+                view.report.reconnections += 1;
+                resync_from(net, &run, &mut view, None, opts.print)?;
             }
+        }
+        if down.is_some_and(|t| t.elapsed() >= opts.reconnect) {
+            view.report.liveliness_lost = true;
         }
         if view.report.liveliness_lost {
             println!(

@@ -84,6 +84,8 @@ pub struct RobotLink<'c> {
     latest_objects: Objects,
     /// The robot answers `objects` queries.
     objects_queryable: bool,
+    /// How long the link may be down before the robot counts as lost.
+    grace: Duration,
 }
 
 pub(crate) fn parse<T: serde::de::DeserializeOwned>(what: &str, bytes: &[u8]) -> Result<T, LinkError> {
@@ -109,6 +111,7 @@ impl<'c> RobotLink<'c> {
             state: RobotState::default(),
             latest_objects: Objects::default(),
             objects_queryable: false,
+            grace: link_grace(ctx),
         };
         await_token(&mut link.alive, name, timeout)?;
         let replies = ctx.query(&key(msg::STATE), &[], Duration::from_secs(2))?;
@@ -216,7 +219,7 @@ impl<'c> RobotLink<'c> {
     }
 
     fn check_alive(&mut self) -> Result<(), LinkError> {
-        check_alive(&mut self.alive, &self.name)
+        check_alive(self.ctx, &mut self.alive, &self.name, self.grace).map(|_| ())
     }
 
     fn refresh(&mut self) -> Result<(), LinkError> {
@@ -237,7 +240,7 @@ impl<'c> RobotLink<'c> {
         self.check_alive()?;
         match self.info.clock {
             ClockMode::Lockstep => {
-                let reply = lockstep_step(self.ctx, &self.name, &mut self.alive, 1)?;
+                let reply = lockstep_step(self.ctx, &self.name, &mut self.alive, 1, self.grace)?;
                 self.state = parse("step reply", &reply)?;
                 // Objects published during the step may still be on their
                 // way; a robot that answers them as a queryable gives the
@@ -256,7 +259,7 @@ impl<'c> RobotLink<'c> {
                 while self.states.try_recv()?.is_some() {}
             }
             ClockMode::Realtime => {
-                let reply = wait_state(&mut self.states, &mut self.alive, &self.name)?;
+                let reply = wait_state(self.ctx, &mut self.states, &mut self.alive, &self.name, self.grace)?;
                 self.state = parse("robot state", &reply)?;
                 self.refresh()?;
             }
@@ -341,14 +344,88 @@ pub(crate) fn await_token(alive: &mut Subscriber<'_>, name: &str, timeout: Durat
     }
 }
 
-/// `Err(Lost)` once robot `name`'s liveliness token has gone.
-pub(crate) fn check_alive(alive: &mut Subscriber<'_>, name: &str) -> Result<(), LinkError> {
+/// How long a robot's link may be down before a skill gives up on it
+/// when the runtime does not say (an older runtime).
+pub const DEFAULT_LINK_GRACE: Duration = Duration::from_secs(5);
+
+/// The run's link grace (`link_grace:` of the mission, `--link-grace`),
+/// from the runtime's `link.grace` service.
+pub fn link_grace(ctx: &Context) -> Duration {
+    ctx.host_call("link.grace", &serde_json::Value::Null)
+        .get("seconds")
+        .and_then(serde_json::Value::as_f64)
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .map_or(DEFAULT_LINK_GRACE, |s| Duration::from_secs_f64(s.min(3600.0)))
+}
+
+/// Reads robot `name`'s liveliness: `Ok(false)` when nothing changed,
+/// `Ok(true)` when its token went away and came back within `grace` (the
+/// link was down: a router restarting, a robot reconnecting), `Err(Lost)`
+/// when it did not come back.
+pub(crate) fn check_alive(
+    ctx: &Context,
+    alive: &mut Subscriber<'_>,
+    name: &str,
+    grace: Duration,
+) -> Result<bool, LinkError> {
+    let mut rode_out = false;
     while let Some(s) = alive.try_recv()? {
         if !s.put {
-            return Err(gone(name, &s.key));
+            ride_out(ctx, alive, name, &s.key, grace)?;
+            rode_out = true;
         }
     }
-    Ok(())
+    Ok(rode_out)
+}
+
+/// Robot `name`'s token went away: waits up to `grace` for it to come
+/// back, sending the robot nothing meanwhile (its own command timeout stops
+/// it). Says so in the skill's log (the journal, the trace with `-v`).
+fn ride_out(
+    ctx: &Context,
+    alive: &mut Subscriber<'_>,
+    name: &str,
+    token: &str,
+    grace: Duration,
+) -> Result<(), LinkError> {
+    if grace.is_zero() {
+        return Err(gone(name, token));
+    }
+    ctx.log(
+        crate::skill::Level::Warn,
+        format!(
+            "link to robot `{name}` is down (its liveliness token {token} is gone); holding up to {:.1} s for it to come back",
+            grace.as_secs_f64()
+        ),
+    );
+    let down = Instant::now();
+    let end = down + grace;
+    loop {
+        if ctx.is_cancelled() {
+            return Err(LinkError::Halted);
+        }
+        let left = end.saturating_duration_since(Instant::now());
+        match alive.recv(left.min(Duration::from_millis(100)))? {
+            Some(s) if s.put => {
+                ctx.log(
+                    crate::skill::Level::Info,
+                    format!(
+                        "link to robot `{name}` is back after {:.1} s",
+                        down.elapsed().as_secs_f64()
+                    ),
+                );
+                return Ok(());
+            }
+            Some(_) => {}
+            None if left.is_zero() => {
+                return Err(LinkError::Lost(format!(
+                    "robot `{name}` went away (its liveliness token {token} is gone) and did not come back within {:.1} s",
+                    grace.as_secs_f64()
+                )));
+            }
+            None => {}
+        }
+    }
 }
 
 fn gone(name: &str, token: &str) -> LinkError {
@@ -364,38 +441,50 @@ pub(crate) fn lockstep_step(
     name: &str,
     alive: &mut Subscriber<'_>,
     periods: u32,
+    grace: Duration,
 ) -> Result<Vec<u8>, LinkError> {
     let key = msg::key(name, msg::STEP);
     let req = serde_json::to_vec(&msg::Step { periods }).unwrap_or_default();
-    match ctx.query(&key, &req, SILENT)?.into_iter().next() {
-        Some(r) if r.ok => Ok(r.payload),
-        Some(r) => Err(LinkError::Failed(format!(
-            "robot `{name}` refused to step: {}",
-            String::from_utf8_lossy(&r.payload)
-        ))),
-        None => {
-            check_alive(alive, name)?;
-            Err(LinkError::Lost(format!(
-                "robot `{name}` did not answer a step within {} s",
-                SILENT.as_secs()
-            )))
+    loop {
+        match ctx.query(&key, &req, SILENT)?.into_iter().next() {
+            Some(r) if r.ok => return Ok(r.payload),
+            Some(r) => {
+                return Err(LinkError::Failed(format!(
+                    "robot `{name}` refused to step: {}",
+                    String::from_utf8_lossy(&r.payload)
+                )));
+            }
+            // A link that was down and came back: ask again.
+            None if check_alive(ctx, alive, name, grace)? => {}
+            None => {
+                return Err(LinkError::Lost(format!(
+                    "robot `{name}` did not answer a step within {} s",
+                    SILENT.as_secs()
+                )));
+            }
         }
     }
 }
 
 /// Waits for a real-time robot's next state message.
 pub(crate) fn wait_state(
+    ctx: &Context,
     states: &mut Subscriber<'_>,
     alive: &mut Subscriber<'_>,
     name: &str,
+    grace: Duration,
 ) -> Result<Vec<u8>, LinkError> {
-    let end = Instant::now() + SILENT;
+    let mut end = Instant::now() + SILENT;
     loop {
         let left = end.saturating_duration_since(Instant::now());
         if let Some(s) = states.recv(left.min(Duration::from_millis(100)))? {
             return Ok(s.payload);
         }
-        check_alive(alive, name)?;
+        if check_alive(ctx, alive, name, grace)? {
+            // Back after the link was down: its states come again.
+            end = Instant::now() + SILENT;
+            continue;
+        }
         if left.is_zero() {
             return Err(LinkError::Lost(format!(
                 "robot `{name}` sent no state for {} s",
@@ -414,6 +503,8 @@ pub(crate) struct Periodic<'c, S, O> {
     pub(crate) name: String,
     pub(crate) clock: ClockMode,
     pub(crate) alive: Subscriber<'c>,
+    /// How long the link may be down before the robot counts as lost.
+    pub(crate) grace: Duration,
     states: Subscriber<'c>,
     sensor: Subscriber<'c>,
     sensor_key: &'static str,
@@ -459,6 +550,7 @@ impl<'c, S: serde::de::DeserializeOwned, O: serde::de::DeserializeOwned> Periodi
                 name: name.to_string(),
                 clock,
                 alive,
+                grace: link_grace(ctx),
                 states,
                 sensor,
                 sensor_key,
@@ -473,10 +565,10 @@ impl<'c, S: serde::de::DeserializeOwned, O: serde::de::DeserializeOwned> Periodi
     /// sensor asked for; real time: that many states waited for) and reads
     /// the sensor after them.
     pub(crate) fn tick(&mut self, periods: u32) -> Result<(), LinkError> {
-        check_alive(&mut self.alive, &self.name)?;
+        check_alive(self.ctx, &mut self.alive, &self.name, self.grace)?;
         match self.clock {
             ClockMode::Lockstep => {
-                let reply = lockstep_step(self.ctx, &self.name, &mut self.alive, periods.max(1))?;
+                let reply = lockstep_step(self.ctx, &self.name, &mut self.alive, periods.max(1), self.grace)?;
                 self.state = parse("step reply", &reply)?;
                 self.sensed = ask(self.ctx, &self.name, self.sensor_key)?;
                 while self.states.try_recv()?.is_some() {}
@@ -484,7 +576,7 @@ impl<'c, S: serde::de::DeserializeOwned, O: serde::de::DeserializeOwned> Periodi
             }
             ClockMode::Realtime => {
                 for _ in 0..periods.max(1) {
-                    let reply = wait_state(&mut self.states, &mut self.alive, &self.name)?;
+                    let reply = wait_state(self.ctx, &mut self.states, &mut self.alive, &self.name, self.grace)?;
                     self.state = parse("state", &reply)?;
                 }
                 while let Some(s) = self.sensor.try_recv()? {
@@ -492,6 +584,6 @@ impl<'c, S: serde::de::DeserializeOwned, O: serde::de::DeserializeOwned> Periodi
                 }
             }
         }
-        check_alive(&mut self.alive, &self.name)
+        check_alive(self.ctx, &mut self.alive, &self.name, self.grace).map(|_| ())
     }
 }

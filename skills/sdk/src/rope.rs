@@ -75,7 +75,7 @@ impl<'c> RopeLink<'c> {
                     break;
                 }
                 if std::time::Instant::now() >= end {
-                    check_alive(&mut self.link.alive, &self.link.name)?;
+                    check_alive(self.link.ctx, &mut self.link.alive, &self.link.name, self.link.grace)?;
                     return Err(LinkError::Lost(format!(
                         "rope arm `{}` did not take move {id} within 2 s",
                         self.link.name
@@ -174,7 +174,7 @@ impl<'c> RopeLink<'c> {
                 )));
             }
             None => {
-                check_alive(&mut self.link.alive, &self.link.name)?;
+                check_alive(self.link.ctx, &mut self.link.alive, &self.link.name, self.link.grace)?;
                 return Err(LinkError::Lost(format!(
                     "rope arm `{}` did not answer a reset",
                     self.link.name

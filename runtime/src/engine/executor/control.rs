@@ -91,6 +91,8 @@ pub(super) struct Shared {
     pub(super) guards: Mutex<Vec<Watch>>,
     /// How many there are (read without the lock on every write).
     pub(super) n_guards: std::sync::atomic::AtomicUsize,
+    /// How long a robot's link may be down before its skill gives up.
+    pub(super) link_grace: Duration,
 }
 
 /// A running state's `while` guard.

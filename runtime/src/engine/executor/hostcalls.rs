@@ -353,6 +353,7 @@ unsafe extern "C" fn h_call(ctx: *mut c_void, service: RStr, request: RStr) -> R
             "now": h.token.clock.now(),
             "source": if h.token.clock.is_robot() { "robot" } else { "wall" },
         }),
+        "link.grace" => serde_json::json!({ "seconds": h.shared.link_grace.as_secs_f64() }),
         "blackboard.get" => {
             let key = req.get("key").and_then(Value::as_str).unwrap_or("");
             let bb = h.shared.blackboard.lock().unwrap_or_else(|e| e.into_inner());

@@ -96,6 +96,10 @@ pub struct RunOptions {
     /// The mission's clock (`timeout:`, skills' waits and deadlines); none:
     /// wall time from the start of the run.
     pub clock: Option<Clock>,
+    /// How long a robot's link may be down before its skill gives up on
+    /// it (skills read it through the `link.grace` host service); `None`:
+    /// the mission's `link_grace:`, else [`DEFAULT_LINK_GRACE`].
+    pub link_grace: Option<Duration>,
 }
 
 /// Default of [`RunOptions::halt_grace`].
@@ -153,6 +157,10 @@ impl<'a> Executor<'a> {
             finished: AtomicBool::new(false),
             guards: Mutex::new(Vec::new()),
             n_guards: std::sync::atomic::AtomicUsize::new(0),
+            link_grace: options
+                .link_grace
+                .or(mission.link_grace)
+                .unwrap_or(mission_sdk::robot::DEFAULT_LINK_GRACE),
         });
         if let Some(g) = &options.robots {
             let weak = Arc::downgrade(&shared);

@@ -77,6 +77,9 @@ pub struct Mission {
     pub simulator: Option<String>,
     /// Where its skills run (`isolation:`), when the file says.
     pub isolation: Option<Isolation>,
+    /// How long a robot's link may be down before its skill gives up on
+    /// it (`link_grace:`), when the file says.
+    pub link_grace: Option<std::time::Duration>,
     /// The file it was read from.
     pub file: PathBuf,
     /// Initial blackboard values, in file order.

@@ -154,11 +154,25 @@ impl<'c> Builder<'c> {
                 Some("list the outcomes that mean the mission succeeded, e.g. `success: [succeeded]`".to_owned());
         }
         let root = self.machine(&name, "", &raw.outcomes, &raw.initial, &raw.states);
+        let link_grace = raw.link_grace.as_ref().and_then(|g| {
+            if g.value.is_finite() && (0.0..=3600.0).contains(&g.value) {
+                Some(std::time::Duration::from_secs_f64(g.value))
+            } else {
+                self.err(
+                    pos(g),
+                    "link_grace",
+                    format!("link_grace must be 0 to 3600 seconds, not {}", g.value),
+                )
+                .help = Some("write the seconds a robot's link may be down, e.g. `link_grace: 3`".to_owned());
+                None
+            }
+        });
         Mission {
             name,
             description: raw.description,
             simulator: raw.simulator.as_ref().map(|s| s.value.clone()),
             isolation: raw.isolation.as_ref().map(|s| s.value),
+            link_grace,
             file: file.to_owned(),
             blackboard,
             success,
