@@ -353,8 +353,21 @@ pub fn parse(file: &str, text: &str) -> Result<Scenario, String> {
     })
 }
 
+/// The largest scenario file read.
+pub const MAX_BYTES: u64 = 1 << 20;
+
 /// Reads and parses a scenario file.
 pub fn load(path: &Path) -> Result<Scenario, String> {
+    if let Ok(m) = std::fs::metadata(path)
+        && m.len() > MAX_BYTES
+    {
+        return Err(format!(
+            "{}:1:1: error: the file is {} bytes, more than the {} MiB a scenario may be\n  help: a scenario is a room, its boxes and a goal: a few kilobytes",
+            path.display(),
+            m.len(),
+            MAX_BYTES >> 20
+        ));
+    }
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     parse(&path.display().to_string(), &text)
 }

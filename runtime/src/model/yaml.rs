@@ -261,6 +261,33 @@ pub const MAX_NODES: usize = 1_000_000;
 /// scanner busy for minutes).
 pub const MAX_DEPTH: usize = 512;
 
+/// The largest document read: a 10,000-state mission is about 1 MB.
+pub const MAX_BYTES: usize = 16 << 20;
+
+/// An error when one more node would take the document beyond
+/// [`MAX_NODES`].
+fn too_many(nodes: usize, pos: Pos) -> Result<(), Error> {
+    if nodes <= MAX_NODES {
+        return Ok(());
+    }
+    Err(Error::new(
+        pos,
+        format!("the document holds more than {MAX_NODES} nodes; split it into files (`include:`)"),
+    ))
+}
+
+/// Where byte `offset` of `text` lies.
+fn pos_at_byte(text: &str, offset: usize) -> Pos {
+    let head = &text.as_bytes()[..offset.min(text.len())];
+    let line = head.iter().filter(|b| **b == b'\n').count() + 1;
+    let col = head.iter().rev().take_while(|b| **b != b'\n').count() + 1;
+    Pos {
+        line: u32::try_from(line).unwrap_or(u32::MAX),
+        col: u32::try_from(col).unwrap_or(u32::MAX),
+        len: 1,
+    }
+}
+
 /// Nodes in a tree.
 fn size(n: &Node) -> usize {
     1 + match &n.kind {
@@ -306,6 +333,16 @@ fn too_deep(stack: &[Open], pos: Pos) -> Result<(), Error> {
 /// Parses the first document of `text` into a tree (an empty document is
 /// a null).
 pub fn parse(text: &str) -> Result<Node, Error> {
+    if text.len() > MAX_BYTES {
+        return Err(Error::new(
+            pos_at_byte(text, MAX_BYTES),
+            format!(
+                "the document is {} bytes, more than the {} MiB a file may be; split it into files (`include:`)",
+                text.len(),
+                MAX_BYTES >> 20
+            ),
+        ));
+    }
     let mut parser = Parser::new(text)?;
     // Anchored nodes and their sizes.
     let mut anchors: HashMap<String, (Node, usize)> = HashMap::new();
@@ -327,6 +364,7 @@ pub fn parse(text: &str) -> Result<Node, Error> {
                     kind: Kind::Scalar { text, plain },
                 };
                 nodes += 1;
+                too_many(nodes, pos)?;
                 if let Some(a) = anchor {
                     anchors.insert(a, (n.clone(), 1));
                 }
@@ -377,6 +415,7 @@ pub fn parse(text: &str) -> Result<Node, Error> {
                 };
                 let n = Node { pos: o.pos, kind };
                 nodes += 1;
+                too_many(nodes, o.pos)?;
                 if let Some(a) = o.anchor {
                     let count = size(&n);
                     anchors.insert(a, (n.clone(), count));

@@ -455,6 +455,20 @@ pub struct Loaded {
 
 /// Reads and checks a mission file.
 pub fn load_file(path: &Path, catalog: Option<&dyn Catalog>) -> Result<Loaded, Report> {
+    // Not read at all when it is larger than a document may be.
+    if let Ok(m) = std::fs::metadata(path)
+        && m.len() > crate::model::yaml::MAX_BYTES as u64
+    {
+        return Err(single(
+            path,
+            String::new(),
+            format!(
+                "the file is {} bytes, more than the {} MiB a mission file may be; split it into files (`include:`)",
+                m.len(),
+                crate::model::yaml::MAX_BYTES >> 20
+            ),
+        ));
+    }
     match std::fs::read(path) {
         Ok(bytes) => match String::from_utf8(bytes) {
             Ok(text) => load_str(path, &text, catalog),

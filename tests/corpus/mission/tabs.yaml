@@ -1,0 +1,5 @@
+version: 1
+name: tabs
+states:
+	go:
+		skill: Noop

@@ -1,0 +1,4 @@
+--- !!binary
+? [a, {b: c}]
+: &x !!set {? *x}
+version: 1

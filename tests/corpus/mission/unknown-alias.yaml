@@ -1,0 +1,7 @@
+version: 1
+name: alias
+outcomes: [ok]
+success: [ok]
+initial: go
+states:
+  go: *nowhere

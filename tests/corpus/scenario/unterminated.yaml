@@ -1,0 +1,4 @@
+name: x
+room: [0, 0, 10
+boxes:
+  - {x: 1
