@@ -7,7 +7,8 @@
 //! bounded time, and every refusal is an error with its place.
 //!
 //! `MISSION_FUZZ_ITERATIONS=200000 cargo test --release -p mission-e2e
-//! --test hostile` is the longer run (docs/mission-format.md, Limits).
+//! --test hostile` is the longer run (docs/mission-format.md, "How the
+//! file is read").
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -237,7 +238,11 @@ fn mutations_of_the_corpus_never_panic_or_hang() {
         }
         let what = format!("{kind} #{i} from {} (seed {seed})", p.display());
         let (took, ok) = check(&what, &b, *reader);
-        slowest = slowest.max(took);
+        if took > slowest {
+            slowest = took;
+            // Kept for a look (a rerun reads it with the same reader).
+            let _ = std::fs::write(std::env::temp_dir().join(format!("hostile-slowest-{kind}.yaml")), &b);
+        }
         if ok {
             read += 1;
         } else {

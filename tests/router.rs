@@ -37,9 +37,15 @@ impl Deployment {
 
     /// A client configuration for `user` with `password`.
     fn client(&self, user: &str, password: &str) -> PathBuf {
+        self.client_via(user, password, self.port)
+    }
+
+    /// A client configuration for `user` with `password` that connects to
+    /// `port` (a fault proxy in front of the router).
+    fn client_via(&self, user: &str, password: &str, port: u16) -> PathBuf {
         let text = std::fs::read_to_string(root().join("docs/deploy/client.json5")).unwrap();
         let text = text
-            .replace("tcp/127.0.0.1:7447", &format!("tcp/127.0.0.1:{}", self.port))
+            .replace("tcp/127.0.0.1:7447", &format!("tcp/127.0.0.1:{port}"))
             .replace(
                 r#"user: "monitor", password: "CHANGE-ME""#,
                 &format!(r#"user: "{user}", password: "{password}""#),
@@ -48,7 +54,7 @@ impl Deployment {
             text.contains(password),
             "the client template names its user and password"
         );
-        let path = self.dir.path().join(format!("{user}-{password}.json5"));
+        let path = self.dir.path().join(format!("{user}-{password}-{port}.json5"));
         std::fs::write(&path, text).unwrap();
         path
     }
@@ -508,5 +514,82 @@ fn a_router_restart_mid_run_is_ridden_out_by_the_run_and_the_monitor() {
         seen.iter().zip(&all).all(|(a, b)| a == b),
         "the monitor's events differ from the journal"
     );
+    drop(sim);
+}
+
+/// `missions/room.yaml` run through a fault proxy in front of the router.
+fn run_room_via(d: &Deployment, proxy: u16, id: &str, journal: &Path, extra: &[&str]) -> Proc {
+    Proc(
+        mission_cmd()
+            .args(["run", "missions/room.yaml", "-q", "--run-id", id, "--zenoh-config"])
+            .arg(d.client_via("runtime", "runtime-pw", proxy))
+            .arg("--journal")
+            .arg(journal)
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+/// With 50 ms added each way between the run and the router, and the
+/// link stalled for 1 s (shorter than the 2 s lease) mid-drive, the run
+/// still drives the robot to its goal and back.
+#[test]
+fn a_slow_link_and_a_short_stall_are_ridden_through() {
+    let d = Deployment::new();
+    let _router = start_router(&d);
+    let (sim, _) = serve_room(&d, "60");
+    let proxy = mission_e2e::proxy::FaultProxy::start(d.port, Duration::from_secs(90));
+    proxy.set_delay(Duration::from_millis(50));
+    let j = d.path("slow.jsonl");
+    let mut run = run_room_via(&d, proxy.port(), "slow", &j, &[]);
+    wait_for("the run to drive", Duration::from_secs(30), || {
+        journal(&j).iter().filter(|e| e["event"] == "skill_feedback").count() >= 2
+    });
+    proxy.stall(true);
+    std::thread::sleep(Duration::from_secs(1));
+    proxy.stall(false);
+    assert_eq!(
+        wait_exit(&mut run, Duration::from_secs(60)),
+        0,
+        "{}",
+        stderr_of(&mut run)
+    );
+    let all = journal(&j);
+    assert_eq!(all.last().unwrap()["outcome"], "done", "the run reached its goal");
+    drop(sim);
+}
+
+/// The link stalled for good (the sockets open, nothing passing): the
+/// router's lease (2 s) ends the run's session, the robot's token goes, and
+/// past the run's link grace (1 s here) the skill ends `link_lost`.
+#[test]
+fn a_stall_past_the_grace_ends_the_skill_link_lost_within_grace_and_lease() {
+    let d = Deployment::new();
+    let _router = start_router(&d);
+    let (sim, _) = serve_room(&d, "60");
+    let proxy = mission_e2e::proxy::FaultProxy::start(d.port, Duration::from_secs(60));
+    let j = d.path("stall.jsonl");
+    let mut run = run_room_via(&d, proxy.port(), "stall", &j, &["--link-grace", "1s"]);
+    wait_for("the run to drive", Duration::from_secs(30), || {
+        journal(&j).iter().any(|e| e["event"] == "skill_feedback")
+    });
+    proxy.stall(true);
+    let stalled = Instant::now();
+    wait_for("link_lost", Duration::from_secs(10), || {
+        journal(&j)
+            .iter()
+            .any(|e| e["event"] == "state_exited" && e["outcome"] == "link_lost")
+    });
+    let took = stalled.elapsed();
+    eprintln!("link_lost {took:?} after the link stalled");
+    assert!(
+        took < Duration::from_millis(4500),
+        "link_lost {took:?} after the stall (lease 2 s + grace 1 s)"
+    );
+    assert_eq!(wait_exit(&mut run, Duration::from_secs(15)), 1);
+    assert_eq!(journal(&j).last().unwrap()["outcome"], "robot_lost");
     drop(sim);
 }

@@ -6,6 +6,9 @@
 #[path = "schemas.rs"]
 pub mod schemas;
 
+#[path = "proxy.rs"]
+pub mod proxy;
+
 use std::path::{Path, PathBuf};
 use std::process::Output;
 

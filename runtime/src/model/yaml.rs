@@ -253,7 +253,7 @@ struct Open {
 /// 10,000-state mission of one-line states holds about 100,000 (ten per
 /// state); a few lines of nested aliases can stand for billions (the
 /// "billion laughs").
-pub const MAX_NODES: usize = 1_000_000;
+pub const MAX_NODES: usize = 250_000;
 
 /// The deepest a document may nest collections: a mission nests states
 /// in machines and tree nodes a few dozen levels at most, and a parser's
