@@ -224,7 +224,8 @@ fn mutations_of_the_corpus_never_panic_or_hang() {
         .unwrap_or(0x5eed);
     let mut rng = StdRng::seed_from_u64(seed);
     type Reader = fn(&[u8]) -> Result<(), String>;
-    let sets: [(&str, Vec<(PathBuf, Vec<u8>)>, Reader); 2] = [
+    type Files = Vec<(PathBuf, Vec<u8>)>;
+    let sets: [(&str, Files, Reader); 2] = [
         ("mission", corpus("mission"), read_mission),
         ("scenario", corpus("scenario"), read_scenario),
     ];

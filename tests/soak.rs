@@ -120,7 +120,15 @@ fn a_sweep_leaves_no_process_behind() {
     let mark = format!("MISSION_SOAK_MARK={}", std::process::id());
     let seeds = format!("0..{}", (runs() / 2).max(1));
     let out = mission_e2e::mission_cmd()
-        .args(["sweep", "missions/examples/patrol.yaml", "--seeds", &seeds, "--jobs", "2", "--out"])
+        .args([
+            "sweep",
+            "missions/examples/patrol.yaml",
+            "--seeds",
+            &seeds,
+            "--jobs",
+            "2",
+            "--out",
+        ])
         .arg(dir.path())
         .env("MISSION_SOAK_MARK", std::process::id().to_string())
         .output()
