@@ -223,7 +223,16 @@ fn killing_the_simulator_mid_skill_gives_link_lost_within_3_s() {
     let mut simp = sim(sp, "realtime");
     let watch = Watch::new(sp);
     let j = dir.path().join("k.jsonl");
-    let mut m = run("tests/missions/remote-circle.yaml", sp, lp, "circle-k", &j, &[]);
+    // A killed robot is a link that went down: the skill holds for the
+    // run's link grace (1 s here), then ends link_lost.
+    let mut m = run(
+        "tests/missions/remote-circle.yaml",
+        sp,
+        lp,
+        "circle-k",
+        &j,
+        &["--link-grace", "1s"],
+    );
     wait_for("the robot to move", Duration::from_secs(20), || {
         watch.latest().twist.v > 0.2
     });
@@ -348,7 +357,16 @@ fn a_monitor_says_so_when_the_run_disappears() {
     let mut m = run("tests/missions/remote-circle.yaml", sp, lp, "circle-gone", &j, &[]);
     let mut mon = Proc(
         mission_cmd()
-            .args(["monitor", "circle-gone", "--connect", &format!("tcp/127.0.0.1:{lp}")])
+            // It waits 1 s (`--reconnect`) for a run that went away to
+            // come back (a router restarting), then says it is gone.
+            .args([
+                "monitor",
+                "circle-gone",
+                "--reconnect",
+                "1s",
+                "--connect",
+                &format!("tcp/127.0.0.1:{lp}"),
+            ])
             .stdout(Stdio::piped())
             .spawn()
             .unwrap(),
@@ -384,6 +402,7 @@ fn a_monitor_says_so_when_the_run_disappears() {
     assert_eq!(code, 1, "a monitor whose run vanished exits 1:\n{out}");
     assert!(took < Duration::from_secs(3), "{took:?}");
     assert!(out.contains("circle/circle"), "the tree and events are shown:\n{out}");
+    assert!(out.contains("== run circle-gone: link down"), "{out}");
     assert!(out.contains("== run circle-gone: LIVELINESS LOST"), "{out}");
     // The robot's own watchdog stops it once commands stop coming.
     wait_for("the watchdog to stop the robot", Duration::from_secs(3), || {

@@ -10,6 +10,10 @@
 //! the three cases of the core schema), and refuses duplicate keys.
 //! [`Spanned`] values read through [`from_node`] learn their node's place.
 
+mod limits;
+
+pub use limits::{MAX_BYTES, MAX_DEPTH, MAX_NODES};
+use limits::{too_deep, too_many};
 use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::marker::PhantomData;
@@ -249,45 +253,6 @@ struct Open {
     items: Vec<Node>,
 }
 
-/// The most nodes a document may hold once its aliases are expanded: a
-/// 10,000-state mission of one-line states holds about 100,000 (ten per
-/// state); a few lines of nested aliases can stand for billions (the
-/// "billion laughs").
-pub const MAX_NODES: usize = 250_000;
-
-/// The deepest a document may nest collections: a mission nests states
-/// in machines and tree nodes a few dozen levels at most, and a parser's
-/// work per token grows with the depth (100,000 nested `[` kept libyaml's
-/// scanner busy for minutes).
-pub const MAX_DEPTH: usize = 512;
-
-/// The largest document read: a 10,000-state mission is about 1 MB.
-pub const MAX_BYTES: usize = 16 << 20;
-
-/// An error when one more node would take the document beyond
-/// [`MAX_NODES`].
-fn too_many(nodes: usize, pos: Pos) -> Result<(), Error> {
-    if nodes <= MAX_NODES {
-        return Ok(());
-    }
-    Err(Error::new(
-        pos,
-        format!("the document holds more than {MAX_NODES} nodes; split it into files (`include:`)"),
-    ))
-}
-
-/// Where byte `offset` of `text` lies.
-fn pos_at_byte(text: &str, offset: usize) -> Pos {
-    let head = &text.as_bytes()[..offset.min(text.len())];
-    let line = head.iter().filter(|b| **b == b'\n').count() + 1;
-    let col = head.iter().rev().take_while(|b| **b != b'\n').count() + 1;
-    Pos {
-        line: u32::try_from(line).unwrap_or(u32::MAX),
-        col: u32::try_from(col).unwrap_or(u32::MAX),
-        len: 1,
-    }
-}
-
 /// Nodes in a tree.
 fn size(n: &Node) -> usize {
     1 + match &n.kind {
@@ -317,32 +282,10 @@ fn attach(stack: &mut [Open], root: &mut Option<Node>, done: Node) {
     }
 }
 
-/// An error when one more collection would nest deeper than [`MAX_DEPTH`].
-fn too_deep(stack: &[Open], pos: Pos) -> Result<(), Error> {
-    if stack.len() < MAX_DEPTH {
-        return Ok(());
-    }
-    Err(Error::new(
-        pos,
-        format!(
-            "the document nests more than {MAX_DEPTH} collections deep; a mission needs a few dozen levels at most"
-        ),
-    ))
-}
-
 /// Parses the first document of `text` into a tree (an empty document is
 /// a null).
 pub fn parse(text: &str) -> Result<Node, Error> {
-    if text.len() > MAX_BYTES {
-        return Err(Error::new(
-            pos_at_byte(text, MAX_BYTES),
-            format!(
-                "the document is {} bytes, more than the {} MiB a file may be; split it into files (`include:`)",
-                text.len(),
-                MAX_BYTES >> 20
-            ),
-        ));
-    }
+    limits::too_big(text)?;
     let mut parser = Parser::new(text)?;
     // Anchored nodes and their sizes.
     let mut anchors: HashMap<String, (Node, usize)> = HashMap::new();
@@ -375,18 +318,11 @@ pub fn parse(text: &str) -> Result<Node, Error> {
                     return Err(Error::new(pos, format!("unknown anchor `{name}`")));
                 };
                 nodes += count;
-                if nodes > MAX_NODES {
-                    return Err(Error::new(
-                        pos,
-                        format!(
-                            "the aliases expand the document beyond {MAX_NODES} nodes; write the values out or nest fewer aliases"
-                        ),
-                    ));
-                }
+                limits::too_many_expanded(nodes, pos)?;
                 Node { pos, ..n.clone() }
             }
             Event::SeqStart { pos, anchor } => {
-                too_deep(&stack, pos)?;
+                too_deep(stack.len(), pos)?;
                 stack.push(Open {
                     pos,
                     anchor,
@@ -396,7 +332,7 @@ pub fn parse(text: &str) -> Result<Node, Error> {
                 continue;
             }
             Event::MapStart { pos, anchor } => {
-                too_deep(&stack, pos)?;
+                too_deep(stack.len(), pos)?;
                 stack.push(Open {
                     pos,
                     anchor,
@@ -886,7 +822,7 @@ mod tests {
             y.push_str(&format!("{name}: &{name} [{refs}]\n"));
         }
         let e = parse(&y).unwrap_err();
-        assert!(e.message.contains("beyond 1000000 nodes"), "{e}");
+        assert!(e.message.contains("beyond 250000 nodes"), "{e}");
     }
 
     #[test]
