@@ -456,22 +456,54 @@ fn a_run_given_the_network_keeps_its_embedded_simulator_private() {
     drop(run);
 }
 
-/// The router killed 2 s into a real-time `missions/room.yaml` run and
-/// started again 1.5 s later: the run rides the gap out (its link grace,
-/// 5 s by default), reaches its goal, and the monitor, which waited for the
-/// run to come back, fills what it missed from the run's history: its
-/// record equals the journal.
-#[test]
-fn a_router_restart_mid_run_is_ridden_out_by_the_run_and_the_monitor() {
+/// A `sim serve WORLD --clock CLOCK` client of the router.
+fn serve(d: &Deployment, world: &str, clock: &str) -> Proc {
+    let mut sim = Command::new(sim_bin())
+        .args([
+            "serve",
+            world,
+            "--clock",
+            clock,
+            "--max-seconds",
+            "90",
+            "--zenoh-config",
+        ])
+        .arg(d.client("robot", "robot-pw"))
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let line = first_line(&mut sim);
+    assert!(line.contains("serving"), "{line}");
+    Proc(sim)
+}
+
+/// Runs `mission` (driving `world` served with `clock`) through the
+/// router, kills the router once the run has driven a while and starts it
+/// again 1.5 s later: the run rides the gap out (its link grace, 5 s by
+/// default) and ends `outcome`, and the monitor, which waited for the run
+/// to come back, fills what it missed from the run's history: its record
+/// equals the journal.
+fn ride_out_a_router_restart(mission: &str, world: &str, clock: &str, outcome: &str) {
     let d = Deployment::new();
     let mut router = start_router(&d);
-    let (sim, _) = serve_room(&d, "60");
+    let sim = serve(&d, world, clock);
+    let id = format!("restart-{world}");
     let j = d.path("restart.jsonl");
-    let mut run = run_room(&d, "restart", &j, &[]);
+    let mut run = Proc(
+        mission_cmd()
+            .args(["run", mission, "-q", "--run-id", &id, "--zenoh-config"])
+            .arg(d.client("runtime", "runtime-pw"))
+            .arg("--journal")
+            .arg(&j)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
     let rec = d.path("restart-monitor.jsonl");
     let mut monitor = Proc(
         mission_cmd()
-            .args(["monitor", "restart", "--wait", "30s", "--zenoh-config"])
+            .args(["monitor", &id, "--wait", "30s", "--zenoh-config"])
             .arg(d.client("monitor", "monitor-pw"))
             .arg("--record")
             .arg(&rec)
@@ -486,14 +518,10 @@ fn a_router_restart_mid_run_is_ridden_out_by_the_run_and_the_monitor() {
     router.0.wait().unwrap();
     std::thread::sleep(Duration::from_millis(1500));
     let _router = start_router(&d);
-    assert_eq!(
-        wait_exit(&mut run, Duration::from_secs(40)),
-        0,
-        "{}",
-        stderr_of(&mut run)
-    );
+    let code = wait_exit(&mut run, Duration::from_secs(60));
     let all = journal(&j);
-    assert_eq!(all.last().unwrap()["outcome"], "done", "the run reached its goal");
+    assert_eq!(code, 0, "{}{:?}", stderr_of(&mut run), all.last());
+    assert_eq!(all.last().unwrap()["outcome"], outcome, "the run reached its goal");
     let said = |text: &str| {
         all.iter()
             .any(|e| e["event"] == "skill_log" && e["message"].as_str().is_some_and(|m| m.contains(text)))
@@ -510,11 +538,23 @@ fn a_router_restart_mid_run_is_ridden_out_by_the_run_and_the_monitor() {
     assert!(out.contains("filling what was missed from its history"), "{out}");
     let seen = journal(&rec);
     assert_eq!(seen.len(), all.len(), "the monitor missed events: {out}");
-    assert!(
-        seen.iter().zip(&all).all(|(a, b)| a == b),
-        "the monitor's events differ from the journal"
-    );
+    if let Some((a, b)) = seen.iter().zip(&all).find(|(a, b)| a != b) {
+        panic!("the monitor's events differ from the journal: {a}\n vs the journal's {b}");
+    }
     drop(sim);
+}
+
+/// A real-time `missions/room.yaml` run (its robot publishing states).
+#[test]
+fn a_router_restart_mid_run_is_ridden_out_by_the_run_and_the_monitor() {
+    ride_out_a_router_restart("missions/room.yaml", "room", "realtime", "done");
+}
+
+/// `missions/namo.yaml` on a lockstep robot: a step asked while the
+/// router is gone is asked again once the robot is back.
+#[test]
+fn namo_rides_out_a_router_restart_on_a_lockstep_robot() {
+    ride_out_a_router_restart("missions/namo.yaml", "namo-exp1", "lockstep", "reached");
 }
 
 /// `missions/room.yaml` run through a fault proxy in front of the router.

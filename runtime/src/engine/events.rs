@@ -49,6 +49,13 @@ pub enum Kind {
     MissionFinished,
 }
 
+/// A field that is present is `Some`, `null` included: serde's default
+/// reads a present `null` as `None`, which would drop a blackboard write
+/// of `null` on its way through a journal or a monitor.
+fn present<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Value>, D::Error> {
+    Value::deserialize(d).map(Some)
+}
+
 /// One journal line. Fields that do not apply are omitted.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Event {
@@ -91,8 +98,10 @@ pub struct Event {
     /// Blackboard key.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub key: Option<String>,
-    /// Blackboard value, or other payload.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Blackboard value, or other payload. A `null` written to the
+    /// blackboard is `Some(Value::Null)`, read back as such (not as an
+    /// absent value).
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "present")]
     pub value: Option<Value>,
     /// Feedback data, or another payload (a mission's description).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -622,6 +631,22 @@ pub fn read_journal(path: &Path) -> Result<Vec<Event>, JournalError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A blackboard write of `null` reads back as that write (a monitor's
+    /// record of it equalled the journal's only without the value).
+    #[test]
+    fn a_null_value_survives_a_round_trip() {
+        let mut e = Event::new(Kind::BlackboardSet);
+        e.key = Some("action".into());
+        e.value = Some(Value::Null);
+        let line = serde_json::to_string(&e).unwrap();
+        assert!(line.contains("\"value\":null"), "{line}");
+        let back: Event = serde_json::from_str(&line).unwrap();
+        assert_eq!(back.value, Some(Value::Null));
+        e.value = None;
+        let back: Event = serde_json::from_str(&serde_json::to_string(&e).unwrap()).unwrap();
+        assert_eq!(back.value, None);
+    }
 
     /// With no sink an event is numbered, not built; once a sink listens it
     /// is built and delivered with the next seq.

@@ -445,8 +445,14 @@ pub(crate) fn lockstep_step(
 ) -> Result<Vec<u8>, LinkError> {
     let key = msg::key(name, msg::STEP);
     let req = serde_json::to_vec(&msg::Step { periods }).unwrap_or_default();
+    let mut end = Instant::now() + SILENT;
     loop {
-        match ctx.query(&key, &req, SILENT)?.into_iter().next() {
+        let left = end.saturating_duration_since(Instant::now());
+        match ctx
+            .query(&key, &req, left.max(Duration::from_millis(100)))?
+            .into_iter()
+            .next()
+        {
             Some(r) if r.ok => return Ok(r.payload),
             Some(r) => {
                 return Err(LinkError::Failed(format!(
@@ -455,7 +461,16 @@ pub(crate) fn lockstep_step(
                 )));
             }
             // A link that was down and came back: ask again.
-            None if check_alive(ctx, alive, name, grace)? => {}
+            None if check_alive(ctx, alive, name, grace)? => end = Instant::now() + SILENT,
+            // No answer at once (its step queryable not routed here yet,
+            // a router between): ask again until it is silent too long.
+            None if Instant::now() < end => {
+                // Wall time: the mission's clock would step this robot.
+                std::thread::sleep(Duration::from_millis(20));
+                if ctx.is_cancelled() {
+                    return Err(LinkError::Halted);
+                }
+            }
             None => {
                 return Err(LinkError::Lost(format!(
                     "robot `{name}` did not answer a step within {} s",
