@@ -5,7 +5,7 @@
 //! branch succeeds; reactive nodes halting their running child within one
 //! blackboard write; and the load errors of wrong node shapes, located.
 
-use mission_e2e::{has_error, load_errors, mission, registry, run};
+use mission_e2e::{assert_errors, has_error, load_errors, mission, registry, run};
 use mission_runtime::engine::events::{Event, Kind};
 use mission_runtime::plugins::plugin::Isolation;
 use serde_json::json;
@@ -536,28 +536,18 @@ states:
     transitions: {ok: ok}
 "#;
     let errs = load_errors(yaml);
-    assert!(
-        has_error(&errs, "10:22", "`success_count: 4` cannot be met by 3 children"),
-        "{errs:#?}"
-    );
-    assert!(
-        has_error(&errs, "13:38", "a child of a tree node has no transitions"),
-        "{errs:#?}"
-    );
-    assert!(has_error(&errs, "17:26", "no child ends with `hgih`"), "{errs:#?}");
-    assert!(
-        has_error(&errs, "17:123", "`failure_count` only applies to `parallel`"),
-        "{errs:#?}"
-    );
-    assert!(has_error(&errs, "18:18", "no transition for `failure`"), "{errs:#?}");
-    assert!(
-        has_error(&errs, "20:45", "`times` only applies to `repeat`"),
-        "{errs:#?}"
-    );
-    assert!(has_error(&errs, "23:13", "`repeat` needs `times`"), "{errs:#?}");
-    assert!(
-        has_error(&errs, "28:21", "`succeed_when: 4` cannot be met by 2 branches"),
-        "{errs:#?}"
+    assert_errors(
+        &errs,
+        &[
+            ("10:22", "`success_count: 4` cannot be met by 3 children"),
+            ("13:38", "a child of a tree node has no transitions"),
+            ("17:26", "no child ends with `hgih`"),
+            ("17:123", "`failure_count` only applies to `parallel`"),
+            ("18:18", "no transition for `failure`"),
+            ("20:45", "`times` only applies to `repeat`"),
+            ("23:13", "`repeat` needs `times`"),
+            ("28:21", "`succeed_when: 4` cannot be met by 2 branches"),
+        ],
     );
     assert_eq!(errs.len(), 8, "{errs:#?}");
 }

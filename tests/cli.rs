@@ -287,6 +287,26 @@ fn run_with_journal_limit(journal: &std::path::Path, extra: &[&str]) -> std::pro
         .expect("mission runs")
 }
 
+/// [`run_with_journal_limit`], which must exit 3 (an incomplete journal):
+/// its standard output and last line.
+fn incomplete_run(journal: &std::path::Path, extra: &[&str]) -> (String, String) {
+    let out = run_with_journal_limit(journal, extra);
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let last = stdout
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or_default()
+        .to_owned();
+    (stdout, last)
+}
+
 /// Every line of the journal is a whole event, and there are `n` of them.
 fn whole_lines(journal: &std::path::Path) -> usize {
     let text = std::fs::read_to_string(journal).expect("journal");
@@ -305,15 +325,7 @@ fn whole_lines(journal: &std::path::Path) -> usize {
 fn a_disk_filling_mid_run_halts_it_and_leaves_whole_lines() {
     let dir = tempfile::tempdir().expect("tempdir");
     let journal = dir.path().join("patrol.jsonl");
-    let out = run_with_journal_limit(&journal, &[]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(3),
-        "{stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let last = stdout.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or_default();
+    let (stdout, last) = incomplete_run(&journal, &[]);
     assert!(last.starts_with("patrol: aborted (failure); journal "), "{last}");
     assert!(
         last.contains("is INCOMPLETE: a write failed (No space left on device"),
@@ -332,15 +344,7 @@ fn a_disk_filling_mid_run_halts_it_and_leaves_whole_lines() {
 fn on_journal_error_continue_goes_on_and_says_so() {
     let dir = tempfile::tempdir().expect("tempdir");
     let journal = dir.path().join("patrol.jsonl");
-    let out = run_with_journal_limit(&journal, &["--on-journal-error", "continue"]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(3),
-        "{stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let last = stdout.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or_default();
+    let (stdout, last) = incomplete_run(&journal, &["--on-journal-error", "continue"]);
     assert!(last.starts_with("patrol: low_battery (success); journal "), "{last}");
     assert!(
         last.ends_with("event(s) not written; the run went on without it"),

@@ -251,5 +251,7 @@ fn mutations_of_the_corpus_never_panic_or_hang() {
         }
     }
     eprintln!("{iterations} mutations: {read} read, {refused} refused; slowest {slowest:?}");
-    assert!(refused > 0 && read + refused == iterations);
+    // The mutations reach both sides: documents that still read, and
+    // refusals.
+    assert!(read > 0 && refused > 0, "{read} read, {refused} refused");
 }

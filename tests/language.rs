@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use mission_e2e::{has_error, load_errors, mission, registry, run};
+use mission_e2e::{assert_errors, has_error, load_errors, mission, registry, run};
 use mission_runtime::engine::events::{Event, Kind};
 use mission_runtime::plugins::plugin::Isolation;
 use serde_json::{Value, json};
@@ -325,23 +325,19 @@ states:
     transitions: {done: ok}
 "#;
     let errs = load_errors(yaml);
-    assert!(has_error(&errs, "10:12", "`batery`"), "{errs:#?}");
-    assert!(has_error(&errs, "14:14", "does not mix int and double"), "{errs:#?}");
-    assert!(has_error(&errs, "14:28", "no field `z`"), "{errs:#?}");
-    assert!(
-        has_error(&errs, "14:45", "`n +` is not an expression: syntax error at column 4"),
-        "{errs:#?}"
+    assert_errors(
+        &errs,
+        &[
+            ("10:12", "`batery`"),
+            ("14:14", "does not mix int and double"),
+            ("14:28", "no field `z`"),
+            ("14:45", "`n +` is not an expression: syntax error at column 4"),
+            ("18:14", "`n + 1` is an int here, but true or false is needed"),
+            ("18:7", "no entry without `if`"),
+            ("21:22", "`n` is an int here, but a list is needed"),
+            ("20:3", "never be reached"),
+        ],
     );
-    assert!(
-        has_error(&errs, "18:14", "`n + 1` is an int here, but true or false is needed"),
-        "{errs:#?}"
-    );
-    assert!(has_error(&errs, "18:7", "no entry without `if`"), "{errs:#?}");
-    assert!(
-        has_error(&errs, "21:22", "`n` is an int here, but a list is needed"),
-        "{errs:#?}"
-    );
-    assert!(has_error(&errs, "20:3", "never be reached"), "{errs:#?}");
 }
 
 #[test]

@@ -121,16 +121,7 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
             .unwrap(),
     );
     let rec = d.path("monitor.jsonl");
-    let mut monitor = Proc(
-        mission_cmd()
-            .args(["monitor", "routed", "--wait", "30s", "--zenoh-config"])
-            .arg(d.client("monitor", "monitor-pw"))
-            .arg("--record")
-            .arg(&rec)
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let mut monitor = monitor_run(&d, "routed", &rec, Stdio::null());
     wait_for("the run to drive", Duration::from_secs(30), || {
         journal(&j).iter().any(|e| e["event"] == "skill_feedback")
     });
@@ -171,42 +162,32 @@ fn a_run_through_the_authenticated_router_is_watched_controlled_as_allowed_and_l
         .status()
         .unwrap();
     assert!(stopped.success());
-    let frozen = Instant::now();
-    wait_for("link_lost", Duration::from_secs(8), || {
-        journal(&j)
-            .iter()
-            .any(|e| e["event"] == "state_exited" && e["outcome"] == "link_lost")
-    });
-    let took = frozen.elapsed();
-    eprintln!("link_lost {took:?} after the robot froze");
-    assert!(
-        took < Duration::from_secs(5),
-        "link_lost {took:?} after the robot froze (lease 2 s + grace 1 s)"
-    );
+    // Within the lease (2 s) and the grace (1 s), and a margin.
+    link_lost_after(&j, Instant::now(), Duration::from_secs(5));
     assert_eq!(wait_exit(&mut run, Duration::from_secs(10)), 1);
     assert_eq!(journal(&j).last().unwrap()["outcome"], "robot_lost");
 
     // The monitor, through the router, saw every event as journaled.
     assert_eq!(wait_exit(&mut monitor, Duration::from_secs(10)), 0);
-    let seen = journal(&rec);
-    let all = journal(&j);
-    assert_eq!(seen.len(), all.len(), "the monitor missed events");
-    assert!(
-        seen.iter().zip(&all).all(|(a, b)| a == b),
-        "the monitor's events differ from the journal"
-    );
+    assert_record_is_the_journal(&rec, &journal(&j), "");
     drop(sim);
 }
 
 /// A `sim serve room --clock realtime` client of the router, as
 /// docs/deployment.md starts it; its first line.
 fn serve_room(d: &Deployment, seconds: &str) -> (Proc, String) {
+    serve(d, "room", "realtime", seconds)
+}
+
+/// A `sim serve WORLD --clock CLOCK` client of the router for at most
+/// `seconds`; its first line.
+fn serve(d: &Deployment, world: &str, clock: &str, seconds: &str) -> (Proc, String) {
     let mut sim = Command::new(sim_bin())
         .args([
             "serve",
-            "room",
+            world,
             "--clock",
-            "realtime",
+            clock,
             "--max-seconds",
             seconds,
             "--zenoh-config",
@@ -274,10 +255,16 @@ fn answering_n(obs: &mission_bus::Bus, n: usize) -> Vec<String> {
 }
 
 fn run_room(d: &Deployment, id: &str, journal: &Path, extra: &[&str]) -> Proc {
+    run_via(d, "missions/room.yaml", d.port, id, journal, extra)
+}
+
+/// `mission run MISSION` as user `runtime`, connecting to `port` (the
+/// router's, or a fault proxy's in front of it).
+fn run_via(d: &Deployment, mission: &str, port: u16, id: &str, journal: &Path, extra: &[&str]) -> Proc {
     Proc(
         mission_cmd()
-            .args(["run", "missions/room.yaml", "-q", "--run-id", id, "--zenoh-config"])
-            .arg(d.client("runtime", "runtime-pw"))
+            .args(["run", mission, "-q", "--run-id", id, "--zenoh-config"])
+            .arg(d.client_via("runtime", "runtime-pw", port))
             .arg("--journal")
             .arg(journal)
             .args(extra)
@@ -286,6 +273,46 @@ fn run_room(d: &Deployment, id: &str, journal: &Path, extra: &[&str]) -> Proc {
             .spawn()
             .unwrap(),
     )
+}
+
+/// `mission monitor ID` as user `monitor`, recording to `rec`.
+fn monitor_run(d: &Deployment, id: &str, rec: &Path, stdout: Stdio) -> Proc {
+    Proc(
+        mission_cmd()
+            .args(["monitor", id, "--wait", "30s", "--zenoh-config"])
+            .arg(d.client("monitor", "monitor-pw"))
+            .arg("--record")
+            .arg(rec)
+            .stdout(stdout)
+            .spawn()
+            .unwrap(),
+    )
+}
+
+/// Waits for the journal's `link_lost` and says how long after `since`
+/// it came; panics past `within`.
+fn link_lost_after(j: &Path, since: Instant, within: Duration) -> Duration {
+    wait_for("link_lost", within + Duration::from_secs(4), || {
+        journal(j)
+            .iter()
+            .any(|e| e["event"] == "state_exited" && e["outcome"] == "link_lost")
+    });
+    let took = since.elapsed();
+    eprintln!("link_lost {took:?} after the fault");
+    assert!(
+        took < within,
+        "link_lost {took:?} after the fault, not within {within:?}"
+    );
+    took
+}
+
+/// The monitor's record is the journal, event for event.
+fn assert_record_is_the_journal(rec: &Path, all: &[serde_json::Value], out: &str) {
+    let seen = journal(rec);
+    assert_eq!(seen.len(), all.len(), "the monitor missed events: {out}");
+    if let Some((a, b)) = seen.iter().zip(all).find(|(a, b)| a != b) {
+        panic!("the monitor's events differ from the journal: {a}\n vs the journal's {b}");
+    }
 }
 
 fn stderr_of(p: &mut Proc) -> String {
@@ -456,27 +483,6 @@ fn a_run_given_the_network_keeps_its_embedded_simulator_private() {
     drop(run);
 }
 
-/// A `sim serve WORLD --clock CLOCK` client of the router.
-fn serve(d: &Deployment, world: &str, clock: &str) -> Proc {
-    let mut sim = Command::new(sim_bin())
-        .args([
-            "serve",
-            world,
-            "--clock",
-            clock,
-            "--max-seconds",
-            "90",
-            "--zenoh-config",
-        ])
-        .arg(d.client("robot", "robot-pw"))
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let line = first_line(&mut sim);
-    assert!(line.contains("serving"), "{line}");
-    Proc(sim)
-}
-
 /// Runs `mission` (driving `world` served with `clock`) through the
 /// router, kills the router once the run has driven a while and starts it
 /// again 1.5 s later: the run rides the gap out (its link grace, 5 s by
@@ -486,31 +492,12 @@ fn serve(d: &Deployment, world: &str, clock: &str) -> Proc {
 fn ride_out_a_router_restart(mission: &str, world: &str, clock: &str, outcome: &str) {
     let d = Deployment::new();
     let mut router = start_router(&d);
-    let sim = serve(&d, world, clock);
+    let (sim, _) = serve(&d, world, clock, "90");
     let id = format!("restart-{world}");
     let j = d.path("restart.jsonl");
-    let mut run = Proc(
-        mission_cmd()
-            .args(["run", mission, "-q", "--run-id", &id, "--zenoh-config"])
-            .arg(d.client("runtime", "runtime-pw"))
-            .arg("--journal")
-            .arg(&j)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    );
+    let mut run = run_via(&d, mission, d.port, &id, &j, &[]);
     let rec = d.path("restart-monitor.jsonl");
-    let mut monitor = Proc(
-        mission_cmd()
-            .args(["monitor", &id, "--wait", "30s", "--zenoh-config"])
-            .arg(d.client("monitor", "monitor-pw"))
-            .arg("--record")
-            .arg(&rec)
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    );
+    let mut monitor = monitor_run(&d, &id, &rec, Stdio::piped());
     wait_for("the run to drive", Duration::from_secs(30), || {
         journal(&j).iter().filter(|e| e["event"] == "skill_feedback").count() >= 3
     });
@@ -536,11 +523,7 @@ fn ride_out_a_router_restart(mission: &str, world: &str, clock: &str, outcome: &
     std::io::Read::read_to_string(monitor.0.stdout.as_mut().unwrap(), &mut out).unwrap();
     assert!(out.contains("link down"), "{out}");
     assert!(out.contains("filling what was missed from its history"), "{out}");
-    let seen = journal(&rec);
-    assert_eq!(seen.len(), all.len(), "the monitor missed events: {out}");
-    if let Some((a, b)) = seen.iter().zip(&all).find(|(a, b)| a != b) {
-        panic!("the monitor's events differ from the journal: {a}\n vs the journal's {b}");
-    }
+    assert_record_is_the_journal(&rec, &all, &out);
     drop(sim);
 }
 
@@ -557,22 +540,6 @@ fn namo_rides_out_a_router_restart_on_a_lockstep_robot() {
     ride_out_a_router_restart("missions/namo.yaml", "namo-exp1", "lockstep", "reached");
 }
 
-/// `missions/room.yaml` run through a fault proxy in front of the router.
-fn run_room_via(d: &Deployment, proxy: u16, id: &str, journal: &Path, extra: &[&str]) -> Proc {
-    Proc(
-        mission_cmd()
-            .args(["run", "missions/room.yaml", "-q", "--run-id", id, "--zenoh-config"])
-            .arg(d.client_via("runtime", "runtime-pw", proxy))
-            .arg("--journal")
-            .arg(journal)
-            .args(extra)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    )
-}
-
 /// With 50 ms added each way between the run and the router, and the
 /// link stalled for 1 s (shorter than the 2 s lease) mid-drive, the run
 /// still drives the robot to its goal and back.
@@ -584,7 +551,7 @@ fn a_slow_link_and_a_short_stall_are_ridden_through() {
     let proxy = mission_e2e::proxy::FaultProxy::start(d.port, Duration::from_secs(90));
     proxy.set_delay(Duration::from_millis(50));
     let j = d.path("slow.jsonl");
-    let mut run = run_room_via(&d, proxy.port(), "slow", &j, &[]);
+    let mut run = run_via(&d, "missions/room.yaml", proxy.port(), "slow", &j, &[]);
     wait_for("the run to drive", Duration::from_secs(30), || {
         journal(&j).iter().filter(|e| e["event"] == "skill_feedback").count() >= 2
     });
@@ -612,23 +579,20 @@ fn a_stall_past_the_grace_ends_the_skill_link_lost_within_grace_and_lease() {
     let (sim, _) = serve_room(&d, "60");
     let proxy = mission_e2e::proxy::FaultProxy::start(d.port, Duration::from_secs(60));
     let j = d.path("stall.jsonl");
-    let mut run = run_room_via(&d, proxy.port(), "stall", &j, &["--link-grace", "1s"]);
+    let mut run = run_via(
+        &d,
+        "missions/room.yaml",
+        proxy.port(),
+        "stall",
+        &j,
+        &["--link-grace", "1s"],
+    );
     wait_for("the run to drive", Duration::from_secs(30), || {
         journal(&j).iter().any(|e| e["event"] == "skill_feedback")
     });
     proxy.stall(true);
-    let stalled = Instant::now();
-    wait_for("link_lost", Duration::from_secs(10), || {
-        journal(&j)
-            .iter()
-            .any(|e| e["event"] == "state_exited" && e["outcome"] == "link_lost")
-    });
-    let took = stalled.elapsed();
-    eprintln!("link_lost {took:?} after the link stalled");
-    assert!(
-        took < Duration::from_millis(4500),
-        "link_lost {took:?} after the stall (lease 2 s + grace 1 s)"
-    );
+    // The lease (2 s), then the grace (1 s), and a margin.
+    link_lost_after(&j, Instant::now(), Duration::from_millis(4500));
     assert_eq!(wait_exit(&mut run, Duration::from_secs(15)), 1);
     assert_eq!(journal(&j).last().unwrap()["outcome"], "robot_lost");
     drop(sim);

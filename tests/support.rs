@@ -211,6 +211,13 @@ pub fn has_error(errs: &[String], at: &str, text: &str) -> bool {
         .any(|e| e.starts_with(&format!("{at} ")) && e.contains(text))
 }
 
+/// Asserts that every `(at, text)` is among `errs` ([`has_error`]).
+pub fn assert_errors(errs: &[String], want: &[(&str, &str)]) {
+    for (at, text) in want {
+        assert!(has_error(errs, at, text), "no error at {at} saying {text:?}: {errs:#?}");
+    }
+}
+
 /// `sim serve room` on `tcp/127.0.0.1:PORT` with `clock` (`lockstep` or
 /// `realtime`), once it says it serves; it ends by itself after
 /// `max_seconds`.
