@@ -313,6 +313,9 @@ fn run_mission(reg: &mut Registry, file: &Path, args: &RunArgs<'_>) -> CliResult
     halt_on_ctrl_c(&exec);
     guard.watch();
     let summary = exec.run();
+    // The hook holds the executor's handle, and the executor the journal:
+    // let go of it so the executor (and the journal's last flush) drops.
+    health.forget_failure_hook();
     guard.finish();
     drop(exec);
     telemetry.finish(args.exec.linger);

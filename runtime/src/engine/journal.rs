@@ -343,6 +343,12 @@ impl JournalHealth {
             failed(&self.0, why);
         }
     }
+
+    /// Drops the hook set with [`JournalHealth::on_failure`] (it may hold
+    /// what holds the journal: a run's executor).
+    pub fn forget_failure_hook(&self) {
+        self.0.hook.lock().unwrap_or_else(|e| e.into_inner()).take();
+    }
 }
 
 impl Drop for Journal {
